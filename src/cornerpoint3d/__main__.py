@@ -1,0 +1,3 @@
+from cornerpoint3d.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,152 @@
+"""Typed configs: YAML -> frozen-by-convention dataclasses, validated on load.
+
+A config section is a ``@dataclass`` whose fields carry defaults. ``from_dict``
+builds it from a plain mapping (as ``yaml.safe_load`` returns), recursing into
+nested dataclasses, and rejects unknown keys and wrong types with a
+:class:`~cornerpoint3d.errors.ConfigError` that names the dotted key
+(``model.head.num_filters``) and the file. ``to_dict`` is the inverse, so a
+config can be stored inside a checkpoint and rebuilt exactly.
+
+Supported field types: bool, int, float, str, ``Optional[X]``, ``List[X]``,
+``Tuple[X, ...]``/fixed tuples, ``Dict[str, X]``, ``Literal[...]`` and nested
+dataclasses. Validation of values (ranges, consistency) lives in a section's
+``__post_init__``; raise ``ValueError`` there and it is reported with the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from pathlib import Path
+from typing import Any, Dict, Mapping, Optional, Type, TypeVar, Union
+
+import yaml
+
+from cornerpoint3d.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
+
+
+def _convert(value: Any, tp: Any, key: str, source: Optional[str]) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if tp is Any:
+        return value
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"'{key}' must be a mapping, got {type(value).__name__}", source)
+        return _build(tp, value, key, source)
+    if origin is Union:
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _convert(value, a, key, source)
+            except ConfigError as e:
+                errors.append(e.message)
+        raise ConfigError(f"'{key}': {value!r} matches none of {_type_name(tp)}", source)
+    if origin is typing.Literal:
+        if value not in args:
+            raise ConfigError(f"'{key}' must be one of {list(args)}, got {value!r}", source)
+        return value
+    if origin in (list, typing.List):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"'{key}' must be a list, got {type(value).__name__}", source)
+        (inner,) = args or (Any,)
+        return [_convert(v, inner, f"{key}[{i}]", source) for i, v in enumerate(value)]
+    if origin in (tuple, typing.Tuple):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"'{key}' must be a list, got {type(value).__name__}", source)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], f"{key}[{i}]", source) for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"'{key}' must have {len(args)} elements, got {len(value)}", source)
+        return tuple(_convert(v, a, f"{key}[{i}]", source) for i, (v, a) in enumerate(zip(value, args)))
+    if origin in (dict, typing.Dict):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"'{key}' must be a mapping, got {type(value).__name__}", source)
+        kt, vt = args or (str, Any)
+        return {_convert(k, kt, f"{key}.{k}", source): _convert(v, vt, f"{key}.{k}", source) for k, v in value.items()}
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"'{key}' must be true or false, got {value!r}", source)
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"'{key}' must be an integer, got {value!r}", source)
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"'{key}' must be a number, got {value!r}", source)
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"'{key}' must be a string, got {value!r}", source)
+        return value
+    raise TypeError(f"unsupported config field type {tp!r} at '{key}'")
+
+
+def _build(cls: Type[T], data: Mapping[str, Any], prefix: str, source: Optional[str]) -> T:
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    unknown = [k for k in data if k not in fields]
+    if unknown:
+        where = f"{prefix}." if prefix else ""
+        raise ConfigError(
+            f"unknown key '{where}{unknown[0]}' (known keys: {', '.join(sorted(fields))})", source
+        )
+    kwargs = {}
+    for name, value in data.items():
+        key = f"{prefix}.{name}" if prefix else name
+        kwargs[name] = _convert(value, hints[name], key, source)
+    try:
+        return cls(**kwargs)
+    except ValueError as e:
+        raise ConfigError(f"'{prefix or cls.__name__}': {e}", source) from None
+    except TypeError as e:  # a required field is missing
+        raise ConfigError(f"'{prefix or cls.__name__}': {e}", source) from None
+
+
+def from_dict(cls: Type[T], data: Optional[Mapping[str, Any]], source: Optional[str] = None) -> T:
+    """Build the dataclass ``cls`` from ``data``, validating keys and types."""
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"a config must be a mapping at the top level, got {type(data).__name__}", source)
+    return _build(cls, data, "", source)
+
+
+def load_yaml(cls: Type[T], path: Union[str, Path]) -> T:
+    """Read a YAML file with ``yaml.safe_load`` and build ``cls`` from it."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ConfigError(f"cannot read config: {e.strerror}", path) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        line = getattr(getattr(e, "problem_mark", None), "line", None)
+        raise ConfigError(f"not valid YAML: {getattr(e, 'problem', e)}", path,
+                          None if line is None else line + 1) from None
+    return from_dict(cls, data, str(path))
+
+
+def to_dict(obj: Any) -> Any:
+    """Plain-data (YAML/JSON-safe) form of a config dataclass."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: to_dict(v) for k, v in obj.items()}
+    return obj

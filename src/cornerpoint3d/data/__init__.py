@@ -1,0 +1,1 @@
+"""File formats, datasets, cross-domain transforms, augmentations and voxelization."""

@@ -1,0 +1,1 @@
+"""On-disk formats: KITTI labels/results/calib/velodyne, nuScenes, Waymo (OpenPCDet layout)."""

@@ -1,0 +1,1 @@
+"""Training and evaluation loops, configs, optimiser and schedule, checkpoints, DDP, logging."""

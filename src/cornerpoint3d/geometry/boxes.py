@@ -1,0 +1,153 @@
+"""The one internal box type and its corners.
+
+Box convention (the only box used inside the toolkit)
+-----------------------------------------------------
+A box is a row ``(x, y, z, l, w, h, yaw)`` of a float array of shape ``(N, 7)``:
+
+- ``x, y, z``: the centre of the box (not the bottom), in the frame the boxes
+  live in (normally the LiDAR frame: x forward, y left, z up, origin at the
+  sensor);
+- ``l, w, h``: length along the heading, width, height, all > 0, in metres;
+- ``yaw``: heading, counter-clockwise from +x about +z, in radians.
+
+BEV corner order
+----------------
+``corners_bev`` returns the four BEV corners counter-clockwise (seen from
+above, +z towards the viewer), starting at the front-left corner:
+
+====  ===========  ==================  =====================
+idx   name         local (along, left)
+====  ===========  ==================  =====================
+0     front-left   (+l/2, +w/2)
+1     rear-left    (-l/2, +w/2)
+2     rear-right   (-l/2, -w/2)
+3     front-right  (+l/2, -w/2)
+====  ===========  ==================  =====================
+
+Counter-clockwise order is what the polygon clipping in ``iou.py`` relies on.
+
+Nearest corner
+--------------
+The nearest corner of a box is the BEV corner closest to the origin of the
+frame (the sensor). When two corners are equidistant within ``TIE_TOLERANCE``
+(a box seen exactly side-on or head-on), the one with the lowest index in the
+order above wins, so the choice is deterministic and frame-independent of
+floating-point noise.
+
+All functions here are numpy-only (no torch) and vectorised over boxes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+BOX_DIM = 7
+X, Y, Z, L, W, H, YAW = range(7)
+
+#: Local (along-heading, left) unit offsets of the BEV corners, in the documented order.
+CORNER_SIGNS_BEV = np.array([[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]])
+CORNER_NAMES = ("front-left", "rear-left", "rear-right", "front-right")
+
+#: Two corners closer than this (metres) in distance to the origin count as a tie.
+TIE_TOLERANCE = 1e-6
+
+
+def as_boxes(boxes: np.ndarray) -> np.ndarray:
+    """Return ``boxes`` as a float64 ``(N, 7)`` array (a single box becomes ``(1, 7)``)."""
+    b = np.asarray(boxes, dtype=np.float64)
+    if b.ndim == 1:
+        b = b[None, :]
+    if b.ndim != 2 or b.shape[1] != BOX_DIM:
+        raise ValueError(f"boxes must have shape (N, 7) = (x, y, z, l, w, h, yaw), got {b.shape}")
+    return b
+
+
+def wrap_angle(angle: np.ndarray, period: float = 2 * np.pi) -> np.ndarray:
+    """Map angles into ``[-period/2, period/2)``."""
+    a = np.asarray(angle, dtype=np.float64)
+    return (a + period / 2) % period - period / 2
+
+
+def rotation_2d(yaw: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(N, 2, 2)`` turning local (along, left) into frame (x, y)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def corners_bev(boxes: np.ndarray) -> np.ndarray:
+    """BEV corners ``(N, 4, 2)`` in the documented counter-clockwise order."""
+    b = as_boxes(boxes)
+    local = CORNER_SIGNS_BEV[None] * b[:, None, [L, W]]  # (N, 4, 2)
+    c, s = np.cos(b[:, YAW])[:, None], np.sin(b[:, YAW])[:, None]
+    x = local[..., 0] * c - local[..., 1] * s + b[:, None, X]
+    y = local[..., 0] * s + local[..., 1] * c + b[:, None, Y]
+    return np.stack([x, y], -1)
+
+
+def corners_3d(boxes: np.ndarray) -> np.ndarray:
+    """3D corners ``(N, 8, 3)``: the BEV order at the bottom (0-3), then at the top (4-7)."""
+    b = as_boxes(boxes)
+    bev = corners_bev(b)
+    zb = (b[:, Z] - b[:, H] / 2)[:, None, None]
+    zt = (b[:, Z] + b[:, H] / 2)[:, None, None]
+    bottom = np.concatenate([bev, np.broadcast_to(zb, bev.shape[:2] + (1,))], -1)
+    top = np.concatenate([bev, np.broadcast_to(zt, bev.shape[:2] + (1,))], -1)
+    return np.concatenate([bottom, top], 1)
+
+
+def nearest_corner_index(boxes: np.ndarray, origin: np.ndarray = (0.0, 0.0)) -> np.ndarray:
+    """Index ``(N,)`` (0-3, see the module doc) of each box's BEV corner nearest to ``origin``.
+
+    Ties within ``TIE_TOLERANCE`` go to the lowest index.
+    """
+    corners = corners_bev(boxes)
+    d = np.linalg.norm(corners - np.asarray(origin, dtype=np.float64)[None, None, :], axis=-1)
+    dmin = d.min(axis=1, keepdims=True)
+    # argmax returns the first True: the lowest index among the (near-)minimal corners.
+    return np.argmax(d <= dmin + TIE_TOLERANCE, axis=1)
+
+
+def nearest_corner(boxes: np.ndarray, origin: np.ndarray = (0.0, 0.0)) -> np.ndarray:
+    """BEV coordinates ``(N, 2)`` of each box's nearest corner to ``origin``."""
+    corners = corners_bev(boxes)
+    idx = nearest_corner_index(boxes, origin)
+    return corners[np.arange(len(corners)), idx]
+
+
+def points_in_boxes(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Boolean mask ``(N_points, N_boxes)``: which points lie inside which boxes.
+
+    Args:
+        points: ``(P, >=3)`` points; only xyz is used.
+        boxes: ``(B, 7)`` boxes in the same frame.
+        margin: grow every box by this much on each side (metres).
+    """
+    b = as_boxes(boxes)
+    p = np.asarray(points, dtype=np.float64)[:, :3]
+    if len(b) == 0 or len(p) == 0:
+        return np.zeros((len(p), len(b)), dtype=bool)
+    d = p[:, None, :] - b[None, :, :3]  # (P, B, 3)
+    c, s = np.cos(b[:, YAW]), np.sin(b[:, YAW])
+    along = d[..., 0] * c + d[..., 1] * s
+    left = -d[..., 0] * s + d[..., 1] * c
+    return (
+        (np.abs(along) <= b[:, L] / 2 + margin)
+        & (np.abs(left) <= b[:, W] / 2 + margin)
+        & (np.abs(d[..., 2]) <= b[:, H] / 2 + margin)
+    )
+
+
+def to_local(points: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Points ``(P, 3)`` expressed in one box's frame (centre at 0, heading along +x)."""
+    b = as_boxes(box)[0]
+    d = np.asarray(points, dtype=np.float64)[:, :3] - b[:3]
+    c, s = np.cos(b[YAW]), np.sin(b[YAW])
+    return np.stack([d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c, d[:, 2]], -1)
+
+
+def from_local(points: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`to_local`."""
+    b = as_boxes(box)[0]
+    p = np.asarray(points, dtype=np.float64)[:, :3]
+    c, s = np.cos(b[YAW]), np.sin(b[YAW])
+    return np.stack([p[:, 0] * c - p[:, 1] * s + b[X], p[:, 0] * s + p[:, 1] * c + b[Y], p[:, 2] + b[Z]], -1)

@@ -1,0 +1,1 @@
+"""Detectors assembled from named parts: VFE, sparse 3D backbone, BEV backbone, MSGM, dense heads."""

@@ -1,0 +1,1 @@
+"""Simulated KITTI-, nuScenes- and Waymo-like LiDAR domains, written in the real KITTI layout."""
