@@ -13,6 +13,21 @@ import numpy as np
 
 from cornerpoint3d.geometry.calib import KittiCalib
 
+# Keys of ``FrameSample.meta`` set by the data layer (use these names, not literals).
+#: ``str``: the dataset root (or source file) the frame came from.
+META_SOURCE = "source"
+#: ``str | None``: the ``domain.json`` name of the dataset, if any.
+META_DOMAIN = "domain"
+#: ``KittiObjects``: the frame's full label as read (camera frame, DontCare rows included),
+#: for evaluation. Not updated by transforms: it describes the frame as it is on disk.
+META_LABELS = "labels"
+#: ``str``: the points file.
+META_POINTS_FILE = "points_file"
+#: ``float``: the ground z-shift added to points and boxes by the data integration (0 if none).
+META_Z_SHIFT = "z_shift"
+#: ``list[str]``: names of the transforms applied, in order.
+META_APPLIED = "applied_transforms"
+
 
 @dataclass
 class FrameSample:

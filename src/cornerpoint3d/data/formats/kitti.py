@@ -88,6 +88,7 @@ def parse_kitti_lines(lines: List[str], path: PathLike, require_score: bool) -> 
     names: List[str] = []
     rows: List[List[float]] = []
     has_score: List[bool] = []
+    line_numbers: List[int] = []
     for i, raw in enumerate(lines, 1):
         parts = raw.split()
         if not parts:
@@ -124,10 +125,12 @@ def parse_kitti_lines(lines: List[str], path: PathLike, require_score: bool) -> 
                 raise InputError(f"2D box has x2 < x1 or y2 < y1: {x1:g} {y1:g} {x2:g} {y2:g}", path, i)
         names.append(cls_name)
         has_score.append(n == 16)
+        line_numbers.append(i)
         rows.append(values + ([0.0] if n == 15 else []))
     if has_score and any(has_score) and not all(has_score):
-        first = has_score.index(not has_score[0]) if has_score[0] else has_score.index(True)
-        raise InputError("some lines have a score and some do not", path, None)
+        # report the first line whose column count differs from the first line's
+        odd = has_score.index(not has_score[0])
+        raise InputError("some lines have a score and some do not", path, line_numbers[odd])
     arr = np.array(rows, dtype=np.float64).reshape(-1, 15)
     with_score = require_score or (bool(has_score) and all(has_score))
     return KittiObjects(
