@@ -1,0 +1,71 @@
+# CornerPoint3D on the simulated Waymo-like domain, CPU scale (2 cores).
+#
+# Differences from the paper-scale recipe (configs/paper/cornerpoint3d_waymo.yaml), all
+# to fit a training run of about an hour on two CPU cores:
+# - range +-38.4 m x [-2, 4] instead of +-75.2 m (far cars are few points anyway);
+# - voxels 0.24 x 0.24 x 0.3 m instead of 0.1 x 0.1 x 0.15 (a 320 x 320 x 20 grid,
+#   not 1504 x 1504 x 40);
+# - a quarter of the channels, one block per stage, and a stride-4 head
+#   (the BEV backbone upsamples to half the sparse stride) so a car still
+#   covers several heatmap cells (0.96 m cells);
+# - batch 2, a fixed number of iterations (--iterations overrides it).
+# Measured here (2 shared cores, load average ~5, --threads 2): about 5 s per iteration
+# wall, 3.2 s of CPU, for either model; 1500 iterations are about 60-80 min on two free
+# cores (to be tuned with the model timings).
+# Same data, grid, backbones and schedule as configs/cpu/centerpoint_sim-waymo.yaml;
+# only the head anchor (nearest corner) and the MSGM differ.
+# The optimiser is the paper's adam_onecycle (lr 3e-3, wd 0.01, pct_start 0.4).
+description: CornerPoint3D, sim-waymo source, CPU scale
+data:
+  root: data/sim-waymo            # `cornerpoint3d sim generate --domain waymo --out data/sim-waymo`
+  split: train
+  class_names: [Car]
+  point_features: 3               # x, y, z only, as the paper (intensity dropped)
+  max_points_per_voxel: 5
+  max_voxels_train: 40000
+  max_voxels_test: 40000
+  integration:                    # z-shift and FOV rule come from domain.json
+    min_points_in_box: 1
+  augmentation:                   # ST3D's: world flip x/y, rotation +-pi/4, scaling 0.95-1.05
+    flip_x: true
+    flip_y: true
+    rotation: [-0.78539816, 0.78539816]
+    scaling: [0.95, 1.05]
+    shuffle_points: true
+grid:
+  point_range: [-38.4, -38.4, -2.0, 38.4, 38.4, 4.0]
+  voxel_size: [0.24, 0.24, 0.3]
+model:
+  name: cornerpoint3d             # nearest-corner heatmap + corner-to-centre head
+  vfe: {num_point_features: 3}
+  msgm: {kernel_sizes: [1, 3, 5]} # the multi-scale gated module (64 channels here)
+  backbone_3d:
+    channels: [8, 16, 32, 32]
+    blocks_per_stage: [1, 1, 1, 1]
+    out_channels: 32
+    stage4_padding_z: 1           # 20 z voxels: keep depth for the final z-stride conv
+  bev_backbone:
+    layer_nums: [1, 1]
+    layer_strides: [1, 2]
+    num_filters: [32, 64]
+    upsample_strides: [2, 4]      # both levels end at stride 4 (voxels)
+    num_upsample_filters: [32, 32]
+  head:
+    head_channels: 32
+    nms_iou_threshold: 0.7
+    score_threshold: 0.1
+train:
+  epochs: 20
+  iterations: 1500
+  batch_size_per_gpu: 2
+  optimizer: {lr: 0.003, weight_decay: 0.01}
+  grad_clip_norm: 10.0
+  checkpoint_every: 100
+  keep_checkpoints: 3
+  log_every: 10
+  seed: 0
+  num_workers: 1
+eval:
+  split: val
+  batch_size: 2
+  num_workers: 1

@@ -1,0 +1,61 @@
+"""Voxelized frames -> one :class:`~cornerpoint3d.models.batch.VoxelBatch`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import List, Optional, Sequence
+
+import numpy as np
+import torch
+
+from cornerpoint3d.data.sample import FrameSample
+from cornerpoint3d.models.batch import VoxelBatch
+
+
+@dataclass
+class VoxelizedSample:
+    """One frame after transforms and voxelization (numpy, ready to collate).
+
+    Attributes:
+        frame_id: the frame's name.
+        voxels: ``(V, T, F)`` float32 zero-padded points per voxel.
+        coords: ``(V, 3)`` int32 voxel indices ``(z, y, x)``.
+        num_points: ``(V,)`` int32 real points per voxel.
+        gt_boxes: ``(M, 7)`` float32 boxes ``(x, y, z, l, w, h, yaw)`` in the model's frame.
+        gt_labels: ``(M,)`` int64 indices into the class names.
+        sample: the transformed frame, kept only for inference (un-shifting, calib, FOV).
+    """
+
+    frame_id: str
+    voxels: np.ndarray
+    coords: np.ndarray
+    num_points: np.ndarray
+    gt_boxes: np.ndarray
+    gt_labels: np.ndarray
+    sample: Optional[FrameSample] = None
+
+
+@dataclass
+class CollatedBatch:
+    """The model's batch and, for inference, the frames it came from (same order)."""
+
+    batch: VoxelBatch
+    samples: List[Optional[FrameSample]] = field(default_factory=list)
+
+
+def collate_voxel_samples(items: Sequence[VoxelizedSample]) -> CollatedBatch:
+    """Concatenate frames; ``coords`` gain the batch index as column 0 -> ``(b, z, y, x)``."""
+    if not items:
+        raise ValueError("cannot collate an empty batch")
+    coords = [np.column_stack([np.full(len(s.coords), b, dtype=np.int32), s.coords.astype(np.int32)])
+              for b, s in enumerate(items)]
+    batch = VoxelBatch(
+        voxels=torch.from_numpy(np.concatenate([s.voxels for s in items]).astype(np.float32, copy=False)),
+        num_points=torch.from_numpy(np.concatenate([s.num_points for s in items]).astype(np.int32, copy=False)),
+        coords=torch.from_numpy(np.concatenate(coords).reshape(-1, 4)),
+        batch_size=len(items),
+        gt_boxes=[torch.from_numpy(np.asarray(s.gt_boxes, dtype=np.float32).reshape(-1, 7)) for s in items],
+        gt_labels=[torch.from_numpy(np.asarray(s.gt_labels, dtype=np.int64).reshape(-1)) for s in items],
+        frame_ids=[s.frame_id for s in items],
+    )
+    return CollatedBatch(batch=batch, samples=[s.sample for s in items])

@@ -1,0 +1,71 @@
+"""Run a trained detector: checkpoint -> model, frames -> detections in the points frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator, Tuple, Union
+
+import numpy as np
+import torch
+from torch import nn
+from torch.utils.data import DataLoader
+
+from cornerpoint3d.data.sample import FrameSample
+from cornerpoint3d.data.transforms import z_shift_of
+from cornerpoint3d.engine.checkpoint import load_checkpoint
+from cornerpoint3d.engine.collate import collate_voxel_samples
+from cornerpoint3d.engine.config import ExperimentConfig, experiment_from_dict
+from cornerpoint3d.engine.samples import FrameSamples
+from cornerpoint3d.errors import InputError
+
+PathLike = Union[str, Path]
+
+
+@dataclass
+class FramePrediction:
+    """Detections of one frame, shifted back to the frame's own points frame.
+
+    Attributes:
+        frame: the transformed frame the model saw (its calib, meta, original labels).
+        boxes: ``(K, 7)`` float64 ``(x, y, z, l, w, h, yaw)`` in the dataset's points frame
+            (the data-integration z-shift undone).
+        scores: ``(K,)`` float64.
+        labels: ``(K,)`` int64 indices into the model's class names.
+    """
+
+    frame: FrameSample
+    boxes: np.ndarray
+    scores: np.ndarray
+    labels: np.ndarray
+
+
+def load_trained_model(ckpt_path: PathLike, device: torch.device) -> Tuple[nn.Module, ExperimentConfig]:
+    """The model of a checkpoint (config inside), weights loaded, in eval mode on ``device``."""
+    from cornerpoint3d.models.detectors import build_detector
+
+    ckpt = load_checkpoint(ckpt_path)
+    cfg = experiment_from_dict(ckpt["config"], source=f"{ckpt_path} (stored config)")
+    model = build_detector(cfg.model, cfg.data.class_names, cfg.grid)
+    try:
+        model.load_state_dict(ckpt["model"])
+    except RuntimeError as e:
+        raise InputError(f"the checkpoint's weights do not fit its model config: {str(e).splitlines()[0]}",
+                         ckpt_path) from None
+    return model.to(device).eval(), cfg
+
+
+@torch.no_grad()
+def predict_frames(model: nn.Module, samples: FrameSamples, device: torch.device, batch_size: int = 4,
+                   num_workers: int = 0) -> Iterator[FramePrediction]:
+    """Detections of every frame of ``samples`` (built with ``keep_sample=True``), in order."""
+    model.eval()
+    loader = DataLoader(samples, batch_size=batch_size, shuffle=False, collate_fn=collate_voxel_samples,
+                        num_workers=num_workers)
+    for collated in loader:
+        detections = model.predict(collated.batch.to(device))
+        for frame, det in zip(collated.samples, detections):
+            boxes = det.boxes.detach().double().cpu().numpy().reshape(-1, 7).copy()
+            boxes[:, 2] -= z_shift_of(frame)
+            yield FramePrediction(frame=frame, boxes=boxes, scores=det.scores.double().cpu().numpy(),
+                                  labels=det.labels.cpu().numpy().astype(np.int64))

@@ -1,0 +1,94 @@
+"""A model on a target dataset: KITTI-format predictions and the evaluator's metrics.
+
+Used by ``cornerpoint3d test``. The target's own data integration applies (its
+``domain.json`` or the real-data preset); predictions are shifted back to the
+target's points frame and written through each frame's calib. KITTI-like
+targets (``eval_protocol: kitti``) are evaluated with the KITTI protocol after
+dropping predictions whose centre is outside the image view (labels exist only
+there); others with the overall protocol.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, Optional
+
+import torch
+from torch import nn
+
+from cornerpoint3d.data.formats.kitti import write_kitti_file
+from cornerpoint3d.data.sample import META_LABELS
+from cornerpoint3d.engine.config import ExperimentConfig
+from cornerpoint3d.engine.data_setup import evaluation_samples
+from cornerpoint3d.engine.inference import predict_frames
+from cornerpoint3d.engine.kitti_output import boxes_in_image, to_kitti_objects
+from cornerpoint3d.io_utils import atomic_write_json
+
+PREDICTIONS_DIR = "predictions"
+
+
+@dataclass
+class TargetRun:
+    """Where and how to test.
+
+    Attributes:
+        data_root: the target dataset (KITTI layout).
+        split: split name or frame-list path.
+        preset: ``kitti``/``nuscenes``/``waymo`` for a dataset without ``domain.json``.
+        limit: only the first N frames.
+        batch_size, num_workers: inference loading.
+        cs_definition: ``paper`` or ``released``.
+        evaluate: also compute metrics (needs labels).
+    """
+
+    data_root: str
+    split: Optional[str]
+    preset: Optional[str] = None
+    limit: Optional[int] = None
+    batch_size: int = 4
+    num_workers: int = 0
+    cs_definition: str = "paper"
+    evaluate: bool = True
+
+
+def evaluate_on_target(model: nn.Module, cfg: ExperimentConfig, target: TargetRun, out_dir: Path,
+                   device: torch.device) -> Dict[str, Any]:
+    """Write ``out_dir/predictions/*.txt`` and ``out_dir/metrics.json``; returns a summary."""
+    samples, integration = evaluation_samples(cfg.data, cfg.grid, target.data_root, target.split, target.preset,
+                                              target.limit)
+    domain = samples.dataset.domain
+    if domain is not None:
+        protocol = domain.eval_protocol
+    else:
+        protocol = "kitti" if target.preset == "kitti" else "overall"
+    fov_filter = protocol == "kitti" and cfg.eval.fov_filter_predictions
+    image_size = tuple(integration.image_size)
+    pred_dir = Path(out_dir) / PREDICTIONS_DIR
+    pred_dir.mkdir(parents=True, exist_ok=True)
+    frame_ids, gts, dets = [], [], []
+    for p in predict_frames(model, samples, device, target.batch_size, target.num_workers):
+        keep = slice(None)
+        if fov_filter and p.frame.calib is not None:
+            keep = boxes_in_image(p.frame.calib, p.boxes, image_size)
+        names = [cfg.data.class_names[i] for i in p.labels[keep]]
+        objects = to_kitti_objects(p.boxes[keep], p.scores[keep], names, p.frame.calib, image_size)
+        write_kitti_file(pred_dir / f"{p.frame.frame_id}.txt", objects)
+        frame_ids.append(p.frame.frame_id)
+        gts.append(p.frame.meta.get(META_LABELS))
+        dets.append(objects)
+    summary: Dict[str, Any] = {
+        "frames": len(frame_ids), "detections": int(sum(len(d) for d in dets)), "protocol": protocol,
+        "z_shift": integration.z_shift, "fov_filtered": fov_filter, "data": str(target.data_root),
+        "split": str(target.split), "metrics": None,
+    }
+    if target.evaluate:
+        from cornerpoint3d.metrics.config import EvalConfig as MetricsConfig
+        from cornerpoint3d.metrics.evaluate import evaluate_frames
+
+        metrics_cfg = MetricsConfig(protocol=protocol, classes=tuple(cfg.data.class_names),
+                                    cs_definition=target.cs_definition, alpha=cfg.eval.alpha)
+        result = evaluate_frames(gts, dets, metrics_cfg, frame_ids)
+        atomic_write_json(Path(out_dir) / "metrics.json", result.to_json())
+        summary["metrics"] = result
+    return summary

@@ -1,0 +1,231 @@
+"""The training loop: deterministic, resumable, single process or DDP.
+
+Determinism contract: with the same config, seed and world size, a run that is
+killed (even with SIGKILL) and started again with the same command ends with
+bit-identical weights to a run that was never interrupted, on CPU. What makes
+it so:
+
+- the data order of iteration ``k`` is a function of ``(seed, k)`` (``data_order``);
+- each frame's augmentation generator is a function of ``(seed, epoch, index)``;
+- DataLoader workers are seeded from ``(seed, epoch)``, never from the global RNG;
+- a checkpoint holds model, optimiser, schedule, AMP scaler, the iteration and
+  every global RNG state, and is written atomically after a completed iteration.
+
+On CUDA, kernels may be non-deterministic (atomics in sparse convolution), so
+a resumed GPU run matches statistically, not bit for bit.
+"""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, Optional
+
+import numpy as np
+import torch
+from torch import nn
+from torch.utils.data import DataLoader
+
+from cornerpoint3d.errors import InputError
+from cornerpoint3d.engine.checkpoint import (CheckpointDirectory, capture_rng_state, load_checkpoint,
+                                             restore_rng_state)
+from cornerpoint3d.engine.collate import collate_voxel_samples
+from cornerpoint3d.engine.data_order import DataOrder, EpochBatches
+from cornerpoint3d.engine.distributed import (DistContext, all_gather_objects, barrier, unwrap_model,
+                                               wrap_model)
+from cornerpoint3d.engine.optim import OneCycleSettings, build_adam_onecycle, clip_gradients
+from cornerpoint3d.engine.run_log import RunLogger
+from cornerpoint3d.engine.samples import FrameSamples
+from cornerpoint3d.engine.sections import TrainConfig
+
+CHECKPOINT_DIR = "checkpoints"
+
+
+class TrainingDiverged(InputError):
+    """The loss became NaN or infinite (usually a learning rate too high for the batch)."""
+
+
+@dataclass
+class TrainingJob:
+    """Everything a run needs, already built.
+
+    Attributes:
+        model: the detector (CPU, freshly initialised after ``seed_everything``);
+            ``model(batch)`` returns a dict of losses with the total under ``"loss"``.
+        samples: the training frames with their transforms and voxelizer.
+        train: the loop settings.
+        config: the experiment config as a plain dict (stored in checkpoints and
+            compared on resume).
+    """
+
+    model: nn.Module
+    samples: FrameSamples
+    train: TrainConfig
+    config: Dict[str, Any]
+
+
+@dataclass
+class TrainResult:
+    iterations: int
+    final_checkpoint: Optional[Path]
+    resumed_from: Optional[Path]
+
+
+def seed_everything(seed: int) -> None:
+    """Seed Python, NumPy and torch (CPU and CUDA) global generators."""
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)
+
+
+def first_difference(a: Any, b: Any, prefix: str = "") -> Optional[str]:
+    """The dotted key where two plain-data configs first differ, or ``None``."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in list(a) + [k for k in b if k not in a]:
+            if key not in a or key not in b:
+                return f"{prefix}{key}"
+            found = first_difference(a[key], b[key], f"{prefix}{key}.")
+            if found:
+                return found
+        return None
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        if len(a) != len(b):
+            return prefix.rstrip(".") or "<root>"
+        for i, (x, y) in enumerate(zip(a, b)):
+            found = first_difference(x, y, f"{prefix.rstrip('.')}[{i}].")
+            if found:
+                return found
+        return None
+    return None if a == b else (prefix.rstrip(".") or "<root>")
+
+
+def total_iterations(train: TrainConfig, order: DataOrder) -> int:
+    return train.iterations if train.iterations is not None else train.epochs * order.batches_per_epoch
+
+
+def _worker_init(worker_id: int) -> None:
+    # torch seeds each worker from the loader's generator; make numpy/random follow it
+    # so that a transform using them by mistake is still reproducible.
+    seed = torch.initial_seed() % 2**32
+    np.random.seed(seed)
+    random.seed(seed)
+
+
+def _epoch_loader(samples: FrameSamples, order: DataOrder, epoch: int, start_batch: int,
+                  num_workers: int, pin_memory: bool) -> DataLoader:
+    generator = torch.Generator()
+    generator.manual_seed(int(np.random.default_rng([order.seed, 2, epoch]).integers(2**62)))
+    return DataLoader(samples, batch_sampler=EpochBatches(order, epoch, start_batch),
+                      collate_fn=collate_voxel_samples, num_workers=num_workers,
+                      pin_memory=pin_memory, generator=generator, worker_init_fn=_worker_init)
+
+
+def _load_initial_weights(model: nn.Module, path: str) -> None:
+    """Initialise from another run's checkpoint (e.g. a stage-one detector for EdgeHead)."""
+    ckpt = load_checkpoint(path)
+    own = model.state_dict()
+    matching = {k: v for k, v in ckpt["model"].items() if k in own and own[k].shape == v.shape}
+    if not matching:
+        raise InputError("'train.init_from' shares no parameter with this model", path)
+    model.load_state_dict(matching, strict=False)
+
+
+def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool = True) -> TrainResult:
+    """Train to the configured number of iterations, resuming from ``run_dir`` when it holds a run."""
+    run_dir = Path(run_dir)
+    train = job.train
+    order = DataOrder(len(job.samples), train.batch_size_per_gpu, train.seed, ctx.world_size, ctx.rank)
+    total = total_iterations(train, order)
+    checkpoints = CheckpointDirectory(run_dir / CHECKPOINT_DIR, train.keep_checkpoints)
+    latest = checkpoints.latest() if resume else None
+    ckpt = load_checkpoint(latest) if latest is not None else None
+    if ckpt is not None:
+        diff = first_difference(ckpt["config"], job.config)
+        if diff is not None:
+            raise InputError(f"this run folder holds a run with a different config (first difference at "
+                             f"'{diff}'); use another --out, or the original config", latest)
+        if ckpt["data_order"] != order.state_dict():
+            raise InputError(f"the run was started with data order {ckpt['data_order']} but now it is "
+                             f"{order.state_dict()} (dataset size or world size changed)", latest)
+    elif train.init_from:
+        _load_initial_weights(job.model, train.init_from)
+
+    use_amp = train.amp and ctx.device.type == "cuda"
+    model = wrap_model(job.model, ctx, train.find_unused_parameters, train.sync_batchnorm)
+    opt_cfg = train.optimizer
+    settings = OneCycleSettings(total_steps=total, lr_max=opt_cfg.lr, div_factor=opt_cfg.div_factor,
+                                final_div_factor=opt_cfg.final_div_factor, pct_start=opt_cfg.pct_start,
+                                moms=opt_cfg.moms)
+    optimizer, schedule = build_adam_onecycle(model.parameters(), settings, opt_cfg.weight_decay, opt_cfg.beta2)
+    scaler = torch.amp.GradScaler("cuda", enabled=use_amp)
+
+    start = 0
+    if ckpt is not None:
+        unwrap_model(model).load_state_dict(ckpt["model"])
+        optimizer.load_state_dict(ckpt["optimizer"])
+        schedule.load_state_dict(ckpt["schedule"])
+        if use_amp and ckpt.get("scaler"):
+            scaler.load_state_dict(ckpt["scaler"])
+        rng_states = ckpt["rng"]
+        # one state per rank; a resume with another world size is refused above
+        restore_rng_state(rng_states[ctx.rank] if isinstance(rng_states, list) else rng_states)
+        start = int(ckpt["iteration"])
+    else:
+        seed_everything(train.seed + 1 + ctx.rank)  # the training stream (dropout, sampling) per rank
+    if start >= total:
+        return TrainResult(start, latest, latest)
+
+    logger = RunLogger(run_dir, ctx.is_main, start, total, train.tensorboard)
+    params = [p for p in model.parameters() if p.requires_grad]
+    final_path: Optional[Path] = None
+    iteration = start
+    try:
+        while iteration < total:
+            epoch, start_batch = order.position(iteration)
+            loader = _epoch_loader(job.samples, order, epoch, start_batch, train.num_workers,
+                                   pin_memory=ctx.device.type == "cuda")
+            for collated in loader:
+                lr, beta1 = schedule.apply(iteration)
+                batch = collated.batch.to(ctx.device)
+                model.train()
+                with torch.autocast(device_type=ctx.device.type, dtype=torch.float16, enabled=use_amp):
+                    losses = model(batch)
+                loss = losses["loss"]
+                if not use_amp and not torch.isfinite(loss.detach()):
+                    raise TrainingDiverged(f"the loss is {float(loss)} at iteration {iteration} "
+                                           f"(lr {lr:.3g}); lower train.optimizer.lr")
+                optimizer.zero_grad(set_to_none=True)
+                scaler.scale(loss).backward()
+                scaler.unscale_(optimizer)
+                grad_norm = clip_gradients(params, train.grad_clip_norm)
+                scaler.step(optimizer)
+                scaler.update()
+                iteration += 1
+                logger.advance()
+                next_epoch = order.position(iteration)[0]
+                if iteration % train.log_every == 0 or iteration == total:
+                    logger.log(iteration, epoch, lr, beta1, grad_norm,
+                               {k: float(v.detach()) for k, v in losses.items()})
+                if iteration % train.checkpoint_every == 0 or iteration == total:
+                    rng_states = all_gather_objects(ctx, capture_rng_state())  # collective: every rank
+                    if ctx.is_main:
+                        logger.flush()
+                        final_path = checkpoints.save({
+                            "model": unwrap_model(model).state_dict(),
+                            "optimizer": optimizer.state_dict(),
+                            "schedule": schedule.state_dict(),
+                            "scaler": scaler.state_dict() if use_amp else None,
+                            "iteration": iteration,
+                            "epoch": next_epoch,
+                            "total_iterations": total,
+                            "data_order": order.state_dict(),
+                            "rng": rng_states,
+                            "config": job.config,
+                        }, iteration)
+                if iteration >= total:
+                    break
+    finally:
+        logger.close()
+    barrier(ctx)
+    return TrainResult(iteration, final_path or checkpoints.latest(), latest)

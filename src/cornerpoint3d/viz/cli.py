@@ -1,0 +1,111 @@
+"""``cornerpoint3d viz --data DIR --frames ID[,ID...] --out DIR``: BEV pictures of frames.
+
+Draws the points and ground truth of each frame; ``--pred DIR`` adds the KITTI
+result files of a detector (any detector: they are read like ``cornerpoint3d
+eval`` reads them and put into the LiDAR frame through the frame's calib);
+``--ckpt CKPT`` runs a trained model instead (when ``--pred`` is not given) and
+``--heatmap`` draws its dense head's heatmap (centre for CenterPoint, nearest
+corner for CornerPoint3D) under the points. Writes ``OUT/<frame id>.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from cornerpoint3d.errors import InputError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--data", required=True, help="dataset root (KITTI layout)")
+    parser.add_argument("--frames", required=True, help="comma-separated frame ids, e.g. 000001,000007")
+    parser.add_argument("--pred", default=None, help="folder of KITTI result files (NNNNNN.txt)")
+    parser.add_argument("--ckpt", default=None, help="a trained checkpoint: its predictions (and --heatmap)")
+    parser.add_argument("--heatmap", action="store_true", help="draw the model's heatmap (needs --ckpt)")
+    parser.add_argument("--domain", choices=["kitti", "nuscenes", "waymo"], default=None,
+                        help="real-data preset for --ckpt when DATA has no domain.json")
+    parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="cpu")
+    parser.add_argument("--out", required=True, help="output folder for the PNGs")
+
+
+def _frame_ids(text: str) -> List[str]:
+    from cornerpoint3d.data.splits import check_frame_id
+
+    ids = [s.strip() for s in text.split(",") if s.strip()]
+    if not ids:
+        raise InputError("--frames lists no frame id")
+    return [check_frame_id(i, "--frames") for i in ids]
+
+
+def _read_predictions(pred_dir: Path, frame_id: str, calib) -> Optional[tuple]:
+    """``(boxes (K, 7) LiDAR frame, scores (K,))`` from ``pred_dir/frame_id.txt``; empty if absent."""
+    from cornerpoint3d.data.formats.kitti import read_kitti_file
+
+    path = pred_dir / f"{frame_id}.txt"
+    if not path.is_file():
+        return np.zeros((0, 7)), np.zeros(0)
+    objects = read_kitti_file(path, require_score=True)
+    objects = objects.select(objects.name != "DontCare")
+    if len(objects) == 0:
+        return np.zeros((0, 7)), np.zeros(0)
+    return calib.camera_boxes_to_lidar(objects.camera_boxes()), objects.score
+
+
+def run(args: argparse.Namespace) -> int:
+    from cornerpoint3d.data.dataset import KittiLayoutDataset
+    from cornerpoint3d.viz.bev import render_bev
+
+    if args.heatmap and not args.ckpt:
+        raise InputError("--heatmap needs --ckpt (the model whose heatmap to draw)")
+    pred_dir = Path(args.pred) if args.pred else None
+    if pred_dir is not None and not pred_dir.is_dir():
+        raise InputError("prediction folder not found", pred_dir)
+    ids = _frame_ids(args.frames)
+    dataset = KittiLayoutDataset(args.data, split=None, frames=ids)
+    model_outputs: Dict[str, tuple] = {}
+    view_range = None
+    if args.ckpt:
+        model_outputs, view_range = _model_outputs(args, ids)
+    out = Path(args.out)
+    for fid in ids:
+        frame = dataset.load(fid)
+        boxes, scores = (np.zeros((0, 7)), np.zeros(0))
+        heat = None
+        if pred_dir is not None:
+            boxes, scores = _read_predictions(pred_dir, fid, frame.calib)
+        if fid in model_outputs:
+            m_boxes, m_scores, heat = model_outputs[fid]
+            if pred_dir is None:
+                boxes, scores = m_boxes, m_scores
+        render_bev(out / f"{fid}.png", frame.points, frame.gt_boxes, boxes, scores, view_range=view_range,
+                   heatmap=heat if args.heatmap else None,
+                   title=f"{Path(args.data).name} {fid}: {len(frame.gt_boxes)} GT, {len(boxes)} predictions")
+    print(f"viz: {len(ids)} picture(s) in {out}")
+    return 0
+
+
+def _model_outputs(args: argparse.Namespace, ids: List[str]):
+    """Per frame id: ``(boxes in the points frame, scores, heatmap layer)`` of the checkpoint's model."""
+    from cornerpoint3d.data.transforms import z_shift_of
+    from cornerpoint3d.engine.collate import collate_voxel_samples
+    from cornerpoint3d.engine.data_setup import evaluation_samples
+    from cornerpoint3d.engine.distributed import resolve_device
+    from cornerpoint3d.engine.inference import load_trained_model
+    from cornerpoint3d.viz.heatmaps import model_heatmaps
+
+    device = resolve_device(args.device)
+    model, cfg = load_trained_model(args.ckpt, device)
+    samples, _ = evaluation_samples(cfg.data, cfg.grid, args.data, None, args.domain, frames=ids)
+    results = {}
+    for i in range(len(samples)):
+        item = samples[i]
+        batch = collate_voxel_samples([item]).batch.to(device)
+        det = model.predict(batch)[0]
+        boxes = det.boxes.double().cpu().numpy().reshape(-1, 7).copy()
+        boxes[:, 2] -= z_shift_of(item.sample)
+        heat = model_heatmaps(model, batch)[0] if args.heatmap else None
+        results[item.frame_id] = (boxes, det.scores.double().cpu().numpy(), heat)
+    return results, cfg.grid.point_range

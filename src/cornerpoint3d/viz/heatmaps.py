@@ -1,0 +1,29 @@
+"""The dense head's heatmap of a detector (centre or nearest corner), ready to draw."""
+
+from __future__ import annotations
+
+from typing import List
+
+import numpy as np
+import torch
+from torch import nn
+
+from cornerpoint3d.models.batch import VoxelBatch
+from cornerpoint3d.viz.bev import HeatmapLayer
+
+
+@torch.no_grad()
+def model_heatmaps(model: nn.Module, batch: VoxelBatch, class_index: int = 0) -> List[HeatmapLayer]:
+    """Per frame of ``batch``, the sigmoid heatmap of class ``class_index`` in the model's (shifted) frame.
+
+    Needs a ``cornerpoint3d.models.detectors.Detector`` (its ``extract`` and ``dense_head``).
+    """
+    model.eval()
+    head = model.dense_head
+    outputs = head(model.extract(batch).bev)
+    scores = torch.sigmoid(outputs["heatmap"][:, class_index]).float().cpu().numpy()  # (B, H, W)
+    bm = head.coder.bev_map
+    extent = (bm.x_min, bm.x_min + bm.cell_x * bm.width, bm.y_min, bm.y_min + bm.cell_y * bm.height)
+    kind = "nearest-corner" if model.cfg.head.anchor == "nearest_corner" else "centre"
+    label = f"{kind} heatmap, {model.class_names[class_index]}"
+    return [HeatmapLayer(values=np.asarray(s), extent=extent, label=label) for s in scores]
