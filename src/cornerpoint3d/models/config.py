@@ -1,0 +1,272 @@
+"""Typed configs of the detectors (loadable with :func:`cornerpoint3d.config_schema.from_dict`).
+
+Every section has defaults shaped like the paper-scale models (OpenPCDet's
+CenterPoint with VoxelResBackBone8x and BaseBEVBackbone); CPU-scale values are
+chosen by the YAML files in ``configs/`` (fewer channels, coarser voxels).
+Value checks live in ``__post_init__`` and raise ``ValueError``, which
+``config_schema`` reports with the dotted key of the section.
+
+A detector variant is a config: ``DetectorConfig(name="cornerpoint3d", msgm=MSGMConfig())``
+differs from CenterPoint only in the values here, not in code.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import List, Literal, Optional, Tuple
+
+AnchorKind = Literal["center", "nearest_corner"]
+
+#: regression channels per anchor kind (offset 2, z 1, log size 3, cos/sin 2; the corner adds
+#: the corner-to-centre vector 2); ``heads.anchor_coding`` checks its coders against these.
+CODE_SIZES = {"center": 8, "nearest_corner": 10}
+
+
+def _positive(name: str, values) -> None:
+    for v in values if isinstance(values, (list, tuple)) else [values]:
+        if not v > 0:
+            raise ValueError(f"{name} must be > 0, got {values!r}")
+
+
+@dataclass
+class GridConfig:
+    """The voxel grid the points are quantised on (LiDAR frame after the data-integration shifts).
+
+    Attributes:
+        point_range: ``(xmin, ymin, zmin, xmax, ymax, zmax)`` in metres.
+        voxel_size: ``(dx, dy, dz)`` in metres.
+    """
+
+    point_range: Tuple[float, float, float, float, float, float] = (0.0, -40.0, -3.0, 70.4, 40.0, 1.0)
+    voxel_size: Tuple[float, float, float] = (0.05, 0.05, 0.1)
+
+    def __post_init__(self) -> None:
+        self.point_range = tuple(float(v) for v in self.point_range)  # type: ignore[assignment]
+        self.voxel_size = tuple(float(v) for v in self.voxel_size)  # type: ignore[assignment]
+        if len(self.point_range) != 6 or len(self.voxel_size) != 3:
+            raise ValueError("point_range needs 6 values and voxel_size 3")
+        _positive("voxel_size", list(self.voxel_size))
+        for a in range(3):
+            if not self.point_range[a + 3] > self.point_range[a]:
+                raise ValueError(f"point_range max must exceed min on axis {'xyz'[a]}: {self.point_range}")
+
+    @property
+    def grid_size(self) -> Tuple[int, int, int]:
+        """Voxels per axis ``(nx, ny, nz)`` = round((max - min) / voxel), as ``data.voxelize``."""
+        return tuple(  # type: ignore[return-value]
+            int(round((self.point_range[a + 3] - self.point_range[a]) / self.voxel_size[a])) for a in range(3)
+        )
+
+
+@dataclass
+class VFEConfig:
+    """Voxel feature encoder. ``mean``: the mean of the points of each voxel.
+
+    Attributes:
+        num_point_features: F, features per point (x, y, z, intensity = 4).
+    """
+
+    name: Literal["mean"] = "mean"
+    num_point_features: int = 4
+
+    def __post_init__(self) -> None:
+        _positive("num_point_features", self.num_point_features)
+
+
+@dataclass
+class BackboneConfig:
+    """Sparse 3D backbone shaped like OpenPCDet's VoxelResBackBone8x (four stages, stride 8).
+
+    Attributes:
+        channels: output channels of the input layer+stage 1, and stages 2, 3, 4.
+        blocks_per_stage: residual blocks (or plain SubM layers) after each stage's first layer.
+        out_channels: channels of the final (3,1,1)-kernel, z-stride-2 sparse conv.
+        residual: True: residual SparseBasicBlocks (VoxelResBackBone8x); False: plain
+            SubM+BN+ReLU layers (VoxelBackBone8x).
+        stage4_padding_z: z padding of the stride-2 conv of stage 4 (0 in OpenPCDet). Use 1 when
+            the grid has few z voxels, so that the final conv still has depth >= 3 to work on.
+        bn_eps, bn_momentum: BatchNorm settings (OpenPCDet: 1e-3, 0.01).
+    """
+
+    channels: Tuple[int, int, int, int] = (16, 32, 64, 128)
+    blocks_per_stage: Tuple[int, int, int, int] = (2, 2, 2, 2)
+    out_channels: int = 128
+    residual: bool = True
+    stage4_padding_z: int = 0
+    bn_eps: float = 1e-3
+    bn_momentum: float = 0.01
+
+    def __post_init__(self) -> None:
+        self.channels = tuple(self.channels)  # type: ignore[assignment]
+        self.blocks_per_stage = tuple(self.blocks_per_stage)  # type: ignore[assignment]
+        if len(self.channels) != 4 or len(self.blocks_per_stage) != 4:
+            raise ValueError("channels and blocks_per_stage need 4 values (one per stage)")
+        _positive("channels", list(self.channels))
+        _positive("out_channels", self.out_channels)
+        if any(b < 0 for b in self.blocks_per_stage):
+            raise ValueError(f"blocks_per_stage must be >= 0, got {self.blocks_per_stage}")
+        if self.stage4_padding_z not in (0, 1):
+            raise ValueError(f"stage4_padding_z must be 0 or 1, got {self.stage4_padding_z}")
+
+
+@dataclass
+class BEVBackboneConfig:
+    """2D BEV backbone shaped like OpenPCDet's BaseBEVBackbone (levels, deconv upsampling, concat).
+
+    Level ``i`` downsamples by ``layer_strides[i]`` (a 3x3 conv), adds ``layer_nums[i]`` 3x3
+    conv layers with ``num_filters[i]`` channels, then is upsampled by ``upsample_strides[i]``
+    (transposed conv) to ``num_upsample_filters[i]`` channels; the levels are concatenated, so
+    all must end at the same resolution. Defaults: the Waymo CenterPoint values.
+    """
+
+    layer_nums: List[int] = field(default_factory=lambda: [5, 5])
+    layer_strides: List[int] = field(default_factory=lambda: [1, 2])
+    num_filters: List[int] = field(default_factory=lambda: [128, 256])
+    upsample_strides: List[int] = field(default_factory=lambda: [1, 2])
+    num_upsample_filters: List[int] = field(default_factory=lambda: [256, 256])
+
+    def __post_init__(self) -> None:
+        n = len(self.layer_nums)
+        lists = (self.layer_strides, self.num_filters, self.upsample_strides, self.num_upsample_filters)
+        if n == 0 or any(len(v) != n for v in lists):
+            raise ValueError("layer_nums, layer_strides, num_filters, upsample_strides and "
+                             "num_upsample_filters must be non-empty lists of the same length")
+        if any(v < 0 for v in self.layer_nums):
+            raise ValueError(f"layer_nums must be >= 0, got {self.layer_nums}")
+        for name, v in zip(("layer_strides", "num_filters", "upsample_strides", "num_upsample_filters"), lists):
+            _positive(name, list(v))
+        # every level must land on the same resolution to be concatenated
+        scales = []
+        down = 1
+        for s, u in zip(self.layer_strides, self.upsample_strides):
+            down *= s
+            scales.append(down / u)
+        if any(not math.isclose(s, scales[0]) for s in scales):
+            raise ValueError(f"levels end at different strides {scales}; adjust upsample_strides")
+
+    @property
+    def downsample(self) -> float:
+        """Output stride relative to the input map (e.g. 1.0, or 0.5 when it upsamples)."""
+        return self.layer_strides[0] / self.upsample_strides[0]
+
+    @property
+    def out_channels(self) -> int:
+        return int(sum(self.num_upsample_filters))
+
+
+@dataclass
+class MSGMConfig:
+    """Multi-scale gated module of CornerPoint3D (paper section "Multi-scale gated module").
+
+    Attributes:
+        kernel_sizes: the parallel convolutions' kernels (the paper: 1, 3, 5).
+        out_channels: channels of each convolution and of the output; None: as the input.
+        gate_reduction: hidden width of the gate's first FC layer = in_channels // gate_reduction.
+    """
+
+    kernel_sizes: Tuple[int, ...] = (1, 3, 5)
+    out_channels: Optional[int] = None
+    gate_reduction: int = 4
+
+    def __post_init__(self) -> None:
+        self.kernel_sizes = tuple(self.kernel_sizes)
+        if len(self.kernel_sizes) < 2 or any(k < 1 or k % 2 == 0 for k in self.kernel_sizes):
+            raise ValueError(f"kernel_sizes must be >= 2 odd positive sizes, got {self.kernel_sizes}")
+        if self.out_channels is not None:
+            _positive("out_channels", self.out_channels)
+        _positive("gate_reduction", self.gate_reduction)
+
+
+@dataclass
+class HeadConfig:
+    """Dense heatmap head: centre (CenterPoint) or nearest BEV corner (CornerPoint3D).
+
+    Attributes:
+        anchor: which point of a box the heatmap marks; None: chosen by ``DetectorConfig.name``.
+        stride: feature-map stride in voxels; None: derived from the backbones (checked if given).
+        head_channels: channels of the shared 3x3 conv.
+        num_conv: convs per regression branch (the last one is the output conv).
+        gaussian_overlap: CornerNet radius overlap (0.1).
+        min_radius: smallest Gaussian radius in cells (2).
+        max_objects: at most this many targets per frame (500).
+        top_k: candidates taken from the heatmap per frame at decoding (500).
+        score_threshold: keep detections scoring above this (0.1).
+        nms_iou_threshold: rotated BEV IoU above which a lower-scored box is suppressed.
+        nms_pre_max, nms_post_max: boxes entering / leaving NMS per frame.
+        cls_weight, loc_weight: heatmap and regression loss weights (1, 2).
+        code_weights: per regression channel weights; None: all 1.
+        corner_origin: BEV point the nearest corner is measured from (the sensor, frame origin).
+        post_center_margin: decoded boxes whose centre lies more than this outside the point
+            range (metres, in x/y; z uses the range +-2 m) are dropped.
+        hm_bias_init: initial bias of the heatmap output conv (-2.19: prior 0.1).
+    """
+
+    anchor: Optional[AnchorKind] = None
+    stride: Optional[int] = None
+    head_channels: int = 64
+    num_conv: int = 2
+    gaussian_overlap: float = 0.1
+    min_radius: int = 2
+    max_objects: int = 500
+    top_k: int = 500
+    score_threshold: float = 0.1
+    nms_iou_threshold: float = 0.7
+    nms_pre_max: int = 4096
+    nms_post_max: int = 500
+    cls_weight: float = 1.0
+    loc_weight: float = 2.0
+    code_weights: Optional[List[float]] = None
+    corner_origin: Tuple[float, float] = (0.0, 0.0)
+    post_center_margin: float = 0.0
+    hm_bias_init: float = -2.19
+
+    def __post_init__(self) -> None:
+        self.corner_origin = tuple(float(v) for v in self.corner_origin)  # type: ignore[assignment]
+        for name in ("head_channels", "num_conv", "max_objects", "top_k", "nms_pre_max", "nms_post_max"):
+            _positive(name, getattr(self, name))
+        if self.stride is not None:
+            _positive("stride", self.stride)
+        if not 0.0 < self.gaussian_overlap < 1.0:
+            raise ValueError(f"gaussian_overlap must be in (0, 1), got {self.gaussian_overlap}")
+        if self.min_radius < 0:
+            raise ValueError(f"min_radius must be >= 0, got {self.min_radius}")
+        if not 0.0 <= self.score_threshold < 1.0:
+            raise ValueError(f"score_threshold must be in [0, 1), got {self.score_threshold}")
+        if not 0.0 <= self.nms_iou_threshold <= 1.0:
+            raise ValueError(f"nms_iou_threshold must be in [0, 1], got {self.nms_iou_threshold}")
+        if self.cls_weight < 0 or self.loc_weight < 0:
+            raise ValueError("cls_weight and loc_weight must be >= 0")
+        if self.code_weights is not None and any(w < 0 for w in self.code_weights):
+            raise ValueError(f"code_weights must be >= 0, got {self.code_weights}")
+
+
+DEFAULT_ANCHOR = {"centerpoint": "center", "cornerpoint3d": "nearest_corner"}
+
+
+@dataclass
+class DetectorConfig:
+    """A one-stage detector: VFE -> sparse 3D backbone -> height compression -> BEV backbone
+    -> [MSGM] -> dense head.
+
+    ``name`` picks the default heatmap anchor (``centerpoint`` -> centre, ``cornerpoint3d``
+    -> nearest corner); set ``head.anchor`` explicitly for the paper's ablations (e.g.
+    CenterPoint + MSGM, or a CenterPoint with the corner heatmap).
+    """
+
+    name: Literal["centerpoint", "cornerpoint3d"] = "centerpoint"
+    vfe: VFEConfig = field(default_factory=VFEConfig)
+    backbone_3d: BackboneConfig = field(default_factory=BackboneConfig)
+    bev_backbone: BEVBackboneConfig = field(default_factory=BEVBackboneConfig)
+    msgm: Optional[MSGMConfig] = None
+    head: HeadConfig = field(default_factory=HeadConfig)
+
+    def __post_init__(self) -> None:
+        if self.name not in DEFAULT_ANCHOR:
+            raise ValueError(f"name must be one of {sorted(DEFAULT_ANCHOR)}, got {self.name!r}")
+        if self.head.anchor is None:
+            self.head.anchor = DEFAULT_ANCHOR[self.name]  # type: ignore[assignment]
+        n_code = CODE_SIZES[self.head.anchor]
+        if self.head.code_weights is not None and len(self.head.code_weights) != n_code:
+            raise ValueError(f"head.code_weights needs {n_code} values for anchor {self.head.anchor!r}, "
+                             f"got {len(self.head.code_weights)}")

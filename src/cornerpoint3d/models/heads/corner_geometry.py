@@ -1,0 +1,99 @@
+"""Torch versions of the BEV corner rules of :mod:`cornerpoint3d.geometry.boxes`.
+
+Same conventions: boxes ``(x, y, z, l, w, h, yaw)``; BEV corners counter-clockwise
+FL, RL, RR, FR (local signs ``(+,+), (-,+), (-,-), (+,-)`` times ``(l/2, w/2)``);
+the nearest corner is the one closest to ``origin`` with ties (within
+``TIE_TOLERANCE``) going to the lowest index. Works on any device; the callers
+use float64 for the tie test.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import torch
+
+from cornerpoint3d.geometry.boxes import CORNER_SIGNS_BEV, TIE_TOLERANCE
+
+
+def corner_signs(like: torch.Tensor) -> torch.Tensor:
+    """``(4, 2)`` local (along, left) half-extent signs of the corners, dtype/device of ``like``."""
+    return torch.as_tensor(CORNER_SIGNS_BEV * 2.0, dtype=like.dtype, device=like.device)
+
+
+def rotate(local: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
+    """Rotate local (along, left) vectors ``(..., 2)`` by ``yaw`` (broadcast to ``...``) into the frame."""
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    return torch.stack([local[..., 0] * c - local[..., 1] * s, local[..., 0] * s + local[..., 1] * c], -1)
+
+
+def corners_bev(center: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
+    """BEV corners ``(N, 4, 2)`` of boxes with centres ``(N, 2)``, ``(l, w)`` ``(N, 2)``, yaw ``(N,)``."""
+    local = corner_signs(center)[None] * dims[:, None, :] / 2  # (N, 4, 2)
+    return rotate(local, yaw[:, None]) + center[:, None, :]
+
+
+def nearest_index(corners: torch.Tensor, origin: Sequence[float]) -> torch.Tensor:
+    """Index ``(N,)`` of the corner of ``corners`` ``(N, 4, 2)`` nearest to ``origin``; ties -> lowest index."""
+    o = torch.as_tensor(origin, dtype=corners.dtype, device=corners.device)
+    d = torch.linalg.norm(corners - o, dim=-1)
+    near = d <= d.min(dim=1, keepdim=True).values + TIE_TOLERANCE
+    # the first True along the corners: argmax of a strictly decreasing score over the True ones
+    rank = near.to(torch.int64) * (4 - torch.arange(4, device=corners.device))
+    return rank.argmax(dim=1)
+
+
+def nearest_corner_index(boxes: torch.Tensor, origin: Sequence[float] = (0.0, 0.0)) -> torch.Tensor:
+    """``(N,)`` nearest BEV corner index of boxes ``(N, 7)`` (as ``geometry.boxes.nearest_corner_index``)."""
+    return nearest_index(corners_bev(boxes[:, :2], boxes[:, 3:5], boxes[:, 6]), origin)
+
+
+def candidate_centers(corner: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
+    """``(K, 4, 2)``: the centre of the box of size ``dims`` (K, 2) and ``yaw`` (K,) whose corner ``j``
+    lies at ``corner`` (K, 2), for j = FL, RL, RR, FR."""
+    local = corner_signs(corner)[None] * dims[:, None, :] / 2
+    return corner[:, None, :] - rotate(local, yaw[:, None])
+
+
+def candidate_validity(corner: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor,
+                       origin: Sequence[float]) -> torch.Tensor:
+    """``(K, 4)`` bool: whether ``corner`` is the nearest corner (to ``origin``) of candidate box j.
+
+    Geometrically at least one candidate always qualifies: seen from the box frame, the origin
+    lies in the quadrant of the nearest corner, and along each axis at least one of the two
+    placements of the box puts the origin on the corner's side; both do when the origin is
+    closer than half the box's extent to the corner along that axis. So one or two candidates
+    qualify (two: the paper's ambiguous case), four only when the origin is within half a box
+    length and half a box width of the corner (an object touching the sensor).
+    """
+    centers = candidate_centers(corner, dims, yaw)  # (K, 4, 2)
+    k = corner.shape[0]
+    local = corner_signs(corner)[None, None] * dims[:, None, None, :] / 2
+    cand_corners = rotate(local, yaw[:, None, None]) + centers[:, :, None, :]  # (K, 4 cand, 4 corners, 2)
+    nearest = nearest_index(cand_corners.reshape(k * 4, 4, 2), origin).reshape(k, 4)
+    return nearest == torch.arange(4, device=corner.device)[None]
+
+
+def pick_candidate(dist: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    """``(K,)`` index of the valid candidate with the smallest ``dist`` ``(K, 4)``; rows without a
+    valid candidate take the overall smallest ``dist``."""
+    masked = torch.where(valid, dist, torch.full_like(dist, float("inf")))
+    return torch.where(valid.any(dim=1), masked.argmin(dim=1), dist.argmin(dim=1))
+
+
+def select_candidate(corner: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor,
+                     to_center: torch.Tensor, origin: Sequence[float]) -> torch.Tensor:
+    """Centres ``(K, 2)`` of the boxes built from a predicted nearest corner (CornerPoint3D decoding).
+
+    Of the four boxes of size ``dims`` (K, 2) and heading ``yaw`` (K,) having ``corner`` (K, 2)
+    as one of their corners, keep those for which it is the nearest corner to ``origin`` (one or
+    two, see :func:`candidate_validity`: the paper's Figure "corner-box relationship" (c)), and take the one whose centre is
+    closest to ``corner + to_center`` (the predicted corner-to-centre vector, (d)). If none
+    qualifies -- only possible through floating-point ties, see :func:`candidate_validity` --
+    the candidate closest to ``corner + to_center`` among all four is taken.
+    """
+    centers = candidate_centers(corner, dims, yaw)
+    valid = candidate_validity(corner, dims, yaw, origin)
+    dist = torch.linalg.norm(centers - (corner + to_center)[:, None, :], dim=-1)  # (K, 4)
+    choice = pick_candidate(dist, valid)
+    return centers[torch.arange(corner.shape[0], device=corner.device), choice]

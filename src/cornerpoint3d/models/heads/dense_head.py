@@ -1,0 +1,90 @@
+"""The dense heatmap head shared by CenterPoint and CornerPoint3D.
+
+One module, parameterised by an :class:`~cornerpoint3d.models.heads.anchor_coding.AnchorCoder`:
+the centre coder gives CenterPoint's head, the nearest-corner coder CornerPoint3D's
+(its extra ``to_center`` branch is the paper's "additional separate head").
+"""
+
+from __future__ import annotations
+
+from typing import Dict, List
+
+import torch
+from torch import nn
+
+from cornerpoint3d.models.batch import Detections
+from cornerpoint3d.models.config import HeadConfig
+from cornerpoint3d.models.heads.anchor_coding import AnchorCoder
+from cornerpoint3d.models.heads.losses import clamped_sigmoid, heatmap_focal_loss, masked_l1_loss
+from cornerpoint3d.models.heads.nms import rotated_nms
+from cornerpoint3d.models.heads.separate_head import SeparateHead
+from cornerpoint3d.models.heads.targets import build_targets, gather_codes
+
+HEATMAP = "heatmap"
+
+
+class DenseHead(nn.Module):
+    """Heatmap + regression branches, their losses, and box decoding.
+
+    Args:
+        in_channels: C of the BEV features.
+        num_classes: heatmap channels (one per class).
+        coder: the anchor coder (its ``bev_map`` must match the feature map).
+        cfg: head settings.
+        post_center_range: ``(6,)`` decoded centres outside ``[min, max]`` are dropped.
+    """
+
+    def __init__(self, in_channels: int, num_classes: int, coder: AnchorCoder, cfg: HeadConfig,
+                 post_center_range: List[float]):
+        super().__init__()
+        self.coder = coder
+        self.cfg = cfg
+        self.num_classes = num_classes
+        branches = {HEATMAP: num_classes, **coder.branches}
+        self.head = SeparateHead(in_channels, cfg.head_channels, branches, cfg.num_conv,
+                                 heatmap_branch=HEATMAP, hm_bias_init=cfg.hm_bias_init)
+        weights = cfg.code_weights or [1.0] * coder.code_size
+        self.register_buffer("code_weights", torch.tensor(weights, dtype=torch.float32), persistent=False)
+        self.register_buffer("post_center_range", torch.tensor(post_center_range, dtype=torch.float32),
+                             persistent=False)
+
+    def forward(self, bev: torch.Tensor) -> Dict[str, torch.Tensor]:
+        """``bev`` ``(B, C, H, W)`` -> ``{"heatmap": (B, classes, H, W) logits, "codes": (B, R, H, W)}``."""
+        out = self.head(bev)
+        codes = torch.cat([out[name] for name in self.coder.branches], dim=1)
+        return {HEATMAP: out[HEATMAP], "codes": codes}
+
+    def loss(self, outputs: Dict[str, torch.Tensor], gt_boxes: List[torch.Tensor],
+             gt_labels: List[torch.Tensor]) -> Dict[str, torch.Tensor]:
+        """``{"loss", "hm_loss", "loc_loss"}`` of the head outputs against the ground truth."""
+        hm_logits = outputs[HEATMAP]
+        targets = build_targets(self.coder, gt_boxes, gt_labels, self.num_classes, self.cfg.gaussian_overlap,
+                                self.cfg.min_radius, self.cfg.max_objects, hm_logits.device)
+        hm_loss = heatmap_focal_loss(clamped_sigmoid(hm_logits), targets.heatmap)
+        pred = gather_codes(outputs["codes"], targets.batch_index, targets.cells)
+        loc_loss = masked_l1_loss(pred, targets.codes, self.code_weights)
+        total = self.cfg.cls_weight * hm_loss + self.cfg.loc_weight * loc_loss
+        return {"loss": total, "hm_loss": hm_loss.detach(), "loc_loss": loc_loss.detach()}
+
+    @torch.no_grad()
+    def decode(self, outputs: Dict[str, torch.Tensor]) -> List[Detections]:
+        """Top-K heatmap peaks -> boxes -> score / range filter -> rotated BEV NMS, per frame."""
+        scores_map = torch.sigmoid(outputs[HEATMAP])
+        b, c, h, w = scores_map.shape
+        k = min(self.cfg.top_k, c * h * w)
+        top_scores, top_idx = scores_map.reshape(b, -1).topk(k, dim=1)
+        labels = top_idx // (h * w)
+        flat_cell = top_idx % (h * w)
+        cells = torch.stack([flat_cell % w, flat_cell // w], dim=-1)  # (B, K, 2) (x, y)
+        codes = outputs["codes"].reshape(b, -1, h * w)
+        results = []
+        for i in range(b):
+            code_i = codes[i][:, flat_cell[i]].T  # (K, R)
+            boxes = self.coder.decode(cells[i], code_i.float())
+            pr = self.post_center_range
+            keep = (top_scores[i] > self.cfg.score_threshold)
+            keep &= ((boxes[:, :3] >= pr[:3]) & (boxes[:, :3] <= pr[3:])).all(dim=1)
+            boxes, sc, lab = boxes[keep], top_scores[i][keep], labels[i][keep]
+            kept = rotated_nms(boxes, sc, self.cfg.nms_iou_threshold, self.cfg.nms_pre_max, self.cfg.nms_post_max)
+            results.append(Detections(boxes=boxes[kept].float(), scores=sc[kept].float(), labels=lab[kept].long()))
+        return results

@@ -1,0 +1,43 @@
+"""Losses of the dense heads: CornerNet focal loss on heatmaps, masked L1 on regressions."""
+
+from __future__ import annotations
+
+import torch
+
+PROB_CLAMP = 1e-4
+
+
+def clamped_sigmoid(logits: torch.Tensor) -> torch.Tensor:
+    """Sigmoid clamped to ``[1e-4, 1 - 1e-4]`` (keeps the focal loss's logs finite)."""
+    return torch.sigmoid(logits).clamp(PROB_CLAMP, 1 - PROB_CLAMP)
+
+
+def heatmap_focal_loss(prob: torch.Tensor, target: torch.Tensor, alpha: float = 2.0, beta: float = 4.0
+                       ) -> torch.Tensor:
+    """CornerNet focal loss (penalty-reduced, as CenterNet/CenterPoint).
+
+    ``-(sum_pos log(p)(1-p)^alpha + sum_neg log(1-p) p^alpha (1-gt)^beta) / max(num_pos, 1)``,
+    positives where ``target == 1``.
+
+    Args:
+        prob: ``(B, C, H, W)`` predicted probabilities (already clamped away from 0 and 1).
+        target: ``(B, C, H, W)`` Gaussian heatmap targets in [0, 1].
+    """
+    pos = target.eq(1).to(prob.dtype)
+    neg = 1.0 - pos
+    pos_term = (torch.log(prob) * (1 - prob) ** alpha * pos).sum()
+    neg_term = (torch.log(1 - prob) * prob ** alpha * (1 - target) ** beta * neg).sum()
+    num_pos = pos.sum().clamp(min=1.0)
+    return -(pos_term + neg_term) / num_pos
+
+
+def masked_l1_loss(pred: torch.Tensor, target: torch.Tensor, code_weights: torch.Tensor) -> torch.Tensor:
+    """Per-object L1 summed over objects, divided by ``max(#objects, 1)`` per channel, weighted, summed.
+
+    Args:
+        pred: ``(N, R)`` regressions gathered at the N target cells of the batch.
+        target: ``(N, R)`` their targets.
+        code_weights: ``(R,)`` weights of the channels.
+    """
+    per_channel = (pred - target).abs().sum(dim=0) / max(pred.shape[0], 1)
+    return (per_channel * code_weights).sum()

@@ -1,0 +1,263 @@
+"""Dense-head pieces: Gaussian radius and splatting, losses, corner rules, box coding round trips, NMS."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from cornerpoint3d.geometry import boxes as gboxes
+from cornerpoint3d.models.heads import corner_geometry as cg
+from cornerpoint3d.models.heads.anchor_coding import BEVMap, CenterCoder, NearestCornerCoder
+from cornerpoint3d.models.heads.gaussian import draw_gaussian, gaussian_kernel, gaussian_radius, heatmap_radius
+from cornerpoint3d.models.heads.losses import clamped_sigmoid, heatmap_focal_loss, masked_l1_loss
+from cornerpoint3d.models.heads.nms import rotated_nms
+from cornerpoint3d.models.heads.targets import build_targets
+
+BEV = BEVMap(x_min=0.0, y_min=-40.0, cell_x=0.4, cell_y=0.4, width=176, height=200)
+
+
+def random_boxes(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Boxes well inside the BEV map, car-to-pedestrian sizes, any heading."""
+    return np.column_stack([
+        rng.uniform(3, 67, n), rng.uniform(-37, 37, n), rng.uniform(-2, 0, n),
+        rng.uniform(0.5, 6, n), rng.uniform(0.5, 2.5, n), rng.uniform(0.8, 2.5, n),
+        rng.uniform(-math.pi, math.pi, n),
+    ])
+
+
+def assert_same_boxes(decoded: torch.Tensor, boxes: np.ndarray, atol: float = 1e-4) -> None:
+    d = decoded.double().numpy()
+    np.testing.assert_allclose(d[:, :6], boxes[:, :6], atol=atol, rtol=1e-5)
+    dyaw = gboxes.wrap_angle(d[:, 6] - boxes[:, 6])  # yaw is regressed over the full 2 pi
+    np.testing.assert_allclose(dyaw, 0.0, atol=atol)
+
+
+# --- Gaussian radius (peer facts, including the /2 quirk) ---------------------------------
+
+def test_gaussian_radius_kitti_car_peer_value():
+    # 3.9 x 1.6 m car, 0.05 m voxels, stride 4 -> 19.5 x 8 cells -> 5.23 -> 5
+    r = gaussian_radius(3.9 / 0.05 / 4, 1.6 / 0.05 / 4, 0.1)
+    assert r == pytest.approx(5.23, abs=0.005)
+    assert heatmap_radius(3.9 / 0.05 / 4, 1.6 / 0.05 / 4, 0.1, 2) == 5
+
+
+def test_gaussian_radius_waymo_car_clamped_to_min():
+    r = gaussian_radius(4.8 / 0.1 / 8, 2.1 / 0.1 / 8, 0.1)
+    assert r == pytest.approx(1.67, abs=0.005)
+    assert heatmap_radius(4.8 / 0.1 / 8, 2.1 / 0.1 / 8, 0.1, 2) == 2
+
+
+def test_gaussian_radius_is_the_quirky_third_case():
+    # the correct root of case 3 would be (-b + sqrt(b^2 - 4ac)) / (2a); the quirk divides (b + sqrt) by 2
+    h, w, o = 10.0, 4.0, 0.1
+    a, b, c = 4 * o, -2 * o * (h + w), (o - 1) * w * h
+    assert gaussian_radius(h, w, o) == pytest.approx((b + math.sqrt(b * b - 4 * a * c)) / 2)
+    assert gaussian_radius(h, w, o) != pytest.approx((-b + math.sqrt(b * b - 4 * a * c)) / (2 * a))
+
+
+def test_draw_gaussian_peak_sigma_crop_and_max():
+    hm = torch.zeros(10, 12)
+    draw_gaussian(hm, 1, 2, 2)
+    assert hm[2, 1] == 1.0
+    sigma = 5 / 6
+    assert hm[2, 2].item() == pytest.approx(math.exp(-1 / (2 * sigma * sigma)), rel=1e-6)
+    assert hm[:, 4:].abs().sum() == 0 and hm[5:].abs().sum() == 0
+    before = hm.clone()
+    draw_gaussian(hm, 2, 2, 2)  # overlapping peak: element-wise max, not sum
+    assert hm.max() == 1.0 and hm[2, 2] == 1.0 and torch.all(hm >= before)
+    draw_gaussian(hm, 50, 50, 2)  # outside: nothing drawn
+    assert gaussian_kernel(3).shape == (7, 7)
+
+
+# --- losses ------------------------------------------------------------------------------
+
+def test_focal_loss_matches_hand_computation():
+    prob = torch.tensor([0.9, 0.2, 0.6, 0.05]).reshape(1, 1, 1, 4)
+    gt = torch.tensor([1.0, 0.5, 0.0, 1.0]).reshape(1, 1, 1, 4)
+    pos = math.log(0.9) * 0.1 ** 2 + math.log(0.05) * 0.95 ** 2
+    neg = math.log(0.8) * 0.2 ** 2 * 0.5 ** 4 + math.log(0.4) * 0.6 ** 2 * 1.0
+    expected = -(pos + neg) / 2
+    assert heatmap_focal_loss(prob, gt).item() == pytest.approx(expected, rel=1e-5)
+
+
+def test_focal_loss_without_positives_is_not_divided_by_zero():
+    prob = torch.full((1, 1, 2, 2), 0.3)
+    loss = heatmap_focal_loss(prob, torch.zeros(1, 1, 2, 2))
+    assert loss.item() == pytest.approx(-4 * math.log(0.7) * 0.09, rel=1e-5)
+
+
+def test_clamped_sigmoid_bounds():
+    p = clamped_sigmoid(torch.tensor([-100.0, 0.0, 100.0]))
+    assert p[0] == pytest.approx(1e-4) and p[2] == pytest.approx(1 - 1e-4) and p[1] == 0.5
+
+
+def test_masked_l1_averages_over_objects_and_weights_channels():
+    pred = torch.tensor([[1.0, 2.0], [3.0, 4.0]])
+    tgt = torch.tensor([[0.0, 2.0], [1.0, 0.0]])
+    w = torch.tensor([1.0, 0.5])
+    assert masked_l1_loss(pred, tgt, w).item() == pytest.approx((1 + 2) / 2 * 1.0 + (0 + 4) / 2 * 0.5)
+    assert masked_l1_loss(pred[:0], tgt[:0], w).item() == 0.0
+
+
+# --- corner rules (torch vs the numpy geometry) -----------------------------------------
+
+def test_nearest_corner_index_matches_geometry():
+    rng = np.random.default_rng(1)
+    b = random_boxes(rng, 500)
+    b[:50, 6] = rng.choice([0.0, math.pi / 2, -math.pi / 2, math.pi], 50)  # axis-aligned cases
+    b[:20, 1] = 0.0  # straight ahead and side-on: exact ties between two corners
+    ref = gboxes.nearest_corner_index(b)
+    got = cg.nearest_corner_index(torch.from_numpy(b)).numpy()
+    np.testing.assert_array_equal(got, ref)
+    np.testing.assert_allclose(cg.corners_bev(torch.from_numpy(b[:, :2]), torch.from_numpy(b[:, 3:5]),
+                                              torch.from_numpy(b[:, 6])).numpy(), gboxes.corners_bev(b))
+
+
+def test_nearest_corner_ties_go_to_lowest_index():
+    box = np.array([[10.0, 0.0, 0.0, 4.0, 2.0, 1.5, math.pi]])  # front faces the sensor: FL and FR equidistant
+    assert cg.nearest_corner_index(torch.from_numpy(box)).item() == gboxes.nearest_corner_index(box)[0] == 0
+
+
+# --- coding round trips -----------------------------------------------------------------
+
+def test_coder_sizes_match_the_config_constants():
+    from cornerpoint3d.models.config import CODE_SIZES
+    from cornerpoint3d.models.heads.anchor_coding import CODERS
+    assert {k: c(BEV).code_size for k, c in CODERS.items()} == CODE_SIZES
+
+
+@pytest.mark.parametrize("coder_cls", [CenterCoder, NearestCornerCoder])
+def test_encode_decode_round_trip(coder_cls):
+    rng = np.random.default_rng(2)
+    boxes = random_boxes(rng, 2000)
+    boxes[:100, 6] = rng.choice([0.0, math.pi / 2, math.pi, -math.pi / 2], 100)
+    boxes[:40, 1] = 0.0
+    coder = coder_cls(BEV)
+    enc = coder.encode(torch.from_numpy(boxes))
+    assert enc.codes.shape == (2000, coder.code_size)
+    off = enc.codes[:, :2]
+    assert torch.all((off >= 0) & (off < 1))
+    assert_same_boxes(coder.decode(enc.cells, enc.codes), boxes)
+
+
+def test_corner_anchor_is_the_nearest_corner():
+    rng = np.random.default_rng(3)
+    boxes = random_boxes(rng, 300)
+    enc = NearestCornerCoder(BEV).encode(torch.from_numpy(boxes))
+    anchor = BEV.to_metres(enc.cells.double() + enc.codes[:, :2].double()).numpy()
+    np.testing.assert_allclose(anchor, gboxes.nearest_corner(boxes), atol=1e-4)
+    np.testing.assert_allclose(enc.codes[:, 8:].numpy(), boxes[:, :2] - gboxes.nearest_corner(boxes), atol=1e-4)
+
+
+def test_corner_decoding_survives_a_noisy_center_vector():
+    """The nearest-corner rule leaves <= 2 candidates; a vector off by 30 cm still picks the right one."""
+    rng = np.random.default_rng(4)
+    boxes = random_boxes(rng, 1000)
+    boxes[:, 3] = rng.uniform(3.5, 5.0, 1000)
+    boxes[:, 4] = rng.uniform(1.5, 2.0, 1000)
+    coder = NearestCornerCoder(BEV)
+    enc = coder.encode(torch.from_numpy(boxes))
+    codes = enc.codes.clone()
+    noise = torch.from_numpy(rng.normal(0, 1, (1000, 2))).float()
+    codes[:, 8:] += 0.3 * noise / noise.norm(dim=1, keepdim=True)
+    assert_same_boxes(coder.decode(enc.cells, codes), boxes)
+
+
+def test_corner_decoding_without_vector_yields_a_box_whose_nearest_corner_is_the_prediction():
+    rng = np.random.default_rng(5)
+    boxes = random_boxes(rng, 500)
+    coder = NearestCornerCoder(BEV)
+    enc = coder.encode(torch.from_numpy(boxes))
+    codes = enc.codes.clone()
+    codes[:, 8:] = 0.0  # uninformative vector: any valid candidate will do
+    dec = coder.decode(enc.cells, codes).double().numpy()
+    np.testing.assert_allclose(gboxes.nearest_corner(dec), gboxes.nearest_corner(boxes), atol=1e-4)
+
+
+def test_every_corner_has_one_or_two_valid_candidates():
+    rng = np.random.default_rng(6)
+    boxes = random_boxes(rng, 2000)
+    boxes[:500, :2] = rng.uniform(-3, 3, (500, 2))  # near the sensor: the two-candidate case is common
+    b = torch.from_numpy(boxes)
+    corner = torch.from_numpy(gboxes.nearest_corner(boxes))
+    valid = cg.candidate_validity(corner, b[:, 3:5], b[:, 6], (0.0, 0.0))
+    counts = valid.sum(dim=1)
+    assert set(counts.tolist()) == {1, 2, 4}
+    # four only when the sensor is within half a length and half a width of the corner
+    q = torch.stack([cg.rotate(-corner, -b[:, 6])[:, 0].abs() < b[:, 3] / 2,
+                     cg.rotate(-corner, -b[:, 6])[:, 1].abs() < b[:, 4] / 2], 1)
+    assert torch.equal(counts == 4, q.all(dim=1))
+    assert torch.equal(counts == 2, q.sum(dim=1) == 1)
+    # the true box is always among the valid candidates
+    true_idx = torch.from_numpy(gboxes.nearest_corner_index(boxes))
+    assert valid[torch.arange(2000), true_idx].all()
+
+
+def test_pick_candidate_prefers_valid_and_falls_back_to_nearest():
+    dist = torch.tensor([[0.1, 2.0, 3.0, 0.5], [0.1, 2.0, 3.0, 0.5]])
+    valid = torch.tensor([[False, True, False, True], [False, False, False, False]])
+    assert cg.pick_candidate(dist, valid).tolist() == [3, 0]
+
+
+# --- targets ------------------------------------------------------------------------------
+
+def test_targets_heatmap_peaks_and_codes():
+    boxes = torch.tensor([[20.0, 0.0, -1.0, 4.0, 1.8, 1.5, 0.3], [40.0, 10.0, -1.0, 0.8, 0.6, 1.7, 1.0],
+                          [30.0, 0.0, -1.0, 0.0, 1.0, 1.0, 0.0]])  # the last is degenerate: skipped
+    labels = torch.tensor([0, 1, 0])
+    t = build_targets(CenterCoder(BEV), [boxes, boxes[:0]], [labels, labels[:0]], 2, 0.1, 2, 500, torch.device("cpu"))
+    assert t.heatmap.shape == (2, 2, 200, 176)
+    assert t.cells.shape == (2, 2) and t.batch_index.tolist() == [0, 0]
+    assert t.heatmap[0, 0, 100, 50] == 1.0 and t.heatmap[0, 1, 125, 100] == 1.0
+    assert t.heatmap[1].sum() == 0 and int((t.heatmap == 1).sum()) == 2
+    with pytest.raises(ValueError, match="class index"):
+        build_targets(CenterCoder(BEV), [boxes], [torch.tensor([0, 5, 0])], 2, 0.1, 2, 500, torch.device("cpu"))
+
+
+# --- NMS ----------------------------------------------------------------------------------
+
+def test_rotated_nms_suppresses_overlaps_only():
+    boxes = torch.tensor([[10.0, 0, 0, 4, 2, 1.5, 0.0], [10.2, 0.1, 0, 4, 2, 1.5, 0.05],
+                          [10.0, 0, 0, 4, 2, 1.5, math.pi / 2], [30.0, 5, 0, 4, 2, 1.5, 0.0]])
+    scores = torch.tensor([0.5, 0.9, 0.4, 0.3])
+    keep = rotated_nms(boxes, scores, iou_threshold=0.5, pre_max=100, post_max=100)
+    # box 1 (best) suppresses 0 (IoU ~0.85); box 2 is crossed (IoU 1/3 with box 1): kept; 3 is far
+    assert keep.tolist() == [1, 2, 3]
+    assert rotated_nms(boxes, scores, 0.5, pre_max=100, post_max=2).tolist() == [1, 2]
+    assert rotated_nms(boxes, scores, 0.5, pre_max=1, post_max=100).tolist() == [1]
+    assert rotated_nms(boxes[:0], scores[:0], 0.5, 10, 10).numel() == 0
+
+
+@pytest.mark.parametrize("anchor", ["center", "nearest_corner"])
+def test_dense_head_decodes_perfect_outputs_into_the_ground_truth(anchor):
+    from cornerpoint3d.models.config import HeadConfig
+    from cornerpoint3d.models.heads.anchor_coding import make_coder
+    from cornerpoint3d.models.heads.dense_head import DenseHead
+
+    rng = np.random.default_rng(7)
+    frames = []
+    for _ in range(2):  # well separated boxes, so that no two share a cell
+        b = random_boxes(rng, 40)
+        keep = [0]
+        for i in range(1, 40):
+            if np.all(np.hypot(*(b[keep, :2] - b[i, :2]).T) > 8) and len(keep) < 6:
+                keep.append(i)
+        frames.append(torch.from_numpy(b[keep]).float())
+    labels = [torch.from_numpy(rng.integers(0, 2, len(f))) for f in frames]
+    coder = make_coder(anchor, BEV, (0.0, 0.0))
+    cfg = HeadConfig(anchor=anchor, score_threshold=0.99, nms_iou_threshold=0.1)
+    head = DenseHead(8, 2, coder, cfg, [-10, -50, -10, 80, 50, 10])
+    t = build_targets(coder, frames, labels, 2, 0.1, 2, 500, torch.device("cpu"))
+    codes = torch.zeros(2, coder.code_size, BEV.height, BEV.width)
+    codes[t.batch_index, :, t.cells[:, 1], t.cells[:, 0]] = t.codes
+    logits = torch.logit(t.heatmap.clamp(1e-6, 1 - 1e-6))
+    dets = head.decode({"heatmap": logits, "codes": codes})
+    for d, gt, lab in zip(dets, frames, labels):
+        assert len(d.boxes) == len(gt)
+        order = torch.argsort(d.boxes[:, 0])
+        ref = torch.argsort(gt[:, 0])
+        assert_same_boxes(d.boxes[order], gt[ref].double().numpy(), atol=2e-4)
+        assert torch.equal(d.labels[order], lab[ref])
