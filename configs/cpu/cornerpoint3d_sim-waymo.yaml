@@ -10,14 +10,14 @@
 #   covers several heatmap cells (0.96 m cells);
 # - batch 2, a fixed number of iterations (--iterations overrides it).
 # Measured here (2 shared cores, load average ~5, --threads 2): about 5 s per iteration
-# wall, 3.2 s of CPU, for either model; 1500 iterations are about 60-80 min on two free
-# cores (to be tuned with the model timings).
+# wall, 3.2 s of CPU, for either model; 4000 iterations (8 epochs of the 1,000 training
+# frames) ran in the time quoted in the README, the two models side by side.
 # Same data, grid, backbones and schedule as configs/cpu/centerpoint_sim-waymo.yaml;
 # only the head anchor (nearest corner) and the MSGM differ.
 # The optimiser is the paper's adam_onecycle (lr 3e-3, wd 0.01, pct_start 0.4).
 description: CornerPoint3D, sim-waymo source, CPU scale
 data:
-  root: data/sim-waymo            # `cornerpoint3d sim generate --domain waymo --out data/sim-waymo`
+  root: data/sim/waymo   # made by `python benchmarks/sim_default_benchmark.py data/sim` (see README)
   split: train
   class_names: [Car]
   point_features: 3               # x, y, z only, as the paper (intensity dropped)
@@ -52,11 +52,11 @@ model:
     num_upsample_filters: [32, 32]
   head:
     head_channels: 32
-    nms_iou_threshold: 0.7
+    nms_iou_threshold: 0.1   # single class: cars never overlap in BEV
     score_threshold: 0.1
 train:
   epochs: 20
-  iterations: 1500
+  iterations: 4000
   batch_size_per_gpu: 2
   optimizer: {lr: 0.003, weight_decay: 0.01}
   grad_clip_norm: 10.0

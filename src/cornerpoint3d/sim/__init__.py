@@ -1,1 +1,13 @@
-"""Simulated KITTI-, nuScenes- and Waymo-like LiDAR domains, written in the real KITTI layout."""
+"""Simulated KITTI-, nuScenes- and Waymo-like LiDAR domains, written in the real KITTI layout.
+
+Pipeline of one frame (all seeded by ``frame.frame_rng(seed, index)``):
+
+- ``config``: the domain (sensor, label rules, scene statistics) from a preset or a YAML file;
+- ``layout``: streets, buildings, walls, vegetation, poles, parked and moving vehicles,
+  pedestrians and cyclists (``shapes``: objects as unions of boxes; ``scene``: the arrays);
+- ``raycast``: numba first-hit ray casting with an azimuth-sector prefilter;
+- ``frame``: sensor effects (dropout, range noise, intensity) and the points frame;
+- ``labels`` + ``calib``: KITTI label rows through the domain's calib;
+- ``generate``: the KITTI layout on disk (resumable, parallel); ``stats``: dataset statistics;
+- ``realism``: metrics that compare a domain with real frames; ``cli``: ``cornerpoint3d sim``.
+"""

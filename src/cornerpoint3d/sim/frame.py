@@ -1,0 +1,118 @@
+"""One simulated LiDAR frame: scene -> ray cast -> sensor effects -> points and object statistics.
+
+Sensor effects, applied to the first hit of every ray:
+
+- returns beyond ``max_range`` or closer than ``min_range`` are absent;
+- a return is lost with probability
+  ``dropout + dropout_dark * (1 - reflectivity) * min(1, (range / dark_range)^2)``: the return
+  power falls as reflectivity / range^2, so dark paint, tyres and glass fade out with range;
+- range noise: Gaussian, ``range_noise_std``; ground returns also get a Gaussian
+  height noise ``ground_roughness`` (asphalt texture, small debris);
+- intensity in [0, 1]: ``reflectivity * (0.35 + 0.65 |cos incidence|)``, times
+  ``exp(-range / intensity_range_decay)`` when that is set, plus Gaussian noise,
+  clipped. Grazing ground returns are therefore darker than a car side facing the sensor.
+
+The azimuth of the first firing is a random phase of one step, so the rings
+do not hit the same places in every frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cornerpoint3d.sim.config import DomainConfig
+from cornerpoint3d.sim.layout import generate_scene
+from cornerpoint3d.sim.raycast import GROUND_HIT, NO_HIT, cast, unoccluded_counts
+from cornerpoint3d.sim.scene import Scene
+
+
+@dataclass
+class SimFrame:
+    """A frame in the domain's points frame.
+
+    Attributes:
+        points: ``(N, 4)`` float32 ``(x, y, z, intensity)``.
+        boxes: ``(M, 7)`` tight object boxes ``(x, y, z, l, w, h, yaw)``.
+        names: ``(M,)`` class names.
+        num_points: ``(M,)`` returns on each object (after dropout).
+        visible_fraction: ``(M,)`` first-hit rays on the object / rays it would receive alone
+            (0 when it would receive none), before dropout.
+        unoccluded_rays: ``(M,)`` rays that would hit the object if it stood alone.
+        point_owner: ``(N,)`` index of the object each point lies on, -1 for the ground and structures.
+        sensor_position: ``(3,)`` the sensor origin in the points frame.
+    """
+
+    points: np.ndarray
+    boxes: np.ndarray
+    names: np.ndarray
+    num_points: np.ndarray
+    visible_fraction: np.ndarray
+    unoccluded_rays: np.ndarray
+    point_owner: np.ndarray
+    sensor_position: np.ndarray
+
+
+def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) -> SimFrame:
+    """Ray cast ``scene`` with the domain's sensor."""
+    sensor = cfg.sensor
+    h = sensor.mount_height
+    n_az = sensor.azimuth_steps
+    az = -np.pi + (np.arange(n_az) + rng.random()) * (2 * np.pi / n_az)
+    el = np.radians(sensor.elevations_deg())
+    prims = scene.primitives
+    t, hit, cosi = cast(prims, scene.ground.packed(), az, el, h, sensor.max_range)
+
+    t, hit, cosi = t.ravel(), hit.ravel(), cosi.ravel()
+    valid = (hit != NO_HIT) & (t >= sensor.min_range)
+    refl_all = np.concatenate([prims.reflectivity, [scene.ground.reflectivity]])
+    owner_all = np.concatenate([prims.owner, [-1]])
+    prim_idx = np.where(hit == GROUND_HIT, len(prims), hit)
+    refl = refl_all[np.where(valid, prim_idx, len(prims))]
+    n_obj = len(scene.boxes)
+    ray_owner = np.where(valid, owner_all[np.where(valid, prim_idx, len(prims))], -1)
+    first_hits = np.bincount(ray_owner[ray_owner >= 0], minlength=n_obj)[:n_obj]
+
+    # Dark surfaces fade out with range (the return power falls as reflectivity / range^2).
+    fade = np.minimum((t / sensor.dark_range) ** 2, 1.0)
+    p_lost = sensor.dropout + sensor.dropout_dark * (1.0 - refl) * fade
+    keep = valid & (rng.random(len(t)) >= p_lost)
+    idx = np.flatnonzero(keep)
+    r = t[idx] + rng.normal(0.0, sensor.range_noise_std, len(idx))
+    n_el = len(el)
+    a, e = az[idx // n_el], el[idx % n_el]
+    ce = np.cos(e)
+    xyz = np.column_stack([r * ce * np.cos(a), r * ce * np.sin(a), h + r * np.sin(e)])
+    on_ground = hit[idx] == GROUND_HIT
+    if scene.ground.roughness > 0:
+        xyz[on_ground, 2] += rng.normal(0.0, scene.ground.roughness, int(on_ground.sum()))
+    inten = refl[idx] * (0.35 + 0.65 * cosi[idx])
+    if sensor.intensity_range_decay > 0:
+        inten = inten * np.exp(-r / sensor.intensity_range_decay)
+    inten = np.clip(inten + rng.normal(0.0, sensor.intensity_noise_std, len(idx)), 0.0, 1.0)
+
+    kept_owner = ray_owner[idx]
+    num_points = np.bincount(kept_owner[kept_owner >= 0], minlength=n_obj)[:n_obj]
+    alone = unoccluded_counts(prims, n_obj, az, el, h, sensor.min_range, sensor.max_range)
+    visible = np.where(alone > 0, first_hits / np.maximum(alone, 1), 0.0)
+
+    offset = np.asarray(sensor.position_in_points_frame, dtype=np.float64) - np.array([0.0, 0.0, h])
+    points = np.column_stack([xyz + offset, inten]).astype(np.float32)
+    boxes = scene.boxes.copy()
+    boxes[:, :3] += offset
+    return SimFrame(points=points, boxes=boxes, names=scene.names.copy(), num_points=num_points,
+                    visible_fraction=np.clip(visible, 0.0, 1.0), unoccluded_rays=alone,
+                    point_owner=kept_owner.astype(np.int32),
+                    sensor_position=np.asarray(sensor.position_in_points_frame, dtype=np.float64))
+
+
+def simulate_frame(cfg: DomainConfig, rng: np.random.Generator) -> SimFrame:
+    """Sample a scene and ray cast it (all randomness from ``rng``)."""
+    scene = generate_scene(cfg, rng)
+    return simulate_scene(cfg, scene, rng)
+
+
+def frame_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of frame ``index``: independent of the other frames and of the worker count."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), int(index)])))

@@ -1,0 +1,204 @@
+"""Write a simulated domain in the KITTI on-disk layout (contract 1), resumably and in parallel.
+
+Layout::
+
+    OUT/training/velodyne/NNNNNN.bin   float32 (N, 4) x, y, z, intensity in [0, 1]
+    OUT/training/calib/NNNNNN.txt      KITTI calib text (see sim/calib.py)
+    OUT/training/label_2/NNNNNN.txt    KITTI labels (see sim/labels.py)
+    OUT/ImageSets/train.txt, val.txt   frame ids; the first round(N * (1 - F)) frames train
+    OUT/domain.json                    the domain description (written last)
+    OUT/sim_generate.json              the generation arguments (written first)
+
+Frame ``i`` is simulated from ``SeedSequence([seed, i])``, so its bytes depend
+only on the domain, the seed and ``i`` (not on ``--workers`` or on resuming).
+Each file is written atomically and the label last, so a frame whose label
+exists is complete; a rerun with the same arguments skips complete frames.
+A rerun with other arguments into the same folder is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional, Tuple, Union
+
+
+from cornerpoint3d.data.formats.kitti import write_kitti_file
+from cornerpoint3d.errors import InputError
+from cornerpoint3d.io_utils import atomic_write_bytes, atomic_write_json, atomic_write_text
+from cornerpoint3d.sim.calib import domain_calib, domain_calib_text
+from cornerpoint3d.sim.config import DomainConfig, load_domain
+from cornerpoint3d.sim.frame import frame_rng, simulate_frame
+from cornerpoint3d.sim.labels import OCCLUSION_THRESHOLDS, frame_labels
+
+FORMAT_VERSION = 1
+RECORD_NAME = "sim_generate.json"
+
+
+@dataclass
+class GenerateSummary:
+    out: Path
+    frames: int
+    generated: int
+    skipped: int
+    n_train: int
+    n_val: int
+
+
+def frame_id(index: int) -> str:
+    return f"{index:06d}"
+
+
+def frame_paths(out: Path, index: int) -> Tuple[Path, Path, Path]:
+    """(velodyne, calib, label) paths of frame ``index``."""
+    fid = frame_id(index)
+    t = out / "training"
+    return t / "velodyne" / f"{fid}.bin", t / "calib" / f"{fid}.txt", t / "label_2" / f"{fid}.txt"
+
+
+def split_counts(frames: int, val_fraction: float) -> Tuple[int, int]:
+    n_val = int(round(frames * val_fraction))
+    return frames - n_val, n_val
+
+
+def domain_json(cfg: DomainConfig, seed: int, frames: int, val_fraction: float) -> dict:
+    """The ``domain.json`` object of contract 1 (plus a few descriptive extras)."""
+    s = cfg.sensor
+    n_train, n_val = split_counts(frames, val_fraction)
+    return {
+        "name": cfg.name,
+        "format_version": FORMAT_VERSION,
+        "point_features": 4,
+        "sensor": {
+            "beams": s.beams,
+            "elevation_deg": [round(float(v), 6) for v in s.elevations_deg()],
+            "azimuth_steps": s.azimuth_steps,
+            "mount_height": s.mount_height,
+            "max_range": s.max_range,
+            "min_range": s.min_range,
+            "range_noise_std": s.range_noise_std,
+            "dropout": s.dropout,
+            "position_in_points_frame": list(s.position_in_points_frame),
+        },
+        "points_frame": cfg.points_frame,
+        "ground_z": cfg.ground_z,
+        "z_shift": cfg.z_shift,
+        "labels_fov_only": cfg.labels.fov_only,
+        "eval_protocol": cfg.eval_protocol,
+        "classes": cfg.class_names,
+        "size_stats": cfg.size_stats(),
+        "splits": {"train": n_train, "val": n_val},
+        "seed": seed,
+        "camera": cfg.camera,
+        "occlusion_thresholds": list(OCCLUSION_THRESHOLDS),
+        "generator": "cornerpoint3d.sim",
+    }
+
+
+def _record(cfg: DomainConfig, frames: int, seed: int, val_fraction: float) -> dict:
+    return {"format_version": FORMAT_VERSION, "frames": frames, "seed": seed, "val_fraction": val_fraction,
+            "domain": cfg.to_dict()}
+
+
+def _check_or_write_record(out: Path, record: dict) -> None:
+    path = out / RECORD_NAME
+    if path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as e:
+            raise InputError(f"cannot read the generation record: {e}", path) from None
+        if old != json.loads(json.dumps(record)):
+            diff = [k for k in record if old.get(k) != json.loads(json.dumps(record[k]))]
+            raise InputError(f"{out} holds a generation with other arguments ({', '.join(diff) or 'format'}); "
+                             "rerun with the same arguments to resume, or use another --out", path)
+        return
+    if out.exists() and any(out.iterdir()):
+        raise InputError("output folder is not empty and was not written by `sim generate`", out)
+    atomic_write_json(path, record)
+
+
+# ---------------------------------------------------------------- per frame
+_WORKER: dict = {}
+
+
+def _init_worker(cfg: DomainConfig, out: str, seed: int) -> None:
+    _WORKER.update(cfg=cfg, out=Path(out), seed=seed, calib=domain_calib(cfg.camera),
+                   calib_text=domain_calib_text(cfg.camera))
+
+
+def _write_frame(index: int) -> int:
+    w = _WORKER
+    return write_frame(w["cfg"], w["out"], w["seed"], index, w["calib"], w["calib_text"])
+
+
+def write_frame(cfg: DomainConfig, out: Path, seed: int, index: int, calib=None, calib_text: Optional[str] = None) -> int:
+    """Simulate and write frame ``index``; returns its number of points."""
+    calib = calib if calib is not None else domain_calib(cfg.camera)
+    calib_text = calib_text if calib_text is not None else domain_calib_text(cfg.camera)
+    frame = simulate_frame(cfg, frame_rng(seed, index))
+    labels = frame_labels(cfg, calib, frame)
+    velo, calib_path, label = frame_paths(out, index)
+    atomic_write_bytes(velo, frame.points.astype("<f4").tobytes())
+    atomic_write_text(calib_path, calib_text)
+    write_kitti_file(label, labels)  # last: its presence marks the frame complete
+    return len(frame.points)
+
+
+def _remove_stale_temporaries(out: Path) -> None:
+    """Delete the temporary files a killed run left behind (``atomic_open`` names them ``.NAME.*.tmp``)."""
+    for sub in ("velodyne", "calib", "label_2"):
+        folder = out / "training" / sub
+        if folder.is_dir():
+            for tmp in folder.glob(".*.tmp"):
+                tmp.unlink(missing_ok=True)
+
+
+def _complete(out: Path, index: int) -> bool:
+    return all(p.exists() for p in frame_paths(out, index))
+
+
+def generate(domain: Union[str, Path, DomainConfig], out: Union[str, Path], frames: int, seed: int,
+             val_fraction: float = 0.2, workers: int = 1, progress: bool = True) -> GenerateSummary:
+    """Generate (or resume) ``frames`` frames of ``domain`` into ``out``."""
+    cfg = domain if isinstance(domain, DomainConfig) else load_domain(domain)
+    if frames < 1:
+        raise InputError(f"--frames must be >= 1, got {frames}")
+    if seed < 0:
+        raise InputError(f"--seed must be >= 0, got {seed}")
+    if not 0.0 <= val_fraction < 1.0:
+        raise InputError(f"--val-fraction must lie in [0, 1), got {val_fraction}")
+    if workers < 1:
+        raise InputError(f"--workers must be >= 1, got {workers}")
+    out = Path(out)
+    _check_or_write_record(out, _record(cfg, frames, seed, val_fraction))
+    _remove_stale_temporaries(out)
+    todo = [i for i in range(frames) if not _complete(out, i)]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=frames, initial=frames - len(todo), unit="frame", desc=f"sim {cfg.name}")
+    try:
+        if workers == 1 or len(todo) <= 1:
+            _init_worker(cfg, str(out), seed)
+            for i in todo:
+                _write_frame(i)
+                if bar is not None:
+                    bar.update(1)
+        else:
+            ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context("spawn")
+            with ctx.Pool(workers, initializer=_init_worker, initargs=(cfg, str(out), seed)) as pool:
+                for _ in pool.imap_unordered(_write_frame, todo, chunksize=4):
+                    if bar is not None:
+                        bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    n_train, n_val = split_counts(frames, val_fraction)
+    ids = [frame_id(i) for i in range(frames)]
+    atomic_write_text(out / "ImageSets" / "train.txt", "".join(f"{i}\n" for i in ids[:n_train]))
+    atomic_write_text(out / "ImageSets" / "val.txt", "".join(f"{i}\n" for i in ids[n_train:]))
+    atomic_write_json(out / "domain.json", domain_json(cfg, seed, frames, val_fraction))
+    return GenerateSummary(out, frames, len(todo), frames - len(todo), n_train, n_val)

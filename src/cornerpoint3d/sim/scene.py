@@ -1,0 +1,136 @@
+"""What a simulated frame contains: ray-castable primitives, the ground and the labelled objects.
+
+Everything here is in the *world frame* of one frame: x forward along the ego
+vehicle, y left, z up, origin on the ground directly below the sensor (so the
+sensor sits at ``(0, 0, mount_height)``). :mod:`cornerpoint3d.sim.frame` moves
+points and boxes to the domain's points frame at the end.
+
+Primitives are stored as flat arrays for the numba ray caster:
+
+- ``kind (P,)`` int8: ``BOX`` (an oriented box, yaw about z) or ``CYLINDER`` (vertical);
+- ``params (P, 8)`` float64: box ``(cx, cy, cz, hx, hy, hz, cos yaw, sin yaw)``,
+  cylinder ``(cx, cy, z_bottom, z_top, radius, 0, 0, 0)``;
+- ``reflectivity (P,)`` in [0, 1];
+- ``owner (P,)`` int32: index of the labelled object the primitive belongs to, or -1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import List
+
+import numpy as np
+
+BOX = 0
+CYLINDER = 1
+
+
+@dataclass
+class Ground:
+    """Height field ``z = slope_x * x + slope_y * y + sum_k amp_k sin(kx_k x + ky_k y + phase_k) - offset``.
+
+    ``offset`` makes the height 0 at the origin (below the sensor). ``waves`` is
+    ``(K, 4)`` rows ``(amp, kx, ky, phase)``. ``roughness`` is the per-point
+    height noise (1 sigma) applied to ground returns, ``reflectivity`` the asphalt's.
+    """
+
+    slope_x: float = 0.0
+    slope_y: float = 0.0
+    waves: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    roughness: float = 0.0
+    reflectivity: float = 0.25
+
+    @property
+    def offset(self) -> float:
+        return float(np.sum(self.waves[:, 0] * np.sin(self.waves[:, 3]))) if len(self.waves) else 0.0
+
+    def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Ground height at ``(x, y)`` (any matching shapes)."""
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        z = self.slope_x * x + self.slope_y * y - self.offset
+        for amp, kx, ky, ph in self.waves:
+            z = z + amp * np.sin(kx * x + ky * y + ph)
+        return z
+
+    def packed(self) -> np.ndarray:
+        """``(3 + 4K,)`` array for the ray caster: slope_x, slope_y, offset, then the waves."""
+        return np.concatenate([[self.slope_x, self.slope_y, self.offset], self.waves.ravel()]).astype(np.float64)
+
+
+class PrimitiveBuilder:
+    """Collects primitives, then freezes them into arrays (:meth:`build`)."""
+
+    def __init__(self) -> None:
+        self._kind: List[int] = []
+        self._params: List[List[float]] = []
+        self._refl: List[float] = []
+        self._owner: List[int] = []
+
+    def add_box(self, cx: float, cy: float, cz: float, hx: float, hy: float, hz: float, yaw: float,
+                reflectivity: float, owner: int = -1) -> None:
+        self._kind.append(BOX)
+        self._params.append([cx, cy, cz, hx, hy, hz, float(np.cos(yaw)), float(np.sin(yaw))])
+        self._refl.append(reflectivity)
+        self._owner.append(owner)
+
+    def add_cylinder(self, cx: float, cy: float, z0: float, z1: float, radius: float, reflectivity: float,
+                     owner: int = -1) -> None:
+        self._kind.append(CYLINDER)
+        self._params.append([cx, cy, z0, z1, radius, 0.0, 0.0, 0.0])
+        self._refl.append(reflectivity)
+        self._owner.append(owner)
+
+    def add_parts(self, parts: np.ndarray, x: float, y: float, z_bottom: float, yaw: float,
+                  reflectivity: float, owner: int) -> None:
+        """Place object parts ``(K, 7)`` (see :mod:`cornerpoint3d.sim.shapes`) at a pose."""
+        c, s = np.cos(yaw), np.sin(yaw)
+        for px, py, pz, hx, hy, hz, rscale in parts:
+            self.add_box(x + px * c - py * s, y + px * s + py * c, z_bottom + pz, hx, hy, hz, yaw,
+                         float(np.clip(reflectivity * rscale, 0.0, 1.0)), owner)
+
+    def build(self) -> "Primitives":
+        n = len(self._kind)
+        return Primitives(
+            kind=np.array(self._kind, dtype=np.int8).reshape(n),
+            params=np.array(self._params, dtype=np.float64).reshape(n, 8),
+            reflectivity=np.array(self._refl, dtype=np.float64).reshape(n),
+            owner=np.array(self._owner, dtype=np.int32).reshape(n),
+        )
+
+
+@dataclass
+class Primitives:
+    kind: np.ndarray
+    params: np.ndarray
+    reflectivity: np.ndarray
+    owner: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.kind)
+
+    def bev_circles(self) -> np.ndarray:
+        """Bounding circles ``(P, 3)`` = (cx, cy, radius) in BEV, for the azimuth prefilter."""
+        p = self.params
+        r = np.where(self.kind == BOX, np.hypot(p[:, 3], p[:, 4]), p[:, 4])
+        return np.column_stack([p[:, 0], p[:, 1], r])
+
+    def select(self, mask: np.ndarray) -> "Primitives":
+        return Primitives(self.kind[mask], self.params[mask], self.reflectivity[mask], self.owner[mask])
+
+
+@dataclass
+class Scene:
+    """One frame's world.
+
+    Attributes:
+        primitives: everything the rays can hit except the ground.
+        ground: the ground height field.
+        boxes: ``(M, 7)`` tight label boxes of the objects, world frame.
+        names: ``(M,)`` class names.
+    """
+
+    primitives: Primitives
+    ground: Ground
+    boxes: np.ndarray
+    names: np.ndarray
