@@ -139,3 +139,26 @@ class CheckpointDirectory:
                 return candidate
         files = self.existing()
         return files[-1] if files else None
+
+
+def export_model_checkpoint(src: PathLike, dst: PathLike, note: Optional[Dict[str, Any]] = None) -> Path:
+    """Write a release checkpoint: the model weights, the config and provenance only.
+
+    Drops the optimiser, schedule, AMP scaler, RNG and data-order state, which only
+    a resumed training run needs, so a shipped model stays small. The result is
+    still a checkpoint that :func:`load_checkpoint` (and so ``test``/``predict``/
+    ``viz``) reads. ``note`` (plain data) is stored under ``release``.
+    """
+    ckpt = load_checkpoint(src)
+    release = {
+        "format": CHECKPOINT_FORMAT,
+        "version": CHECKPOINT_VERSION,
+        "model": {k: v.detach().clone() for k, v in ckpt["model"].items()},
+        "config": ckpt["config"],
+        "iteration": ckpt["iteration"],
+        "epoch": ckpt.get("epoch", 0),
+        "release": dict(note or {}, source=str(Path(src).name)),
+    }
+    dst = Path(dst)
+    atomic_save_with(dst, lambda f: torch.save(release, f))
+    return dst

@@ -42,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto")
     parser.add_argument("--threads", type=_positive_int, default=None,
                         help="torch CPU threads per process (default: torch's choice)")
+    parser.add_argument("--export", default=None, metavar="PATH",
+                        help="when training is complete, also write a release checkpoint (weights + "
+                             "config, no optimiser state) to PATH, e.g. checkpoints/NAME.pt")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -82,4 +85,10 @@ def run(args: argparse.Namespace) -> int:
     if ctx.is_main:
         how = f"resumed from {result.resumed_from.name}, " if result.resumed_from else ""
         print(f"train: {how}{result.iterations} iterations done; checkpoint {result.final_checkpoint}")
+        if args.export:
+            from cornerpoint3d.engine.checkpoint import export_model_checkpoint
+
+            dst = export_model_checkpoint(result.final_checkpoint, args.export,
+                                          note={"config_file": str(args.config)})
+            print(f"train: release checkpoint {dst} ({dst.stat().st_size / 1e6:.1f} MB)")
     return 0

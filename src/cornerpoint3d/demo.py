@@ -1,0 +1,139 @@
+"""``cornerpoint3d demo`` (what ``make demo`` runs): the main job on the embedded default.
+
+1. **The evaluator** on the built-in example (``cornerpoint3d/examples/kitti_small``):
+   AP_BEV, AP_3D, AP_CS-BEV and AP_CS-ABS of two result sets, and the G_cs
+   proportion-difference plot between them. Needs no torch.
+2. **Cross-domain W->K** (when the shipped checkpoints are there): generate (or
+   reuse) a simulated KITTI-like target set, run the shipped CenterPoint and
+   CornerPoint3D (trained on the simulated Waymo-like domain) on it, print the
+   paper's Table-2 rows (Car, Moderate, R40) and write BEV pictures with the
+   centre / nearest-corner heatmaps of a few frames.
+
+Everything goes under ``--out`` (default ``demo_out/``); a rerun reuses the
+generated target set.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Dict, List
+
+from cornerpoint3d.errors import InputError
+
+EXAMPLE = Path(__file__).parent / "examples" / "kitti_small"
+#: shipped checkpoints (relative to the repository root / current directory)
+CHECKPOINTS = {
+    "CenterPoint": "checkpoints/centerpoint_sim-waymo.pt",
+    "CornerPoint3D": "checkpoints/cornerpoint3d_sim-waymo.pt",
+}
+TABLE_METRICS = (("bev", "AP_BEV"), ("3d", "AP_3D"), ("cs_bev", "AP_CS-BEV"), ("cs_abs", "AP_CS-ABS"))
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", default="demo_out", help="output folder (default demo_out/)")
+    parser.add_argument("--target-frames", type=int, default=300,
+                        help="frames of the simulated KITTI-like target set (default 300)")
+    parser.add_argument("--seed", type=int, default=2026, help="seed of the target set (not a training seed)")
+    parser.add_argument("--pictures", type=int, default=3, help="frames to draw (default 3)")
+    parser.add_argument("--skip-models", action="store_true", help="only the evaluator part")
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    _evaluator_part(out)
+    ckpts = {name: Path(p) for name, p in CHECKPOINTS.items()}
+    missing = [str(p) for p in ckpts.values() if not p.is_file()]
+    if args.skip_models:
+        pass
+    elif missing:
+        print(f"\n[2/2] cross-domain part skipped: no shipped checkpoint at {', '.join(missing)} "
+              "(train them with the commands in the README)")
+    else:
+        _cross_domain_part(out, ckpts, args.target_frames, args.seed, args.pictures)
+    print(f"\ndemo done in {time.perf_counter() - t0:.0f} s; outputs in {out}/")
+    return 0
+
+
+def _evaluator_part(out: Path) -> None:
+    from cornerpoint3d.metrics.config import EvalConfig
+    from cornerpoint3d.metrics.evaluate import evaluate_kitti
+    from cornerpoint3d.metrics.report import format_table
+    from cornerpoint3d.io_utils import atomic_write_json
+
+    print("[1/2] the evaluator on the built-in example (KITTI protocol, Car, G_cs by the paper's equation)")
+    cfg = EvalConfig(protocol="kitti", classes=("Car",))
+    for name in ("pred_a", "pred_b"):
+        result = evaluate_kitti(EXAMPLE / "label_2", EXAMPLE / name, cfg, EXAMPLE / "val.txt")
+        print(f"\nresult set {name}:")
+        print(format_table(result))
+        atomic_write_json(out / f"example_{name}_metrics.json", result.to_json())
+    _gcs_comparison(out)
+
+
+def _gcs_comparison(out: Path) -> None:
+    from cornerpoint3d.metrics import cli as eval_cli
+
+    png = out / "example_gcs_difference.png"
+    parser = argparse.ArgumentParser()
+    eval_cli.add_arguments(parser)
+    args = parser.parse_args(["compare", str(EXAMPLE / "pred_a"), str(EXAMPLE / "pred_b"),
+                              "--gt", str(EXAMPLE / "label_2"), "--split", str(EXAMPLE / "val.txt"),
+                              "--out", str(png), "--json", str(out / "example_gcs_difference.json")])
+    eval_cli.run(args)
+
+
+def _target_set(out: Path, frames: int, seed: int) -> Path:
+    """A simulated KITTI-like target set: all frames in the val split."""
+    from cornerpoint3d.sim.generate import generate
+
+    target = out / "sim-kitti"
+    print(f"\n[2/2] cross-domain W->K: target = simulated KITTI-like set ({frames} frames, seed {seed}) in {target}")
+    generate("kitti", target, frames, seed, 1.0, workers=2, progress=True)
+    return target
+
+
+def _cross_domain_part(out: Path, ckpts: Dict[str, Path], frames: int, seed: int, pictures: int) -> None:
+    import torch
+
+    from cornerpoint3d.engine.distributed import resolve_device
+    from cornerpoint3d.engine.inference import load_trained_model
+    from cornerpoint3d.engine.target_eval import TargetRun, evaluate_on_target
+
+    target = _target_set(out, frames, seed)
+    device = resolve_device("auto")
+    rows: List[tuple] = []
+    for name, ckpt in ckpts.items():
+        t = time.perf_counter()
+        model, cfg = load_trained_model(ckpt, device)
+        run_dir = out / f"w2k_{ckpt.stem}"
+        summary = evaluate_on_target(model, cfg, TargetRun(data_root=str(target), split="val",
+                                                           batch_size=2, num_workers=1), run_dir, device)
+        result = summary["metrics"]
+        ap = [result.ap["Car"][m]["R40"]["moderate"] for m, _ in TABLE_METRICS]
+        rows.append((name, *ap))
+        print(f"  {name}: {summary['frames']} frames in {time.perf_counter() - t:.0f} s -> {run_dir}")
+        _pictures(ckpt, target, out / f"pictures_{ckpt.stem}", pictures)
+        del model
+        torch.set_num_threads(torch.get_num_threads())
+    print("\nWaymo -> KITTI (simulated), Car, Moderate, R40, G_cs by the paper's equation, alpha 1")
+    header = f"{'model':<16}" + "".join(f"{label:>11}" for _, label in TABLE_METRICS)
+    print(header)
+    print("-" * len(header))
+    for name, *ap in rows:
+        print(f"{name:<16}" + "".join(f"{v:>11.2f}" for v in ap))
+
+
+def _pictures(ckpt: Path, target: Path, out: Path, count: int) -> None:
+    from cornerpoint3d.viz import cli as viz_cli
+
+    ids = sorted(p.stem for p in (target / "training" / "velodyne").glob("*.bin"))[:count]
+    if not ids:
+        raise InputError("target set has no frames", target)
+    parser = argparse.ArgumentParser()
+    viz_cli.add_arguments(parser)
+    viz_cli.run(parser.parse_args(["--data", str(target), "--frames", ",".join(ids), "--ckpt", str(ckpt),
+                                   "--heatmap", "--out", str(out)]))
