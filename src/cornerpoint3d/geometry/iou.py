@@ -28,13 +28,14 @@ nested boxes give the smaller area (up to rounding, ~1e-12 relative).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from cornerpoint3d.geometry.kernel_cache import kernel
 
 _MAX_VERTS = 16  # a clipped quad has at most 8 vertices; room to spare
 
 
-@numba.njit(cache=True, inline="always")
+@kernel
 def _corners(x: float, y: float, l: float, w: float, ang: float, out: np.ndarray) -> None:
     """Fill ``out`` (4, 2) with the counter-clockwise corners (LiDAR formula, angle ``ang``)."""
     c = np.cos(ang)
@@ -51,7 +52,7 @@ def _corners(x: float, y: float, l: float, w: float, ang: float, out: np.ndarray
         out[k, 1] = y + a * s + b * c
 
 
-@numba.njit(cache=True)
+@kernel
 def convex_intersection_area(p: np.ndarray, q: np.ndarray) -> float:
     """Area of the intersection of two convex counter-clockwise polygons ``p`` (n,2), ``q`` (m,2).
 
@@ -111,7 +112,7 @@ def convex_intersection_area(p: np.ndarray, q: np.ndarray) -> float:
     return max(0.5 * area2, 0.0)
 
 
-@numba.njit(cache=True)
+@kernel
 def rect_intersection_area(x1: float, y1: float, l1: float, w1: float, a1: float,
                            x2: float, y2: float, l2: float, w2: float, a2: float,
                            ca: np.ndarray, cb: np.ndarray) -> float:
@@ -130,7 +131,7 @@ def rect_intersection_area(x1: float, y1: float, l1: float, w1: float, a1: float
     return convex_intersection_area(ca, cb)
 
 
-@numba.njit(cache=True)
+@kernel
 def _pairwise_area(a: np.ndarray, b: np.ndarray, sign: float) -> np.ndarray:
     n = a.shape[0]
     m = b.shape[0]

@@ -1,4 +1,29 @@
 """Closer-surface similarities, the KITTI and overall AP protocols, reports and G_cs analysis.
 
 Pure numpy/numba over plain data: nothing here imports torch.
+
+Modules (one concept each):
+
+- ``config``: :class:`EvalConfig` (protocol, classes, metrics, G_cs definition,
+  alpha, match thresholds, the released code's CS gate).
+- ``frameset``: a whole set as flat arrays (:class:`FrameSet`, :class:`FlatObjects`).
+- ``loading``: label/result directories and split files -> frames (strict, batched).
+- ``similarity``: per-pair BEV IoU, 3D IoU, DontCare overlaps and G_cs (numba).
+- ``protocols``: which GT/detections count: KITTI difficulties, the overall protocol
+  and its range bands.
+- ``matching``: the devkit's greedy matching, score thresholds and 41-point precision
+  (numba), R11 / R40.
+- ``evaluate``: the typed API, ``evaluate_frames`` (in memory) and ``evaluate_kitti``
+  (directories) -> :class:`EvalResult` (``to_json()``).
+- ``report``: text table and Markdown.
+- ``gcs_analysis``: G_cs of matched pairs and the paper's proportion difference.
+- ``synthetic``: random KITTI-like sets for tests, the example and benchmarks.
+- ``cli``: ``cornerpoint3d eval`` and ``cornerpoint3d eval compare``.
+
+Typical use::
+
+    from cornerpoint3d.metrics.config import EvalConfig
+    from cornerpoint3d.metrics.evaluate import evaluate_kitti
+    result = evaluate_kitti("label_2", "results", EvalConfig(cs_definition="paper"), split="val.txt")
+    result.ap["Car"]["cs_abs"]["R40"]["moderate"]
 """

@@ -1,0 +1,225 @@
+"""``cornerpoint3d eval``: AP_BEV, AP_3D, AP_CS-BEV, AP_CS-ABS of KITTI-format results; G_cs comparison.
+
+Two forms::
+
+    cornerpoint3d eval --gt LABEL_DIR --pred RESULT_DIR [--split FILE] [--protocol kitti|overall]
+                       [--classes Car,...] [--metrics bev,3d,cs_bev,cs_abs]
+                       [--cs-definition paper|released] [--alpha A] [--threshold [CLASS:]METRIC=V ...]
+                       [--json OUT] [--markdown OUT]
+    cornerpoint3d eval compare A B --gt LABEL_DIR [--split FILE] [--out PNG] [--hist PNG] [--json OUT]
+
+``compare`` draws the paper's G_cs proportion difference ``P_B - P_A`` of two
+result directories. Nothing here imports torch.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import List, Optional, Tuple
+
+
+_METRICS = ("bev", "3d", "cs_bev", "cs_abs")
+
+
+def _csv(text: str) -> List[str]:
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError("expected a comma-separated list")
+    return items
+
+
+def _metrics(text: str) -> List[str]:
+    items = _csv(text)
+    bad = [m for m in items if m not in _METRICS]
+    if bad:
+        raise argparse.ArgumentTypeError(f"unknown metric(s) {', '.join(bad)}; choose from {', '.join(_METRICS)}")
+    return items
+
+
+def _non_negative(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (v >= 0.0) or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
+    return v
+
+
+def _threshold(text: str) -> Tuple[str, Optional[str], float]:
+    """``METRIC=V``, ``CLASS:METRIC=V`` or ``METRIC:CLASS=V``."""
+    key, sep, value = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"expected [CLASS:]METRIC=VALUE, got {text!r}")
+    first, _, second = key.partition(":")
+    if first in _METRICS:
+        metric, cls = first, second
+    elif second in _METRICS:
+        metric, cls = second, first
+    else:
+        raise argparse.ArgumentTypeError(f"no metric in {key!r}; choose from {', '.join(_METRICS)}")
+    if ":" in key and not cls:
+        raise argparse.ArgumentTypeError(f"empty class name in {key!r}")
+    return metric, (cls or None), _non_negative(value)
+
+
+def _gate(text: str):
+    if text in ("auto", "none"):
+        return None if text == "none" else "auto"
+    return _non_negative(text)
+
+
+def _interval(text: str) -> Tuple[float, float]:
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected LO,HI, got {text!r}")
+    lo, hi = _non_negative(parts[0]), _non_negative(parts[1])
+    if hi <= lo:
+        raise argparse.ArgumentTypeError(f"need HI > LO, got {text!r}")
+    return lo, hi
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.description = __doc__
+    parser.add_argument("action", nargs="?", choices=["compare"],
+                        help="'compare A B': G_cs proportion difference of two result dirs (omit to evaluate)")
+    parser.add_argument("runs", nargs="*", metavar="RESULT_DIR", help="(compare) result directories A and B")
+    parser.add_argument("--gt", required=True, metavar="LABEL_DIR", help="KITTI label directory (label_2)")
+    parser.add_argument("--pred", metavar="RESULT_DIR", help="KITTI result directory (16 columns, score last)")
+    parser.add_argument("--split", metavar="FILE", help="frame ids, one per line (default: every GT file)")
+    parser.add_argument("--protocol", choices=["kitti", "overall"], default="kitti",
+                        help="kitti: easy/moderate/hard; overall: no difficulty, range bands (default kitti)")
+    parser.add_argument("--classes", type=_csv, default=None,
+                        help="comma-separated classes (default Car,Pedestrian,Cyclist; compare: Car)")
+    parser.add_argument("--metrics", type=_metrics, default=list(_METRICS),
+                        help="comma-separated metrics from bev,3d,cs_bev,cs_abs (default all)")
+    parser.add_argument("--cs-definition", choices=["paper", "released"], default="paper",
+                        help="G_cs: the paper's equation (default) or the authors' released code")
+    parser.add_argument("--alpha", type=_non_negative, default=1.0, help="CS penalty ratio alpha (default 1)")
+    parser.add_argument("--threshold", type=_threshold, action="append", default=[], metavar="[CLASS:]METRIC=V",
+                        help="override a match threshold, e.g. cs_abs=0.6 or Car:bev=0.5 (repeatable)")
+    parser.add_argument("--cs-gate-3d-iou", type=_gate, default="auto", metavar="auto|none|V",
+                        help="extra CS match gate on 3D IoU (auto: 0.5 for released, none for paper)")
+    parser.add_argument("--json", metavar="OUT", help="write the results as JSON")
+    parser.add_argument("--markdown", metavar="OUT", help="(evaluate) write the results as Markdown")
+    parser.add_argument("--out", metavar="PNG", help="(compare) write the proportion-difference plot")
+    parser.add_argument("--hist", metavar="PNG", help="(compare) write the G_cs histograms of A and B")
+    parser.add_argument("--bins", type=_positive_int, default=20, help="(compare) sub-intervals (default 20)")
+    parser.add_argument("--interval", type=_interval, default=(0.0, 2.0), metavar="LO,HI",
+                        help="(compare) G_cs interval in metres (default 0,2)")
+    parser.add_argument("--iou-gate", type=_non_negative, default=0.5,
+                        help="(compare) BEV IoU a GT's best detection must exceed (default 0.5)")
+    parser.add_argument("--min-score", type=float, default=0.0, help="(compare) ignore detections below it")
+    parser.add_argument("--normalize", choices=["interval", "all"], default="interval",
+                        help="(compare) proportions of the pairs inside the interval (default) or of all")
+    parser.set_defaults(_eval_parser=parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    parser: argparse.ArgumentParser = args._eval_parser
+    if args.action == "compare":
+        if len(args.runs) != 2:
+            parser.error("compare needs exactly two result directories: compare A B")
+        if args.pred:
+            parser.error("compare takes the result directories as A B, not --pred")
+        return _run_compare(args)
+    if args.runs:
+        parser.error(f"unexpected argument(s): {' '.join(args.runs)}")
+    if not args.pred:
+        parser.error("--pred RESULT_DIR is required")
+    return _run_eval(args)
+
+
+def _run_eval(args: argparse.Namespace) -> int:
+    from cornerpoint3d.io_utils import atomic_write_json, atomic_write_text
+    from cornerpoint3d.metrics.config import DEFAULT_CLASSES, EvalConfig, MatchThresholds
+    from cornerpoint3d.metrics.evaluate import evaluate_kitti
+    from cornerpoint3d.metrics.report import format_markdown, format_table
+
+    thresholds = MatchThresholds()
+    for metric, cls, value in args.threshold:
+        thresholds.set(metric, value, cls)
+    config = EvalConfig(protocol=args.protocol, classes=tuple(args.classes or DEFAULT_CLASSES),
+                        metrics=tuple(dict.fromkeys(args.metrics)), cs_definition=args.cs_definition,
+                        alpha=args.alpha, thresholds=thresholds, cs_gate_3d_iou=args.cs_gate_3d_iou)
+    result = evaluate_kitti(args.gt, args.pred, config, split=args.split)
+    print(format_table(result), end="")
+    if args.json:
+        atomic_write_json(args.json, result.to_json())
+    if args.markdown:
+        atomic_write_text(args.markdown, format_markdown(result))
+    return 0
+
+
+def _run_compare(args: argparse.Namespace) -> int:
+    from cornerpoint3d.io_utils import atomic_write_json
+    from cornerpoint3d.metrics.frameset import FrameSet
+    from cornerpoint3d.metrics.gcs_analysis import matched_gaps, proportion_difference
+    from cornerpoint3d.metrics.loading import load_frames
+
+    classes = args.classes or ["Car"]
+    run_a, run_b = args.runs
+    ids, gts, dets_a = load_frames(args.gt, run_a, args.split)
+    _, _, dets_b = load_frames(args.gt, run_b, args.split)
+    frames_a = FrameSet.from_objects(ids, gts, dets_a)
+    frames_b = FrameSet(ids, frames_a.gt, FrameSet.from_objects(ids, gts, dets_b).det)
+    report = {"cs_definition": args.cs_definition, "iou_gate": args.iou_gate, "min_score": args.min_score,
+              "interval": list(args.interval), "bins": args.bins, "a": str(run_a), "b": str(run_b),
+              "classes": {}}
+    first = None
+    gaps_first = None
+    for cls in classes:
+        ga = matched_gaps(frames_a, cls, args.cs_definition, args.iou_gate, args.min_score)
+        gb = matched_gaps(frames_b, cls, args.cs_definition, args.iou_gate, args.min_score)
+        pd = proportion_difference(ga.gap, gb.gap, args.bins, args.interval, args.normalize)
+        first = first or (cls, pd)
+        gaps_first = gaps_first or (ga.gap, gb.gap)
+        report["classes"][cls] = {
+            "num_gt": ga.num_gt,
+            "a": _summary(ga.gap), "b": _summary(gb.gap),
+            "proportion_difference": pd.to_json(),
+        }
+        print(f"{cls}: {ga.num_gt} GT; matched pairs (BEV IoU > {args.iou_gate:g}): A {len(ga.gap)}, B {len(gb.gap)}")
+        print(f"  G_cs ({args.cs_definition}) median: A {report['classes'][cls]['a']['median']}, "
+              f"B {report['classes'][cls]['b']['median']}")
+        print(f"  {'bin (m)':<14}{'P_A %':>8}{'P_B %':>8}{'B-A %':>8}")
+        for i in range(len(pd.diff)):
+            print(f"  {pd.edges[i]:5.2f}-{pd.edges[i + 1]:<8.2f}{pd.p_a[i] * 100:8.2f}{pd.p_b[i] * 100:8.2f}"
+                  f"{pd.diff[i] * 100:8.2f}")
+    if args.out and first is not None:
+        from cornerpoint3d.viz.gcs_plots import plot_proportion_difference
+
+        cls, pd = first
+        plot_proportion_difference(pd, args.out, label_a=str(run_a), label_b=str(run_b),
+                                   title=f"{cls}: P_B - P_A of G_cs ({args.cs_definition}); "
+                                         f"A = {Path(run_a).name}, B = {Path(run_b).name}")
+    if args.hist and gaps_first is not None:
+        from cornerpoint3d.viz.gcs_plots import plot_gap_histograms
+
+        plot_gap_histograms(list(gaps_first), [f"A {run_a}", f"B {run_b}"], args.hist, args.bins, args.interval)
+    if args.json:
+        atomic_write_json(args.json, report)
+    return 0
+
+
+def _summary(gaps) -> dict:
+    """Count, mean and quantiles (10/25/50/75/90 %) of matched-pair gaps, metres."""
+    import numpy as np
+
+    if len(gaps) == 0:
+        return {"n": 0, "mean": None, "median": None, "quantiles": None}
+    q = np.quantile(gaps, [0.1, 0.25, 0.5, 0.75, 0.9])
+    return {"n": int(len(gaps)), "mean": round(float(np.mean(gaps)), 4), "median": round(float(q[2]), 4),
+            "quantiles": {k: round(float(v), 4) for k, v in zip(("p10", "p25", "p50", "p75", "p90"), q)}}

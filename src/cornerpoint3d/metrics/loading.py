@@ -1,0 +1,206 @@
+"""Reading an evaluation set from disk: a label directory, a result directory, an optional split."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import List, Optional, Tuple, Union
+
+import numpy as np
+
+from cornerpoint3d.data.formats.kitti import KittiObjects, parse_kitti_lines, read_kitti_file
+from cornerpoint3d.errors import InputError
+from cornerpoint3d.metrics.frameset import FlatObjects, FrameSet
+
+PathLike = Union[str, Path]
+
+
+def read_split(path: PathLike) -> List[Tuple[str, int]]:
+    """Frame ids of a split file with their 1-based line numbers (blank lines skipped)."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        raise InputError("split file not found", path) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"cannot read split file: {e}", path) from None
+    out = []
+    for i, line in enumerate(lines, 1):
+        s = line.strip()
+        if not s:
+            continue
+        if len(s.split()) != 1 or "/" in s or "\\" in s or s.startswith("."):
+            raise InputError(f"expected one frame id per line, got {s!r}", path, i)
+        out.append((s, i))
+    if not out:
+        raise InputError("split file lists no frame", path)
+    return out
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def read_objects(path: PathLike, require_score: bool) -> KittiObjects:
+    """Read a label/result file like ``read_kitti_file``, with a vectorised fast path.
+
+    Well-formed files are converted in one numpy call; anything unusual (a column
+    count that differs between lines or is wrong, a non-number, NaN/inf, a
+    non-positive size, an inverted 2D box, a numeric class name) falls back to the
+    strict line-by-line parser, which raises the :class:`InputError` naming file
+    and line. The result is identical either way.
+    """
+    path = Path(path)
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except (OSError, UnicodeDecodeError):
+        return read_kitti_file(path, require_score)  # the strict reader words the error
+    lines = text.splitlines()
+    rows = [ln.split() for ln in lines]
+    rows = [r for r in rows if r]
+    if not rows:
+        return KittiObjects.empty(with_score=require_score)
+    n_cols = len(rows[0])
+    if any(len(r) != n_cols for r in rows) or n_cols not in ((16,) if require_score else (15, 16)):
+        return parse_kitti_lines(lines, path, require_score)
+    names = [r[0] for r in rows]
+    try:
+        arr = np.array([r[1:] for r in rows], dtype=np.float64)
+    except ValueError:
+        return parse_kitti_lines(lines, path, require_score)
+    real = np.array([nm != "DontCare" for nm in names])
+    sizes_ok = np.all(arr[real, 7:10] > 0.0)
+    boxes_ok = np.all(arr[real, 5] >= arr[real, 3]) and np.all(arr[real, 6] >= arr[real, 4])
+    if not (np.isfinite(arr).all() and sizes_ok and boxes_ok) or any(_is_number(nm) for nm in names):
+        return parse_kitti_lines(lines, path, require_score)
+    with_score = n_cols == 16
+    return KittiObjects(
+        name=np.array(names, dtype=object),
+        truncated=arr[:, 0].copy(), occluded=arr[:, 1].astype(np.int64), alpha=arr[:, 2].copy(),
+        bbox=arr[:, 3:7].copy(), dimensions=arr[:, 7:10].copy(), location=arr[:, 10:13].copy(),
+        rotation_y=arr[:, 13].copy(), score=arr[:, 14].copy() if with_score else None,
+    )
+
+
+def result_directory(pred_dir: PathLike) -> Path:
+    """The directory holding the result files: ``pred_dir`` or, in the KITTI submission layout, ``pred_dir/data``."""
+    pred = Path(pred_dir)
+    if not pred.is_dir():
+        raise InputError("result directory not found", pred)
+    if not any(pred.glob("*.txt")) and (pred / "data").is_dir():
+        return pred / "data"
+    return pred
+
+
+def _txt_files(directory: Path) -> set:
+    """Names of the regular ``*.txt`` files in ``directory`` (one directory scan)."""
+    with os.scandir(directory) as it:
+        return {e.name for e in it if e.name.endswith(".txt") and e.is_file()}
+
+
+def _frame_paths(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike]):
+    """``(ids, gt paths, result paths or None)`` of the frames to evaluate (checks the split)."""
+    gt_root = Path(gt_dir)
+    if not gt_root.is_dir():
+        raise InputError("label directory not found", gt_root)
+    pred_root = result_directory(pred_dir)
+    gt_files = _txt_files(gt_root)
+    if split is not None:
+        entries = read_split(split)
+        for frame_id, line in entries:
+            if f"{frame_id}.txt" not in gt_files:
+                raise InputError(f"frame {frame_id} has no ground-truth file {gt_root / (frame_id + '.txt')}",
+                                 split, line)
+        ids = [f for f, _ in entries]
+    else:
+        ids = sorted(name[:-4] for name in gt_files)
+        if not ids:
+            raise InputError("label directory has no *.txt file", gt_root)
+    present = _txt_files(pred_root)
+    gt_base, pred_base = str(gt_root), str(pred_root)
+    preds = [os.path.join(pred_base, f"{i}.txt") if f"{i}.txt" in present else None for i in ids]
+    return ids, [os.path.join(gt_base, f"{i}.txt") for i in ids], preds
+
+
+class _Anomaly(Exception):
+    """Something the batched reader does not handle; the strict per-file reader takes over."""
+
+
+def _read_flat_fast(paths: List[Optional[str]], require_score: bool) -> FlatObjects:
+    names: List[str] = []
+    tokens: List[str] = []
+    scores: List[str] = []
+    counts = np.zeros(len(paths), dtype=np.int64)
+    want = (16,) if require_score else (15, 16)
+    for k, p in enumerate(paths):
+        if p is None:
+            continue
+        try:
+            with open(p, encoding="utf-8") as f:
+                text = f.read()
+        except (OSError, UnicodeDecodeError):
+            raise _Anomaly() from None
+        n = 0
+        n_cols = 0
+        for line in text.splitlines():
+            parts = line.split()
+            if not parts:
+                continue
+            if n == 0:
+                n_cols = len(parts)
+                if n_cols not in want:
+                    raise _Anomaly()
+            elif len(parts) != n_cols:
+                raise _Anomaly()
+            names.append(parts[0])
+            tokens.extend(parts[1:15])
+            scores.append(parts[15] if n_cols == 16 else "0")
+            n += 1
+        counts[k] = n
+    try:
+        columns = np.array(tokens, dtype=np.float64).reshape(-1, 14)
+        score = np.array(scores, dtype=np.float64)
+    except ValueError:
+        raise _Anomaly() from None
+    name = np.array(names, dtype=object)
+    if not (np.isfinite(columns).all() and np.isfinite(score).all()):
+        raise _Anomaly()
+    real = name != "DontCare"
+    c = columns[real]
+    if not (np.all(c[:, 7:10] > 0.0) and np.all(c[:, 5] >= c[:, 3]) and np.all(c[:, 6] >= c[:, 4])):
+        raise _Anomaly()
+    if any(_is_number(u) for u in set(names)):
+        raise _Anomaly()
+    return FlatObjects.from_columns(counts, name, columns, score)
+
+
+def _read_flat(paths: List[Optional[str]], require_score: bool) -> FlatObjects:
+    """All files in one batch (fast); on any anomaly, file by file with the strict parser."""
+    try:
+        return _read_flat_fast(paths, require_score)
+    except _Anomaly:
+        pass
+    frames = [read_objects(p, require_score) if p is not None else KittiObjects.empty(with_score=require_score)
+              for p in paths]
+    return FlatObjects.concatenate(frames)
+
+
+def load_frameset(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike] = None) -> FrameSet:
+    """The evaluation set as flat arrays (the fast route used by ``evaluate_kitti``)."""
+    ids, gt_paths, pred_paths = _frame_paths(gt_dir, pred_dir, split)
+    return FrameSet(ids, _read_flat(gt_paths, False), _read_flat(pred_paths, True))
+
+
+def load_frames(gt_dir: PathLike, pred_dir: PathLike,
+                split: Optional[PathLike] = None) -> Tuple[List[str], List[KittiObjects], List[KittiObjects]]:
+    """``(frame_ids, gt, detections)`` for every frame of ``split`` (or of ``gt_dir``)."""
+    ids, gt_paths, pred_paths = _frame_paths(gt_dir, pred_dir, split)
+    gts = [read_objects(p, require_score=False) for p in gt_paths]
+    dets = [read_objects(p, require_score=True) if p is not None else KittiObjects.empty(with_score=True)
+            for p in pred_paths]
+    return ids, gts, dets

@@ -1,0 +1,68 @@
+"""G_cs pictures: the proportion-difference bar chart of the paper and a gap histogram (matplotlib Agg)."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Sequence, Union
+
+import numpy as np
+
+from cornerpoint3d.io_utils import atomic_write_bytes
+from cornerpoint3d.metrics.gcs_analysis import ProportionDifference
+
+PathLike = Union[str, Path]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: PathLike) -> None:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def plot_proportion_difference(pd: ProportionDifference, path: PathLike, label_a: str = "A",
+                               label_b: str = "B", title: str = "") -> None:
+    """Bar chart of ``Diff_AB(i) = P_B^i - P_A^i`` over the G_cs sub-intervals, written to ``path`` (PNG)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.0, 3.4))
+    centres = 0.5 * (pd.edges[:-1] + pd.edges[1:])
+    width = np.diff(pd.edges)
+    colours = np.where(pd.diff >= 0, "#2a7ab9", "#d9534f")
+    ax.bar(centres, pd.diff * 100.0, width=width * 0.9, color=colours)
+    ax.axhline(0.0, color="black", linewidth=0.8)
+    ax.set_xlim(pd.edges[0], pd.edges[-1])
+    ax.set_xlabel("closer-surface gap $G_{cs}$ (m)")
+    ax.set_ylabel(f"$P_B - P_A$ (%)")
+    ax.set_title(title or f"B = {label_b} vs A = {label_a}  (pairs: {pd.n_b} / {pd.n_a})", fontsize=9)
+    try:
+        _save(fig, path)
+    finally:
+        plt.close(fig)
+
+
+def plot_gap_histograms(gaps: Sequence[np.ndarray], labels: Sequence[str], path: PathLike, bins: int = 20,
+                        interval=(0.0, 2.0)) -> None:
+    """Overlaid G_cs histograms (share of pairs per bin) of several runs, written to ``path`` (PNG)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.0, 3.4))
+    edges = np.linspace(interval[0], interval[1], bins + 1)
+    for g, lab in zip(gaps, labels):
+        counts, _ = np.histogram(np.asarray(g), bins=edges)
+        share = counts / max(len(g), 1) * 100.0
+        ax.step(edges[:-1], share, where="post", label=f"{lab} (n={len(g)})")
+    ax.set_xlabel("closer-surface gap $G_{cs}$ (m)")
+    ax.set_ylabel("pairs (%)")
+    ax.legend(fontsize=8)
+    try:
+        _save(fig, path)
+    finally:
+        plt.close(fig)
