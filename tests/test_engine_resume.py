@@ -2,9 +2,11 @@
 
 The training runs in child processes (this file run as a script), single
 threaded on the CPU, on the tiny model and synthetic frames of
-``test_engine_tiny``. One child is SIGKILLed mid-epoch once a checkpoint past
-iteration 6 exists; the same command is run again and must finish with model
-and optimiser tensors equal, bit for bit, to those of an uninterrupted run.
+``test_engine_tiny``. One child SIGKILLs itself in the middle of iteration 8
+(after the checkpoints at iterations 3 and 6 were written), so the kill lands at
+the same point however loaded the machine is; the same command is run again and
+must finish with model and optimiser tensors equal, bit for bit, to those of an
+uninterrupted run.
 """
 
 from __future__ import annotations
@@ -14,7 +16,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -29,9 +30,10 @@ HERE = Path(__file__).resolve().parent
 TOTAL = 12
 
 
-def _child(run_dir: Path, pause: float = 0.0, seed: int = 7) -> subprocess.Popen:
+def _child(run_dir: Path, kill_at: int = 0, seed: int = 7) -> subprocess.Popen:
+    """A training child; with ``kill_at`` > 0 it SIGKILLs itself in that forward pass (1-based)."""
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    return subprocess.Popen([sys.executable, str(Path(__file__).resolve()), str(run_dir), str(pause), str(seed)],
+    return subprocess.Popen([sys.executable, str(Path(__file__).resolve()), str(run_dir), str(kill_at), str(seed)],
                             cwd=str(HERE), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
@@ -62,18 +64,11 @@ def _assert_same_tensors(a, b, where: str) -> None:
 @pytest.mark.slow
 def test_sigkill_then_rerun_is_bit_identical_to_an_uninterrupted_run(tmp_path):
     straight, killed = tmp_path / "straight", tmp_path / "killed"
-    first = _child(killed, pause=0.25)
+    first = _child(killed, kill_at=8)
     _finish(_child(straight))
-    deadline = time.time() + 180
-    while _latest_iteration(killed) < 6:
-        assert first.poll() is None, "the run ended before it could be killed"
-        assert time.time() < deadline
-        time.sleep(0.01)
-    first.send_signal(signal.SIGKILL)
-    first.communicate()
+    first.communicate(timeout=240)
     assert first.returncode == -signal.SIGKILL
-    resumed_at = _latest_iteration(killed)
-    assert 6 <= resumed_at < TOTAL
+    assert _latest_iteration(killed) == 6
 
     _finish(_child(killed))  # the same command again
     a = load_checkpoint(CheckpointDirectory(straight / CHECKPOINT_DIR).latest())
@@ -117,8 +112,15 @@ if __name__ == "__main__":  # the child process of the SIGKILL test
     sys.path.insert(0, str(HERE))
     from test_engine_tiny import tiny_job
 
-    run_dir, pause, seed = Path(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
+    run_dir, kill_at, seed = Path(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
     job = tiny_job(iterations=TOTAL, checkpoint_every=3, seed=seed)
-    if pause > 0:
-        job.model.register_forward_pre_hook(lambda module, args: time.sleep(pause))
+    if kill_at > 0:
+        calls = [0]
+
+        def _kill_in_forward(module, args):
+            calls[0] += 1
+            if calls[0] == kill_at:  # mid-iteration: after the forward began, before the step
+                os.kill(os.getpid(), signal.SIGKILL)
+
+        job.model.register_forward_pre_hook(_kill_in_forward)
     run_training(job, run_dir, DistContext(0, 1, 0, torch.device("cpu")))
