@@ -1,10 +1,17 @@
 """Detector speed on the CPU (or a GPU): median ms per frame of predict, and of a training step.
 
-Times a model built from a CPU-scale config defined here (``cpu_scale_config``) on a
-synthetic KITTI-like frame (~120k points from a 64-beam spinning LiDAR: ground, a few cars,
-clutter), or on a real ``.bin`` frame (``--frame``). Prints medians over ``--repeats`` runs
-after ``--warmup`` runs.
+Two modes:
 
+- ``--ckpt CKPT --data DIR``: a trained checkpoint (e.g. the shipped ones) on the frames of a
+  KITTI-layout dataset, timing the whole per-frame path of ``cornerpoint3d test``: reading
+  the frame, the target's data integration, voxelization, the network, decoding and NMS.
+- otherwise: a model built from a CPU-scale config defined here (``cpu_scale_config``) on a
+  synthetic KITTI-like frame (~120k points from a 64-beam spinning LiDAR: ground, a few
+  cars, clutter), or on a real ``.bin`` frame (``--frame``); ``--train`` also times a step.
+
+Prints medians over ``--repeats`` runs after ``--warmup`` runs.
+
+    .venv/bin/python benchmarks/infer_speed.py --ckpt checkpoints/cornerpoint3d_sim-waymo.pt --data data/sim/kitti --threads 2
     .venv/bin/python benchmarks/infer_speed.py --threads 1 --variant cornerpoint3d --train
 """
 
@@ -108,8 +115,39 @@ def median_ms(fn: Callable[[], object], warmup: int, repeats: int, sync: Callabl
     return statistics.median(wall), statistics.median(cpu)
 
 
+def time_checkpoint(ckpt: str, data: str, split: str, device: torch.device, warmup: int, repeats: int) -> None:
+    """Median ms/frame of the full test path of a trained checkpoint on ``data``'s frames."""
+    from cornerpoint3d.engine.collate import collate_voxel_samples
+    from cornerpoint3d.engine.data_setup import evaluation_samples
+    from cornerpoint3d.engine.inference import load_trained_model
+
+    model, cfg = load_trained_model(ckpt, device)
+    samples, integration = evaluation_samples(cfg.data, cfg.grid, data, split, None, limit=warmup + repeats)
+    sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
+    wall, cpu, voxels, points = [], [], [], []
+    for i in range(len(samples)):
+        sync()
+        t, c = time.perf_counter(), time.process_time()
+        item = samples[i]  # read + integration + voxelize
+        model.predict(collate_voxel_samples([item]).batch.to(device))
+        sync()
+        if i >= warmup:
+            wall.append((time.perf_counter() - t) * 1000)
+            cpu.append((time.process_time() - c) * 1000)
+            voxels.append(len(item.voxels))
+            points.append(len(item.sample.points))
+    print(f"{ckpt}: {cfg.model.name} on {data} ({split}), device={device} threads={torch.get_num_threads()} "
+          f"z_shift={integration.z_shift} grid={cfg.grid.grid_size}")
+    print(f"  points/frame (after integration) {statistics.median(points):.0f}, voxels {statistics.median(voxels):.0f}")
+    print(f"  full path: {statistics.median(wall):.1f} ms/frame wall, {statistics.median(cpu):.1f} ms CPU "
+          f"(medians of {len(wall)} frames)")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--ckpt", help="time this trained checkpoint on --data's frames (full test path)")
+    p.add_argument("--data", help="KITTI-layout dataset for --ckpt (e.g. data/sim/kitti)")
+    p.add_argument("--split", default="val", help="split of --data (default val)")
     p.add_argument("--variant", choices=["centerpoint", "cornerpoint3d"], default="cornerpoint3d")
     p.add_argument("--voxel", type=float, default=0.2, help="voxel edge in metres (CPU scale: 0.2)")
     p.add_argument("--frame", help="a KITTI-layout .bin frame instead of the synthetic one")
@@ -118,9 +156,14 @@ def main(argv=None) -> int:
     p.add_argument("--batch-size", type=int, default=1, help="frames per training step")
     p.add_argument("--train", action="store_true", help="also time a forward+backward+step")
     p.add_argument("--warmup", type=int, default=2)
-    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--repeats", type=int, default=5, help="timed runs (frames with --ckpt; default 5)")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
+    if args.ckpt:
+        if not args.data:
+            p.error("--ckpt needs --data")
+        time_checkpoint(args.ckpt, args.data, args.split, torch.device(args.device), args.warmup, args.repeats)
+        return 0
     rng = np.random.default_rng(0)
     points, boxes = synthetic_kitti_frame(rng)
     if args.frame:

@@ -23,20 +23,21 @@ from typing import Dict, List
 from cornerpoint3d.errors import InputError
 
 EXAMPLE = Path(__file__).parent / "examples" / "kitti_small"
-#: shipped checkpoints (relative to the repository root / current directory)
+#: shipped checkpoints, file names inside ``--checkpoints`` (default ``checkpoints/``)
 CHECKPOINTS = {
-    "CenterPoint": "checkpoints/centerpoint_sim-waymo.pt",
-    "CornerPoint3D": "checkpoints/cornerpoint3d_sim-waymo.pt",
+    "CenterPoint": "centerpoint_sim-waymo.pt",
+    "CornerPoint3D": "cornerpoint3d_sim-waymo.pt",
 }
 TABLE_METRICS = (("bev", "AP_BEV"), ("3d", "AP_3D"), ("cs_bev", "AP_CS-BEV"), ("cs_abs", "AP_CS-ABS"))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="demo_out", help="output folder (default demo_out/)")
-    parser.add_argument("--target-frames", type=int, default=300,
-                        help="frames of the simulated KITTI-like target set (default 300)")
+    parser.add_argument("--target-frames", type=int, default=200,
+                        help="frames of the simulated KITTI-like target set (default 200)")
     parser.add_argument("--seed", type=int, default=2026, help="seed of the target set (not a training seed)")
     parser.add_argument("--pictures", type=int, default=3, help="frames to draw (default 3)")
+    parser.add_argument("--checkpoints", default="checkpoints", help="folder of the shipped checkpoints")
     parser.add_argument("--skip-models", action="store_true", help="only the evaluator part")
 
 
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     _evaluator_part(out)
-    ckpts = {name: Path(p) for name, p in CHECKPOINTS.items()}
+    ckpts = {name: Path(args.checkpoints) / p for name, p in CHECKPOINTS.items()}
     missing = [str(p) for p in ckpts.values() if not p.is_file()]
     if args.skip_models:
         pass

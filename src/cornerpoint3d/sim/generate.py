@@ -167,8 +167,8 @@ def generate(domain: Union[str, Path, DomainConfig], out: Union[str, Path], fram
         raise InputError(f"--frames must be >= 1, got {frames}")
     if seed < 0:
         raise InputError(f"--seed must be >= 0, got {seed}")
-    if not 0.0 <= val_fraction < 1.0:
-        raise InputError(f"--val-fraction must lie in [0, 1), got {val_fraction}")
+    if not 0.0 <= val_fraction <= 1.0:  # 1.0: a target-only set, every frame in val
+        raise InputError(f"--val-fraction must lie in [0, 1], got {val_fraction}")
     if workers < 1:
         raise InputError(f"--workers must be >= 1, got {workers}")
     out = Path(out)
