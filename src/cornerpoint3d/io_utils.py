@@ -58,3 +58,16 @@ def atomic_save_with(path: PathLike, writer: Callable[[IO[bytes]], None]) -> Non
     """Write ``path`` atomically through ``writer(file_object)`` (e.g. ``torch.save``)."""
     with atomic_open(path, "wb") as f:
         writer(f)
+
+
+def read_text_file(path: PathLike, what: str = "file") -> str:
+    """The text of ``path``; a missing or unreadable file is an :class:`~cornerpoint3d.errors.InputError`
+    naming it as ``what`` (``"calib file"``, ``"split file"``, ...)."""
+    from cornerpoint3d.errors import InputError
+
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{what} not found", path) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"cannot read {what}: {e}", path) from None

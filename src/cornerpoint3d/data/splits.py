@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import List, Sequence, Union
+from typing import Dict, List, Sequence, Tuple, Union
 
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.io_utils import read_text_file
 
 PathLike = Union[str, Path]
 
@@ -21,17 +22,16 @@ def check_frame_id(frame_id: str, path: PathLike, line: int | None = None) -> st
     return frame_id
 
 
-def read_frame_list(path: PathLike) -> List[str]:
-    """Read a split file: one frame id per line (blank lines ignored, duplicates refused)."""
-    path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except FileNotFoundError:
-        raise InputError("split file not found", path) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"cannot read split file: {e}", path) from None
-    ids: List[str] = []
-    seen = {}
+def read_frame_list_with_lines(path: PathLike) -> List[Tuple[str, int]]:
+    """Read a split file: ``(frame id, 1-based line)`` per listed frame.
+
+    One frame id per line; blank lines are ignored; a malformed id or a frame
+    listed twice is an :class:`InputError` naming the line (a duplicate would
+    count the frame twice in any metric).
+    """
+    lines = read_text_file(path, "split file").splitlines()
+    entries: List[Tuple[str, int]] = []
+    seen: Dict[str, int] = {}
     for i, raw in enumerate(lines, 1):
         text = raw.strip()
         if not text:
@@ -40,8 +40,13 @@ def read_frame_list(path: PathLike) -> List[str]:
         if text in seen:
             raise InputError(f"frame {text!r} listed twice (first on line {seen[text]})", path, i)
         seen[text] = i
-        ids.append(text)
-    return ids
+        entries.append((text, i))
+    return entries
+
+
+def read_frame_list(path: PathLike) -> List[str]:
+    """The frame ids of a split file (see :func:`read_frame_list_with_lines`)."""
+    return [frame_id for frame_id, _ in read_frame_list_with_lines(path)]
 
 
 def frames_on_disk(directory: PathLike, suffix: str) -> List[str]:

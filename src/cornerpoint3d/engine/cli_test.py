@@ -16,15 +16,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from cornerpoint3d.cli_types import positive_int
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
+
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,9 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="output folder (predictions/, metrics.json)")
     parser.add_argument("--domain", choices=["kitti", "nuscenes", "waymo"], default=None,
                         help="real-data preset when DATA_DIR has no domain.json")
-    parser.add_argument("--limit", type=_positive_int, default=None, help="only the first N frames")
+    parser.add_argument("--limit", type=positive_int, default=None, help="only the first N frames")
     parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto")
-    parser.add_argument("--batch-size", type=_positive_int, default=None)
+    parser.add_argument("--batch-size", type=positive_int, default=None)
     parser.add_argument("--cs-definition", choices=["paper", "released"], default=None,
                         help="closer-surface gap definition (default: the config's eval.cs_definition)")
     parser.add_argument("--no-eval", action="store_true", help="write predictions only")

@@ -17,17 +17,10 @@ from pathlib import Path
 
 import yaml
 
+from cornerpoint3d.cli_types import positive_int
 from cornerpoint3d.errors import InputError
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,11 +29,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", choices=["auto", "never"], default="auto",
                         help="auto: continue the run in --out if there is one (default); "
                              "never: refuse a folder that already holds checkpoints")
-    parser.add_argument("--iterations", type=_positive_int, default=None,
+    parser.add_argument("--iterations", type=positive_int, default=None,
                         help="train this many iterations instead of the config's epochs")
     parser.add_argument("--data", default=None, help="source dataset root (overrides data.root)")
     parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto")
-    parser.add_argument("--threads", type=_positive_int, default=None,
+    parser.add_argument("--threads", type=positive_int, default=None,
                         help="torch CPU threads per process (default: torch's choice)")
     parser.add_argument("--export", default=None, metavar="PATH",
                         help="when training is complete, also write a release checkpoint (weights + "

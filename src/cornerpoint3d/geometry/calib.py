@@ -20,6 +20,7 @@ from typing import Dict, Tuple, Union
 import numpy as np
 
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.io_utils import read_text_file
 from cornerpoint3d.geometry.boxes import as_boxes, corners_3d
 from cornerpoint3d.geometry.frames import ry_to_yaw, yaw_to_ry
 
@@ -45,12 +46,7 @@ class KittiCalib:
     @classmethod
     def from_file(cls, path: Union[str, Path]) -> "KittiCalib":
         path = Path(path)
-        try:
-            lines = path.read_text(encoding="utf-8").splitlines()
-        except FileNotFoundError:
-            raise InputError("calib file not found", path) from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise InputError(f"cannot read calib file: {e}", path) from None
+        lines = read_text_file(path, "calib file").splitlines()
         values: Dict[str, Tuple[int, np.ndarray]] = {}
         for i, line in enumerate(lines, 1):
             if not line.strip():

@@ -18,6 +18,8 @@ import argparse
 from pathlib import Path
 from typing import List, Optional, Tuple
 
+from cornerpoint3d.cli_types import positive_int
+
 
 _METRICS = ("bev", "3d", "cs_bev", "cs_abs")
 
@@ -80,14 +82,6 @@ def _interval(text: str) -> Tuple[float, float]:
     return lo, hi
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -116,7 +110,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--markdown", metavar="OUT", help="(evaluate) write the results as Markdown")
     parser.add_argument("--out", metavar="PNG", help="(compare) write the proportion-difference plot")
     parser.add_argument("--hist", metavar="PNG", help="(compare) write the G_cs histograms of A and B")
-    parser.add_argument("--bins", type=_positive_int, default=20, help="(compare) sub-intervals (default 20)")
+    parser.add_argument("--bins", type=positive_int, default=20, help="(compare) sub-intervals (default 20)")
     parser.add_argument("--interval", type=_interval, default=(0.0, 2.0), metavar="LO,HI",
                         help="(compare) G_cs interval in metres (default 0,2)")
     parser.add_argument("--iou-gate", type=_non_negative, default=0.5,

@@ -9,6 +9,7 @@ from typing import List, Optional, Tuple, Union
 import numpy as np
 
 from cornerpoint3d.data.formats.kitti import KittiObjects, parse_kitti_lines, read_kitti_file
+from cornerpoint3d.data.splits import read_frame_list_with_lines
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.metrics.frameset import FlatObjects, FrameSet
 
@@ -17,21 +18,7 @@ PathLike = Union[str, Path]
 
 def read_split(path: PathLike) -> List[Tuple[str, int]]:
     """Frame ids of a split file with their 1-based line numbers (blank lines skipped)."""
-    path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except FileNotFoundError:
-        raise InputError("split file not found", path) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"cannot read split file: {e}", path) from None
-    out = []
-    for i, line in enumerate(lines, 1):
-        s = line.strip()
-        if not s:
-            continue
-        if len(s.split()) != 1 or "/" in s or "\\" in s or s.startswith("."):
-            raise InputError(f"expected one frame id per line, got {s!r}", path, i)
-        out.append((s, i))
+    out = read_frame_list_with_lines(path)
     if not out:
         raise InputError("split file lists no frame", path)
     return out

@@ -22,7 +22,7 @@ from typing import List, Optional, Union
 import numpy as np
 
 from cornerpoint3d.errors import InputError
-from cornerpoint3d.io_utils import atomic_write_text
+from cornerpoint3d.io_utils import atomic_write_text, read_text_file
 
 PathLike = Union[str, Path]
 
@@ -148,14 +148,7 @@ def parse_kitti_lines(lines: List[str], path: PathLike, require_score: bool) -> 
 
 def read_kitti_file(path: PathLike, require_score: bool = False) -> KittiObjects:
     """Read one KITTI label (``require_score=False``) or result file (``True``)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("file not found", path) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"cannot read file: {e}", path) from None
-    return parse_kitti_lines(text.splitlines(), path, require_score)
+    return parse_kitti_lines(read_text_file(path).splitlines(), Path(path), require_score)
 
 
 def format_kitti_objects(objs: KittiObjects) -> str:
