@@ -34,6 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cs-definition", choices=["paper", "released"], default=None,
                         help="closer-surface gap definition (default: the config's eval.cs_definition)")
     parser.add_argument("--no-eval", action="store_true", help="write predictions only")
+    parser.add_argument("--eval-range", choices=["model", "all"], default="model",
+                        help="model: evaluate the ground truth inside the model's BEV point range (default); "
+                             "all: every ground-truth object")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -47,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     target = TargetRun(data_root=args.data, split=args.split or cfg.eval.split, preset=args.domain,
                        limit=args.limit, batch_size=args.batch_size or cfg.eval.batch_size,
                        num_workers=cfg.eval.num_workers, cs_definition=args.cs_definition or cfg.eval.cs_definition,
-                       evaluate=not args.no_eval)
+                       evaluate=not args.no_eval, eval_range=args.eval_range)
     out = Path(args.out)
     summary = evaluate_on_target(model, cfg, target, out, device)
     result = summary.pop("metrics")

@@ -6,6 +6,13 @@ target's points frame and written through each frame's calib. KITTI-like
 targets (``eval_protocol: kitti``) are evaluated with the KITTI protocol after
 dropping predictions whose centre is outside the image view (labels exist only
 there); others with the overall protocol.
+
+Evaluation range: by default (``eval_range="model"``) ground truth whose BEV
+centre lies outside the model's point range is left out of the evaluation,
+because the model never sees it: a CPU-scale model covering +-38.4 m would
+otherwise be charged with every car out to 75 m. Paper-scale models cover
++-75.2 m, so the choice changes nothing for them. ``eval_range="all"`` keeps
+every ground-truth object. The summary records which was used.
 """
 
 from __future__ import annotations
@@ -14,14 +21,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Optional
 
+import numpy as np
 import torch
 from torch import nn
 
-from cornerpoint3d.data.formats.kitti import write_kitti_file
+from cornerpoint3d.data.formats.kitti import KittiObjects, write_kitti_file
 from cornerpoint3d.data.sample import META_LABELS
 from cornerpoint3d.engine.config import ExperimentConfig
 from cornerpoint3d.engine.data_setup import evaluation_samples
 from cornerpoint3d.engine.inference import predict_frames
+from cornerpoint3d.geometry.calib import KittiCalib
 from cornerpoint3d.engine.kitti_output import boxes_in_image, to_kitti_objects
 from cornerpoint3d.io_utils import atomic_write_json
 
@@ -40,6 +49,7 @@ class TargetRun:
         batch_size, num_workers: inference loading.
         cs_definition: ``paper`` or ``released``.
         evaluate: also compute metrics (needs labels).
+        eval_range: ``model`` (ground truth inside the model's BEV point range) or ``all``.
     """
 
     data_root: str
@@ -50,6 +60,23 @@ class TargetRun:
     num_workers: int = 0
     cs_definition: str = "paper"
     evaluate: bool = True
+    eval_range: str = "model"
+
+
+def labels_in_range(labels: KittiObjects, calib: Optional[KittiCalib], point_range) -> KittiObjects:
+    """The label rows whose box centre lies inside ``point_range``'s BEV extent (points frame).
+
+    DontCare rows are kept (they only suppress detections). Without a calib the
+    labels are returned unchanged.
+    """
+    if calib is None or len(labels) == 0:
+        return labels
+    care = labels.name != "DontCare"
+    centres = np.zeros((len(labels), 3))
+    centres[care] = calib.camera_boxes_to_lidar(labels.camera_boxes()[care])[:, :3]
+    x, y = centres[:, 0], centres[:, 1]
+    inside = (x >= point_range[0]) & (x <= point_range[3]) & (y >= point_range[1]) & (y <= point_range[4])
+    return labels.select(~care | inside)
 
 
 def evaluate_on_target(model: nn.Module, cfg: ExperimentConfig, target: TargetRun, out_dir: Path,
@@ -75,12 +102,16 @@ def evaluate_on_target(model: nn.Module, cfg: ExperimentConfig, target: TargetRu
         objects = to_kitti_objects(p.boxes[keep], p.scores[keep], names, p.frame.calib, image_size)
         write_kitti_file(pred_dir / f"{p.frame.frame_id}.txt", objects)
         frame_ids.append(p.frame.frame_id)
-        gts.append(p.frame.meta.get(META_LABELS))
+        gt = p.frame.meta.get(META_LABELS)
+        if gt is not None and target.eval_range == "model":
+            gt = labels_in_range(gt, p.frame.calib, cfg.grid.point_range)
+        gts.append(gt)
         dets.append(objects)
     summary: Dict[str, Any] = {
         "frames": len(frame_ids), "detections": int(sum(len(d) for d in dets)), "protocol": protocol,
         "z_shift": integration.z_shift, "fov_filtered": fov_filter, "data": str(target.data_root),
-        "split": str(target.split), "metrics": None,
+        "split": str(target.split), "eval_range": target.eval_range,
+        "model_point_range": list(cfg.grid.point_range), "metrics": None,
     }
     if target.evaluate:
         from cornerpoint3d.metrics.config import EvalConfig as MetricsConfig
