@@ -6,7 +6,7 @@ import pytest
 from cornerpoint3d.geometry.closer_surface import closer_surface_gap
 from cornerpoint3d.metrics.frameset import FrameSet
 from cornerpoint3d.metrics.gcs_analysis import matched_gaps, proportion_difference
-from cornerpoint3d.metrics.synthetic import SynthSettings, random_set
+from cornerpoint3d.metrics.synthetic import SynthConfig, random_set
 from cornerpoint3d.viz.gcs_plots import plot_gap_histograms, plot_proportion_difference
 
 from test_kitti_protocol import frame, obj
@@ -47,8 +47,8 @@ def test_matched_gaps_pick_best_iou_detection_above_gate():
 
 
 def test_better_detector_shifts_distribution_left(tmp_path):
-    gts, dets_a = random_set(60, seed=4, settings=SynthSettings(pos_sigma=0.3))
-    _, dets_b = random_set(60, seed=4, settings=SynthSettings(pos_sigma=0.08))
+    gts, dets_a = random_set(60, seed=4, cfg=SynthConfig(det_noise=3.0))
+    _, dets_b = random_set(60, seed=4, cfg=SynthConfig(det_noise=0.75))
     ids = [str(i) for i in range(60)]
     ga = matched_gaps(FrameSet.from_objects(ids, gts, dets_a), "Car")
     gb = matched_gaps(FrameSet.from_objects(ids, gts, dets_b), "Car")

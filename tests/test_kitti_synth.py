@@ -1,4 +1,5 @@
-"""The synthetic KITTI evaluation-set generator (benchmarks/kitti_synth.py) writes valid, consistent files."""
+"""The synthetic KITTI evaluation-set generator (cornerpoint3d.metrics.synthetic and its command line
+benchmarks/kitti_synth.py) writes valid, consistent files."""
 
 from __future__ import annotations
 
@@ -10,11 +11,15 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
-from kitti_synth import DEFAULT_CALIB, SynthConfig, generate_kitti_set, main  # noqa: E402
+from kitti_synth import SynthConfig, generate_kitti_set, main  # noqa: E402
 
 from cornerpoint3d.data.formats.kitti import read_kitti_file  # noqa: E402
 from cornerpoint3d.geometry.boxes import wrap_angle  # noqa: E402
 from cornerpoint3d.geometry.calib import KITTI_IMAGE_SIZE, KittiCalib  # noqa: E402
+from cornerpoint3d.metrics.synthetic import (  # noqa: E402
+    kitti_calib, random_set, synth_detections, synth_ground_truth)
+
+REAL_CALIB = Path(__file__).resolve().parent / "data/real/kitti_object_vis/data/object/training/calib/000001.txt"
 
 GT_CLASSES = {"Car", "Van", "Truck", "Pedestrian", "Person_sitting", "Cyclist", "DontCare"}
 
@@ -22,7 +27,7 @@ GT_CLASSES = {"Car", "Van", "Truck", "Pedestrian", "Person_sitting", "Cyclist", 
 @pytest.fixture(scope="module")
 def synth(tmp_path_factory):
     out = tmp_path_factory.mktemp("synth")
-    cfg = SynthConfig(frames=40, seed=3, empty_result_frame=0.1, missing_result_frame=0.1)
+    cfg = SynthConfig(frames=40, seed=3, empty_result_frame=0.15, missing_result_frame=0.15)
     return out, generate_kitti_set(out, cfg)
 
 
@@ -40,10 +45,10 @@ def test_layout_and_split(synth):
 
 def test_ground_truth_is_consistent(synth):
     out, summary = synth
-    calib = KittiCalib.from_file(DEFAULT_CALIB)
     width, height = KITTI_IMAGE_SIZE
     n_obj = n_dc = 0
     for fid in summary.frame_ids:
+        calib = KittiCalib.from_file(out / "calib" / f"{fid}.txt")
         gt = read_kitti_file(out / "label_2" / f"{fid}.txt")
         assert gt.score is None
         assert set(gt.name) <= GT_CLASSES
@@ -115,3 +120,41 @@ def test_cli_bad_calib_is_one_line_error(tmp_path, capsys):
     assert main(["--frames", "2", "--out", str(tmp_path), "--calib", str(tmp_path / "nope.txt")]) == 1
     err = capsys.readouterr().err
     assert "nope.txt" in err and "Traceback" not in err
+
+
+def test_embedded_calib_is_the_real_kitti_calib(synth):
+    out, summary = synth
+    real = KittiCalib.from_file(REAL_CALIB)
+    for calib in (kitti_calib(), KittiCalib.from_file(out / "calib" / f"{summary.frame_ids[0]}.txt")):
+        for name in ("P2", "R0", "Tr_velo_to_cam"):
+            np.testing.assert_array_equal(getattr(calib, name), getattr(real, name))
+
+
+def test_in_memory_set_has_every_rule():
+    gts, dets = random_set(40, seed=2)
+    assert len(gts) == len(dets) == 40
+    names = set().union(*(set(g.name) for g in gts))
+    assert {"Car", "Van", "Pedestrian", "Cyclist", "DontCare"} <= names
+    assert all(d.score is not None and np.all(np.diff(d.score) <= 0) for d in dets)
+    assert all(g.score is None for g in gts)
+    again, _ = random_set(40, seed=2)
+    assert all(np.array_equal(a.bbox, b.bbox) and np.array_equal(a.name, b.name) for a, b in zip(gts, again))
+
+
+def test_detector_noise_changes_only_the_box_errors():
+    """Same seed, different det_noise: same labels and the same detection decisions, larger errors."""
+    frames = [synth_ground_truth(np.random.default_rng(7)) for _ in range(2)]
+    assert np.array_equal(frames[0].gt.bbox, frames[1].gt.bbox)
+    frame = frames[0]
+    err = {}
+    for noise in (0.5, 2.0):
+        det = synth_detections(frame, np.random.default_rng(8), SynthConfig(det_noise=noise)).det
+        err[noise] = det
+    assert list(err[0.5].name) != [] and len(err[0.5]) == len(err[2.0])
+    gt_xz = frame.gt.location[frame.gt.name != "DontCare"][:, [0, 2]]
+
+    def nearest_gt_error(det):
+        d = np.linalg.norm(det.location[:, None, [0, 2]] - gt_xz[None], axis=-1).min(1)
+        return np.median(d)
+
+    assert nearest_gt_error(err[0.5]) < nearest_gt_error(err[2.0])

@@ -1,8 +1,10 @@
 """Regenerate the built-in evaluation example (run once; the output is committed).
 
-``kitti_small/``: 30 KITTI-like frames of random labels (``label_2/``) and two
-result sets: ``pred_a/`` (position noise 0.20 m) and ``pred_b/`` (the same
-detector with half the position noise, i.e. better closer surfaces), so that
+``kitti_small/``: 30 KITTI-like frames of random labels (``label_2/``, from
+:mod:`cornerpoint3d.metrics.synthetic` through the real KITTI calib) and two
+result sets: ``pred_a/`` (twice the generator's usual position noise) and
+``pred_b/`` (the same detector, same misses, false positives and scores' noise,
+with half of A's position errors, i.e. better closer surfaces), so that
 ``cornerpoint3d eval`` and ``cornerpoint3d eval compare`` have something to show::
 
     python -m cornerpoint3d.examples.make_example            # rewrites kitti_small/
@@ -18,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from cornerpoint3d.data.formats.kitti import write_kitti_file
-from cornerpoint3d.metrics.synthetic import SynthSettings, noisy_detections, random_gt_frame
+from cornerpoint3d.io_utils import atomic_write_text
+from cornerpoint3d.metrics.synthetic import SynthConfig, kitti_calib, synth_detections, synth_ground_truth
 
 EXAMPLE_DIR = Path(__file__).resolve().parent / "kitti_small"
 N_FRAMES = 30
@@ -31,16 +34,17 @@ def make_example(out: Path = EXAMPLE_DIR, n_frames: int = N_FRAMES, seed: int = 
     if out.exists():
         shutil.rmtree(out)
     rng = np.random.default_rng(seed)
-    base = SynthSettings(gt_per_frame=8.0, fp_per_frame=2.0)
-    gts = [random_gt_frame(rng, base) for _ in range(n_frames)]
-    for name, sigma, sub_seed in (("pred_a", 0.20, seed + 1), ("pred_b", 0.10, seed + 1)):
-        r = np.random.default_rng(sub_seed)
-        s = SynthSettings(gt_per_frame=8.0, fp_per_frame=2.0, pos_sigma=sigma)
-        for i, g in enumerate(gts):
-            write_kitti_file(out / name / f"{i:06d}.txt", noisy_detections(g, r, s))
-    for i, g in enumerate(gts):
-        write_kitti_file(out / "label_2" / f"{i:06d}.txt", g)
-    (out / "val.txt").write_text("".join(f"{i:06d}\n" for i in range(n_frames)), encoding="utf-8")
+    calib = kitti_calib()
+    base = SynthConfig(gt_per_frame=8.0, det_per_frame=10.0)
+    frames = [synth_ground_truth(rng, base, calib) for _ in range(n_frames)]
+    for name, noise in (("pred_a", 2.0), ("pred_b", 1.0)):
+        r = np.random.default_rng(seed + 1)  # the same stream: only the box errors differ between A and B
+        cfg = SynthConfig(gt_per_frame=8.0, det_per_frame=10.0, det_noise=noise)
+        for i, frame in enumerate(frames):
+            write_kitti_file(out / name / f"{i:06d}.txt", synth_detections(frame, r, cfg, calib).det)
+    for i, frame in enumerate(frames):
+        write_kitti_file(out / "label_2" / f"{i:06d}.txt", frame.gt)
+    atomic_write_text(out / "val.txt", "".join(f"{i:06d}\n" for i in range(n_frames)))
     return out
 
 

@@ -17,7 +17,9 @@ Modules (one concept each):
   (directories) -> :class:`EvalResult` (``to_json()``).
 - ``report``: text table and Markdown.
 - ``gcs_analysis``: G_cs of matched pairs and the paper's proportion difference.
-- ``synthetic``: random KITTI-like sets for tests, the example and benchmarks.
+- ``synthetic``: random KITTI-like frames (labels through a real KITTI calib, simulated
+  detections) for tests, the example and benchmarks; ``synthetic_set`` writes them in the
+  KITTI layout (``benchmarks/kitti_synth.py`` is its command line).
 - ``cli``: ``cornerpoint3d eval`` and ``cornerpoint3d eval compare``.
 
 Typical use::
