@@ -261,3 +261,23 @@ def test_dense_head_decodes_perfect_outputs_into_the_ground_truth(anchor):
         ref = torch.argsort(gt[:, 0])
         assert_same_boxes(d.boxes[order], gt[ref].double().numpy(), atol=2e-4)
         assert torch.equal(d.labels[order], lab[ref])
+
+
+@pytest.mark.parametrize("kernel, expected", [(1, 3), (3, 1)])
+def test_peak_extraction_keeps_only_local_maxima(kernel, expected):
+    """A corner peak with two strong neighbours yields one detection with peak extraction."""
+    from cornerpoint3d.models.config import HeadConfig
+    from cornerpoint3d.models.heads.anchor_coding import make_coder
+    from cornerpoint3d.models.heads.dense_head import DenseHead
+
+    coder = make_coder("nearest_corner", BEV, (0.0, 0.0))
+    cfg = HeadConfig(anchor="nearest_corner", peak_kernel=kernel, score_threshold=0.5, nms_iou_threshold=1.0)
+    head = DenseHead(8, 1, coder, cfg, [-10, -50, -10, 80, 50, 10])
+    heat = torch.zeros(1, 1, BEV.height, BEV.width)
+    heat[0, 0, 100, 50], heat[0, 0, 100, 51], heat[0, 0, 101, 50] = 0.9, 0.7, 0.6
+    codes = torch.zeros(1, coder.code_size, BEV.height, BEV.width)
+    codes[:, 3:6] = math.log(2.0)  # 2 m cubes
+    codes[:, 6] = 1.0  # yaw 0
+    dets = head.decode({"heatmap": torch.logit(heat.clamp(1e-6, 1 - 1e-6)), "codes": codes})
+    assert len(dets[0].boxes) == expected
+    assert dets[0].scores.max().item() == pytest.approx(0.9, abs=1e-5)

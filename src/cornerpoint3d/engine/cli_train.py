@@ -40,6 +40,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "config, no optimiser state) to PATH, e.g. checkpoints/NAME.pt")
 
 
+def _as_stored(plain: dict, out: Path) -> dict:
+    """The config as the run in ``out`` stored it, when that is the same experiment.
+
+    A run whose checkpoint was written before a config field was added stores a dict
+    without that field; read back through today's schema (defaults filled in) it may
+    equal ``plain``, and then the stored dict is used so that the resume check passes.
+    Any real difference is left for the trainer to refuse.
+    """
+    from cornerpoint3d.config_schema import to_dict
+    from cornerpoint3d.engine.checkpoint import CheckpointDirectory, load_checkpoint
+    from cornerpoint3d.engine.config import experiment_from_dict
+    from cornerpoint3d.engine.trainer import CHECKPOINT_DIR
+
+    latest = CheckpointDirectory(out / CHECKPOINT_DIR).latest()
+    if latest is None:
+        return plain
+    stored = load_checkpoint(latest)["config"]
+    try:
+        normalized = to_dict(experiment_from_dict(stored))
+    except InputError:
+        return plain
+    return stored if normalized == plain else plain
+
+
 def run(args: argparse.Namespace) -> int:
     import torch
 
@@ -67,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         seed_everything(cfg.train.seed)  # the model's initial weights depend on the seed only
         model = build_detector(cfg.model, cfg.data.class_names, cfg.grid)
         samples = training_samples(cfg.data, cfg.grid, cfg.train.seed)
-        plain = to_dict(cfg)
+        plain = _as_stored(to_dict(cfg), out)
         if ctx.is_main and CheckpointDirectory(out / CHECKPOINT_DIR).latest() is None:
             # a run with checkpoints keeps its own config.yaml (a different config is refused below)
             atomic_write_text(out / "config.yaml", yaml.safe_dump(plain, sort_keys=False))

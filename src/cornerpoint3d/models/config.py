@@ -191,6 +191,14 @@ class HeadConfig:
         min_radius: smallest Gaussian radius in cells (2).
         max_objects: at most this many targets per frame (500).
         top_k: candidates taken from the heatmap per frame at decoding (500).
+        peak_kernel: at decoding, keep only heatmap cells that are the maximum of their
+            ``peak_kernel x peak_kernel`` neighbourhood (CenterNet's peak extraction); 1 = off.
+            None: chosen by the anchor. The centre head keeps OpenPCDet's behaviour (1, no
+            peak extraction: neighbouring cells decode to nearly the same box, which NMS
+            removes). The corner head uses 3: a cell next to a corner peak decodes, through
+            its untrained corner-to-centre vector, into a box on another side of the corner
+            that barely overlaps the right one, so NMS cannot remove it and every corner
+            would yield several confident false positives.
         score_threshold: keep detections scoring above this (0.1).
         nms_iou_threshold: rotated BEV IoU above which a lower-scored box is suppressed.
         nms_pre_max, nms_post_max: boxes entering / leaving NMS per frame.
@@ -210,6 +218,7 @@ class HeadConfig:
     min_radius: int = 2
     max_objects: int = 500
     top_k: int = 500
+    peak_kernel: Optional[int] = None
     score_threshold: float = 0.1
     nms_iou_threshold: float = 0.7
     nms_pre_max: int = 4096
@@ -227,6 +236,8 @@ class HeadConfig:
             _positive(name, getattr(self, name))
         if self.stride is not None:
             _positive("stride", self.stride)
+        if self.peak_kernel is not None and (self.peak_kernel < 1 or self.peak_kernel % 2 == 0):
+            raise ValueError(f"peak_kernel must be an odd integer >= 1, got {self.peak_kernel}")
         if not 0.0 < self.gaussian_overlap < 1.0:
             raise ValueError(f"gaussian_overlap must be in (0, 1), got {self.gaussian_overlap}")
         if self.min_radius < 0:
@@ -242,6 +253,8 @@ class HeadConfig:
 
 
 DEFAULT_ANCHOR = {"centerpoint": "center", "cornerpoint3d": "nearest_corner"}
+#: heatmap peak extraction kernel by anchor (see HeadConfig.peak_kernel)
+DEFAULT_PEAK_KERNEL = {"center": 1, "nearest_corner": 3}
 
 
 @dataclass
@@ -266,6 +279,8 @@ class DetectorConfig:
             raise ValueError(f"name must be one of {sorted(DEFAULT_ANCHOR)}, got {self.name!r}")
         if self.head.anchor is None:
             self.head.anchor = DEFAULT_ANCHOR[self.name]  # type: ignore[assignment]
+        if self.head.peak_kernel is None:
+            self.head.peak_kernel = DEFAULT_PEAK_KERNEL[self.head.anchor]
         n_code = CODE_SIZES[self.head.anchor]
         if self.head.code_weights is not None and len(self.head.code_weights) != n_code:
             raise ValueError(f"head.code_weights needs {n_code} values for anchor {self.head.anchor!r}, "

@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Dict, List
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from cornerpoint3d.models.batch import Detections
@@ -70,6 +71,10 @@ class DenseHead(nn.Module):
     def decode(self, outputs: Dict[str, torch.Tensor]) -> List[Detections]:
         """Top-K heatmap peaks -> boxes -> score / range filter -> rotated BEV NMS, per frame."""
         scores_map = torch.sigmoid(outputs[HEATMAP])
+        kernel = self.cfg.peak_kernel or 1
+        if kernel > 1:  # keep local maxima only (see HeadConfig.peak_kernel)
+            pooled = F.max_pool2d(scores_map, kernel, stride=1, padding=kernel // 2)
+            scores_map = scores_map * (pooled == scores_map)
         b, c, h, w = scores_map.shape
         k = min(self.cfg.top_k, c * h * w)
         top_scores, top_idx = scores_map.reshape(b, -1).topk(k, dim=1)
