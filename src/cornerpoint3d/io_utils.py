@@ -60,14 +60,25 @@ def atomic_save_with(path: PathLike, writer: Callable[[IO[bytes]], None]) -> Non
         writer(f)
 
 
-def read_text_file(path: PathLike, what: str = "file") -> str:
-    """The text of ``path``; a missing or unreadable file is an :class:`~cornerpoint3d.errors.InputError`
-    naming it as ``what`` (``"calib file"``, ``"split file"``, ...)."""
+def read_bytes_file(path: PathLike, what: str = "file") -> bytes:
+    """The bytes of ``path``; a missing or unreadable file is an :class:`~cornerpoint3d.errors.InputError`
+    naming it as ``what`` (``"point file"``, ``"info pickle"``, ...)."""
     from cornerpoint3d.errors import InputError
 
     try:
-        return Path(path).read_text(encoding="utf-8")
+        return Path(path).read_bytes()
     except FileNotFoundError:
         raise InputError(f"{what} not found", path) from None
-    except (OSError, UnicodeDecodeError) as e:
+    except OSError as e:
+        raise InputError(f"cannot read {what}: {e}", path) from None
+
+
+def read_text_file(path: PathLike, what: str = "file") -> str:
+    """The UTF-8 text of ``path`` (errors as :func:`read_bytes_file`)."""
+    from cornerpoint3d.errors import InputError
+
+    data = read_bytes_file(path, what)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
         raise InputError(f"cannot read {what}: {e}", path) from None

@@ -21,6 +21,7 @@ from typing import Dict, List, Tuple, Union
 import numpy as np
 
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.io_utils import read_bytes_file
 
 PathLike = Union[str, Path]
 
@@ -54,12 +55,7 @@ def _parse_header(raw: bytes, path: Path) -> Tuple[Dict[str, List[str]], int, in
 def read_pcd(path: PathLike, drop_non_finite: bool = False) -> Tuple[np.ndarray, List[str]]:
     """Read a ``.pcd`` file; returns ``(N, F)`` float32 points (x, y, z first) and the column names."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError("point file not found", path) from None
-    except OSError as e:
-        raise InputError(f"cannot read point file: {e}", path) from None
+    raw = read_bytes_file(path, "point file")
     header, offset, data_line = _parse_header(raw, path)
     for key in _REQUIRED:
         if key not in header:

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Union
 
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.io_utils import read_bytes_file
 
 PathLike = Union[str, Path]
 
@@ -69,10 +70,5 @@ def loads_restricted(data: bytes, path: PathLike = "<bytes>") -> Any:
 def load_restricted(path: PathLike) -> Any:
     """Read and unpickle the file ``path`` with :class:`RestrictedUnpickler`."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError("info pickle not found", path) from None
-    except OSError as e:
-        raise InputError(f"cannot read info pickle: {e}", path) from None
+    data = read_bytes_file(path, "info pickle")
     return loads_restricted(data, path)

@@ -16,7 +16,7 @@ from typing import Union
 import numpy as np
 
 from cornerpoint3d.errors import InputError
-from cornerpoint3d.io_utils import atomic_write_bytes
+from cornerpoint3d.io_utils import atomic_write_bytes, read_bytes_file
 
 PathLike = Union[str, Path]
 
@@ -49,12 +49,7 @@ def read_points_bin(path: PathLike, point_features: int = 4) -> np.ndarray:
     path = Path(path)
     if point_features < 3:
         raise ValueError(f"point_features must be >= 3 (x, y, z first), got {point_features}")
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError("point file not found", path) from None
-    except OSError as e:
-        raise InputError(f"cannot read point file: {e}", path) from None
+    raw = read_bytes_file(path, "point file")
     row_bytes = 4 * point_features
     if len(raw) % row_bytes:
         raise InputError(f"file size {len(raw)} bytes is not a multiple of {row_bytes} "
