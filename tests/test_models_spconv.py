@@ -101,3 +101,26 @@ def test_missing_spconv_names_the_package(monkeypatch):
     monkeypatch.setattr(spconv_compat.importlib, "import_module", fake_import)
     with pytest.raises(MissingDependencyError, match="spconv-cu"):
         spconv_compat.import_spconv()
+
+
+def test_cpu_sparse_conv_is_deterministic_with_several_threads():
+    """spconv's CPU scatter-add races with >1 thread; import_spconv serialises it."""
+    from cornerpoint3d.models.spconv_compat import import_spconv
+
+    spconv = import_spconv()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        g = torch.Generator().manual_seed(0)
+        coords = torch.unique(torch.randint(0, 40, (8000, 3), generator=g), dim=0).int()
+        indices = torch.cat([torch.zeros(len(coords), 1, dtype=torch.int32), coords], 1)
+        x = spconv.SparseConvTensor(torch.randn(len(indices), 16, generator=g), indices, [40, 40, 40], 1)
+        torch.manual_seed(0)
+        convs = [spconv.SubMConv3d(16, 32, 3, indice_key="k"), spconv.SparseConv3d(16, 32, 3, stride=2)]
+        for conv in convs:
+            with torch.no_grad():
+                outs = [conv(x).features for _ in range(4)]
+            for o in outs[1:]:
+                assert torch.equal(o, outs[0])
+    finally:
+        torch.set_num_threads(threads)

@@ -13,6 +13,15 @@ The fix: only when ``torch.cuda.is_available()`` is False, replace the
 function returning 0 (the null stream handle, which the CPU code ignores).
 With CUDA available nothing is touched, so GPU users run stock spconv.
 
+Second CPU defect, fixed on every machine: ``SpconvOps.scatter_add_cpu`` (used by
+the CPU forward *and* backward of every sparse conv) is not thread safe. With more
+than one torch thread its result changes from call to call (measured here: a
+``SubMConv3d`` on 20k voxels differed by up to 0.6 between two identical calls with
+2 threads, and by exactly 0 with 1 thread), i.e. silently wrong features. The fix
+runs that one scatter single-threaded (it is memory-bound; the matrix products
+around it keep all threads) through a thin proxy in ``spconv.pytorch.ops``, the
+only spconv module that calls it. CUDA tensors never take that path.
+
 Use :func:`import_spconv` instead of ``import spconv.pytorch``.
 """
 
@@ -61,6 +70,41 @@ def _patch_cpu_stream() -> List[str]:
     return done
 
 
+#: SpconvOps methods that must run with one thread (see the module docstring)
+_SERIAL_CPU_OPS = ("scatter_add_cpu",)
+
+
+class _SerialCpuOps:
+    """Stands in for ``SpconvOps`` in ``spconv.pytorch.ops``: the thread-unsafe CPU ops
+    run with ``torch.set_num_threads(1)``, everything else is SpconvOps itself."""
+
+    def __init__(self, ops: object):
+        self._ops = ops
+
+    def __getattr__(self, name: str):
+        attr = getattr(self._ops, name)
+        if name not in _SERIAL_CPU_OPS:
+            return attr
+
+        def serial(*args, **kwargs):
+            threads = torch.get_num_threads()
+            if threads == 1:
+                return attr(*args, **kwargs)
+            torch.set_num_threads(1)
+            try:
+                return attr(*args, **kwargs)
+            finally:
+                torch.set_num_threads(threads)
+
+        return serial
+
+
+def _patch_cpu_scatter() -> None:
+    ops = importlib.import_module("spconv.pytorch.ops")
+    if not isinstance(ops.SpconvOps, _SerialCpuOps):
+        ops.SpconvOps = _SerialCpuOps(ops.SpconvOps)
+
+
 def import_spconv(cuda_available: Callable[[], bool] = torch.cuda.is_available) -> ModuleType:
     """Return ``spconv.pytorch``, patched for CPU-only backward passes when CUDA is absent.
 
@@ -77,6 +121,7 @@ def import_spconv(cuda_available: Callable[[], bool] = torch.cuda.is_available) 
         ) from None
     if not cuda_available() and not _patched:
         _patched.extend(_patch_cpu_stream())
+    _patch_cpu_scatter()
     return spconv
 
 
