@@ -9,7 +9,7 @@ from cornerpoint3d.data.formats.kitti import KittiObjects
 from cornerpoint3d.metrics.config import EvalConfig, MatchThresholds
 from cornerpoint3d.metrics.evaluate import evaluate_frames
 from cornerpoint3d.metrics.matching import ap_r11, ap_r40, score_thresholds
-from cornerpoint3d.metrics.synthetic import random_set
+from cornerpoint3d.metrics.synthetic import ground_truth_as_detections, random_set
 
 
 REPEAT = 41
@@ -50,11 +50,7 @@ def ev(gts, dets, repeat=REPEAT, **kw):
 
 def test_gt_fed_back_gives_100_everywhere():
     gts, _ = random_set(500, seed=3)
-    dets = []
-    for g in gts:
-        d = g.select(g.name != "DontCare")
-        d.score = np.linspace(0.99, 0.5, len(d)) if len(d) else np.zeros(0)
-        dets.append(d)
+    dets = ground_truth_as_detections(gts)
     for definition in ("paper", "released"):
         res = evaluate_frames(gts, dets, EvalConfig(cs_definition=definition))
         for cls in ("Car", "Pedestrian", "Cyclist"):

@@ -5,7 +5,7 @@ import pytest
 
 from cornerpoint3d.metrics.config import EvalConfig
 from cornerpoint3d.metrics.evaluate import evaluate_frames
-from cornerpoint3d.metrics.synthetic import random_set
+from cornerpoint3d.metrics.synthetic import ground_truth_as_detections, random_set
 
 from test_kitti_protocol import REPEAT, ev, obj
 
@@ -55,11 +55,7 @@ def test_band_membership_of_gt_and_detections():
 
 def test_gt_fed_back_gives_100_and_van_stays_neighbour():
     gts, _ = random_set(400, seed=11)
-    dets = []
-    for g in gts:
-        d = g.select(g.name != "DontCare")
-        d.score = np.linspace(0.99, 0.5, len(d)) if len(d) else np.zeros(0)
-        dets.append(d)
+    dets = ground_truth_as_detections(gts)
 
     res = evaluate_frames(gts, dets, EvalConfig(protocol="overall", classes=("Car",)))
     for m in ("bev", "3d", "cs_bev", "cs_abs"):

@@ -429,3 +429,17 @@ def random_set(n_frames: int, seed: int = 0,
         gts.append(frame.gt)
         dets.append(synth_detections(frame, rng, cfg, calib).det)
     return gts, dets
+
+
+def ground_truth_as_detections(gts: Sequence[KittiObjects]) -> List[KittiObjects]:
+    """Every non-DontCare label as a detection, scored 0.99 down to 0.5 in label order.
+
+    The perfect detector: fed to any protocol with enough objects per level, every
+    metric must give AP 100 (a check the tests and users run on the evaluator).
+    """
+    dets = []
+    for g in gts:
+        d = g.select(g.name != "DontCare")
+        d.score = np.linspace(0.99, 0.5, len(d)) if len(d) else np.zeros(0)
+        dets.append(d)
+    return dets

@@ -175,24 +175,32 @@ def _hit_ground(g, oz, dx, dy, dz):
 
 
 @numba.njit(cache=True)
+def _sector_range(azimuth: float, sec_start: np.ndarray) -> Tuple[int, int]:
+    """``[lo, hi)`` slice of ``sec_items`` holding the primitives of ``azimuth``'s sector."""
+    n_sec = len(sec_start) - 1
+    sector = int(np.floor((azimuth + np.pi) / (2.0 * np.pi / n_sec))) % n_sec
+    return sec_start[sector], sec_start[sector + 1]
+
+
+@numba.njit(cache=True)
+def _direction(cos_az: float, sin_az: float, elevation: float) -> Tuple[float, float, float, float]:
+    """Unit ray direction ``(dx, dy, dz)`` and the cosine of the elevation."""
+    ce = np.cos(elevation)
+    return ce * cos_az, ce * sin_az, np.sin(elevation), ce
+
+
+@numba.njit(cache=True)
 def cast_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_start: np.ndarray, sec_items: np.ndarray,
               near: np.ndarray, kind: np.ndarray, params: np.ndarray, ground: np.ndarray, max_range: float,
               out_t: np.ndarray, out_hit: np.ndarray, out_cos: np.ndarray) -> None:
     """First hit of every ray. Outputs are ``(n_az, n_el)``: range (or -1), primitive index
     (``GROUND_HIT`` = -1, ``NO_HIT`` = -2) and |cos| of the incidence angle."""
-    n_sec = len(sec_start) - 1
-    width = 2.0 * np.pi / n_sec
     for j in range(len(az)):
         ca = np.cos(az[j])
         sa = np.sin(az[j])
-        sector = int(np.floor((az[j] + np.pi) / width)) % n_sec
-        lo = sec_start[sector]
-        hi = sec_start[sector + 1]
+        lo, hi = _sector_range(az[j], sec_start)
         for i in range(len(el)):
-            ce = np.cos(el[i])
-            dz = np.sin(el[i])
-            dx = ce * ca
-            dy = ce * sa
+            dx, dy, dz, ce = _direction(ca, sa, el[i])
             best = max_range
             hit = NO_HIT
             cosi = 0.0
@@ -229,22 +237,15 @@ def count_unoccluded_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_s
     counted once per object; range limits as for real returns). Only object primitives are given."""
     counts = np.zeros(n_objects, dtype=np.int64)
     last = np.full(n_objects, -1, dtype=np.int64)
-    n_sec = len(sec_start) - 1
-    width = 2.0 * np.pi / n_sec
     n_el = len(el)
     for j in range(len(az)):
         ca = np.cos(az[j])
         sa = np.sin(az[j])
-        sector = int(np.floor((az[j] + np.pi) / width)) % n_sec
-        lo = sec_start[sector]
-        hi = sec_start[sector + 1]
+        lo, hi = _sector_range(az[j], sec_start)
         if lo == hi:
             continue
         for i in range(n_el):
-            ce = np.cos(el[i])
-            dz = np.sin(el[i])
-            dx = ce * ca
-            dy = ce * sa
+            dx, dy, dz, _ = _direction(ca, sa, el[i])
             ray = j * n_el + i
             for q in range(lo, hi):
                 k = sec_items[q]
