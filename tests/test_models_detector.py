@@ -101,6 +101,24 @@ def test_config_errors_name_the_key(bad, key):
         from_dict(DetectorConfig, bad)
 
 
+def test_stride_4_backbone_gives_the_same_head_map_with_less_upsampling():
+    cfg = tiny_config("cornerpoint3d", True)
+    cfg.backbone_3d = BackboneConfig(channels=(8, 16, 16, 32), blocks_per_stage=(1, 1, 1, 1), out_channels=32,
+                                     stage4_padding_z=1, stage4_stride_xy=1)
+    cfg.bev_backbone = BEVBackboneConfig(layer_nums=[2], layer_strides=[1], num_filters=[32],
+                                         upsample_strides=[1], num_upsample_filters=[32])
+    cfg.head.sensor_direction = True
+    model = build_detector(cfg, ["Car"], GRID)
+    assert model.feature_stride == 4
+    rng = np.random.default_rng(0)
+    batch = make_batch([synthetic_frame(rng), synthetic_frame(rng, 1)])
+    out = model.dense_head(model.extract(batch).bev)
+    assert out["heatmap"].shape[-2:] == (128 // 4, 128 // 4)
+    losses = model(batch)
+    losses["loss"].backward()
+    assert all(p.grad is not None for p in model.parameters())
+
+
 def test_build_rejects_inconsistent_stride_and_flat_grid():
     with pytest.raises(ConfigError, match="head.stride"):
         build_detector(DetectorConfig(backbone_3d=BackboneConfig(stage4_padding_z=1), head=HeadConfig(stride=4)),

@@ -281,3 +281,140 @@ def test_peak_extraction_keeps_only_local_maxima(kernel, expected):
     dets = head.decode({"heatmap": torch.logit(heat.clamp(1e-6, 1 - 1e-6)), "codes": codes})
     assert len(dets[0].boxes) == expected
     assert dets[0].scores.max().item() == pytest.approx(0.9, abs=1e-5)
+
+
+# --- regression targets around the anchor cell ------------------------------------------
+
+def test_neighbourhood_targets_decode_every_cell_to_the_same_box():
+    """Every neighbour's codes, decoded at that neighbour, give back the ground-truth box."""
+    from cornerpoint3d.models.heads.targets import neighbourhood_targets
+
+    coder = NearestCornerCoder(BEV)
+    boxes = torch.tensor([[20.0, 5.0, -1.0, 4.5, 1.9, 1.6, 0.4], [50.0, -20.0, -1.0, 4.0, 1.8, 1.5, -2.0]])
+    t = build_targets(coder, [boxes], [torch.tensor([0, 0])], 1, 0.1, 2, 500, torch.device("cpu"))
+    r = neighbourhood_targets(t, 1, BEV.width, BEV.height)
+    assert r.cells.shape[0] == 18 and r.codes.shape == (18, coder.code_size)
+    assert torch.equal(r.heatmap, t.heatmap)
+    decoded = coder.decode(r.cells, r.codes.double())
+    for i in range(2):
+        mine = (r.cells - t.cells[i]).abs().max(dim=1).values <= 1
+        assert int(mine.sum()) == 9
+        assert_same_boxes(decoded[mine], boxes[i].double().numpy()[None].repeat(9, 0), atol=1e-4)
+    assert neighbourhood_targets(t, 0, BEV.width, BEV.height) is t
+    with pytest.raises(ValueError, match="radius"):
+        neighbourhood_targets(t, -1, BEV.width, BEV.height)
+
+
+def test_neighbourhood_targets_clip_at_the_map_edge_and_share_cells_by_distance():
+    from cornerpoint3d.models.heads.targets import HeadTargets, neighbourhood_targets
+
+    heat = torch.zeros(1, 1, 5, 5)
+    # object 0 in the corner cell (0, 0), object 1 in (1, 1); they compete for (1, 0), (0, 1), (1, 1)...
+    t = HeadTargets(heat, torch.tensor([0, 0]), torch.tensor([[0, 0], [1, 1]]),
+                    torch.tensor([[0.2, 0.3, 1.0], [0.9, 0.9, 2.0]]))
+    r = neighbourhood_targets(t, 1, 5, 5)
+    got = {tuple(c): k for c, k in zip(r.cells.tolist(), r.codes.tolist())}
+    assert len(got) == r.cells.shape[0] == 9  # 4 cells of object 0 inside the map, 9 of object 1, 4 shared
+    assert all(0 <= x < 5 and 0 <= y < 5 for x, y in got)
+    # (1, 0): anchor 0 at (0.2, 0.3) is 1.31 cells from the centre (1.5, 0.5), anchor 1 at (1.9, 1.9) 1.46
+    assert got[(1, 0)][2] == 1.0 and got[(1, 0)][:2] == pytest.approx([-0.8, 0.3])
+    assert got[(0, 0)][2] == 1.0 and got[(1, 1)][2] == 2.0 and got[(2, 2)][2] == 2.0
+    assert got[(2, 2)][:2] == pytest.approx([-0.1, -0.1])
+
+
+def test_corner_head_trains_the_neighbour_cells_by_default():
+    from cornerpoint3d.models.config import DetectorConfig, HeadConfig
+
+    assert DetectorConfig(name="cornerpoint3d").head.regression_radius == 1
+    assert DetectorConfig(name="centerpoint").head.regression_radius == 0
+    assert DetectorConfig(name="cornerpoint3d", head=HeadConfig(regression_radius=0)).head.regression_radius == 0
+    with pytest.raises(ValueError, match="regression_radius"):
+        HeadConfig(regression_radius=-1)
+
+
+def test_head_loss_sees_the_neighbour_cells():
+    """With radius 1 a wrong code at a neighbour cell raises the regression loss; with 0 it does not."""
+    from cornerpoint3d.models.config import HeadConfig
+    from cornerpoint3d.models.heads.dense_head import DenseHead
+
+    coder = NearestCornerCoder(BEV)
+    boxes = [torch.tensor([[20.0, 5.0, -1.0, 4.5, 1.9, 1.6, 0.4]])]
+    labels = [torch.tensor([0])]
+    t = build_targets(coder, boxes, labels, 1, 0.1, 2, 500, torch.device("cpu"))
+    from cornerpoint3d.models.heads.targets import neighbourhood_targets
+
+    r = neighbourhood_targets(t, 1, BEV.width, BEV.height)
+    codes = torch.zeros(1, coder.code_size, BEV.height, BEV.width)
+    codes[0, :, r.cells[:, 1], r.cells[:, 0]] = r.codes.T
+    outputs = {"heatmap": torch.zeros(1, 1, BEV.height, BEV.width), "codes": codes}
+    losses = {}
+    for radius in (0, 1):
+        head = DenseHead(8, 1, coder, HeadConfig(anchor="nearest_corner", regression_radius=radius), [-10, -50, -10, 80, 50, 10])
+        perfect = head.loss(outputs, boxes, labels)["loc_loss"].item()
+        bad = {k: v.clone() for k, v in outputs.items()}
+        cx, cy = t.cells[0].tolist()
+        bad["codes"][0, 3, cy + 1, cx + 1] += 5.0  # a wrong log-length at a diagonal neighbour
+        losses[radius] = (perfect, head.loss(bad, boxes, labels)["loc_loss"].item())
+    assert losses[0][0] == pytest.approx(0.0, abs=1e-5) and losses[0][1] == pytest.approx(0.0, abs=1e-5)
+    assert losses[1][0] == pytest.approx(0.0, abs=1e-5) and losses[1][1] == pytest.approx(5.0 / 9, rel=1e-4)  # L1 5 over 9 cells (before loc_weight)
+
+
+def test_sensor_direction_channels():
+    from cornerpoint3d.models.config import HeadConfig
+    from cornerpoint3d.models.heads.dense_head import DenseHead, sensor_direction_map
+
+    bm = BEVMap(x_min=-4.0, y_min=-4.0, cell_x=1.0, cell_y=1.0, width=8, height=8)
+    coder = NearestCornerCoder(bm)
+    d = sensor_direction_map(coder, torch.zeros(2, 3, 8, 8))
+    assert d.shape == (1, 2, 8, 8)
+    torch.testing.assert_close(d.norm(dim=1), torch.ones(1, 8, 8))
+    # cell (x=7, y=4) has its centre at (3.5, 0.5): direction (0.99, 0.14)
+    torch.testing.assert_close(d[0, :, 4, 7], torch.tensor([3.5, 0.5]) / math.hypot(3.5, 0.5))
+    head = DenseHead(8, 1, coder, HeadConfig(anchor="nearest_corner", sensor_direction=True), [-9, -9, -9, 9, 9, 9])
+    assert head.head.shared[0].in_channels == 10
+    out = head(torch.randn(2, 8, 8, 8))
+    assert out["codes"].shape == (2, coder.code_size, 8, 8)
+
+
+# --- heading refinement from the corner-to-centre vector ------------------------------------
+
+def _corner_case():
+    box = torch.tensor([[20.0, 6.0, -1.0, 4.8, 2.1, 1.7, 0.3]], dtype=torch.float64)
+    j = cg.nearest_corner_index(box)
+    corner = cg.corners_bev(box[:, :2], box[:, 3:5], box[:, 6])[0, j]
+    return box, corner, box[:, :2] - corner
+
+
+def test_vector_yaw_recovers_the_heading():
+    box, corner, vec = _corner_case()
+    j = cg.nearest_corner_index(box)
+    torch.testing.assert_close(cg.vector_yaw(box[:, 3:5], vec, j), box[:, 6])
+
+
+@pytest.mark.parametrize("weight, expected_error_deg", [(0.0, 5.0), (0.75, 1.25), (1.0, 0.0)])
+def test_place_from_corner_moves_the_heading_towards_the_vector_and_keeps_the_corner(weight, expected_error_deg):
+    box, corner, vec = _corner_case()
+    wrong_yaw = box[:, 6] + math.radians(5.0)
+    centers, yaw = cg.place_from_corner(corner, box[:, 3:5], wrong_yaw, vec, (0.0, 0.0), yaw_from_vector=weight)
+    assert math.degrees(abs((yaw - box[:, 6]).item())) == pytest.approx(expected_error_deg, abs=1e-6)
+    rebuilt = torch.cat([centers, box[:, 2:6], yaw[:, None]], dim=1)
+    j = cg.nearest_corner_index(rebuilt)
+    torch.testing.assert_close(cg.corners_bev(rebuilt[:, :2], rebuilt[:, 3:5], rebuilt[:, 6])[0, j], corner)
+
+
+def test_place_from_corner_ignores_a_vector_that_points_elsewhere():
+    box, corner, vec = _corner_case()
+    rot = torch.tensor([[math.cos(1.0), -math.sin(1.0)], [math.sin(1.0), math.cos(1.0)]], dtype=torch.float64)
+    off = vec @ rot.T  # 57 degrees away: more than max_yaw_change (0.5 rad)
+    plain, plain_yaw = cg.place_from_corner(corner, box[:, 3:5], box[:, 6], off, (0.0, 0.0))
+    centers, yaw = cg.place_from_corner(corner, box[:, 3:5], box[:, 6], off, (0.0, 0.0), yaw_from_vector=0.75)
+    torch.testing.assert_close(yaw, box[:, 6])
+    torch.testing.assert_close(centers, plain)
+
+
+def test_corner_coder_round_trip_with_heading_refinement():
+    rng = np.random.default_rng(3)
+    boxes = random_boxes(rng, 200)
+    coder = NearestCornerCoder(BEV, yaw_from_vector=0.75)
+    enc = coder.encode(torch.from_numpy(boxes))
+    assert_same_boxes(coder.decode(enc.cells, enc.codes.double()), boxes, atol=2e-4)

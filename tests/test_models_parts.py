@@ -57,6 +57,20 @@ def test_sparse_backbone_stages_shapes_and_gradients(residual):
     assert all(p.grad is not None for p in net.parameters())
 
 
+def test_sparse_backbone_stride_4_keeps_xy_resolution_in_stage_4():
+    cfg = BackboneConfig(channels=(4, 8, 8, 16), blocks_per_stage=(1, 1, 1, 1), out_channels=16,
+                         stage4_padding_z=1, stage4_stride_xy=1)
+    assert cfg.stride == 4 and BackboneConfig().stride == 8
+    net = VoxelResBackbone8x(4, (64, 48, 20), cfg)
+    coords, feats = _random_sparse()
+    out = net(feats, coords, 2)
+    assert [list(s.spatial_shape) for s in out.stages][3] == [3, 12, 16]
+    assert out.strides == (1, 2, 4, 4)
+    assert list(out.out.spatial_shape) == [1, 12, 16]
+    with pytest.raises(ValueError, match="stage4_stride_xy"):
+        BackboneConfig(stage4_stride_xy=3)
+
+
 def test_sparse_backbone_rejects_too_flat_grids():
     with pytest.raises(ValueError, match="stage4_padding_z"):
         VoxelResBackbone8x(4, (64, 48, 8), BackboneConfig())

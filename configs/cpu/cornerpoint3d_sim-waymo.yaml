@@ -5,15 +5,21 @@
 # - range +-38.4 m x [-2, 4] instead of +-75.2 m (far cars are few points anyway);
 # - voxels 0.24 x 0.24 x 0.3 m instead of 0.1 x 0.1 x 0.15 (a 320 x 320 x 20 grid,
 #   not 1504 x 1504 x 40);
-# - a quarter of the channels, one block per stage, and a stride-4 head
-#   (the BEV backbone upsamples to half the sparse stride) so a car still
-#   covers several heatmap cells (0.96 m cells);
+# - a quarter of the channels, one block per stage;
+# - sparse stride 4 (stage 4 strides z only), so the BEV features and the head are at
+#   0.96 m cells, near paper scale's 0.8 m (0.1 m voxels x stride 8);
+# - two more head inputs, the unit direction from the sensor to each cell
+#   (head.sensor_direction, not in the paper): which corner is the nearest depends
+#   on where the sensor is, which a convolution cannot see;
 # - batch 2, a fixed number of iterations (--iterations overrides it).
-# Measured here (2 shared cores, load average ~5, --threads 2): about 5 s per iteration
-# wall, 3.2 s of CPU, for either model; 4000 iterations (8 epochs of the 1,000 training
-# frames) ran in the time quoted in the README, the two models side by side.
-# Same data, grid, backbones and schedule as configs/cpu/centerpoint_sim-waymo.yaml;
-# only the head anchor (nearest corner) and the MSGM differ.
+# Differences from configs/cpu/centerpoint_sim-waymo.yaml: the head anchor (nearest
+# corner), the MSGM, and the two points above. With CenterPoint's stride-8 backbone
+# (BEV features at 1.92 m cells) the corner head's yaw erred by a median 6.9 degrees
+# at the ground-truth corner cells on sim-waymo val (CenterPoint's centre cells: 4.4),
+# and a box built from its corner needs about 3 degrees for BEV IoU 0.87: 5 degrees
+# alone bring it to 0.79. See the README's results table for what each change gave.
+# The regression targets cover the 3x3 cells around each corner cell
+# (head.regression_radius, default 1 for the corner anchor).
 # The optimiser is the paper's adam_onecycle (lr 3e-3, wd 0.01, pct_start 0.4).
 description: CornerPoint3D, sim-waymo source, CPU scale
 data:
@@ -44,16 +50,18 @@ model:
     blocks_per_stage: [1, 1, 1, 1]
     out_channels: 32
     stage4_padding_z: 1           # 20 z voxels: keep depth for the final z-stride conv
+    stage4_stride_xy: 1
   bev_backbone:
     layer_nums: [1, 1]
     layer_strides: [1, 2]
     num_filters: [32, 64]
-    upsample_strides: [2, 4]      # both levels end at stride 4 (voxels)
+    upsample_strides: [1, 2]      # both levels end at stride 4 (voxels)
     num_upsample_filters: [32, 32]
   head:
     head_channels: 32
     nms_iou_threshold: 0.1   # single class: cars never overlap in BEV
     score_threshold: 0.1
+    sensor_direction: true
 train:
   epochs: 20
   iterations: 4000

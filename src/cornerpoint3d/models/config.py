@@ -86,6 +86,9 @@ class BackboneConfig:
             SubM+BN+ReLU layers (VoxelBackBone8x).
         stage4_padding_z: z padding of the stride-2 conv of stage 4 (0 in OpenPCDet). Use 1 when
             the grid has few z voxels, so that the final conv still has depth >= 3 to work on.
+        stage4_stride_xy: x/y stride of stage 4's first conv: 2 (OpenPCDet, total stride 8) or 1
+            (total stride 4, z still strided by 2). With coarse CPU-scale voxels, stride 1 keeps
+            the BEV features at the resolution that paper-scale voxels reach with stride 8.
         bn_eps, bn_momentum: BatchNorm settings (OpenPCDet: 1e-3, 0.01).
     """
 
@@ -94,6 +97,7 @@ class BackboneConfig:
     out_channels: int = 128
     residual: bool = True
     stage4_padding_z: int = 0
+    stage4_stride_xy: int = 2
     bn_eps: float = 1e-3
     bn_momentum: float = 0.01
 
@@ -108,6 +112,13 @@ class BackboneConfig:
             raise ValueError(f"blocks_per_stage must be >= 0, got {self.blocks_per_stage}")
         if self.stage4_padding_z not in (0, 1):
             raise ValueError(f"stage4_padding_z must be 0 or 1, got {self.stage4_padding_z}")
+        if self.stage4_stride_xy not in (1, 2):
+            raise ValueError(f"stage4_stride_xy must be 1 or 2, got {self.stage4_stride_xy}")
+
+    @property
+    def stride(self) -> int:
+        """x/y stride of the backbone's output in voxels (8 or 4)."""
+        return 4 * self.stage4_stride_xy
 
 
 @dataclass
@@ -199,6 +210,24 @@ class HeadConfig:
             its untrained corner-to-centre vector, into a box on another side of the corner
             that barely overlaps the right one, so NMS cannot remove it and every corner
             would yield several confident false positives.
+        regression_radius: the regression codes are trained at every cell within this Chebyshev
+            distance of the anchor cell (offsets re-measured from each cell); 0 = the anchor cell
+            only. None: chosen by the anchor. The centre head keeps OpenPCDet's 0. The corner
+            head uses 1: on sim-waymo val the trained radius-0 CornerPoint3D put its 3x3 heatmap
+            maximum on the ground-truth corner cell for only 37 % of the cars (CenterPoint: 72 %
+            for the centre cell), and the codes of the neighbouring cells decoded to boxes of
+            median BEV IoU 0.28-0.43 with the car (0.63 at the corner cell itself).
+        yaw_from_vector: corner decoding only: after the corner-to-centre vector has chosen the
+            candidate box, the heading moves this fraction of the way to the heading that vector
+            implies (``corner_geometry.place_from_corner``; 0 = the paper's decoding, yaw head
+            only). None: 0.75 for the corner anchor. A box built from its corner turns a heading
+            error into a centre error; on 40 sim-waymo *training* frames, decoding a trained
+            CornerPoint3D at the true corner cells, the vector's heading erred by a median 3.6
+            degrees and the yaw head's by 6.9, and the share of boxes with BEV IoU >= 0.7 went
+            0.36 / 0.45 / 0.57 / 0.63 / 0.63 for 0 / 0.25 / 0.5 / 0.75 / 1 (0.75 is close to
+            the inverse-variance weight of the two errors, 0.79).
+        sensor_direction: feed the head two more input channels, the unit BEV direction from
+            ``corner_origin`` to each cell (off by default; see ``dense_head.sensor_direction_map``).
         score_threshold: keep detections scoring above this (0.1).
         nms_iou_threshold: rotated BEV IoU above which a lower-scored box is suppressed.
         nms_pre_max, nms_post_max: boxes entering / leaving NMS per frame.
@@ -219,6 +248,9 @@ class HeadConfig:
     max_objects: int = 500
     top_k: int = 500
     peak_kernel: Optional[int] = None
+    regression_radius: Optional[int] = None
+    yaw_from_vector: Optional[float] = None
+    sensor_direction: bool = False
     score_threshold: float = 0.1
     nms_iou_threshold: float = 0.7
     nms_pre_max: int = 4096
@@ -240,6 +272,10 @@ class HeadConfig:
             raise ValueError(f"peak_kernel must be an odd integer >= 1, got {self.peak_kernel}")
         if not 0.0 < self.gaussian_overlap < 1.0:
             raise ValueError(f"gaussian_overlap must be in (0, 1), got {self.gaussian_overlap}")
+        if self.yaw_from_vector is not None and not 0.0 <= self.yaw_from_vector <= 1.0:
+            raise ValueError(f"yaw_from_vector must be in [0, 1], got {self.yaw_from_vector}")
+        if self.regression_radius is not None and self.regression_radius < 0:
+            raise ValueError(f"regression_radius must be >= 0, got {self.regression_radius}")
         if self.min_radius < 0:
             raise ValueError(f"min_radius must be >= 0, got {self.min_radius}")
         if not 0.0 <= self.score_threshold < 1.0:
@@ -255,6 +291,10 @@ class HeadConfig:
 DEFAULT_ANCHOR = {"centerpoint": "center", "cornerpoint3d": "nearest_corner"}
 #: heatmap peak extraction kernel by anchor (see HeadConfig.peak_kernel)
 DEFAULT_PEAK_KERNEL = {"center": 1, "nearest_corner": 3}
+#: cells around the anchor cell that get regression targets, by anchor (see HeadConfig.regression_radius)
+DEFAULT_REGRESSION_RADIUS = {"center": 0, "nearest_corner": 1}
+#: share of the vector-implied heading in the decoded yaw, by anchor (see HeadConfig.yaw_from_vector)
+DEFAULT_YAW_FROM_VECTOR = {"center": 0.0, "nearest_corner": 0.75}
 
 
 @dataclass
@@ -281,6 +321,10 @@ class DetectorConfig:
             self.head.anchor = DEFAULT_ANCHOR[self.name]  # type: ignore[assignment]
         if self.head.peak_kernel is None:
             self.head.peak_kernel = DEFAULT_PEAK_KERNEL[self.head.anchor]
+        if self.head.regression_radius is None:
+            self.head.regression_radius = DEFAULT_REGRESSION_RADIUS[self.head.anchor]
+        if self.head.yaw_from_vector is None:
+            self.head.yaw_from_vector = DEFAULT_YAW_FROM_VECTOR[self.head.anchor]
         n_code = CODE_SIZES[self.head.anchor]
         if self.head.code_weights is not None and len(self.head.code_weights) != n_code:
             raise ValueError(f"head.code_weights needs {n_code} values for anchor {self.head.anchor!r}, "

@@ -25,7 +25,6 @@ from cornerpoint3d.models.msgm import MSGM
 from cornerpoint3d.models.sparse_backbone import SparseFeatures, VoxelResBackbone8x, conv_out_size
 from cornerpoint3d.models.vfe import MeanVFE
 
-SPARSE_STRIDE = 8
 
 
 @dataclass
@@ -45,12 +44,13 @@ def feature_map_size(grid: GridConfig, cfg: DetectorConfig) -> tuple[int, int, i
     """``(stride, W, H)`` of the head's feature map for ``grid`` (stride in voxels)."""
     nx, ny, _ = grid.grid_size
     w, h = nx, ny
-    for _ in range(3):  # stages 2-4: kernel 3, stride 2, padding 1 in x and y
-        w, h = conv_out_size(w, 3, 2, 1), conv_out_size(h, 3, 2, 1)
+    s4 = cfg.backbone_3d.stage4_stride_xy
+    for s in (2, 2, s4):  # stages 2-4: kernel 3, padding 1 in x and y
+        w, h = conv_out_size(w, 3, s, 1), conv_out_size(h, 3, s, 1)
     bev = cfg.bev_backbone
     s0, u0 = bev.layer_strides[0], bev.upsample_strides[0]
     w, h = conv_out_size(w, 3, s0, 1) * u0, conv_out_size(h, 3, s0, 1) * u0
-    stride = SPARSE_STRIDE * bev.downsample
+    stride = cfg.backbone_3d.stride * bev.downsample
     if abs(stride - round(stride)) > 1e-9 or stride < 1:
         raise ConfigError(f"the BEV backbone gives a feature stride of {stride} voxels; it must be an integer")
     return int(round(stride)), w, h
@@ -86,7 +86,7 @@ class Detector(nn.Module):
         self.feature_stride = stride
         pr, vs = grid.point_range, grid.voxel_size
         bev_map = BEVMap(pr[0], pr[1], vs[0] * stride, vs[1] * stride, width, height)
-        coder = make_coder(cfg.head.anchor, bev_map, cfg.head.corner_origin)
+        coder = make_coder(cfg.head.anchor, bev_map, cfg.head.corner_origin, cfg.head.yaw_from_vector or 0.0)
         m = cfg.head.post_center_margin
         post_range = [pr[0] - m, pr[1] - m, pr[2] - m, pr[3] + m, pr[4] + m, pr[5] + m]
         self.dense_head = DenseHead(channels, len(self.class_names), coder, cfg.head, post_range)

@@ -4,7 +4,7 @@ Layout (channels from :class:`~cornerpoint3d.models.config.BackboneConfig`, defa
 
 - input: SubM 3^3 to ``channels[0]`` + BN + ReLU;
 - stage 1: ``blocks[0]`` residual blocks (two SubM 3^3 + BN each), stride 1;
-- stages 2-4: SparseConv 3^3 stride 2 (stage 4 padded ``(pz, 1, 1)``, pz = 0 as OpenPCDet)
+- stages 2-4: SparseConv 3^3 stride 2 (stage 4: x/y stride ``stage4_stride_xy``, 2 as OpenPCDet; padded ``(pz, 1, 1)``, pz = 0 as OpenPCDet)
   + BN + ReLU, then ``blocks[i]`` residual blocks;
 - output: SparseConv kernel (3, 1, 1), stride (2, 1, 1), no padding, to ``out_channels``.
 
@@ -32,7 +32,7 @@ class SparseFeatures:
     """Output of the sparse backbone.
 
     Attributes:
-        stages: the four stages' ``SparseConvTensor`` outputs (strides 1, 2, 4, 8 in voxels).
+        stages: the four stages' ``SparseConvTensor`` outputs (strides 1, 2, 4 and 8, or 4 with ``stage4_stride_xy: 1``, in voxels).
         strides: ``(4,)`` voxel strides of ``stages`` in x/y.
         out: the final sparse tensor (stride 8 in x/y) fed to height compression.
     """
@@ -86,9 +86,9 @@ def _subm_layer(cin: int, cout: int, cfg: BackboneConfig, key: str) -> "spconv.S
     )
 
 
-def _down_layer(cin: int, cout: int, cfg: BackboneConfig, padding, key: str) -> "spconv.SparseSequential":
+def _down_layer(cin: int, cout: int, cfg: BackboneConfig, padding, key: str, stride=2) -> "spconv.SparseSequential":
     return spconv.SparseSequential(
-        spconv.SparseConv3d(cin, cout, 3, stride=2, padding=padding, bias=False, indice_key=key),
+        spconv.SparseConv3d(cin, cout, 3, stride=stride, padding=padding, bias=False, indice_key=key),
         _bn(cout, cfg),
         nn.ReLU(),
     )
@@ -126,7 +126,9 @@ class VoxelResBackbone8x(nn.Module):
         self.stage2 = spconv.SparseSequential(_down_layer(c1, c2, cfg, 1, "spconv2"), *_blocks(b2, c2, cfg, "subm2"))
         self.stage3 = spconv.SparseSequential(_down_layer(c2, c3, cfg, 1, "spconv3"), *_blocks(b3, c3, cfg, "subm3"))
         self.stage4 = spconv.SparseSequential(
-            _down_layer(c3, c4, cfg, (cfg.stage4_padding_z, 1, 1), "spconv4"), *_blocks(b4, c4, cfg, "subm4")
+            _down_layer(c3, c4, cfg, (cfg.stage4_padding_z, 1, 1), "spconv4",
+                        stride=(2, cfg.stage4_stride_xy, cfg.stage4_stride_xy)),
+            *_blocks(b4, c4, cfg, "subm4")
         )
         self.conv_out = spconv.SparseSequential(
             spconv.SparseConv3d(c4, cfg.out_channels, (3, 1, 1), stride=(2, 1, 1), padding=0, bias=False,
@@ -135,6 +137,7 @@ class VoxelResBackbone8x(nn.Module):
             nn.ReLU(),
         )
         self.out_channels = cfg.out_channels
+        self.stage_strides = (1, 2, 4, cfg.stride)
 
     def forward(self, voxel_features: torch.Tensor, coords: torch.Tensor, batch_size: int) -> SparseFeatures:
         """Args:
@@ -147,4 +150,4 @@ class VoxelResBackbone8x(nn.Module):
         x2 = self.stage2(x1)
         x3 = self.stage3(x2)
         x4 = self.stage4(x3)
-        return SparseFeatures(stages=[x1, x2, x3, x4], strides=(1, 2, 4, 8), out=self.conv_out(x4))
+        return SparseFeatures(stages=[x1, x2, x3, x4], strides=self.stage_strides, out=self.conv_out(x4))

@@ -16,6 +16,9 @@ regression code read at the anchor's cell:
   bottom z at the corner because it keeps z independent of the regressed height
   (a wrong h would otherwise shift the decoded box) and keeps the z target identical
   to CenterPoint's, so the two heads differ only in the heatmap anchor.
+  *Decoding* (:func:`~cornerpoint3d.models.heads.corner_geometry.place_from_corner`): the box
+  is built around the predicted corner from size and yaw; the vector picks the candidate and,
+  with ``yaw_from_vector`` > 0, pulls the heading towards the one it implies.
 
 Cells are ``(x, y)`` integer indices of the feature map (W along x, H along y);
 feature units are ``(x - x_min) / (voxel_x * stride)``. The cell is ``floor`` of the
@@ -31,7 +34,7 @@ from typing import Dict, Sequence, Tuple
 
 import torch
 
-from cornerpoint3d.models.heads.corner_geometry import nearest_corner_index, corners_bev, select_candidate
+from cornerpoint3d.models.heads.corner_geometry import corners_bev, nearest_corner_index, place_from_corner
 
 #: log-size codes are clamped to this before exp at decoding (e^5 = 148 m: no overflow early in training)
 MAX_LOG_SIZE = 5.0
@@ -97,9 +100,9 @@ class AnchorCoder:
         """``(M, R - 8)`` codes after the shared ones (none for the centre)."""
         return boxes.new_zeros((boxes.shape[0], 0))
 
-    def centers_from_anchors(self, anchors: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor,
-                             extra: torch.Tensor) -> torch.Tensor:
-        """``(K, 2)`` BEV centres of the decoded boxes."""
+    def place(self, anchors: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor,
+              extra: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+        """``(K, 2)`` BEV centres and ``(K,)`` headings of the decoded boxes."""
         raise NotImplementedError
 
     # -- shared -----------------------------------------------------------------------------
@@ -120,7 +123,7 @@ class AnchorCoder:
         anchors = self.bev_map.to_metres(cells.to(codes.dtype) + codes[:, 0:2])
         dims = torch.exp(codes[:, 3:6].clamp(max=MAX_LOG_SIZE))
         yaw = torch.atan2(codes[:, 7], codes[:, 6])
-        centers = self.centers_from_anchors(anchors, dims[:, :2], yaw, codes[:, 8:])
+        centers, yaw = self.place(anchors, dims[:, :2], yaw, codes[:, 8:])
         return torch.cat([centers, codes[:, 2:3], dims, yaw[:, None]], dim=1)
 
 
@@ -130,8 +133,8 @@ class CenterCoder(AnchorCoder):
     def anchor_points(self, boxes: torch.Tensor) -> torch.Tensor:
         return boxes[:, 0:2]
 
-    def centers_from_anchors(self, anchors, dims, yaw, extra):
-        return anchors
+    def place(self, anchors, dims, yaw, extra):
+        return anchors, yaw
 
 
 class NearestCornerCoder(AnchorCoder):
@@ -147,19 +150,27 @@ class NearestCornerCoder(AnchorCoder):
     def extra_codes(self, boxes, anchors):
         return boxes[:, 0:2] - anchors
 
-    def centers_from_anchors(self, anchors, dims, yaw, extra):
+    def __init__(self, bev_map: BEVMap, origin: Sequence[float] = (0.0, 0.0), yaw_from_vector: float = 0.0):
+        super().__init__(bev_map, origin)
+        self.yaw_from_vector = float(yaw_from_vector)
+
+    def place(self, anchors, dims, yaw, extra):
         if anchors.shape[0] == 0:
-            return anchors
+            return anchors, yaw
         # the corner rule's tie test wants float64; the result goes back to the codes' dtype
-        c = select_candidate(anchors.double(), dims.double(), yaw.double(), extra.double(), self.origin)
-        return c.to(anchors.dtype)
+        c, y = place_from_corner(anchors.double(), dims.double(), yaw.double(), extra.double(), self.origin,
+                                 yaw_from_vector=self.yaw_from_vector)
+        return c.to(anchors.dtype), y.to(yaw.dtype)
 
 
 CODERS = {"center": CenterCoder, "nearest_corner": NearestCornerCoder}
 
 
-def make_coder(anchor: str, bev_map: BEVMap, origin: Sequence[float]) -> AnchorCoder:
-    """The coder of a head config's ``anchor`` (``center`` or ``nearest_corner``)."""
+def make_coder(anchor: str, bev_map: BEVMap, origin: Sequence[float], yaw_from_vector: float = 0.0) -> AnchorCoder:
+    """The coder of a head config's ``anchor`` (``center`` or ``nearest_corner``); ``yaw_from_vector``
+    is the corner decoding's heading refinement (see ``HeadConfig.yaw_from_vector``)."""
     if anchor not in CODERS:
         raise ValueError(f"unknown heatmap anchor {anchor!r}")
+    if anchor == "nearest_corner":
+        return NearestCornerCoder(bev_map, origin, yaw_from_vector)
     return CODERS[anchor](bev_map, origin)

@@ -92,8 +92,47 @@ def select_candidate(corner: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor
     qualifies -- only possible through floating-point ties, see :func:`candidate_validity` --
     the candidate closest to ``corner + to_center`` among all four is taken.
     """
+    return place_from_corner(corner, dims, yaw, to_center, origin)[0]
+
+def wrap_angle(a: torch.Tensor) -> torch.Tensor:
+    """Angles wrapped into ``[-pi, pi)``."""
+    return torch.remainder(a + torch.pi, 2 * torch.pi) - torch.pi
+
+
+def vector_yaw(dims: torch.Tensor, to_center: torch.Tensor, choice: torch.Tensor) -> torch.Tensor:
+    """``(K,)`` heading that puts the centre of the box of size ``dims`` (K, 2), whose corner
+    ``choice`` (K,) is the anchor, exactly along ``to_center`` (K, 2) from that corner.
+
+    In the box frame the corner-to-centre vector of corner j is ``-signs_j * (l/2, w/2)``; the
+    heading rotates it onto ``to_center``.
+    """
+    local = -corner_signs(dims)[choice] * dims / 2
+    return wrap_angle(torch.atan2(to_center[:, 1], to_center[:, 0]) - torch.atan2(local[:, 1], local[:, 0]))
+
+
+def place_from_corner(corner: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor, to_center: torch.Tensor,
+                      origin: Sequence[float], yaw_from_vector: float = 0.0,
+                      max_yaw_change: float = 0.5) -> tuple[torch.Tensor, torch.Tensor]:
+    """Centres ``(K, 2)`` and headings ``(K,)`` of the boxes built from predicted nearest corners.
+
+    The candidate is chosen as in :func:`select_candidate`. With ``yaw_from_vector`` = w > 0 the
+    heading then moves by ``w * wrap(vector_yaw - yaw)`` towards the heading implied by the
+    corner-to-centre vector for that candidate (:func:`vector_yaw`), and the centre is rebuilt
+    from the same corner. The predicted corner never moves. The move is not made (the yaw head
+    is kept) when the two headings differ by more than ``max_yaw_change`` radians (the vector
+    points at another box) or when the corner would stop being the nearest corner of the moved
+    box: the geometry wins over the vector.
+    """
     centers = candidate_centers(corner, dims, yaw)
     valid = candidate_validity(corner, dims, yaw, origin)
-    dist = torch.linalg.norm(centers - (corner + to_center)[:, None, :], dim=-1)  # (K, 4)
+    dist = torch.linalg.norm(centers - (corner + to_center)[:, None, :], dim=-1)
     choice = pick_candidate(dist, valid)
-    return centers[torch.arange(corner.shape[0], device=corner.device), choice]
+    rows = torch.arange(corner.shape[0], device=corner.device)
+    if yaw_from_vector <= 0.0 or corner.shape[0] == 0:
+        return centers[rows, choice], yaw
+    delta = wrap_angle(vector_yaw(dims, to_center, choice) - yaw)
+    moved = wrap_angle(yaw + yaw_from_vector * delta)
+    moved_centers = candidate_centers(corner, dims, moved)[rows, choice]
+    still_nearest = candidate_validity(corner, dims, moved, origin)[rows, choice]
+    use = (delta.abs() <= max_yaw_change) & still_nearest
+    return (torch.where(use[:, None], moved_centers, centers[rows, choice]), torch.where(use, moved, yaw))

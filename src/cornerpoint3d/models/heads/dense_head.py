@@ -19,9 +19,28 @@ from cornerpoint3d.models.heads.anchor_coding import AnchorCoder
 from cornerpoint3d.models.heads.losses import clamped_sigmoid, heatmap_focal_loss, masked_l1_loss
 from cornerpoint3d.models.heads.nms import rotated_nms
 from cornerpoint3d.models.heads.separate_head import SeparateHead
-from cornerpoint3d.models.heads.targets import build_targets, gather_codes
+from cornerpoint3d.models.heads.targets import build_targets, gather_codes, neighbourhood_targets
 
 HEATMAP = "heatmap"
+SENSOR_DIRECTION_CHANNELS = 2
+
+
+def sensor_direction_map(coder: AnchorCoder, like: torch.Tensor) -> torch.Tensor:
+    """``(1, 2, H, W)`` unit BEV vector from the sensor (``coder.origin``) to each cell centre.
+
+    A convolution cannot tell where the sensor is, but which corner of a box is the nearest
+    depends on it (e.g. the two ends of the one visible side of a car abreast of the sensor);
+    these two channels give the head that direction. Dtype and device of ``like``; zero at
+    the sensor's own cell centre.
+    """
+    bm = coder.bev_map
+    h, w = like.shape[-2:]
+    ys, xs = torch.meshgrid(torch.arange(h, device=like.device, dtype=like.dtype) + 0.5,
+                            torch.arange(w, device=like.device, dtype=like.dtype) + 0.5, indexing="ij")
+    x = xs * bm.cell_x + bm.x_min - coder.origin[0]
+    y = ys * bm.cell_y + bm.y_min - coder.origin[1]
+    r = torch.sqrt(x * x + y * y).clamp(min=1e-6)
+    return torch.stack([x / r, y / r])[None]
 
 
 class DenseHead(nn.Module):
@@ -42,7 +61,8 @@ class DenseHead(nn.Module):
         self.cfg = cfg
         self.num_classes = num_classes
         branches = {HEATMAP: num_classes, **coder.branches}
-        self.head = SeparateHead(in_channels, cfg.head_channels, branches, cfg.num_conv,
+        extra = SENSOR_DIRECTION_CHANNELS if cfg.sensor_direction else 0
+        self.head = SeparateHead(in_channels + extra, cfg.head_channels, branches, cfg.num_conv,
                                  heatmap_branch=HEATMAP, hm_bias_init=cfg.hm_bias_init)
         weights = cfg.code_weights or [1.0] * coder.code_size
         self.register_buffer("code_weights", torch.tensor(weights, dtype=torch.float32), persistent=False)
@@ -51,6 +71,8 @@ class DenseHead(nn.Module):
 
     def forward(self, bev: torch.Tensor) -> Dict[str, torch.Tensor]:
         """``bev`` ``(B, C, H, W)`` -> ``{"heatmap": (B, classes, H, W) logits, "codes": (B, R, H, W)}``."""
+        if self.cfg.sensor_direction:
+            bev = torch.cat([bev, sensor_direction_map(self.coder, bev).expand(bev.shape[0], -1, -1, -1)], dim=1)
         out = self.head(bev)
         codes = torch.cat([out[name] for name in self.coder.branches], dim=1)
         return {HEATMAP: out[HEATMAP], "codes": codes}
@@ -62,8 +84,10 @@ class DenseHead(nn.Module):
         targets = build_targets(self.coder, gt_boxes, gt_labels, self.num_classes, self.cfg.gaussian_overlap,
                                 self.cfg.min_radius, self.cfg.max_objects, hm_logits.device)
         hm_loss = heatmap_focal_loss(clamped_sigmoid(hm_logits), targets.heatmap)
-        pred = gather_codes(outputs["codes"], targets.batch_index, targets.cells)
-        loc_loss = masked_l1_loss(pred, targets.codes, self.code_weights)
+        h, w = hm_logits.shape[-2:]
+        reg = neighbourhood_targets(targets, self.cfg.regression_radius or 0, w, h)
+        pred = gather_codes(outputs["codes"], reg.batch_index, reg.cells)
+        loc_loss = masked_l1_loss(pred, reg.codes, self.code_weights)
         total = self.cfg.cls_weight * hm_loss + self.cfg.loc_weight * loc_loss
         return {"loss": total, "hm_loss": hm_loss.detach(), "loc_loss": loc_loss.detach()}
 

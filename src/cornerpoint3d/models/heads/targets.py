@@ -68,6 +68,56 @@ def build_targets(coder: AnchorCoder, gt_boxes: List[torch.Tensor], gt_labels: L
     return HeadTargets(heatmap, torch.cat(batch_index), torch.cat(cells), torch.cat(codes))
 
 
+def neighbourhood_targets(targets: HeadTargets, radius: int, width: int, height: int) -> HeadTargets:
+    """Regression targets at every cell within Chebyshev distance ``radius`` of each anchor cell.
+
+    CenterPoint supervises the codes at the anchor cell only and trusts the heatmap peak to land
+    there. A neighbouring cell that wins the peak then decodes with untrained codes. For a centre
+    this costs little (neighbours lie inside the object and see the same points); for a corner,
+    whose neighbours lie half outside the object, it is the common case and the decoded box is
+    far off (see ``HeadConfig.regression_radius``). Every code except the sub-cell offset is
+    independent of the cell (z, log size, yaw and the corner-to-centre vector are properties of
+    the box), so a neighbour's codes are the anchor's with the offset re-measured from that cell:
+    ``offset' = offset - (dx, dy)``, in ``[-radius, 1 + radius)``. Cells outside the map are
+    skipped; a cell claimed by several objects keeps the object whose anchor point is nearest
+    to the cell's centre (ties: the earlier object), so each cell has one target.
+
+    Args:
+        targets: anchor-cell targets (:func:`build_targets`).
+        radius: 0 returns ``targets`` unchanged.
+        width, height: W and H of the feature map.
+
+    Returns:
+        The same heatmap with ``batch_index``, ``cells`` and ``codes`` for all the kept cells.
+    """
+    if radius < 0:
+        raise ValueError(f"radius must be >= 0, got {radius}")
+    if radius == 0 or targets.cells.shape[0] == 0:
+        return targets
+    device = targets.cells.device
+    steps = torch.arange(-radius, radius + 1, device=device)
+    shifts = torch.stack(torch.meshgrid(steps, steps, indexing="xy"), dim=-1).reshape(-1, 2)  # (S, 2) (dx, dy)
+    n, s = targets.cells.shape[0], shifts.shape[0]
+    cells = (targets.cells[:, None, :] + shifts[None]).reshape(n * s, 2)
+    codes = targets.codes[:, None, :].repeat(1, s, 1)
+    codes[:, :, 0:2] -= shifts[None].to(codes.dtype)
+    codes = codes.reshape(n * s, -1)
+    batch_index = targets.batch_index[:, None].expand(n, s).reshape(-1)
+    # distance from the anchor point to the cell centre (anchor = cell + offset)
+    dist = (codes[:, 0:2] - 0.5).norm(dim=1)
+    inside = (cells[:, 0] >= 0) & (cells[:, 0] < width) & (cells[:, 1] >= 0) & (cells[:, 1] < height)
+    cells, codes, batch_index, dist = cells[inside], codes[inside], batch_index[inside], dist[inside]
+    # one target per cell: sort by distance (stable: earlier object first), then by cell key
+    key = (batch_index * height + cells[:, 1]) * width + cells[:, 0]
+    order = torch.argsort(dist, stable=True)
+    order = order[torch.argsort(key[order], stable=True)]
+    key_sorted = key[order]
+    first = torch.ones_like(key_sorted, dtype=torch.bool)
+    first[1:] = key_sorted[1:] != key_sorted[:-1]
+    keep = order[first]
+    return HeadTargets(targets.heatmap, batch_index[keep], cells[keep], codes[keep])
+
+
 def gather_codes(code_map: torch.Tensor, batch_index: torch.Tensor, cells: torch.Tensor) -> torch.Tensor:
     """``(N, R)`` values of ``code_map`` ``(B, R, H, W)`` at frames ``batch_index`` and cells ``(x, y)``."""
     return code_map[batch_index, :, cells[:, 1], cells[:, 0]]
