@@ -26,7 +26,6 @@ from cornerpoint3d.models.sparse_backbone import SparseFeatures, VoxelResBackbon
 from cornerpoint3d.models.vfe import MeanVFE
 
 
-
 @dataclass
 class DetectorFeatures:
     """Intermediate features, kept for a second (RoI) stage.

@@ -94,6 +94,7 @@ def select_candidate(corner: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor
     """
     return place_from_corner(corner, dims, yaw, to_center, origin)[0]
 
+
 def wrap_angle(a: torch.Tensor) -> torch.Tensor:
     """Angles wrapped into ``[-pi, pi)``."""
     return torch.remainder(a + torch.pi, 2 * torch.pi) - torch.pi
