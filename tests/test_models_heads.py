@@ -418,3 +418,110 @@ def test_corner_coder_round_trip_with_heading_refinement():
     coder = NearestCornerCoder(BEV, yaw_from_vector=0.75)
     enc = coder.encode(torch.from_numpy(boxes))
     assert_same_boxes(coder.decode(enc.cells, enc.codes.double()), boxes, atol=2e-4)
+
+
+# --- choosing the candidate box and voting over the neighbour cells ---------------------
+
+def _abreast_case():
+    """A car abreast of the sensor whose predicted heading is 6 degrees off: with that heading
+    the nearest-corner test rules out the true box."""
+    box = torch.tensor([[0.3, 10.0, -1.0, 4.6, 1.9, 1.6, 0.0]], dtype=torch.float64)
+    j = cg.nearest_corner_index(box)
+    corner = cg.corners_bev(box[:, :2], box[:, 3:5], box[:, 6])[0, j]
+    return box, corner, box[:, :2] - corner, box[:, 6] - math.radians(6.0)  # far end turned towards the sensor
+
+
+def test_nearest_corner_test_with_a_wrong_heading_rules_out_the_true_box():
+    box, corner, vec, yaw = _abreast_case()
+    centers = cg.candidate_centers(corner, box[:, 3:5], yaw)
+    right = torch.linalg.norm(centers[0] - box[0, :2], dim=1).argmin()
+    assert not cg.candidate_validity(corner, box[:, 3:5], yaw, (0.0, 0.0))[0, right]  # the premise
+    paper = cg.place_from_corner(corner, box[:, 3:5], yaw, vec, (0.0, 0.0), nearest_only=True)[0]
+    assert torch.linalg.norm(paper - box[:, :2]).item() > 1.5  # a box on another side of the corner
+
+
+@pytest.mark.parametrize("weight", [0.0, 0.75])
+def test_all_candidates_lets_the_vector_pick_the_true_box(weight):
+    box, corner, vec, yaw = _abreast_case()
+    centers, new_yaw = cg.place_from_corner(corner, box[:, 3:5], yaw, vec, (0.0, 0.0), yaw_from_vector=weight,
+                                            nearest_only=False)
+    # the only error left is the heading's, turned about the corner: 6 degrees, or 1.5 after the pull
+    assert math.degrees(abs(new_yaw.item() - box[0, 6].item())) == pytest.approx(6.0 * (1 - weight), abs=1e-6)
+    assert torch.linalg.norm(centers - box[:, :2]).item() < 0.3
+    rebuilt = torch.cat([centers, box[:, 2:6], new_yaw[:, None]], dim=1)
+    corners = cg.corners_bev(rebuilt[:, :2], rebuilt[:, 3:5], rebuilt[:, 6])[0]
+    assert torch.linalg.norm(corners - corner, dim=1).min().item() < 1e-9  # the corner never moves
+
+
+def test_corner_decoding_defaults_and_checks():
+    from cornerpoint3d.models.config import DetectorConfig, HeadConfig
+
+    c3d = DetectorConfig(name="cornerpoint3d").head
+    assert (c3d.candidates, c3d.vote_radius, c3d.vote_gate) == ("all", 1, 0.6)
+    assert DetectorConfig(name="centerpoint").head.vote_radius == 0
+    assert DetectorConfig(name="cornerpoint3d", head=HeadConfig(regression_radius=0)).head.vote_radius == 0
+    with pytest.raises(ValueError, match="vote_radius"):
+        DetectorConfig(name="cornerpoint3d", head=HeadConfig(vote_radius=2))
+    with pytest.raises(ValueError, match="yaw_from_vector"):
+        DetectorConfig(name="centerpoint", head=HeadConfig(yaw_from_vector=0.5))
+    with pytest.raises(ValueError, match="candidates"):
+        HeadConfig(candidates="some")
+    with pytest.raises(ValueError, match="vote_gate"):
+        HeadConfig(vote_gate=0.0)
+
+
+def _code_map(h=6, w=6, r=4):
+    return torch.zeros(r, h, w), torch.zeros(1, h, w)
+
+
+def test_vote_codes_averages_anchor_positions_and_codes_by_heatmap_weight():
+    from cornerpoint3d.models.heads.voting import vote_codes
+
+    codes, scores = _code_map()
+    # the object's anchor is at (2.5, 3.25) cells; peak cell (2, 3); a neighbour (3, 3) sees it at 2.7
+    codes[0:2, 3, 2] = torch.tensor([0.5, 0.25])
+    codes[2:, 3, 2] = torch.tensor([1.0, 10.0])
+    codes[0:2, 3, 3] = torch.tensor([-0.3, 0.25])
+    codes[2:, 3, 3] = torch.tensor([2.0, 20.0])
+    scores[0, 3, 2], scores[0, 3, 3] = 0.75, 0.25
+    cells, labels = torch.tensor([[2, 3]]), torch.tensor([0])
+    voted = vote_codes(codes, scores, cells, labels, radius=1, gate=0.6)
+    # anchor x: 0.75 * 2.5 + 0.25 * 2.7 = 2.55 -> offset 0.55 from the peak cell
+    torch.testing.assert_close(voted[0], torch.tensor([0.55, 0.25, 1.25, 12.5]))
+    torch.testing.assert_close(vote_codes(codes, scores, cells, labels, radius=0, gate=0.6)[0],
+                               torch.tensor([0.5, 0.25, 1.0, 10.0]))
+
+
+def test_vote_codes_leaves_out_other_objects_and_the_map_outside():
+    from cornerpoint3d.models.heads.voting import vote_codes
+
+    codes, scores = _code_map()
+    codes[0:2, 0, 0] = torch.tensor([0.2, 0.2])
+    codes[2:, 0, 0] = 1.0
+    codes[0:2, 0, 1] = torch.tensor([0.9, 0.2])  # anchor at x 1.9: 1.7 cells away, another object
+    codes[2:, 0, 1] = 5.0
+    scores[0, 0, 0], scores[0, 0, 1] = 0.9, 0.9
+    voted = vote_codes(codes, scores, torch.tensor([[0, 0]]), torch.tensor([0]), radius=1, gate=0.6)
+    torch.testing.assert_close(voted[0], torch.tensor([0.2, 0.2, 1.0, 1.0]))
+    # a peak whose heatmap is zero everywhere keeps its own codes
+    none = vote_codes(codes, torch.zeros_like(scores), torch.tensor([[0, 0]]), torch.tensor([0]), radius=1, gate=0.6)
+    torch.testing.assert_close(none[0], torch.tensor([0.2, 0.2, 1.0, 1.0]))
+
+
+def test_dense_head_with_voting_decodes_perfect_neighbourhood_outputs_into_the_ground_truth():
+    from cornerpoint3d.models.config import HeadConfig
+    from cornerpoint3d.models.heads.dense_head import DenseHead
+    from cornerpoint3d.models.heads.targets import neighbourhood_targets
+
+    coder = NearestCornerCoder(BEV, yaw_from_vector=0.75, nearest_only=False)
+    boxes = torch.tensor([[20.0, 5.0, -1.0, 4.5, 1.9, 1.6, 0.4], [50.0, -20.0, -1.2, 4.0, 1.8, 1.5, -2.0]])
+    t = build_targets(coder, [boxes], [torch.tensor([0, 0])], 1, 0.1, 2, 500, torch.device("cpu"))
+    r = neighbourhood_targets(t, 1, BEV.width, BEV.height)
+    codes = torch.zeros(1, coder.code_size, BEV.height, BEV.width)
+    codes[0, :, r.cells[:, 1], r.cells[:, 0]] = r.codes.T
+    cfg = HeadConfig(anchor="nearest_corner", regression_radius=1, vote_radius=1, score_threshold=0.99,
+                     nms_iou_threshold=0.1)
+    head = DenseHead(8, 1, coder, cfg, [-10, -50, -10, 80, 50, 10])
+    dets = head.decode({"heatmap": torch.logit(t.heatmap.clamp(1e-6, 1 - 1e-6)), "codes": codes})[0]
+    order = torch.argsort(dets.boxes[:, 0])
+    assert_same_boxes(dets.boxes[order], boxes.double().numpy(), atol=2e-4)

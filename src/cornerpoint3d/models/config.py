@@ -226,6 +226,24 @@ class HeadConfig:
             degrees and the yaw head's by 6.9, and the share of boxes with BEV IoU >= 0.7 went
             0.36 / 0.45 / 0.57 / 0.63 / 0.63 for 0 / 0.25 / 0.5 / 0.75 / 1 (0.75 is close to
             the inverse-variance weight of the two errors, 0.79).
+        candidates: corner decoding only: which of the four boxes that have the predicted corner
+            as a corner the corner-to-centre vector may choose from. ``nearest_only`` (the paper's
+            Figure 5): those for which that corner is the nearest to the sensor; ``all``: all four.
+            None: ``all`` for the corner anchor. The nearest-corner test is made with the
+            predicted heading, and near the end-on and abreast views a few degrees of heading
+            error flip its answer: decoding the shipped CornerPoint3D at the true corner cells of
+            60 sim-waymo *training* frames, the right box had been ruled out for 15 % of the cars
+            within 30 m, and the share of boxes with BEV IoU >= 0.3 / 0.7 went from 0.83 / 0.65
+            (``nearest_only``) to 0.97 / 0.73 (``all``). The vector's centre erred by a median
+            0.2-0.3 m, far less than the 1.5-2 m between candidates, so it is the safer judge.
+        vote_radius: at decoding, the regression codes of a heatmap peak are the heatmap-weighted
+            mean of the codes of the cells within this Chebyshev distance (each cell's sub-cell
+            offset turned into an absolute anchor position first; a neighbour whose anchor lies
+            more than ``vote_gate`` cells from the peak's own is left out: it belongs to another
+            object). 0 = the peak cell's codes only. None: ``regression_radius`` (cells outside it
+            are not trained to predict the object). On 200 sim-waymo training frames the shipped
+            CornerPoint3D gained 2.2 AP_3D (38.3 -> 40.5, R40) with radius 1 and gate 0.6.
+        vote_gate: see ``vote_radius`` (feature cells, 0.6).
         sensor_direction: feed the head two more input channels, the unit BEV direction from
             ``corner_origin`` to each cell (off by default; see ``dense_head.sensor_direction_map``).
         score_threshold: keep detections scoring above this (0.1).
@@ -250,6 +268,9 @@ class HeadConfig:
     peak_kernel: Optional[int] = None
     regression_radius: Optional[int] = None
     yaw_from_vector: Optional[float] = None
+    candidates: Optional[Literal["nearest_only", "all"]] = None
+    vote_radius: Optional[int] = None
+    vote_gate: float = 0.6
     sensor_direction: bool = False
     score_threshold: float = 0.1
     nms_iou_threshold: float = 0.7
@@ -276,6 +297,12 @@ class HeadConfig:
             raise ValueError(f"yaw_from_vector must be in [0, 1], got {self.yaw_from_vector}")
         if self.regression_radius is not None and self.regression_radius < 0:
             raise ValueError(f"regression_radius must be >= 0, got {self.regression_radius}")
+        if self.candidates is not None and self.candidates not in ("nearest_only", "all"):
+            raise ValueError(f"candidates must be 'nearest_only' or 'all', got {self.candidates!r}")
+        if self.vote_radius is not None and self.vote_radius < 0:
+            raise ValueError(f"vote_radius must be >= 0, got {self.vote_radius}")
+        if not self.vote_gate > 0:
+            raise ValueError(f"vote_gate must be > 0, got {self.vote_gate}")
         if self.min_radius < 0:
             raise ValueError(f"min_radius must be >= 0, got {self.min_radius}")
         if not 0.0 <= self.score_threshold < 1.0:
@@ -295,6 +322,8 @@ DEFAULT_PEAK_KERNEL = {"center": 1, "nearest_corner": 3}
 DEFAULT_REGRESSION_RADIUS = {"center": 0, "nearest_corner": 1}
 #: share of the vector-implied heading in the decoded yaw, by anchor (see HeadConfig.yaw_from_vector)
 DEFAULT_YAW_FROM_VECTOR = {"center": 0.0, "nearest_corner": 0.75}
+#: candidate boxes the corner-to-centre vector chooses from (see HeadConfig.candidates)
+DEFAULT_CANDIDATES = "all"
 
 
 @dataclass
@@ -325,6 +354,15 @@ class DetectorConfig:
             self.head.regression_radius = DEFAULT_REGRESSION_RADIUS[self.head.anchor]
         if self.head.yaw_from_vector is None:
             self.head.yaw_from_vector = DEFAULT_YAW_FROM_VECTOR[self.head.anchor]
+        if self.head.candidates is None:
+            self.head.candidates = DEFAULT_CANDIDATES  # type: ignore[assignment]
+        if self.head.vote_radius is None:
+            self.head.vote_radius = self.head.regression_radius
+        if self.head.anchor == "center" and self.head.yaw_from_vector:
+            raise ValueError("head.yaw_from_vector needs the nearest_corner anchor (a centre has no vector)")
+        if self.head.vote_radius > self.head.regression_radius:
+            raise ValueError(f"head.vote_radius ({self.head.vote_radius}) exceeds head.regression_radius "
+                             f"({self.head.regression_radius}): cells outside it are not trained to predict the object")
         n_code = CODE_SIZES[self.head.anchor]
         if self.head.code_weights is not None and len(self.head.code_weights) != n_code:
             raise ValueError(f"head.code_weights needs {n_code} values for anchor {self.head.anchor!r}, "

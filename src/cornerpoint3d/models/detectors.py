@@ -85,7 +85,8 @@ class Detector(nn.Module):
         self.feature_stride = stride
         pr, vs = grid.point_range, grid.voxel_size
         bev_map = BEVMap(pr[0], pr[1], vs[0] * stride, vs[1] * stride, width, height)
-        coder = make_coder(cfg.head.anchor, bev_map, cfg.head.corner_origin, cfg.head.yaw_from_vector or 0.0)
+        coder = make_coder(cfg.head.anchor, bev_map, cfg.head.corner_origin, cfg.head.yaw_from_vector or 0.0,
+                           nearest_only=cfg.head.candidates == "nearest_only")
         m = cfg.head.post_center_margin
         post_range = [pr[0] - m, pr[1] - m, pr[2] - m, pr[3] + m, pr[4] + m, pr[5] + m]
         self.dense_head = DenseHead(channels, len(self.class_names), coder, cfg.head, post_range)

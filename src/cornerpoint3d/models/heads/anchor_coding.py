@@ -17,8 +17,9 @@ regression code read at the anchor's cell:
   (a wrong h would otherwise shift the decoded box) and keeps the z target identical
   to CenterPoint's, so the two heads differ only in the heatmap anchor.
   *Decoding* (:func:`~cornerpoint3d.models.heads.corner_geometry.place_from_corner`): the box
-  is built around the predicted corner from size and yaw; the vector picks the candidate and,
-  with ``yaw_from_vector`` > 0, pulls the heading towards the one it implies.
+  is built around the predicted corner from size and yaw; the vector picks the candidate (of
+  those for which the corner is the nearest with ``nearest_only``, the paper's rule, else of
+  all four) and, with ``yaw_from_vector`` > 0, pulls the heading towards the one it implies.
 
 Cells are ``(x, y)`` integer indices of the feature map (W along x, H along y);
 feature units are ``(x - x_min) / (voxel_x * stride)``. The cell is ``floor`` of the
@@ -150,27 +151,33 @@ class NearestCornerCoder(AnchorCoder):
     def extra_codes(self, boxes, anchors):
         return boxes[:, 0:2] - anchors
 
-    def __init__(self, bev_map: BEVMap, origin: Sequence[float] = (0.0, 0.0), yaw_from_vector: float = 0.0):
+    def __init__(self, bev_map: BEVMap, origin: Sequence[float] = (0.0, 0.0), yaw_from_vector: float = 0.0,
+                 nearest_only: bool = True):
         super().__init__(bev_map, origin)
         self.yaw_from_vector = float(yaw_from_vector)
+        self.nearest_only = bool(nearest_only)
 
     def place(self, anchors, dims, yaw, extra):
         if anchors.shape[0] == 0:
             return anchors, yaw
         # the corner rule's tie test wants float64; the result goes back to the codes' dtype
         c, y = place_from_corner(anchors.double(), dims.double(), yaw.double(), extra.double(), self.origin,
-                                 yaw_from_vector=self.yaw_from_vector)
+                                 yaw_from_vector=self.yaw_from_vector, nearest_only=self.nearest_only)
         return c.to(anchors.dtype), y.to(yaw.dtype)
 
 
 CODERS = {"center": CenterCoder, "nearest_corner": NearestCornerCoder}
 
 
-def make_coder(anchor: str, bev_map: BEVMap, origin: Sequence[float], yaw_from_vector: float = 0.0) -> AnchorCoder:
-    """The coder of a head config's ``anchor`` (``center`` or ``nearest_corner``); ``yaw_from_vector``
-    is the corner decoding's heading refinement (see ``HeadConfig.yaw_from_vector``)."""
+def make_coder(anchor: str, bev_map: BEVMap, origin: Sequence[float], yaw_from_vector: float = 0.0,
+               nearest_only: bool = True) -> AnchorCoder:
+    """The coder of a head config's ``anchor`` (``center`` or ``nearest_corner``).
+
+    ``yaw_from_vector`` and ``nearest_only`` are the corner decoding's options (see
+    ``HeadConfig.yaw_from_vector`` and ``HeadConfig.candidates``); the centre coder has none.
+    """
     if anchor not in CODERS:
         raise ValueError(f"unknown heatmap anchor {anchor!r}")
     if anchor == "nearest_corner":
-        return NearestCornerCoder(bev_map, origin, yaw_from_vector)
+        return NearestCornerCoder(bev_map, origin, yaw_from_vector, nearest_only)
     return CODERS[anchor](bev_map, origin)

@@ -83,16 +83,17 @@ def pick_candidate(dist: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
 
 def select_candidate(corner: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor,
                      to_center: torch.Tensor, origin: Sequence[float]) -> torch.Tensor:
-    """Centres ``(K, 2)`` of the boxes built from a predicted nearest corner (CornerPoint3D decoding).
+    """Centres ``(K, 2)`` of the boxes built from a predicted nearest corner, the paper's rule.
 
     Of the four boxes of size ``dims`` (K, 2) and heading ``yaw`` (K,) having ``corner`` (K, 2)
     as one of their corners, keep those for which it is the nearest corner to ``origin`` (one or
-    two, see :func:`candidate_validity`: the paper's Figure "corner-box relationship" (c)), and take the one whose centre is
-    closest to ``corner + to_center`` (the predicted corner-to-centre vector, (d)). If none
-    qualifies -- only possible through floating-point ties, see :func:`candidate_validity` --
-    the candidate closest to ``corner + to_center`` among all four is taken.
+    two, see :func:`candidate_validity`: the paper's Figure "corner-box relationship" (c)), and take
+    the one whose centre is closest to ``corner + to_center`` (the predicted corner-to-centre
+    vector, (d)). If none qualifies -- only possible through floating-point ties, see
+    :func:`candidate_validity` -- the candidate closest to ``corner + to_center`` among all four
+    is taken.
     """
-    return place_from_corner(corner, dims, yaw, to_center, origin)[0]
+    return place_from_corner(corner, dims, yaw, to_center, origin, nearest_only=True)[0]
 
 
 def wrap_angle(a: torch.Tensor) -> torch.Tensor:
@@ -112,28 +113,41 @@ def vector_yaw(dims: torch.Tensor, to_center: torch.Tensor, choice: torch.Tensor
 
 
 def place_from_corner(corner: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor, to_center: torch.Tensor,
-                      origin: Sequence[float], yaw_from_vector: float = 0.0,
-                      max_yaw_change: float = 0.5) -> tuple[torch.Tensor, torch.Tensor]:
+                      origin: Sequence[float], yaw_from_vector: float = 0.0, max_yaw_change: float = 0.5,
+                      nearest_only: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
     """Centres ``(K, 2)`` and headings ``(K,)`` of the boxes built from predicted nearest corners.
 
-    The candidate is chosen as in :func:`select_candidate`. With ``yaw_from_vector`` = w > 0 the
-    heading then moves by ``w * wrap(vector_yaw - yaw)`` towards the heading implied by the
-    corner-to-centre vector for that candidate (:func:`vector_yaw`), and the centre is rebuilt
-    from the same corner. The predicted corner never moves. The move is not made (the yaw head
-    is kept) when the two headings differ by more than ``max_yaw_change`` radians (the vector
-    points at another box) or when the corner would stop being the nearest corner of the moved
-    box: the geometry wins over the vector.
+    Candidates: the four boxes of size ``dims`` (K, 2) and heading ``yaw`` (K,) that have
+    ``corner`` (K, 2) as a corner. With ``nearest_only`` (the paper's rule, see
+    :func:`select_candidate`) only those for which it is the nearest corner to ``origin`` may be
+    chosen; otherwise all four may. Of these, the one whose centre is closest to
+    ``corner + to_center`` is taken.
+
+    With ``yaw_from_vector`` = w > 0 the heading then moves by ``w * wrap(vector_yaw - yaw)``
+    towards the heading implied by the corner-to-centre vector for that candidate
+    (:func:`vector_yaw`), and the centre is rebuilt from the same corner. The predicted corner
+    never moves. The move is not made (the yaw head is kept) when the two headings differ by
+    more than ``max_yaw_change`` radians (the vector points at another box) or, with
+    ``nearest_only``, when the corner would stop being the nearest corner of the moved box.
+
+    Why ``nearest_only=False`` exists: the nearest-corner test is made with the *predicted*
+    heading, and for a car seen nearly end-on or abreast a heading error of a few degrees
+    flips which candidates pass it, so the right box is ruled out and a box on another side of
+    the corner is built instead (a miss and a false positive at once).
     """
     centers = candidate_centers(corner, dims, yaw)
-    valid = candidate_validity(corner, dims, yaw, origin)
     dist = torch.linalg.norm(centers - (corner + to_center)[:, None, :], dim=-1)
-    choice = pick_candidate(dist, valid)
+    if nearest_only:
+        choice = pick_candidate(dist, candidate_validity(corner, dims, yaw, origin))
+    else:
+        choice = dist.argmin(dim=1)
     rows = torch.arange(corner.shape[0], device=corner.device)
     if yaw_from_vector <= 0.0 or corner.shape[0] == 0:
         return centers[rows, choice], yaw
     delta = wrap_angle(vector_yaw(dims, to_center, choice) - yaw)
     moved = wrap_angle(yaw + yaw_from_vector * delta)
     moved_centers = candidate_centers(corner, dims, moved)[rows, choice]
-    still_nearest = candidate_validity(corner, dims, moved, origin)[rows, choice]
-    use = (delta.abs() <= max_yaw_change) & still_nearest
+    use = delta.abs() <= max_yaw_change
+    if nearest_only:
+        use &= candidate_validity(corner, dims, moved, origin)[rows, choice]
     return (torch.where(use[:, None], moved_centers, centers[rows, choice]), torch.where(use, moved, yaw))

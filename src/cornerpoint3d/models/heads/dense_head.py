@@ -20,6 +20,7 @@ from cornerpoint3d.models.heads.losses import clamped_sigmoid, heatmap_focal_los
 from cornerpoint3d.models.heads.nms import rotated_nms
 from cornerpoint3d.models.heads.separate_head import SeparateHead
 from cornerpoint3d.models.heads.targets import build_targets, gather_codes, neighbourhood_targets
+from cornerpoint3d.models.heads.voting import vote_codes
 
 HEATMAP = "heatmap"
 SENSOR_DIRECTION_CHANNELS = 2
@@ -93,8 +94,10 @@ class DenseHead(nn.Module):
 
     @torch.no_grad()
     def decode(self, outputs: Dict[str, torch.Tensor]) -> List[Detections]:
-        """Top-K heatmap peaks -> boxes -> score / range filter -> rotated BEV NMS, per frame."""
-        scores_map = torch.sigmoid(outputs[HEATMAP])
+        """Top-K heatmap peaks -> [codes voted over the peak's neighbours] -> boxes -> score / range
+        filter -> rotated BEV NMS, per frame."""
+        probs = torch.sigmoid(outputs[HEATMAP])
+        scores_map = probs
         kernel = self.cfg.peak_kernel or 1
         if kernel > 1:  # keep local maxima only (see HeadConfig.peak_kernel)
             pooled = F.max_pool2d(scores_map, kernel, stride=1, padding=kernel // 2)
@@ -105,11 +108,11 @@ class DenseHead(nn.Module):
         labels = top_idx // (h * w)
         flat_cell = top_idx % (h * w)
         cells = torch.stack([flat_cell % w, flat_cell // w], dim=-1)  # (B, K, 2) (x, y)
-        codes = outputs["codes"].reshape(b, -1, h * w)
         results = []
         for i in range(b):
-            code_i = codes[i][:, flat_cell[i]].T  # (K, R)
-            boxes = self.coder.decode(cells[i], code_i.float())
+            code_i = vote_codes(outputs["codes"][i], probs[i], cells[i], labels[i], self.cfg.vote_radius or 0,
+                                self.cfg.vote_gate)  # (K, R)
+            boxes = self.coder.decode(cells[i], code_i)
             pr = self.post_center_range
             keep = (top_scores[i] > self.cfg.score_threshold)
             keep &= ((boxes[:, :3] >= pr[:3]) & (boxes[:, :3] <= pr[3:])).all(dim=1)
