@@ -5,13 +5,17 @@
 # - range +-38.4 m x [-2, 4] instead of +-75.2 m (far cars are few points anyway);
 # - voxels 0.24 x 0.24 x 0.3 m instead of 0.1 x 0.1 x 0.15 (a 320 x 320 x 20 grid,
 #   not 1504 x 1504 x 40);
-# - a quarter of the channels, one block per stage, and a stride-4 head
-#   (the BEV backbone upsamples to half the sparse stride) so a car still
-#   covers several heatmap cells (0.96 m cells);
+# - a quarter of the channels, one block per stage;
+# - sparse stride 4 (stage 4 strides z only), so the BEV features and the head are at
+#   0.96 m cells, near paper scale's 0.8 m (0.1 m voxels x stride 8), and a car still
+#   covers several heatmap cells;
+# - two more head inputs, the unit direction from the sensor to each cell
+#   (head.sensor_direction, not in the paper), as the CornerPoint3D recipe has them:
+#   the two CPU recipes share backbone, head inputs and schedule, and differ only in
+#   what the paper changes (the heatmap anchor, the corner-to-centre head, the MSGM);
 # - batch 2, a fixed number of iterations (--iterations overrides it).
-# Measured here (2 shared cores, load average ~5, --threads 2): about 5 s per iteration
-# wall, 3.2 s of CPU, for either model; 4000 iterations (8 epochs of the 1,000 training
-# frames) ran in the time quoted in the README, the two models side by side.
+# Against the earlier recipe (sparse stride 8, BEV upsampling [2, 4], no sensor
+# direction), sim-waymo val AP_3D went from 50.6 to 68.3 (README, "shipped checkpoints").
 # The optimiser is the paper's adam_onecycle (lr 3e-3, wd 0.01, pct_start 0.4).
 description: CenterPoint, sim-waymo source, CPU scale
 data:
@@ -41,14 +45,16 @@ model:
     blocks_per_stage: [1, 1, 1, 1]
     out_channels: 32
     stage4_padding_z: 1           # 20 z voxels: keep depth for the final z-stride conv
+    stage4_stride_xy: 1
   bev_backbone:
     layer_nums: [1, 1]
     layer_strides: [1, 2]
     num_filters: [32, 64]
-    upsample_strides: [2, 4]      # both levels end at stride 4 (voxels)
+    upsample_strides: [1, 2]      # both levels end at stride 4 (voxels)
     num_upsample_filters: [32, 32]
   head:
     head_channels: 32
+    sensor_direction: true
     nms_iou_threshold: 0.1   # single class: cars never overlap in BEV
     score_threshold: 0.1
 train:

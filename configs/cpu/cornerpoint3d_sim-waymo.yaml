@@ -11,9 +11,12 @@
 # - two more head inputs, the unit direction from the sensor to each cell
 #   (head.sensor_direction, not in the paper): which corner is the nearest depends
 #   on where the sensor is, which a convolution cannot see;
-# - batch 2, a fixed number of iterations (--iterations overrides it).
+# - batch 2, a fixed number of iterations (--iterations overrides it): 6,000 (12 epochs
+#   of the 1,000 training frames), not CenterPoint's 4,000. At 4,000 the corner head was
+#   under-fitted (AP_3D 38.3 on 200 training frames, 40.8 on val: no over-fitting yet);
+#   6,000 gave 56.3 on sim-waymo val against 42.1 (README).
 # Differences from configs/cpu/centerpoint_sim-waymo.yaml: the head anchor (nearest
-# corner), the MSGM, and the two points above. With CenterPoint's stride-8 backbone
+# corner), the corner-to-centre head, the MSGM, and the schedule. With a stride-8 backbone
 # (BEV features at 1.92 m cells) the corner head's yaw erred by a median 6.9 degrees
 # at the ground-truth corner cells on sim-waymo val (CenterPoint's centre cells: 4.4),
 # and a box built from its corner needs about 3 degrees for BEV IoU 0.87: 5 degrees
@@ -64,7 +67,7 @@ model:
     sensor_direction: true
 train:
   epochs: 20
-  iterations: 4000
+  iterations: 6000
   batch_size_per_gpu: 2
   optimizer: {lr: 0.003, weight_decay: 0.01}
   grad_clip_norm: 10.0
