@@ -233,8 +233,8 @@ class HeadConfig:
             predicted heading, and near the end-on and abreast views a few degrees of heading
             error flip its answer: decoding the 4,000-iteration CornerPoint3D at the true corner
             cells of 60 sim-waymo *training* frames, the right box had been ruled out for 15 % of
-            the cars within 30 m, and the share of boxes with BEV IoU >= 0.3 / 0.7 went from 0.83 / 0.65
-            (``nearest_only``) to 0.97 / 0.73 (``all``). The vector's centre erred by a median
+            the cars within 30 m, and the share of boxes with BEV IoU >= 0.3 / 0.7 went from
+            0.83 / 0.65 (``nearest_only``) to 0.97 / 0.73 (``all``). The vector's centre erred by a median
             0.2-0.3 m, far less than the 1.5-2 m between candidates, so it is the safer judge.
         vote_radius: at decoding, the regression codes of a heatmap peak are the heatmap-weighted
             mean of the codes of the cells within this Chebyshev distance (each cell's sub-cell
@@ -242,7 +242,8 @@ class HeadConfig:
             more than ``vote_gate`` cells from the peak's own is left out: it belongs to another
             object). 0 = the peak cell's codes only. None: ``regression_radius`` (cells outside it
             are not trained to predict the object). On 200 sim-waymo training frames the
-            4,000-iteration CornerPoint3D gained 2.2 AP_3D (38.3 -> 40.5, R40) with radius 1 and gate 0.6.
+            4,000-iteration CornerPoint3D gained 2.2 AP_3D (38.3 -> 40.5, R40) with radius 1 and
+            gate 0.6.
         vote_gate: see ``vote_radius`` (feature cells, 0.6).
         sensor_direction: feed the head two more input channels, the unit BEV direction from
             ``corner_origin`` to each cell (off by default; see ``dense_head.sensor_direction_map``).
@@ -362,7 +363,8 @@ class DetectorConfig:
             raise ValueError("head.yaw_from_vector needs the nearest_corner anchor (a centre has no vector)")
         if self.head.vote_radius > self.head.regression_radius:
             raise ValueError(f"head.vote_radius ({self.head.vote_radius}) exceeds head.regression_radius "
-                             f"({self.head.regression_radius}): cells outside it are not trained to predict the object")
+                             f"({self.head.regression_radius}): cells outside it are not trained to "
+                             "predict the object")
         n_code = CODE_SIZES[self.head.anchor]
         if self.head.code_weights is not None and len(self.head.code_weights) != n_code:
             raise ValueError(f"head.code_weights needs {n_code} values for anchor {self.head.anchor!r}, "

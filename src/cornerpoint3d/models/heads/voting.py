@@ -52,8 +52,8 @@ def vote_codes(code_map: torch.Tensor, score_map: torch.Tensor, cells: torch.Ten
     same_object = (anchors - peak_anchor[:, None, :]).abs().amax(dim=-1) <= gate
     weight = score_map[labels[:, None], ny, nx].float() * (inside & same_object)  # (K, N)
     total = weight.sum(dim=1)
-    mean_anchor = (weight[..., None] * anchors).sum(dim=1) / total.clamp(min=1e-12)[:, None]
-    mean_rest = (weight[..., None] * nb_codes[..., 2:]).sum(dim=1) / total.clamp(min=1e-12)[:, None]
-    voted = torch.cat([mean_anchor - cells.to(nb_codes.dtype), mean_rest], dim=1)
+    values = torch.cat([anchors, nb_codes[..., 2:]], dim=-1)  # absolute anchor, then the other codes
+    mean = (weight[..., None] * values).sum(dim=1) / total.clamp(min=1e-12)[:, None]
+    voted = torch.cat([mean[:, OFFSET] - cells.to(mean.dtype), mean[:, 2:]], dim=1)
     # a peak with zero weight everywhere (a zero heatmap) keeps its own codes
     return torch.where((total > 0)[:, None], voted, peak_codes)
