@@ -24,11 +24,14 @@ CUSTOM = textwrap.dedent("""\
 """)
 
 
-@pytest.mark.parametrize("name", PRESET_NAMES)
-def test_presets_load(name):
+@pytest.mark.parametrize("name, classes", [
+    ("kitti", ["Car", "Van", "Truck", "Pedestrian", "Cyclist"]),        # KITTI's own taxonomy
+    ("nuscenes", ["car", "truck", "bus", "pedestrian", "bicycle"]),     # nuScenes detection names
+    ("waymo", ["Vehicle", "Pedestrian", "Cyclist"]),                    # Waymo's three classes
+])
+def test_presets_load(name, classes):
     cfg = load_domain(name)
-    assert cfg.name == name and cfg.class_names[0] == "Car"
-    assert {"Car", "Van", "Truck", "Pedestrian", "Cyclist"} == set(cfg.class_names)
+    assert cfg.name == name and cfg.class_names == classes
 
 
 def test_preset_facts():
@@ -39,7 +42,10 @@ def test_preset_facts():
     assert n.sensor.elevations_deg()[0] == pytest.approx(10.67) and n.sensor.elevations_deg()[-1] == pytest.approx(-30.67)
     assert k.labels.fov_only and not n.labels.fov_only and not w.labels.fov_only
     assert k.ground_z == pytest.approx(-1.73) and w.ground_z == pytest.approx(0.0)
-    np.testing.assert_allclose(w.scene.objects["Car"].size_mean, [4.80, 2.11, 1.79])
+    assert w.labels.mirrors == "include" and n.labels.mirrors == "exclude" and k.labels.mirrors == "exclude"
+    np.testing.assert_allclose(w.size_stats()["Vehicle"]["mean"], [4.80, 2.10, 1.78], atol=0.03)
+    np.testing.assert_allclose(n.size_stats()["car"]["mean"], [4.63, 1.96, 1.74], atol=0.03)
+    np.testing.assert_allclose(k.size_stats()["Car"]["mean"], [3.88, 1.63, 1.53], atol=0.01)
 
 
 def test_custom_yaml_domain(tmp_path):

@@ -15,7 +15,7 @@ from cornerpoint3d.geometry.frames import lidar_to_pseudo_camera
 from cornerpoint3d.sim.calib import PSEUDO_TR_VELO_TO_CAM, domain_calib
 from cornerpoint3d.sim.config import load_domain
 from cornerpoint3d.sim.frame import frame_rng, simulate_frame
-from cornerpoint3d.sim.generate import generate
+from cornerpoint3d.sim.generate import SIMULATOR_VERSION, generate
 from cornerpoint3d.sim.labels import frame_labels, occlusion_levels
 
 REQUIRED_KEYS = {"name", "format_version", "point_features", "sensor", "points_frame", "ground_z", "z_shift",
@@ -41,7 +41,8 @@ def test_layout_and_domain_json(tmp_path):
     assert dj["z_shift"] == 1.8 and dj["labels_fov_only"] is False and dj["eval_protocol"] == "overall"
     assert dj["sensor"]["beams"] == 32 and len(dj["sensor"]["elevation_deg"]) == 32
     assert dj["splits"] == {"train": 3, "val": 2} and dj["seed"] == 3
-    assert dj["size_stats"]["Car"]["mean"] == [4.64, 1.96, 1.73]
+    assert dj["size_stats"]["car"] == load_domain("nuscenes").size_stats()["car"]
+    assert dj["simulator_version"] == SIMULATOR_VERSION
     pts = np.fromfile(out / "training" / "velodyne" / "000000.bin", dtype="<f4").reshape(-1, 4)
     assert len(pts) > 10000 and (pts[:, 3] >= 0).all() and (pts[:, 3] <= 1).all()
     wj = generate("waymo", tmp_path / "w", frames=1, seed=0, progress=False)
@@ -163,7 +164,8 @@ def test_cli_generate_stats_and_errors(tmp_path, capsys):
                  "--no-progress"]) == 0
     assert main(["sim", "stats", str(out), "--json"]) == 0
     stats = json.loads(capsys.readouterr().out.split("\n", 1)[1])
-    assert stats["frames"] == 2 and stats["label_counts"]["Car"] > 0
+    assert stats["frames"] == 2 and stats["label_counts"]["car"] > 0 and stats["vehicle_class"] == "car"
+    assert [row["figure"] for row in stats["published_comparison"]][-1] == "per frame"
     assert main(["sim", "stats", str(out)]) == 0
     assert "points/frame" in capsys.readouterr().out
     assert main(["sim", "generate", "--domain", "mars", "--frames", "1", "--out", str(tmp_path / "m")]) == 1

@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--val-fraction", type=float, default=0.2, help="share of frames in ImageSets/val.txt")
     g.add_argument("--workers", type=int, default=1, help="processes generating frames in parallel")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
-    s = sub.add_parser("stats", help="points per frame, points per car by distance, sizes, labels, occlusion")
+    s = sub.add_parser("stats", help="points per frame, labels, the vehicle class's sizes against the published figures, points per vehicle by distance, occlusion")
     s.add_argument("root", help="dataset folder in the KITTI layout")
     s.add_argument("--json", action="store_true", help="print JSON instead of a table")
     s.add_argument("--max-frames", type=int, default=None, help="only the first N frames")

@@ -35,6 +35,8 @@ YAML fields::
       min_points: int               # drop objects with fewer LiDAR points ...
       keep_unseen_within: float     # ... unless closer than this (camera annotators; 0 = never)
       dontcare: bool                # add DontCare rows for dropped, far objects inside the image
+      mirrors: exclude | include    # vehicle label width without (nuScenes, KITTI) or with (Waymo)
+                                    # the side mirrors; the ray-cast geometry always has them
     scene:
       extent: float                 # objects and structures are placed up to this distance
       road_width: [mean, std]       # carriageway width
@@ -52,14 +54,23 @@ YAML fields::
       ground_slope_std_deg: float   # per-frame ground tilt, 1 sigma (two axes)
       ground_undulation: float      # amplitude of slow ground waves (m)
       ground_roughness: float       # per-point ground height noise, 1 sigma (m)
-      objects:                      # one entry per labelled class
-        Car:
+      objects:                      # one entry per object type (several may share a label)
+        sedan:
+          label: str                # class name written in the labels (default: the entry's key)
           shape: car | van | truck | pedestrian | cyclist
-          size_mean: [l, w, h]
+          size_mean: [l, w, h]      # of the *label* box, in the dataset's convention
           size_std: [l, w, h]
           count_mean: float         # Poisson mean of instances per frame (whole ring)
           parked_fraction: float    # share placed in parked rows (vehicles) ...
           reflectivity: [min, max]  # paint / clothing reflectivity range
+
+The one required key is ``scene.objects`` (at least one entry); a ``sensor``
+section, when given, must have exactly one of ``elevation_deg`` and
+``elevation_blocks`` (without it the sensor is 32 beams +10..-30 deg); every other
+key has the default of the dataclasses below. A labelled class may be a mixture of object
+types: Waymo's ``Vehicle`` is cars, SUVs, vans, pick-ups, trucks, buses and
+motorcycles, each an entry with ``label: Vehicle``; its size distribution is the
+count-weighted mixture (:meth:`DomainConfig.size_stats`).
 """
 
 from __future__ import annotations
@@ -143,6 +154,7 @@ class LabelConfig:
     min_points: int = 1
     keep_unseen_within: float = 0.0
     dontcare: bool = False
+    mirrors: Literal["exclude", "include"] = "exclude"
 
     def __post_init__(self) -> None:
         if self.max_range <= 0 or self.min_points < 0 or self.keep_unseen_within < 0:
@@ -151,6 +163,7 @@ class LabelConfig:
 
 @dataclass
 class ObjectClassConfig:
+    label: Optional[str] = None
     shape: Literal["car", "van", "truck", "pedestrian", "cyclist"] = "car"
     size_mean: Tuple[float, float, float] = (3.9, 1.6, 1.5)
     size_std: Tuple[float, float, float] = (0.4, 0.1, 0.1)
@@ -159,6 +172,8 @@ class ObjectClassConfig:
     reflectivity: Tuple[float, float] = (0.05, 0.6)
 
     def __post_init__(self) -> None:
+        if self.label is not None and (not self.label or any(c.isspace() for c in self.label)):
+            raise ValueError(f"label must be a non-empty name without white space, got {self.label!r}")
         if min(self.size_mean) <= 0 or min(self.size_std) < 0:
             raise ValueError("size_mean must be > 0 and size_std >= 0")
         if self.count_mean < 0 or not 0 <= self.parked_fraction <= 1:
@@ -225,7 +240,12 @@ class DomainConfig:
     # ------------------------------------------------------------ derived
     @property
     def class_names(self) -> List[str]:
-        return list(self.scene.objects)
+        """The label names, in order of first appearance among the object entries."""
+        return list(dict.fromkeys(self.label_of(key) for key in self.scene.objects))
+
+    def label_of(self, key: str) -> str:
+        """The label name of object entry ``key``."""
+        return self.scene.objects[key].label or key
 
     @property
     def ground_z(self) -> float:
@@ -233,7 +253,23 @@ class DomainConfig:
         return float(self.sensor.position_in_points_frame[2] - self.sensor.mount_height)
 
     def size_stats(self) -> Dict[str, Dict[str, List[float]]]:
-        return {k: {"mean": list(v.size_mean), "std": list(v.size_std)} for k, v in self.scene.objects.items()}
+        """Per label: mean and std ``(l, w, h)`` of the count-weighted mixture of its object entries.
+
+        Exact moments of the mixture of Gaussians (the sampler's clipping at 0.6 and 1.6
+        times the mean is ignored); the label rules (points, range, FOV) shift them a little.
+        """
+        out: Dict[str, Dict[str, List[float]]] = {}
+        for label in self.class_names:
+            entries = [v for k, v in self.scene.objects.items() if self.label_of(k) == label]
+            weights = np.array([max(v.count_mean, 0.0) for v in entries], dtype=np.float64)
+            weights = weights / weights.sum() if weights.sum() > 0 else np.full(len(entries), 1 / len(entries))
+            mu = np.array([v.size_mean for v in entries], dtype=np.float64)
+            sd = np.array([v.size_std for v in entries], dtype=np.float64)
+            mean = weights @ mu
+            var = weights @ (sd ** 2 + mu ** 2) - mean ** 2
+            out[label] = {"mean": [round(float(x), 4) for x in mean],
+                          "std": [round(float(x), 4) for x in np.sqrt(np.maximum(var, 0.0))]}
+        return out
 
     def to_dict(self) -> dict:
         return to_dict(self)

@@ -58,6 +58,13 @@ def frame_paths(out: Path, index: int) -> Tuple[Path, Path, Path]:
     return t / "velodyne" / f"{fid}.bin", t / "calib" / f"{fid}.txt", t / "label_2" / f"{fid}.txt"
 
 
+#: Bumped whenever a change of the simulator changes what it writes for the same domain and
+#: seed (geometry, sensor model, label rules, presets). Recorded in ``domain.json`` and, through
+#: the training data, in every checkpoint; ``test`` warns when the two differ.
+#: 1: the first release. 2: dataset taxonomies and size mixtures, side mirrors (issue 10).
+SIMULATOR_VERSION = 2
+
+
 def split_counts(frames: int, val_fraction: float) -> Tuple[int, int]:
     n_val = int(round(frames * val_fraction))
     return frames - n_val, n_val
@@ -94,12 +101,13 @@ def domain_json(cfg: DomainConfig, seed: int, frames: int, val_fraction: float) 
         "camera": cfg.camera,
         "occlusion_thresholds": list(OCCLUSION_THRESHOLDS),
         "generator": "cornerpoint3d.sim",
+        "simulator_version": SIMULATOR_VERSION,
     }
 
 
 def _record(cfg: DomainConfig, frames: int, seed: int, val_fraction: float) -> dict:
-    return {"format_version": FORMAT_VERSION, "frames": frames, "seed": seed, "val_fraction": val_fraction,
-            "domain": cfg.to_dict()}
+    return {"format_version": FORMAT_VERSION, "simulator_version": SIMULATOR_VERSION, "frames": frames,
+            "seed": seed, "val_fraction": val_fraction, "domain": cfg.to_dict()}
 
 
 def _check_or_write_record(out: Path, record: dict) -> None:

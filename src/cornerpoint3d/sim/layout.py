@@ -11,6 +11,12 @@ lanes, heading along the street (+-180 deg by lane side, a few degrees of
 jitter); pedestrians walk on sidewalks or cross the road; cyclists ride near
 the curb. Objects never overlap each other, the ego vehicle or poles/trees
 (BEV bounding-rectangle rejection, 20 tries, else the object is dropped).
+Sizes are drawn for the *label* box in the dataset's convention; vehicles carry
+side mirrors, which the label includes or not (``labels.mirrors``): with
+``include`` (Waymo) the body is narrower than the label by the two mirrors, with
+``exclude`` (nuScenes, KITTI) the body is the label and the mirrors stand out.
+Each object is labelled with its entry's ``label`` (several entries may share
+one, e.g. every Waymo vehicle is ``Vehicle``).
 All randomness comes from the ``numpy.random.Generator`` passed in.
 """
 
@@ -23,7 +29,7 @@ import numpy as np
 
 from cornerpoint3d.sim.config import DomainConfig, ObjectClassConfig
 from cornerpoint3d.sim.scene import Ground, PrimitiveBuilder, Scene
-from cornerpoint3d.sim.shapes import shape_parts
+from cornerpoint3d.sim.shapes import MIRROR_OVERHANG, shape_parts
 
 #: Ego vehicle footprint kept free of objects (world AABB, x_min, x_max, y_min, y_max).
 EGO_AABB = (-3.0, 2.5, -1.2, 1.2)
@@ -305,19 +311,24 @@ def generate_scene(cfg: DomainConfig, rng: np.random.Generator) -> Scene:
     wanted.sort(key=lambda t: -float(t[2][0] * t[2][1]))
     for name, cls_cfg, size, parked in wanted:
         l, w, h = (float(v) for v in size)
+        mirror = MIRROR_OVERHANG.get(cls_cfg.shape, 0.0)
+        body_w = w - 2 * mirror if cfg.labels.mirrors == "include" else w
+        if body_w < 0.5 * w:  # a label too narrow for its mirrors: leave them off
+            mirror, body_w = 0.0, w
+        span_w = body_w + 2 * mirror
         for _ in range(20):
-            x, y, yaw = _pose(cls_cfg.shape, parked, size, streets, rows, rng)
+            x, y, yaw = _pose(cls_cfg.shape, parked, np.array([l, span_w, h]), streets, rows, rng)
             if not _near_extent(x, y, cfg.scene.extent):
                 continue
-            if occupancy.try_take(_Occupancy.aabb(x, y, l, w, yaw, 0.15)):
+            if occupancy.try_take(_Occupancy.aabb(x, y, l, span_w, yaw, 0.15)):
                 break
         else:
             continue
         z0 = float(ground.height(x, y))
         owner = len(boxes)
-        builder.add_parts(shape_parts(cls_cfg.shape, l, w, h), x, y, z0, yaw,
+        builder.add_parts(shape_parts(cls_cfg.shape, l, body_w, h, mirror), x, y, z0, yaw,
                           float(rng.uniform(*cls_cfg.reflectivity)), owner)
         boxes.append([x, y, z0 + h / 2, l, w, h, yaw])
-        names.append(name)
+        names.append(cfg.label_of(name))
     return Scene(primitives=builder.build(), ground=ground,
                  boxes=np.array(boxes, dtype=np.float64).reshape(-1, 7), names=np.array(names, dtype=object))

@@ -6,7 +6,11 @@ label box, x along the heading, y to the left, z up. A part is one row
 object frame, and a factor applied to the object's paint reflectivity (glass
 and tyres are darker). For every shape the union of the parts spans exactly
 ``[-l/2, l/2] x [-w/2, w/2] x [0, h]``, so the label is the tight box of what
-the LiDAR sees (tested in ``tests/test_sim_scene.py``).
+the LiDAR sees (tested in ``tests/test_sim_scene.py``) -- except for the side
+mirrors of vehicles: with ``mirror_overhang`` > 0 two small mirror parts stand out
+that far beyond each side, so the union spans ``w + 2 * mirror_overhang``. Whether
+the *label* includes them is the dataset's rule (``labels.mirrors``; see
+``layout.generate_scene``).
 
 - car: a body between the ground clearance and the belt line, a narrower and
   shorter cabin (glass, darker) set slightly back, and four wheels (which
@@ -15,6 +19,8 @@ the LiDAR sees (tested in ``tests/test_sim_scene.py``).
 - truck: a chassis, a cab at the front and a full-width, tall cargo box.
 - pedestrian: legs (stride along x), torso (full width), head.
 - cyclist: the bicycle (full length, narrow), the rider's torso (full width), head.
+- mirrors (car, van, truck): a 0.1 m x 0.16 m plate on each side at the front of the
+  cabin, just above the belt line (:data:`MIRROR_OVERHANG` metres beyond the body).
 """
 
 from __future__ import annotations
@@ -22,6 +28,11 @@ from __future__ import annotations
 from typing import Callable, Dict
 
 import numpy as np
+
+#: How far (m) the side mirrors stand out beyond each side of the body, per shape:
+#: typical passenger cars are about 0.2-0.25 m wider across the mirrors than across
+#: the body, vans and trucks a little more.
+MIRROR_OVERHANG: Dict[str, float] = {"car": 0.11, "van": 0.13, "truck": 0.18}
 
 
 def _part(x0: float, x1: float, y0: float, y1: float, z0: float, z1: float, refl: float) -> list:
@@ -99,6 +110,23 @@ SHAPE_BUILDERS: Dict[str, Callable[[float, float, float], np.ndarray]] = {
 }
 
 
-def shape_parts(shape: str, l: float, w: float, h: float) -> np.ndarray:
-    """Parts ``(K, 7)`` of one object (see the module docstring)."""
-    return SHAPE_BUILDERS[shape](l, w, h)
+#: Where the mirrors sit, per shape: (x of the mirror's front as a fraction of l from the
+#: centre, bottom z as a fraction of h); the front of the cabin, just above the belt line.
+_MIRROR_PLACE: Dict[str, tuple] = {"car": (0.20, 0.58), "van": (0.30, 0.45), "truck": (0.45, 0.55)}
+
+
+def mirror_parts(shape: str, l: float, w: float, h: float, overhang: float) -> np.ndarray:
+    """The two side-mirror parts ``(2, 7)`` of a vehicle whose body is ``w`` wide."""
+    fx, fz = _MIRROR_PLACE[shape]
+    x1 = fx * l
+    z0 = fz * h
+    return np.array([_part(x1 - 0.1, x1, w / 2, w / 2 + overhang, z0, z0 + 0.16, 0.6),
+                     _part(x1 - 0.1, x1, -w / 2 - overhang, -w / 2, z0, z0 + 0.16, 0.6)])
+
+
+def shape_parts(shape: str, l: float, w: float, h: float, mirror_overhang: float = 0.0) -> np.ndarray:
+    """Parts ``(K, 7)`` of one object of body size ``(l, w, h)`` (see the module docstring)."""
+    parts = SHAPE_BUILDERS[shape](l, w, h)
+    if mirror_overhang > 0 and shape in _MIRROR_PLACE:
+        parts = np.vstack([parts, mirror_parts(shape, l, w, h, mirror_overhang)])
+    return parts

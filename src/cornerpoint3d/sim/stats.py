@@ -1,10 +1,16 @@
 """Statistics of a dataset in the KITTI layout (simulated or real): what ``sim stats`` prints.
 
 Reads ``velodyne``, ``label_2`` and ``calib`` of every frame (or the first
-``max_frames``) and reports points per frame, label counts per class, the car
-size means, the occlusion histogram of labelled objects and the median number
-of LiDAR points inside car boxes per distance bin (horizontal distance from the
-sensor; ``domain.json`` gives the sensor position, else the origin).
+``max_frames``) and reports points per frame, label counts per class, the size
+distribution (mean, std, 5/50/95th percentiles) of the dataset's vehicle class
+(KITTI ``Car``, nuScenes ``car``, Waymo ``Vehicle``: the class the data
+integration maps to ``Car``), the occlusion histogram of labelled objects and the
+median number of LiDAR points inside vehicle boxes per distance bin (horizontal
+distance from the sensor; ``domain.json`` gives the sensor position, else the origin).
+
+For the three built-in domains the vehicle statistics are set beside the
+published figures of the real dataset (:data:`PUBLISHED_VEHICLE_STATS`) and each
+is checked against :data:`TOLERANCE` (:func:`compare_with_published`).
 """
 
 from __future__ import annotations
@@ -12,7 +18,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -22,6 +28,36 @@ from cornerpoint3d.geometry.boxes import points_in_boxes
 from cornerpoint3d.geometry.calib import KittiCalib
 
 DISTANCE_BINS = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 80.0)
+PERCENTILES = (5, 50, 95)
+
+
+@dataclass(frozen=True)
+class PublishedVehicleStats:
+    """Published label statistics of a real dataset's vehicle class (sizes l, w, h in metres)."""
+
+    label: str
+    mean: Tuple[float, float, float]
+    std: Tuple[float, float, float]
+    median: Optional[Tuple[float, float, float]]
+    per_frame: float
+    source: str
+
+
+#: The real datasets' vehicle labels (PJLab-ADG/3DTrans docs/STATISTICAL_RESULTS.md; KITTI:
+#: 28,742 Car boxes in the camera view, nuScenes: 339,949 car boxes, Waymo: 4.78 M Vehicle
+#: boxes all around). Keyed by the domain name of ``domain.json``.
+PUBLISHED_VEHICLE_STATS: Dict[str, PublishedVehicleStats] = {
+    "kitti": PublishedVehicleStats("Car", (3.88, 1.63, 1.53), (0.43, 0.10, 0.14), None, 3.8,
+                                   "3DTrans, KITTI Car (camera view)"),
+    "nuscenes": PublishedVehicleStats("car", (4.63, 1.96, 1.74), (0.47, 0.19, 0.25), None, 12.1,
+                                      "3DTrans, nuScenes car (cars, vans, SUVs; no mirrors)"),
+    "waymo": PublishedVehicleStats("Vehicle", (4.80, 2.10, 1.78), (1.16, 0.30, 0.41), (4.63, 2.08, 1.69), 30.2,
+                                   "3DTrans, Waymo Vehicle (every vehicle; mirrors included)"),
+}
+
+#: Relative tolerances of :func:`compare_with_published`: means and medians within 5 %,
+#: standard deviations within 25 %, objects per frame within 20 %.
+TOLERANCE = {"mean": 0.05, "median": 0.05, "std": 0.25, "per_frame": 0.20}
 #: Boxes are grown by this much (m) when counting their points: simulated labels are the tight
 #: box of the shape, so range noise (2 cm) puts about half of the near-face returns just outside it.
 BOX_POINT_MARGIN = 0.05
@@ -33,10 +69,14 @@ class DatasetStats:
     points_per_frame: Dict[str, float]
     label_counts: Dict[str, int]
     labels_per_frame: Dict[str, float]
-    car_size_mean: Optional[List[float]]
-    car_size_std: Optional[List[float]]
+    domain: Optional[str]
+    vehicle_class: str
+    vehicle_size_mean: Optional[List[float]]
+    vehicle_size_std: Optional[List[float]]
+    vehicle_size_percentiles: Dict[str, List[float]]
     occlusion_histogram: List[int]
-    car_points_by_distance: List[Dict[str, float]] = field(default_factory=list)
+    vehicle_points_by_distance: List[Dict[str, float]] = field(default_factory=list)
+    published_comparison: List[Dict[str, object]] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -70,20 +110,39 @@ def frame_ids(root: Path) -> List[str]:
     return sorted(p.stem for p in label_dir.glob("*.txt"))
 
 
-def dataset_stats(root: Path, max_frames: Optional[int] = None) -> DatasetStats:
+def _domain_facts(root: Path) -> Tuple[Optional[str], np.ndarray]:
+    """The domain name and sensor BEV position from ``domain.json`` (``None`` and the origin without one)."""
+    dj = root / "domain.json"
+    if not dj.exists():
+        return None, np.zeros(2)
+    try:
+        obj = json.loads(dj.read_text())
+    except ValueError:
+        return None, np.zeros(2)
+    try:
+        sensor_xy = np.asarray(obj["sensor"]["position_in_points_frame"][:2], float)
+    except (KeyError, TypeError, ValueError):
+        sensor_xy = np.zeros(2)
+    name = obj.get("name") if isinstance(obj, dict) else None
+    return (name if isinstance(name, str) else None), sensor_xy
+
+
+def dataset_stats(root: Path, max_frames: Optional[int] = None, vehicle_class: Optional[str] = None) -> DatasetStats:
+    """Statistics of the dataset at ``root`` (see the module doc).
+
+    ``vehicle_class`` defaults to the published vehicle class of the domain named in
+    ``domain.json`` (``Car`` for an unknown or absent domain).
+    """
     root = Path(root)
     ids = frame_ids(root)
     if max_frames is not None:
         ids = ids[:max_frames]
     if not ids:
         raise InputError("the dataset has no frames", root)
-    sensor_xy = np.zeros(2)
-    dj = root / "domain.json"
-    if dj.exists():
-        try:
-            sensor_xy = np.asarray(json.loads(dj.read_text())["sensor"]["position_in_points_frame"][:2], float)
-        except (ValueError, KeyError, TypeError):
-            pass
+    domain, sensor_xy = _domain_facts(root)
+    published = PUBLISHED_VEHICLE_STATS.get(domain or "")
+    if vehicle_class is None:
+        vehicle_class = published.label if published else "Car"
     n_points: List[int] = []
     counts: Dict[str, int] = {}
     sizes: List[np.ndarray] = []
@@ -99,7 +158,7 @@ def dataset_stats(root: Path, max_frames: Optional[int] = None) -> DatasetStats:
         for name in objs.name:
             counts[str(name)] = counts.get(str(name), 0) + 1
         occl += np.bincount(np.clip(objs.occluded, 0, 3), minlength=4)
-        cars = objs.select(objs.name == "Car")
+        cars = objs.select(objs.name == vehicle_class)
         if len(cars):
             boxes = calib.camera_boxes_to_lidar(cars.camera_boxes())
             sizes.append(boxes[:, 3:6])
@@ -114,16 +173,48 @@ def dataset_stats(root: Path, max_frames: Optional[int] = None) -> DatasetStats:
         if m.any():
             by_dist.append({"from": lo, "to": float(hi), "cars": int(m.sum()), "median_points": float(np.median(cn[m])),
                             "mean_points": float(cn[m].mean()), "zero_point_share": float((cn[m] == 0).mean())})
-    return DatasetStats(
+    stats = DatasetStats(
         frames=len(ids),
         points_per_frame={"mean": float(n.mean()), "median": float(np.median(n)), "min": float(n.min()), "max": float(n.max())},
         label_counts=dict(sorted(counts.items())),
         labels_per_frame={k: v / len(ids) for k, v in sorted(counts.items())},
-        car_size_mean=size_arr.mean(0).round(4).tolist() if len(size_arr) else None,
-        car_size_std=size_arr.std(0).round(4).tolist() if len(size_arr) else None,
+        domain=domain,
+        vehicle_class=vehicle_class,
+        vehicle_size_mean=size_arr.mean(0).round(4).tolist() if len(size_arr) else None,
+        vehicle_size_std=size_arr.std(0).round(4).tolist() if len(size_arr) else None,
+        vehicle_size_percentiles={f"p{q}": np.percentile(size_arr, q, axis=0).round(4).tolist()
+                                  for q in PERCENTILES} if len(size_arr) else {},
         occlusion_histogram=occl.tolist(),
-        car_points_by_distance=by_dist,
+        vehicle_points_by_distance=by_dist,
     )
+    if published is not None and vehicle_class == published.label:
+        stats.published_comparison = compare_with_published(stats, published)
+    return stats
+
+
+def compare_with_published(stats: DatasetStats, published: PublishedVehicleStats) -> List[Dict[str, object]]:
+    """One row per checked figure: ``{"figure", "simulated", "published", "relative_error", "ok"}``.
+
+    Figures: mean and std of l, w, h, their medians where published, and vehicles per frame.
+    A missing simulated figure (no vehicle labelled) is a failed row.
+    """
+    rows: List[Dict[str, object]] = []
+
+    def add(figure: str, kind: str, sim: Optional[float], pub: float) -> None:
+        err = None if sim is None else abs(sim - pub) / pub
+        rows.append({"figure": figure, "simulated": sim, "published": pub,
+                     "relative_error": None if err is None else round(err, 4),
+                     "ok": err is not None and err <= TOLERANCE[kind]})
+
+    sim_median = stats.vehicle_size_percentiles.get("p50")
+    for i, dim in enumerate("lwh"):
+        add(f"{dim} mean", "mean", stats.vehicle_size_mean[i] if stats.vehicle_size_mean else None,
+            published.mean[i])
+        add(f"{dim} std", "std", stats.vehicle_size_std[i] if stats.vehicle_size_std else None, published.std[i])
+        if published.median is not None:
+            add(f"{dim} median", "median", sim_median[i] if sim_median else None, published.median[i])
+    add("per frame", "per_frame", stats.labels_per_frame.get(published.label), published.per_frame)
+    return rows
 
 
 def format_stats(s: DatasetStats) -> str:
@@ -131,13 +222,26 @@ def format_stats(s: DatasetStats) -> str:
     lines = [f"frames: {s.frames}",
              f"points/frame: mean {p['mean']:.0f}  median {p['median']:.0f}  min {p['min']:.0f}  max {p['max']:.0f}",
              "labels:  " + "  ".join(f"{k} {v} ({s.labels_per_frame[k]:.2f}/frame)" for k, v in s.label_counts.items())]
-    if s.car_size_mean is not None:
-        lines.append("car size l/w/h: mean " + "/".join(f"{v:.2f}" for v in s.car_size_mean)
-                     + "  std " + "/".join(f"{v:.2f}" for v in s.car_size_std))
+    if s.vehicle_size_mean is not None:
+        fmt = lambda v: "/".join(f"{x:.2f}" for x in v)
+        lines.append(f"{s.vehicle_class} size l/w/h: mean {fmt(s.vehicle_size_mean)}  std {fmt(s.vehicle_size_std)}  "
+                     + "  ".join(f"{k} {fmt(v)}" for k, v in s.vehicle_size_percentiles.items()))
+    if s.published_comparison:
+        pub = PUBLISHED_VEHICLE_STATS[s.domain or ""]
+        lines.append(f"against the published {s.domain} figures ({pub.source}):")
+        lines.append(f"  {'figure':<10} {'simulated':>10} {'published':>10} {'error':>7}  within tolerance")
+        for row in s.published_comparison:
+            sim = "-" if row["simulated"] is None else f"{row['simulated']:.2f}"
+            err = "-" if row["relative_error"] is None else f"{100 * row['relative_error']:.1f}%"
+            lines.append(f"  {row['figure']:<10} {sim:>10} {row['published']:>10.2f} {err:>7}  "
+                         f"{'yes' if row['ok'] else 'NO (outside tolerance)'}")
+        bad = sum(not row["ok"] for row in s.published_comparison)
+        lines.append(f"  {len(s.published_comparison) - bad} of {len(s.published_comparison)} within tolerance "
+                     f"(means/medians 5 %, std 25 %, per frame 20 %)")
     lines.append("occlusion 0/1/2/3: " + "/".join(str(v) for v in s.occlusion_histogram))
-    if s.car_points_by_distance:
+    if s.vehicle_points_by_distance:
         lines.append(f"{'distance (m)':>14} {'cars':>6} {'median pts':>11} {'mean pts':>9} {'0-point':>8}")
-        for row in s.car_points_by_distance:
+        for row in s.vehicle_points_by_distance:
             hi = "inf" if not np.isfinite(row["to"]) else f"{row['to']:.0f}"
             lines.append(f"{row['from']:>8.0f}-{hi:<5} {row['cars']:>6} {row['median_points']:>11.0f} "
                          f"{row['mean_points']:>9.1f} {row['zero_point_share']:>8.2f}")

@@ -9,6 +9,11 @@
 #        Pedestrian 4,487 / Cyclist 1,627 in the camera FOV; class mean sizes (l, w, h)
 #        Car 3.89/1.62/1.53, Van ~5.1/1.9/2.2, Truck ~10.1/2.6/3.3, Pedestrian 0.84/0.66/1.76,
 #        Cyclist 1.76/0.60/1.74 (the anchor sizes of common detectors agree).
+#  [3DT] PJLab-ADG/3DTrans docs/STATISTICAL_RESULTS.md, 28,742 KITTI Car boxes: l 3.88 +- 0.43
+#        (range 2.19-6.67), w 1.63 +- 0.10, h 1.53 +- 0.14; 3.8 per frame (camera view). Wang et al.
+#        CVPR 2020 (stat_norm) agree: 3.89 +- 0.44 / 1.62 +- 0.11 / 1.53 +- 0.14.
+#  [FPN] frustum-pointnets mean sizes: Van 5.07/1.90/2.21 (its own class, ignored for Car by the
+#        KITTI protocol), Truck its own class. Boxes exclude the side mirrors (labels.mirrors: exclude).
 #  Measured here on tests/data/real/kitti_object_vis frames 000000-000002: 115-127k points,
 #  ground mode at z = -1.66 .. -1.72, 1st range percentile 3.4-4.4 m (benchmarks/sim_realism.py).
 name: kitti
@@ -37,6 +42,7 @@ labels:
   min_points: 1
   keep_unseen_within: 70.0  # annotators used the image: objects without LiDAR points are kept up to 70 m
   dontcare: true
+  mirrors: exclude
 scene:
   extent: 90.0
   road_width: [7.0, 1.5]
@@ -55,8 +61,8 @@ scene:
   ground_undulation: 0.04
   ground_roughness: 0.015
   objects:                # counts: whole ring; [K3D] per-frame FOV counts are the calibration target
-    Car:        {shape: car,        size_mean: [3.89, 1.62, 1.53], size_std: [0.43, 0.10, 0.14], count_mean: 11.5, parked_fraction: 0.7, reflectivity: [0.05, 0.7]}
-    Van:        {shape: van,        size_mean: [5.08, 1.90, 2.21], size_std: [0.45, 0.12, 0.28], count_mean: 1.1,  parked_fraction: 0.6, reflectivity: [0.1, 0.7]}
+    Car:        {shape: car,        size_mean: [3.88, 1.63, 1.53], size_std: [0.43, 0.10, 0.14], count_mean: 12.3, parked_fraction: 0.7, reflectivity: [0.05, 0.7]}
+    Van:        {shape: van,        size_mean: [5.07, 1.90, 2.21], size_std: [0.45, 0.12, 0.28], count_mean: 1.1,  parked_fraction: 0.6, reflectivity: [0.1, 0.7]}
     Truck:      {shape: truck,      size_mean: [10.1, 2.59, 3.25], size_std: [2.5, 0.22, 0.45],  count_mean: 0.25, parked_fraction: 0.4, reflectivity: [0.1, 0.6]}
     Pedestrian: {shape: pedestrian, size_mean: [0.84, 0.66, 1.76], size_std: [0.23, 0.14, 0.11], count_mean: 1.4,  parked_fraction: 0.0, reflectivity: [0.1, 0.5]}
     Cyclist:    {shape: cyclist,    size_mean: [1.76, 0.60, 1.74], size_std: [0.18, 0.12, 0.09], count_mean: 0.7,  parked_fraction: 0.0, reflectivity: [0.1, 0.5]}

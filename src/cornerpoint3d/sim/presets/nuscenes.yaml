@@ -6,8 +6,14 @@
 #  [V32] Velodyne HDL-32E manual: 32 lasers, +10.67 .. -30.67 deg in 1.33 deg steps, accuracy < 2 cm.
 #  Measured here on the nuScenes v1.0-mini LIDAR_TOP sweep in tests/data/real/mmdetection3d:
 #        34,688 points = 32 rings x 1,084 firings; ring elevations -30.6 .. +10.6 deg.
-#  [OPCD] nuScenes car mean size 4.63/1.97/1.74 (l, w, h) (common anchor sizes); LiDAR about
-#        1.84 m above the ground (the ST3D 1.8 m shift agrees). The val infos drop boxes with 0 points.
+#  [OPCD] LiDAR about 1.84 m above the ground (the ST3D 1.8 m shift agrees). The val infos drop
+#        boxes with 0 points.
+#  [3DT] PJLab-ADG/3DTrans docs/STATISTICAL_RESULTS.md, 339,949 nuScenes car boxes: l 4.63 +- 0.47,
+#        w 1.96 +- 0.19, h 1.74 +- 0.25; 12.1 per frame.
+#  [NAI] nuScenes annotator instructions: car covers sedans, hatchbacks, SUVs, vans and minivans
+#        (pick-ups are trucks); boxes exclude the side mirrors (labels.mirrors: exclude).
+#  [MM3] mmdetection3d nuScenes mean sizes: truck 6.74/2.46/2.73, bus 11.19/2.94/3.47 (own classes).
+#  The car entries are a mixture (sedan, SUV, van) reproducing [3DT]; `sim stats` checks the labels.
 name: nuscenes
 eval_protocol: overall
 z_shift: 1.8
@@ -33,6 +39,7 @@ labels:
   min_points: 1           # like the nuScenes infos: boxes with no LiDAR point are dropped
   keep_unseen_within: 0.0
   dontcare: false
+  mirrors: exclude        # [NAI]
 scene:
   extent: 80.0
   road_width: [10.0, 2.5]
@@ -50,9 +57,11 @@ scene:
   ground_slope_std_deg: 0.3   # the ego car stands on the same road: only the change of slope shows
   ground_undulation: 0.05
   ground_roughness: 0.02
-  objects:
-    Car:        {shape: car,        size_mean: [4.64, 1.96, 1.73], size_std: [0.46, 0.19, 0.24], count_mean: 15.0, parked_fraction: 0.5, reflectivity: [0.05, 0.7]}
-    Van:        {shape: van,        size_mean: [5.30, 2.05, 2.30], size_std: [0.50, 0.15, 0.25], count_mean: 1.5,  parked_fraction: 0.5, reflectivity: [0.1, 0.7]}
-    Truck:      {shape: truck,      size_mean: [6.93, 2.51, 2.84], size_std: [2.0, 0.30, 0.50],  count_mean: 1.5,  parked_fraction: 0.4, reflectivity: [0.1, 0.6]}
-    Pedestrian: {shape: pedestrian, size_mean: [0.73, 0.67, 1.77], size_std: [0.19, 0.14, 0.18], count_mean: 8.0,  parked_fraction: 0.0, reflectivity: [0.1, 0.5]}
-    Cyclist:    {shape: cyclist,    size_mean: [1.72, 0.63, 1.60], size_std: [0.20, 0.12, 0.15], count_mean: 0.8,  parked_fraction: 0.0, reflectivity: [0.1, 0.5]}
+  objects:                # nuScenes detection names; counts: whole ring, before label rules
+    sedan:      {label: car,  shape: car,   size_mean: [4.45, 1.85, 1.55], size_std: [0.33, 0.12, 0.09], count_mean: 12.0, parked_fraction: 0.5, reflectivity: [0.05, 0.7]}
+    suv:        {label: car,  shape: car,   size_mean: [4.75, 2.02, 1.80], size_std: [0.30, 0.13, 0.10], count_mean: 7.2, parked_fraction: 0.5, reflectivity: [0.05, 0.7]}
+    van:        {label: car,  shape: van,   size_mean: [5.25, 2.20, 2.22], size_std: [0.40, 0.15, 0.20], count_mean: 2.6, parked_fraction: 0.5, reflectivity: [0.1, 0.7]}
+    truck:      {shape: truck, size_mean: [6.74, 2.46, 2.73], size_std: [1.50, 0.25, 0.40], count_mean: 1.5, parked_fraction: 0.4, reflectivity: [0.1, 0.6]}
+    bus:        {shape: truck, size_mean: [11.19, 2.94, 3.47], size_std: [1.00, 0.10, 0.20], count_mean: 0.4, parked_fraction: 0.3, reflectivity: [0.1, 0.6]}
+    pedestrian: {shape: pedestrian, size_mean: [0.73, 0.67, 1.77], size_std: [0.19, 0.14, 0.18], count_mean: 8.0, parked_fraction: 0.0, reflectivity: [0.1, 0.5]}
+    bicycle:    {shape: cyclist,    size_mean: [1.72, 0.63, 1.60], size_std: [0.20, 0.12, 0.15], count_mean: 0.8, parked_fraction: 0.0, reflectivity: [0.1, 0.5]}
