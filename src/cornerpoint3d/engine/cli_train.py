@@ -2,7 +2,12 @@
 
 Running the same command again continues from the run's last checkpoint
 (``--resume auto``, the default) and ends with the same weights as a run that
-was never stopped (CPU). Multi-GPU / multi-node: start it with ``torchrun``::
+was never stopped (CPU, same number of processes).
+
+On a CPU with several cores the command starts one single-thread training process
+per core (up to the batch size; ``--processes``), which split the recipe's batch
+between them (:mod:`cornerpoint3d.engine.local_launch`); a resumed run keeps the
+process count it was started with. Multi-GPU / multi-node: start it with ``torchrun``::
 
     torchrun --nproc_per_node 8 -m cornerpoint3d train configs/paper/cornerpoint3d_waymo.yaml --out runs/w
 
@@ -13,7 +18,10 @@ Writes ``RUN_DIR/config.yaml`` (the effective config), ``RUN_DIR/checkpoints/``,
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 from pathlib import Path
+from typing import Optional
 
 import yaml
 
@@ -21,6 +29,11 @@ from cornerpoint3d.cli_types import positive_int
 from cornerpoint3d.errors import InputError
 
 
+def processes_arg(text: str) -> str:
+    """``auto`` or a positive integer (argparse type of ``--processes``)."""
+    if text != "auto":
+        positive_int(text)
+    return text
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,8 +46,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="train this many iterations instead of the config's epochs")
     parser.add_argument("--data", default=None, help="source dataset root (overrides data.root)")
     parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto")
+    parser.add_argument("--processes", type=processes_arg, default="auto",
+                        help="training processes on a CPU, sharing the recipe's batch (default auto: one "
+                             "per usable core, as many as divide the batch evenly; a resumed run keeps "
+                             "its count); ignored on GPUs and under torchrun")
     parser.add_argument("--threads", type=positive_int, default=None,
-                        help="torch CPU threads per process (default: torch's choice)")
+                        help="torch CPU threads per process (default: 1 with several processes, "
+                             "else torch's choice)")
     parser.add_argument("--export", default=None, metavar="PATH",
                         help="when training is complete, also write a release checkpoint (weights + "
                              "config, no optimiser state) to PATH, e.g. checkpoints/NAME.pt")
@@ -64,7 +82,63 @@ def _as_stored(plain: dict, out: Path) -> dict:
     return stored if normalized == plain else plain
 
 
+def _stored_process_count(out: Path, batch_size: int) -> Optional[int]:
+    """How many processes the run in ``out`` shares its batch between (``None``: no run yet)."""
+    from cornerpoint3d.engine.checkpoint import CheckpointDirectory, load_checkpoint
+    from cornerpoint3d.engine.trainer import CHECKPOINT_DIR
+
+    latest = CheckpointDirectory(out / CHECKPOINT_DIR).latest()
+    if latest is None:
+        return None
+    order = load_checkpoint(latest).get("data_order", {})
+    world, per_rank = int(order.get("world_size", 1)), int(order.get("batch_size", batch_size))
+    return world if world > 1 and world * per_rank == batch_size else 1
+
+
+def local_process_count(args: argparse.Namespace, batch_size: int) -> int:
+    """Processes ``cornerpoint3d train`` starts itself: 1 under torchrun or on a GPU, else
+    ``--processes`` (auto: the resumed run's count, or :func:`processes_for_batch` of the cores)."""
+    import torch
+
+    from cornerpoint3d.engine.local_launch import processes_for_batch, usable_cpus
+
+    if os.environ.get("WORLD_SIZE") or args.device == "cuda" or (args.device == "auto" and torch.cuda.is_available()):
+        return 1
+    if args.processes != "auto":
+        n = int(args.processes)
+        if batch_size % n:
+            raise InputError(f"--processes {n} cannot share the batch of {batch_size} frames evenly")
+        return n
+    stored = _stored_process_count(Path(args.out), batch_size) if args.resume == "auto" else None
+    return stored if stored is not None else processes_for_batch(batch_size, usable_cpus())
+
+
+def launched_process(args: argparse.Namespace) -> int:
+    """One of the processes :func:`run` starts: train, with the CLI's handling of input errors."""
+    try:
+        return train_here(args)
+    except InputError as e:
+        print(f"cornerpoint3d train: error: {e}", file=sys.stderr)
+        return 1
+
+
 def run(args: argparse.Namespace) -> int:
+    from cornerpoint3d.engine.checkpoint import CheckpointDirectory
+    from cornerpoint3d.engine.config import load_experiment
+    from cornerpoint3d.engine.local_launch import launch
+    from cornerpoint3d.engine.trainer import CHECKPOINT_DIR
+
+    out = Path(args.out)
+    if args.resume == "never" and CheckpointDirectory(out / CHECKPOINT_DIR).latest() is not None:
+        raise InputError("the run folder already holds checkpoints (use --resume auto to continue it)", out)
+    processes = local_process_count(args, load_experiment(args.config).train.batch_size_per_gpu)
+    if processes > 1:
+        return launch(processes, launched_process, args)
+    return train_here(args)
+
+
+def train_here(args: argparse.Namespace) -> int:
+    """Train in this process (alone, or as one rank of a torchrun / launched job)."""
     import torch
 
     from cornerpoint3d.config_schema import to_dict
@@ -82,8 +156,6 @@ def run(args: argparse.Namespace) -> int:
     if args.data is not None:
         cfg.data.root = args.data
     out = Path(args.out)
-    if args.resume == "never" and CheckpointDirectory(out / CHECKPOINT_DIR).latest() is not None:
-        raise InputError("the run folder already holds checkpoints (use --resume auto to continue it)", out)
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     ctx = init_distributed(args.device)

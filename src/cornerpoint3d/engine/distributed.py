@@ -7,13 +7,17 @@ reads them and joins the process group (NCCL on CUDA, Gloo on CPU). Without
 them (or with ``WORLD_SIZE=1``) it is a single process. Only rank 0 writes
 checkpoints and logs; on several nodes the run folder must be on a shared file
 system so every rank can resume from the same checkpoint.
+
+With ``CORNERPOINT3D_SHARED_BATCH=1`` (set by the CPU launcher of
+:mod:`cornerpoint3d.engine.local_launch`) the ranks split the recipe's batch
+between them instead of each taking a full one (:attr:`DistContext.shares_batch`).
 """
 
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Any, List, Literal
+from typing import Any, Callable, List, Literal
 
 import torch
 import torch.distributed as dist
@@ -23,15 +27,24 @@ from cornerpoint3d.errors import InputError
 
 DeviceChoice = Literal["auto", "cpu", "cuda"]
 
+#: Environment variable telling the ranks to split one recipe batch between them.
+SHARED_BATCH_ENV = "CORNERPOINT3D_SHARED_BATCH"
+
 
 @dataclass(frozen=True)
 class DistContext:
-    """Where this process sits in the job."""
+    """Where this process sits in the job.
+
+    Attributes:
+        shares_batch: the ranks split ``train.batch_size_per_gpu`` between them (one CPU's
+            cores); otherwise every rank takes a full batch (GPUs, torchrun).
+    """
 
     rank: int
     world_size: int
     local_rank: int
     device: torch.device
+    shares_batch: bool = False
 
     @property
     def is_main(self) -> bool:
@@ -79,7 +92,7 @@ def init_distributed(device: str = "auto") -> DistContext:
     if not dist.is_initialized():
         dist.init_process_group(backend="nccl" if dev.type == "cuda" else "gloo", init_method="env://",
                                 rank=rank, world_size=world_size)
-    return DistContext(rank, world_size, local_rank, dev)
+    return DistContext(rank, world_size, local_rank, dev, shares_batch=os.environ.get(SHARED_BATCH_ENV) == "1")
 
 
 def wrap_model(model: nn.Module, ctx: DistContext, find_unused_parameters: bool = False,
@@ -93,6 +106,19 @@ def wrap_model(model: nn.Module, ctx: DistContext, find_unused_parameters: bool 
     device_ids = [ctx.device.index] if ctx.device.type == "cuda" else None
     return nn.parallel.DistributedDataParallel(model, device_ids=device_ids,
                                                find_unused_parameters=find_unused_parameters)
+
+
+def sum_reducer(ctx: DistContext) -> Callable[[torch.Tensor], torch.Tensor]:
+    """A function summing a CPU tensor over all ranks (a new tensor), on a process group of its own
+    so that it never interleaves with DDP's gradient all-reduce."""
+    group = dist.new_group(backend="gloo")
+
+    def reduce(value: torch.Tensor) -> torch.Tensor:
+        out = value.detach().clone()
+        dist.all_reduce(out, op=dist.ReduceOp.SUM, group=group)
+        return out
+
+    return reduce
 
 
 def unwrap_model(model: nn.Module) -> nn.Module:

@@ -11,6 +11,12 @@ it so:
 - a checkpoint holds model, optimiser, schedule, AMP scaler, the iteration and
   every global RNG state, and is written atomically after a completed iteration.
 
+When the ranks share one batch (several processes on one CPU, ``DistContext.shares_batch``)
+each takes its part of ``train.batch_size_per_gpu``; BatchNorm and the loss normalisers
+then use the whole batch (:mod:`cornerpoint3d.models.shared_batch`), so the gradient is
+the single-process one up to float rounding order. The guarantee above holds for a given
+number of processes.
+
 On CUDA, kernels may be non-deterministic (atomics in sparse convolution), so
 a resumed GPU run matches statistically, not bit for bit.
 """
@@ -32,12 +38,13 @@ from cornerpoint3d.engine.checkpoint import (CheckpointDirectory, capture_rng_st
                                              restore_rng_state)
 from cornerpoint3d.engine.collate import collate_voxel_samples
 from cornerpoint3d.engine.data_order import DataOrder, EpochBatches
-from cornerpoint3d.engine.distributed import (DistContext, all_gather_objects, barrier, unwrap_model,
-                                               wrap_model)
+from cornerpoint3d.engine.distributed import (DistContext, all_gather_objects, barrier, sum_reducer,
+                                               unwrap_model, wrap_model)
 from cornerpoint3d.engine.optim import OneCycleSettings, build_adam_onecycle, clip_gradients
 from cornerpoint3d.engine.run_log import RunLogger
 from cornerpoint3d.engine.samples import FrameSamples
 from cornerpoint3d.engine.sections import TrainConfig
+from cornerpoint3d.models.shared_batch import batch_total, convert_to_shared_batchnorm, shared_batch
 
 CHECKPOINT_DIR = "checkpoints"
 
@@ -104,6 +111,17 @@ def total_iterations(train: TrainConfig, order: DataOrder) -> int:
     return train.iterations if train.iterations is not None else train.epochs * order.batches_per_epoch
 
 
+def rank_batch_size(train: TrainConfig, ctx: DistContext) -> int:
+    """Frames per rank and iteration: the recipe's batch, or this rank's share of it when the
+    ranks split one batch (``ctx.shares_batch``)."""
+    if not ctx.shares_batch:
+        return train.batch_size_per_gpu
+    if train.batch_size_per_gpu % ctx.world_size:
+        raise InputError(f"{ctx.world_size} processes cannot share a batch of {train.batch_size_per_gpu} "
+                         f"frames evenly")
+    return train.batch_size_per_gpu // ctx.world_size
+
+
 def _worker_init(worker_id: int) -> None:
     # torch seeds each worker from the loader's generator; make numpy/random follow it
     # so that a transform using them by mistake is still reproducible.
@@ -135,7 +153,7 @@ def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool
     """Train to the configured number of iterations, resuming from ``run_dir`` when it holds a run."""
     run_dir = Path(run_dir)
     train = job.train
-    order = DataOrder(len(job.samples), train.batch_size_per_gpu, train.seed, ctx.world_size, ctx.rank)
+    order = DataOrder(len(job.samples), rank_batch_size(train, ctx), train.seed, ctx.world_size, ctx.rank)
     total = total_iterations(train, order)
     checkpoints = CheckpointDirectory(run_dir / CHECKPOINT_DIR, train.keep_checkpoints)
     latest = checkpoints.latest() if resume else None
@@ -152,7 +170,10 @@ def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool
         _load_initial_weights(job.model, train.init_from)
 
     use_amp = train.amp and ctx.device.type == "cuda"
-    model = wrap_model(job.model, ctx, train.find_unused_parameters, train.sync_batchnorm)
+    if ctx.shares_batch:  # BatchNorm over the whole shared batch (torch's SyncBatchNorm has no CPU path)
+        job.model = convert_to_shared_batchnorm(job.model)
+    model = wrap_model(job.model, ctx, train.find_unused_parameters,
+                       train.sync_batchnorm and not ctx.shares_batch)
     opt_cfg = train.optimizer
     settings = OneCycleSettings(total_steps=total, lr_max=opt_cfg.lr, div_factor=opt_cfg.div_factor,
                                 final_div_factor=opt_cfg.final_div_factor, pct_start=opt_cfg.pct_start,
@@ -180,51 +201,54 @@ def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool
     params = [p for p in model.parameters() if p.requires_grad]
     final_path: Optional[Path] = None
     iteration = start
+    # each rank's loss is its share of the batch's; DDP averages, so scale by the world size
+    loss_scale = float(ctx.world_size) if ctx.shares_batch else None
     try:
-        while iteration < total:
-            epoch, start_batch = order.position(iteration)
-            loader = _epoch_loader(job.samples, order, epoch, start_batch, train.num_workers,
-                                   pin_memory=ctx.device.type == "cuda")
-            for collated in loader:
-                lr, beta1 = schedule.apply(iteration)
-                batch = collated.batch.to(ctx.device)
-                model.train()
-                with torch.autocast(device_type=ctx.device.type, dtype=torch.float16, enabled=use_amp):
-                    losses = model(batch)
-                loss = losses["loss"]
-                if not use_amp and not torch.isfinite(loss.detach()):
-                    raise TrainingDiverged(f"the loss is {float(loss)} at iteration {iteration} "
-                                           f"(lr {lr:.3g}); lower train.optimizer.lr")
-                optimizer.zero_grad(set_to_none=True)
-                scaler.scale(loss).backward()
-                scaler.unscale_(optimizer)
-                grad_norm = clip_gradients(params, train.grad_clip_norm)
-                scaler.step(optimizer)
-                scaler.update()
-                iteration += 1
-                logger.advance()
-                next_epoch = order.position(iteration)[0]
-                if iteration % train.log_every == 0 or iteration == total:
-                    logger.log(iteration, epoch, lr, beta1, grad_norm,
-                               {k: float(v.detach()) for k, v in losses.items()})
-                if iteration % train.checkpoint_every == 0 or iteration == total:
-                    rng_states = all_gather_objects(ctx, capture_rng_state())  # collective: every rank
-                    if ctx.is_main:
-                        logger.flush()
-                        final_path = checkpoints.save({
-                            "model": unwrap_model(model).state_dict(),
-                            "optimizer": optimizer.state_dict(),
-                            "schedule": schedule.state_dict(),
-                            "scaler": scaler.state_dict() if use_amp else None,
-                            "iteration": iteration,
-                            "epoch": next_epoch,
-                            "total_iterations": total,
-                            "data_order": order.state_dict(),
-                            "rng": rng_states,
-                            "config": job.config,
-                        }, iteration)
-                if iteration >= total:
-                    break
+        with shared_batch(sum_reducer(ctx) if ctx.shares_batch else None):
+            while iteration < total:
+                epoch, start_batch = order.position(iteration)
+                loader = _epoch_loader(job.samples, order, epoch, start_batch, train.num_workers,
+                                       pin_memory=ctx.device.type == "cuda")
+                for collated in loader:
+                    lr, beta1 = schedule.apply(iteration)
+                    batch = collated.batch.to(ctx.device)
+                    model.train()
+                    with torch.autocast(device_type=ctx.device.type, dtype=torch.float16, enabled=use_amp):
+                        losses = model(batch)
+                    loss = losses["loss"]
+                    if not use_amp and not torch.isfinite(loss.detach()):
+                        raise TrainingDiverged(f"the loss is {float(loss)} at iteration {iteration} "
+                                               f"(lr {lr:.3g}); lower train.optimizer.lr")
+                    optimizer.zero_grad(set_to_none=True)
+                    scaler.scale(loss if loss_scale is None else loss * loss_scale).backward()
+                    scaler.unscale_(optimizer)
+                    grad_norm = clip_gradients(params, train.grad_clip_norm)
+                    scaler.step(optimizer)
+                    scaler.update()
+                    iteration += 1
+                    logger.advance()
+                    next_epoch = order.position(iteration)[0]
+                    if iteration % train.log_every == 0 or iteration == total:
+                        logger.log(iteration, epoch, lr, beta1, grad_norm,
+                                   {k: float(batch_total(v.detach())) for k, v in losses.items()})
+                    if iteration % train.checkpoint_every == 0 or iteration == total:
+                        rng_states = all_gather_objects(ctx, capture_rng_state())  # collective: every rank
+                        if ctx.is_main:
+                            logger.flush()
+                            final_path = checkpoints.save({
+                                "model": unwrap_model(model).state_dict(),
+                                "optimizer": optimizer.state_dict(),
+                                "schedule": schedule.state_dict(),
+                                "scaler": scaler.state_dict() if use_amp else None,
+                                "iteration": iteration,
+                                "epoch": next_epoch,
+                                "total_iterations": total,
+                                "data_order": order.state_dict(),
+                                "rng": rng_states,
+                                "config": job.config,
+                            }, iteration)
+                    if iteration >= total:
+                        break
     finally:
         logger.close()
     barrier(ctx)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import torch
 
+from cornerpoint3d.models.shared_batch import batch_count, batch_total
+
 PROB_CLAMP = 1e-4
 
 
@@ -17,7 +19,8 @@ def heatmap_focal_loss(prob: torch.Tensor, target: torch.Tensor, alpha: float = 
     """CornerNet focal loss (penalty-reduced, as CenterNet/CenterPoint).
 
     ``-(sum_pos log(p)(1-p)^alpha + sum_neg log(1-p) p^alpha (1-gt)^beta) / max(num_pos, 1)``,
-    positives where ``target == 1``.
+    positives where ``target == 1``. ``num_pos`` counts the whole batch, also when processes share
+    it (:mod:`cornerpoint3d.models.shared_batch`).
 
     Args:
         prob: ``(B, C, H, W)`` predicted probabilities (already clamped away from 0 and 1).
@@ -27,17 +30,19 @@ def heatmap_focal_loss(prob: torch.Tensor, target: torch.Tensor, alpha: float = 
     neg = 1.0 - pos
     pos_term = (torch.log(prob) * (1 - prob) ** alpha * pos).sum()
     neg_term = (torch.log(1 - prob) * prob ** alpha * (1 - target) ** beta * neg).sum()
-    num_pos = pos.sum().clamp(min=1.0)
+    num_pos = batch_total(pos.sum()).clamp(min=1.0)  # over the whole batch (shared_batch)
     return -(pos_term + neg_term) / num_pos
 
 
 def masked_l1_loss(pred: torch.Tensor, target: torch.Tensor, code_weights: torch.Tensor) -> torch.Tensor:
     """Per-object L1 summed over objects, divided by ``max(#objects, 1)`` per channel, weighted, summed.
 
+    ``#objects`` counts the whole batch, also when processes share it.
+
     Args:
         pred: ``(N, R)`` regressions gathered at the N target cells of the batch.
         target: ``(N, R)`` their targets.
         code_weights: ``(R,)`` weights of the channels.
     """
-    per_channel = (pred - target).abs().sum(dim=0) / max(pred.shape[0], 1)
+    per_channel = (pred - target).abs().sum(dim=0) / max(batch_count(pred.shape[0]), 1.0)
     return (per_channel * code_weights).sum()

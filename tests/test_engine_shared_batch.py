@@ -1,0 +1,146 @@
+"""Processes sharing one batch compute the single-process gradient; the CPU launcher's choices.
+
+The two "ranks" run in two threads of this process with a reducer that sums over them
+(what Gloo's all-reduce does between processes), so the test needs no process start-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import threading
+from typing import Dict, List
+
+import numpy as np
+import pytest
+import torch
+
+from cornerpoint3d.engine.cli_train import local_process_count
+from cornerpoint3d.engine.local_launch import processes_for_batch
+from cornerpoint3d.errors import InputError
+from cornerpoint3d.models.batch import VoxelBatch
+from cornerpoint3d.models.detectors import build_detector
+from cornerpoint3d.models.shared_batch import SharedBatchNorm, convert_to_shared_batchnorm, shared_batch
+
+from test_models_detector import GRID, make_batch, synthetic_frame, tiny_config
+
+
+class ThreadSum:
+    """Sums a tensor over ``n`` threads (thread ``r`` sets ``rank = r`` first), in rank order."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.barrier = threading.Barrier(n)
+        self.slots: List[torch.Tensor] = [torch.zeros(0)] * n
+        self.local = threading.local()
+
+    def __call__(self, value: torch.Tensor) -> torch.Tensor:
+        self.slots[self.local.rank] = value.detach().clone()
+        self.barrier.wait()
+        total = self.slots[0].clone()
+        for other in self.slots[1:]:
+            total += other
+        self.barrier.wait()
+        return total
+
+
+def _gradients(model: torch.nn.Module, batch: VoxelBatch, scale: float) -> Dict[str, torch.Tensor]:
+    model.zero_grad(set_to_none=True)
+    (model(batch)["loss"] * scale).backward()
+    return {k: p.grad.detach().clone() for k, p in model.named_parameters() if p.grad is not None}
+
+
+@pytest.mark.parametrize("name,msgm", [("centerpoint", False), ("cornerpoint3d", True)])
+def test_two_ranks_sharing_a_batch_give_the_single_process_gradient(name, msgm):
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(3)
+    frames = [synthetic_frame(rng, 3), synthetic_frame(rng, 2)]
+    torch.manual_seed(0)
+    model = convert_to_shared_batchnorm(build_detector(tiny_config(name, msgm), ["Car"], GRID))
+    assert any(isinstance(m, SharedBatchNorm) for m in model.modules())
+    model.train()
+    whole = _gradients(model, make_batch(frames), 1.0)  # no shared_batch: plain BatchNorm over both frames
+    stats_whole = {k: v.clone() for k, v in model.state_dict().items() if "running" in k}
+
+    reducer = ThreadSum(2)
+    parts: List[Dict[str, torch.Tensor]] = [{}, {}]
+    models = [model, convert_to_shared_batchnorm(build_detector(tiny_config(name, msgm), ["Car"], GRID))]
+    models[1].load_state_dict(model.state_dict())
+    for m in models:  # the same running statistics as before the whole-batch step
+        for k, v in m.named_buffers():
+            if "running_mean" in k:
+                v.zero_()
+            elif "running_var" in k:
+                v.fill_(1.0)
+            elif "num_batches_tracked" in k:
+                v.zero_()
+        m.train()
+    errors: List[BaseException] = []
+
+    def rank(r: int) -> None:
+        try:
+            torch.set_num_threads(1)
+            reducer.local.rank = r
+            parts[r] = _gradients(models[r], make_batch([frames[r]]), 2.0)  # the trainer's world-size scale
+        except BaseException as e:  # noqa: BLE001 - re-raised in the test thread
+            errors.append(e)
+            reducer.barrier.abort()
+
+    with shared_batch(reducer):
+        threads = [threading.Thread(target=rank, args=(r,)) for r in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(60)
+    assert not errors, errors
+    assert whole.keys() == parts[0].keys() == parts[1].keys()
+    scale = max(float(g.abs().max()) for g in whole.values())
+    for k, g in whole.items():
+        averaged = (parts[0][k] + parts[1][k]) / 2  # what DDP's all-reduce gives every rank
+        assert torch.allclose(averaged, g, rtol=1e-3, atol=1e-5 * scale), k
+    for k, v in stats_whole.items():  # running statistics: those of the whole batch, on both ranks
+        for m in models:
+            assert torch.allclose(m.state_dict()[k].float(), v.float(), rtol=1e-3, atol=1e-5), k
+
+
+def test_shared_batchnorm_is_plain_batchnorm_outside_a_shared_batch():
+    torch.manual_seed(1)
+    plain = torch.nn.BatchNorm2d(4)
+    shared = convert_to_shared_batchnorm(torch.nn.Sequential(plain))[0]
+    assert isinstance(shared, SharedBatchNorm) and shared.state_dict().keys() == plain.state_dict().keys()
+    x = torch.randn(2, 4, 5, 5)
+    assert torch.equal(shared(x), torch.nn.BatchNorm2d(4)(x))
+
+
+@pytest.mark.parametrize("batch,cpus,expected", [(2, 2, 2), (2, 1, 1), (2, 16, 2), (4, 3, 2), (3, 2, 1), (1, 8, 1)])
+def test_processes_split_the_batch_evenly(batch, cpus, expected):
+    assert processes_for_batch(batch, cpus) == expected
+
+
+def _args(tmp_path, **kw) -> argparse.Namespace:
+    base = dict(out=str(tmp_path / "run"), device="cpu", processes="auto", resume="auto")
+    return argparse.Namespace(**{**base, **kw})
+
+
+def test_train_picks_its_process_count(tmp_path, monkeypatch):
+    monkeypatch.delenv("WORLD_SIZE", raising=False)
+    monkeypatch.setattr("cornerpoint3d.engine.local_launch.usable_cpus", lambda: 2)
+    assert local_process_count(_args(tmp_path), 2) == 2
+    assert local_process_count(_args(tmp_path, processes="1"), 2) == 1
+    with pytest.raises(InputError, match="cannot share"):
+        local_process_count(_args(tmp_path, processes="2"), 3)
+    monkeypatch.setenv("WORLD_SIZE", "4")  # under torchrun: the launcher's job, not ours
+    assert local_process_count(_args(tmp_path), 2) == 1
+
+
+def test_a_resumed_run_keeps_its_process_count(tmp_path, monkeypatch):
+    monkeypatch.delenv("WORLD_SIZE", raising=False)
+    monkeypatch.setattr("cornerpoint3d.engine.local_launch.usable_cpus", lambda: 2)
+    ckpts = tmp_path / "run" / "checkpoints"
+    ckpts.mkdir(parents=True)
+    from cornerpoint3d.engine.checkpoint import CheckpointDirectory
+
+    stub = {"model": {}, "config": {}, "iteration": 5}
+    CheckpointDirectory(ckpts).save({**stub, "data_order": {"world_size": 1, "batch_size": 2}}, 5)
+    assert local_process_count(_args(tmp_path), 2) == 1
+    CheckpointDirectory(ckpts).save({**stub, "data_order": {"world_size": 2, "batch_size": 1}}, 6)
+    assert local_process_count(_args(tmp_path), 2) == 2
