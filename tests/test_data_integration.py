@@ -115,7 +115,7 @@ def test_evaluation_pipeline_on_real_kitti(kitti1):
     out = evaluation_pipeline(integ)(kitti1)
     assert out.points.shape[1] == 3 and list(out.gt_names) == ["Car", "Cyclist"]
     assert out.meta[META_Z_SHIFT] == pytest.approx(1.6)
-    assert out.meta[META_APPLIED][:3] == ["fov_filter", "map_classes", "shift_z(1.6)"]
+    assert out.meta[META_APPLIED][:4] == ["ego_filter(2.5)", "fov_filter", "map_classes", "shift_z(1.6)"]
     lo, hi = np.array(PAPER_POINT_RANGE[:3]), np.array(PAPER_POINT_RANGE[3:])
     assert np.all((out.points >= lo) & (out.points < hi))
     np.testing.assert_allclose(integ.unshift_boxes(out.gt_boxes), kitti1.gt_boxes[1:], atol=1e-12)
@@ -140,5 +140,5 @@ def test_training_pipeline_is_seeded_and_worker_independent(tmp_path):
 def test_build_pipeline_order():
     integ = DataIntegration.for_dataset("kitti")
     names = [type(t).__name__ for t in build_pipeline(integ, AugmentationConfig().build(), shuffle_points=True).transforms]
-    assert names == ["FovFilter", "MapClasses", "ShiftZ", "RandomFlip", "RandomRotation", "RandomScaling",
+    assert names == ["EgoFilter", "FovFilter", "MapClasses", "ShiftZ", "RandomFlip", "RandomRotation", "RandomScaling",
                      "ShufflePoints", "RangeFilter", "KeepClasses", "SelectFeatures"]

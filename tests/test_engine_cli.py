@@ -157,7 +157,7 @@ def test_command_errors_exit_1_with_a_message(sim_data, tmp_path, capsys):
     assert main(["predict", "--ckpt", str(junk), str(points)]) == 1
     assert "--z-shift" in capsys.readouterr().err
     assert main(["predict", "--ckpt", str(junk), "--z-shift", "1.7", str(points)]) == 1
-    assert "not a readable checkpoint" in capsys.readouterr().err
+    assert "not a checkpoint" in capsys.readouterr().err
     np.save(points, np.zeros((10, 2), dtype=np.float32))
     assert main(["predict", "--ckpt", str(junk), "--z-shift", "1.7", str(points)]) == 1
     assert "(N, F>=3)" in capsys.readouterr().err

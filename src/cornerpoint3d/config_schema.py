@@ -104,6 +104,11 @@ def _build(cls: Type[T], data: Mapping[str, Any], prefix: str, source: Optional[
         raise ConfigError(
             f"unknown key '{where}{unknown[0]}' (known keys: {', '.join(sorted(fields))})", source
         )
+    missing = [n for n, f in fields.items() if n not in data
+               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    if missing:
+        where = f"{prefix}." if prefix else ""
+        raise ConfigError(f"missing required key '{where}{missing[0]}'", source)
     kwargs = {}
     for name, value in data.items():
         key = f"{prefix}.{name}" if prefix else name
@@ -138,6 +143,8 @@ def load_yaml(cls: Type[T], path: Union[str, Path]) -> T:
         line = getattr(getattr(e, "problem_mark", None), "line", None)
         raise ConfigError(f"not valid YAML: {getattr(e, 'problem', e)}", path,
                           None if line is None else line + 1) from None
+    if data is None:
+        raise ConfigError("the config file is empty", path)
     return from_dict(cls, data, str(path))
 
 

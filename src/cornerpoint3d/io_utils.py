@@ -3,6 +3,9 @@
 Every result file, checkpoint and generated frame is written to a temporary
 file in the same directory, flushed to disk and renamed over the target, so a
 crash or a kill leaves either the old file or the new one, never a torn one.
+The files get the permissions a plain ``open`` would give (``0666`` less the
+umask), not ``mkstemp``'s private ``0600``. A whole output folder can be
+written the same way (:func:`replaced_directory`).
 """
 
 from __future__ import annotations
@@ -10,11 +13,31 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
-from typing import Any, Callable, Iterator, IO, Union
+from typing import Any, Callable, Iterator, IO, Optional, Union
 
 PathLike = Union[str, os.PathLike]
+
+
+def current_umask() -> int:
+    """The process umask (read without changing it where ``/proc`` allows)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _honour_umask(path: PathLike, full_mode: int) -> None:
+    """Give ``path`` (made private by ``mkstemp``/``mkdtemp``) the mode ``full_mode`` less the umask."""
+    os.chmod(path, full_mode & ~current_umask())
 
 
 @contextlib.contextmanager
@@ -29,6 +52,7 @@ def atomic_open(path: PathLike, mode: str = "w", **kwargs: Any) -> Iterator[IO]:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        _honour_umask(tmp, 0o666)
         with os.fdopen(fd, mode, **kwargs) as f:
             yield f
             f.flush()
@@ -38,6 +62,30 @@ def atomic_open(path: PathLike, mode: str = "w", **kwargs: Any) -> Iterator[IO]:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+@contextlib.contextmanager
+def replaced_directory(path: PathLike) -> Iterator[Path]:
+    """A new empty sibling folder to write into; on success it replaces ``path`` as a whole.
+
+    What ``path`` held before (an earlier run's files) is gone afterwards, never
+    mixed with the new files. On an exception the new folder is removed and
+    ``path`` is left as it was (or absent, if it was).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        _honour_umask(tmp, 0o777)
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = tmp.with_name(tmp.name + ".old")
+    if path.exists():
+        os.replace(path, old)
+    os.replace(tmp, path)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def atomic_write_text(path: PathLike, text: str) -> None:
@@ -58,6 +106,23 @@ def atomic_save_with(path: PathLike, writer: Callable[[IO[bytes]], None]) -> Non
     """Write ``path`` atomically through ``writer(file_object)`` (e.g. ``torch.save``)."""
     with atomic_open(path, "wb") as f:
         writer(f)
+
+
+def check_output_file(path: Optional[PathLike], flag: str) -> None:
+    """Refuse, before any work, an output file path that names a folder.
+
+    An existing directory, or a path ending in ``/`` (which ``Path`` would
+    silently drop), is an :class:`~cornerpoint3d.errors.InputError` naming ``flag``.
+    """
+    from cornerpoint3d.errors import InputError
+
+    if path is None:
+        return
+    text = os.fspath(path)
+    if text.endswith(("/", os.sep)):
+        raise InputError(f"{flag} must name a file, not a folder (it ends with '/')", text)
+    if Path(text).is_dir():
+        raise InputError(f"{flag} names an existing folder; give a file path", text)
 
 
 def read_bytes_file(path: PathLike, what: str = "file") -> bytes:

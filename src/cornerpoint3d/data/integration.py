@@ -17,8 +17,14 @@ stored with an experiment (``to_dict``/``from_dict``, YAML-compatible through
 - ``fov_only``: keep only the points and boxes inside the image_2 view (KITTI
   targets, whose labels exist only there).
 - ``point_features``: point columns fed to the model (3 = xyz only, as the paper).
+- ``ego_radius``: points closer than this (BEV metres from the points-frame
+  origin) are the sensor vehicle's own returns and are dropped. Real datasets
+  get their usual value (:data:`EGO_RADIUS`); simulated domains (a
+  ``domain.json``) get 0, because the simulator has no ego vehicle and its
+  sensors already drop returns closer than their ``min_range``, so their
+  training data are unchanged by this filter.
 
-The transforms run in this order: FOV filter (in the original frame), class
+The transforms run in this order: ego filter, FOV filter (in the original frame), class
 map, z-shift | augmentations | range filter, class filter, min points, feature
 selection (see ``data/pipeline.py``).
 """
@@ -32,7 +38,7 @@ from typing import Any, Dict, List, Literal, Mapping, Optional, Tuple
 import numpy as np
 
 from cornerpoint3d.data.domain import DomainInfo
-from cornerpoint3d.data.transforms import (FovFilter, KeepClasses, MapClasses, MinPointsInBox, RangeFilter,
+from cornerpoint3d.data.transforms import (EgoFilter, FovFilter, KeepClasses, MapClasses, MinPointsInBox, RangeFilter,
                                            SelectFeatures, ShiftZ, Transform)
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.geometry.boxes import as_boxes
@@ -43,6 +49,12 @@ PAPER_POINT_RANGE: Tuple[float, float, float, float, float, float] = (-75.2, -75
 
 #: ST3D's ground shifts (SHIFT_COOR z) per real dataset.
 GROUND_Z_SHIFT: Dict[str, float] = {"kitti": 1.6, "nuscenes": 1.8, "lyft": 1.8, "waymo": 0.0}
+
+#: Ego / minimum-range removal per real dataset (BEV metres around the points-frame origin):
+#: KITTI's roof-mounted HDL-64 sees its own car within about 2.5 m, nuScenes' LIDAR_TOP
+#: sweeps hold the ego body (and zero points) within about 2 m; Waymo's points are in the
+#: vehicle frame and are left as they are.
+EGO_RADIUS: Dict[str, float] = {"kitti": 2.5, "nuscenes": 2.0, "lyft": 2.0, "waymo": 0.0}
 
 #: Raw label names of KITTI, Waymo (OpenPCDet infos) and nuScenes (detection names and
 #: devkit category names) -> the common KITTI-style names. Unlisted names are unchanged
@@ -78,6 +90,7 @@ class DataIntegration:
         image_size: ``(width, height)`` of image_2 for the FOV filter.
         box_range_rule: ``"center"`` or ``"any_corner"`` (see ``RangeFilter``).
         min_points_in_box: drop boxes with fewer points (0 = keep all).
+        ego_radius: drop points closer than this to the origin in BEV (0 = keep all).
         dataset: the dataset kind these defaults came from (for the log only).
     """
 
@@ -90,6 +103,7 @@ class DataIntegration:
     image_size: Tuple[int, int] = KITTI_IMAGE_SIZE
     box_range_rule: Literal["center", "any_corner"] = "center"
     min_points_in_box: int = 0
+    ego_radius: float = 0.0
     dataset: str = "custom"
 
     def __post_init__(self) -> None:
@@ -102,6 +116,8 @@ class DataIntegration:
             raise ValueError("class_names must not be empty")
         if self.min_points_in_box < 0:
             raise ValueError("min_points_in_box must be >= 0")
+        if not self.ego_radius >= 0.0:
+            raise ValueError(f"ego_radius must be >= 0, got {self.ego_radius}")
         self.point_range = tuple(float(v) for v in r)  # type: ignore[assignment]
 
     # ------------------------------------------------------------ construction
@@ -110,13 +126,14 @@ class DataIntegration:
         """The ST3D defaults of a real dataset (``kitti``, ``nuscenes``, ``lyft``, ``waymo``)."""
         if dataset not in GROUND_Z_SHIFT:
             raise InputError(f"unknown dataset/domain name {dataset!r}; known: {sorted(GROUND_Z_SHIFT)}")
-        base = dict(z_shift=GROUND_Z_SHIFT[dataset], fov_only=dataset in FOV_ONLY_DATASETS, dataset=dataset)
+        base = dict(z_shift=GROUND_Z_SHIFT[dataset], fov_only=dataset in FOV_ONLY_DATASETS,
+                    ego_radius=EGO_RADIUS[dataset], dataset=dataset)
         base.update(overrides)
         return cls(**base)
 
     @classmethod
     def for_domain(cls, domain: DomainInfo, **overrides: Any) -> "DataIntegration":
-        """Defaults from a dataset's ``domain.json`` (its own z-shift and FOV flag)."""
+        """Defaults from a dataset's ``domain.json`` (its own z-shift and FOV flag; no ego filter)."""
         base = dict(z_shift=domain.z_shift, fov_only=domain.labels_fov_only, dataset=domain.name)
         base.update(overrides)
         return cls(**base)
@@ -137,8 +154,8 @@ class DataIntegration:
 
     # ------------------------------------------------------------ transforms
     def pre_augmentation(self) -> List[Transform]:
-        """Steps before augmentation: FOV filter (original frame), class map, z-shift."""
-        steps: List[Transform] = []
+        """Steps before augmentation: ego filter, FOV filter (original frame), class map, z-shift."""
+        steps: List[Transform] = [EgoFilter(self.ego_radius)] if self.ego_radius > 0 else []
         if self.fov_only:
             steps.append(FovFilter(tuple(self.image_size)))  # type: ignore[arg-type]
         steps.append(MapClasses(dict(self.class_map)))

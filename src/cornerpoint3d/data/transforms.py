@@ -65,6 +65,22 @@ class ShiftZ:
 
 
 @dataclass(frozen=True)
+class EgoFilter:
+    """Drop the points closer than ``radius`` metres (BEV) to the points-frame origin.
+
+    These are the sensor vehicle's own returns (roof, mirrors, bonnet) and the
+    blind zone around the sensor; boxes are left as they are.
+    """
+
+    radius: float
+
+    def __call__(self, sample: FrameSample, rng: np.random.Generator) -> FrameSample:
+        xy = sample.points[:, :2].astype(np.float64)
+        keep = np.einsum("ij,ij->i", xy, xy) >= self.radius ** 2
+        return record(sample, f"ego_filter({self.radius:g})", points=sample.points[keep])
+
+
+@dataclass(frozen=True)
 class MapClasses:
     """Rename classes through ``class_map``; names not in the map are left as they are."""
 

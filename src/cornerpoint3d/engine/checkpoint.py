@@ -26,6 +26,7 @@ import random
 import re
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Union
+import warnings
 
 import numpy as np
 import torch
@@ -82,11 +83,7 @@ def load_checkpoint(path: PathLike) -> Dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise InputError("checkpoint not found", path)
-    try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
-    except (RuntimeError, pickle.UnpicklingError, EOFError, OSError, ValueError) as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise InputError(f"not a readable checkpoint ({first})", path) from None
+    obj = _torch_load_plain(path)
     if not isinstance(obj, dict) or obj.get("format") != CHECKPOINT_FORMAT:
         raise InputError("not a cornerpoint3d checkpoint (no 'format' marker)", path)
     if obj.get("version") != CHECKPOINT_VERSION:
@@ -100,6 +97,36 @@ def load_checkpoint(path: PathLike) -> Dict[str, Any]:
 
 class CheckpointDirectory:
     """The ``checkpoints/`` folder of a run: atomic saves, a ``latest`` pointer, keep-last-K."""
+#: First bytes of the two files ``torch.save`` writes: a zip archive, or (legacy) a pickle.
+_TORCH_MAGIC = (b"PK\x03\x04", b"\x80")
+#: The name torch's weights-only unpickler gives a refused global (a callable the file would run).
+_REFUSED_GLOBAL = re.compile(r"GLOBAL ([\w.]+)")
+
+
+def _torch_load_plain(path: Path) -> Any:
+    """``torch.load(weights_only=True)`` with every failure said in one line (never "retry unsafely")."""
+    with open(path, "rb") as f:
+        head = f.read(4)
+    if not head:
+        raise InputError("not a checkpoint: the file is empty", path)
+    if not head.startswith(_TORCH_MAGIC):
+        raise InputError("not a checkpoint: neither a zip archive nor a pickle as torch.save writes them", path)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # torch's pickle-protocol notes
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:
+        refused = _REFUSED_GLOBAL.search(str(e))
+        if refused:
+            raise InputError(f"refused: loading this file would run code ({refused.group(1)}); a checkpoint "
+                             "holds only tensors and plain values", path) from None
+        raise InputError("not a cornerpoint3d checkpoint: a damaged file, or a pickle of objects other than "
+                         "tensors and plain values", path) from None
+    except Exception as e:  # torch raises KeyError, RuntimeError, EOFError ... on damaged archives
+        raise InputError(f"not a readable checkpoint: a damaged or truncated file ({type(e).__name__})",
+                         path) from None
+
+
 
     def __init__(self, directory: PathLike, keep_last: int = 3):
         if keep_last < 1:

@@ -9,6 +9,12 @@ frame's calib. ``OUT_DIR/metrics.json`` is the evaluator's result
 (``cornerpoint3d.metrics``): the KITTI protocol for KITTI-like targets (predictions
 outside the image view are dropped first, as the reference does), the overall
 protocol otherwise.
+
+``OUT_DIR`` is written as a whole: the run writes into a new sibling folder that
+replaces ``OUT_DIR`` only when it is complete, so a rerun into the same
+``--out`` leaves no file of an earlier run behind, and a run that stops (a bad
+frame, Ctrl-C) leaves ``OUT_DIR`` as it was. A folder that was not written by
+``test`` (no ``summary.json``) is refused rather than replaced.
 """
 
 from __future__ import annotations
@@ -16,7 +22,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from cornerpoint3d.cli_types import positive_int
+from cornerpoint3d.cli_types import non_negative_float, positive_int
+from cornerpoint3d.errors import InputError
+
+SUMMARY_FILE = "summary.json"
 
 
 
@@ -25,12 +34,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ckpt", required=True, help="a checkpoint written by `cornerpoint3d train`")
     parser.add_argument("--data", required=True, help="target dataset root (KITTI layout)")
     parser.add_argument("--split", default=None, help="split name or frame-list file (default: the config's eval.split)")
-    parser.add_argument("--out", required=True, help="output folder (predictions/, metrics.json)")
+    parser.add_argument("--out", required=True,
+                        help="output folder (predictions/, metrics.json, summary.json); an earlier "
+                             "test output there is replaced as a whole")
     parser.add_argument("--domain", choices=["kitti", "nuscenes", "waymo"], default=None,
                         help="real-data preset when DATA_DIR has no domain.json")
     parser.add_argument("--limit", type=positive_int, default=None, help="only the first N frames")
-    parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto")
-    parser.add_argument("--batch-size", type=positive_int, default=None)
+    parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto",
+                        help="where the model runs (default auto: cuda when available)")
+    parser.add_argument("--batch-size", type=positive_int, default=None,
+                        help="frames per inference batch (default: the config's eval.batch_size)")
+    parser.add_argument("--ego-radius", type=non_negative_float, default=None, metavar="M",
+                        help="drop points closer than M metres (BEV) to the sensor, the sensor vehicle's own "
+                             "returns (default: the target's: kitti 2.5, nuscenes 2.0, waymo and simulated "
+                             "domains 0)")
     parser.add_argument("--cs-definition", choices=["paper", "released"], default=None,
                         help="closer-surface gap definition (default: the config's eval.cs_definition)")
     parser.add_argument("--no-eval", action="store_true", help="write predictions only")
@@ -39,23 +56,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "all: every ground-truth object")
 
 
+def check_output_folder(out: Path) -> None:
+    """Refuse an ``--out`` that is a file, or a non-empty folder not written by ``test``."""
+    if out.exists() and not out.is_dir():
+        raise InputError("--out names a file, not a folder", out)
+    if out.is_dir() and any(out.iterdir()) and not (out / SUMMARY_FILE).is_file():
+        raise InputError(f"--out holds files that `test` did not write (no {SUMMARY_FILE}); "
+                         "it would replace them: choose another folder", out)
+
+
 def run(args: argparse.Namespace) -> int:
     from cornerpoint3d.engine.distributed import resolve_device
     from cornerpoint3d.engine.inference import load_trained_model
     from cornerpoint3d.engine.target_eval import TargetRun, evaluate_on_target
-    from cornerpoint3d.io_utils import atomic_write_json
+    from cornerpoint3d.io_utils import atomic_write_json, replaced_directory
 
+    out = Path(args.out)
+    check_output_folder(out)
     device = resolve_device(args.device)
     model, cfg = load_trained_model(args.ckpt, device)
     target = TargetRun(data_root=args.data, split=args.split or cfg.eval.split, preset=args.domain,
                        limit=args.limit, batch_size=args.batch_size or cfg.eval.batch_size,
                        num_workers=cfg.eval.num_workers, cs_definition=args.cs_definition or cfg.eval.cs_definition,
-                       evaluate=not args.no_eval, eval_range=args.eval_range)
-    out = Path(args.out)
-    summary = evaluate_on_target(model, cfg, target, out, device)
-    result = summary.pop("metrics")
-    summary["checkpoint"] = str(args.ckpt)
-    atomic_write_json(out / "summary.json", summary)
+                       evaluate=not args.no_eval, eval_range=args.eval_range, ego_radius=args.ego_radius)
+    with replaced_directory(out) as staging:
+        summary = evaluate_on_target(model, cfg, target, staging, device)
+        result = summary.pop("metrics")
+        summary["checkpoint"] = str(args.ckpt)
+        atomic_write_json(staging / SUMMARY_FILE, summary)
     if result is not None:
         from cornerpoint3d.metrics.report import format_table
 

@@ -45,7 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--iterations", type=positive_int, default=None,
                         help="train this many iterations instead of the config's epochs")
     parser.add_argument("--data", default=None, help="source dataset root (overrides data.root)")
-    parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto")
+    parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto",
+                        help="where training runs (default auto: cuda when available)")
     parser.add_argument("--processes", type=processes_arg, default="auto",
                         help="training processes on a CPU, sharing the recipe's batch (default auto: one "
                              "per usable core, as many as divide the batch evenly; a resumed run keeps "
@@ -123,6 +124,28 @@ def launched_process(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    return _removing_unstarted_run(Path(args.out), lambda: _run(args))
+
+
+def _removing_unstarted_run(out: Path, body) -> int:
+    """``body()``; when it fails (an exception or a non-zero status) before a new run in ``out``
+    wrote its first checkpoint, ``out`` is removed: a bad frame or config leaves no folder behind."""
+    import shutil
+
+    from cornerpoint3d.engine.checkpoint import CheckpointDirectory
+    from cornerpoint3d.engine.trainer import CHECKPOINT_DIR
+
+    fresh = not out.exists() or (out.is_dir() and not any(out.iterdir()))
+    status = 1
+    try:
+        status = body()
+        return status
+    finally:
+        if status != 0 and fresh and out.is_dir() and CheckpointDirectory(out / CHECKPOINT_DIR).latest() is None:
+            shutil.rmtree(out, ignore_errors=True)
+
+
+def _run(args: argparse.Namespace) -> int:
     from cornerpoint3d.engine.checkpoint import CheckpointDirectory
     from cornerpoint3d.engine.config import load_experiment
     from cornerpoint3d.engine.local_launch import launch

@@ -37,6 +37,8 @@ def resolve_integration(data: DataConfig, grid: GridConfig, domain: Optional[Dom
                   point_features=data.point_features,
                   class_map={**STANDARD_CLASS_MAP, **data.integration.class_map},
                   min_points_in_box=data.integration.min_points_in_box)
+    if data.integration.ego_radius is not None:
+        common["ego_radius"] = data.integration.ego_radius
     explicit = {k: v for k, v in (("z_shift", data.integration.z_shift), ("fov_only", data.integration.fov_only))
                 if v is not None}
     try:
@@ -106,14 +108,27 @@ def training_samples(data: DataConfig, grid: GridConfig, seed: int) -> FrameSamp
     return FrameSamples(dataset, pipeline, voxelizer_for(data, grid, True), data.class_names, seed)
 
 
+def target_integration(data: DataConfig, grid: GridConfig, domain: Optional[DomainInfo], preset: Optional[str],
+                       root: str, **overrides) -> DataIntegration:
+    """The integration of a *target* dataset (``test``, ``predict``, ``viz``).
+
+    The target's own z-shift, FOV rule and ego filter apply, never the source's
+    explicit overrides; ``overrides`` (``z_shift``, ``fov_only``, ``ego_radius``
+    from the command line; ``None`` = not given) win over the target's defaults.
+    """
+    given = {k: v for k, v in overrides.items() if v is not None}
+    section = replace(data.integration, z_shift=None, fov_only=None, ego_radius=None, min_points_in_box=0)
+    target = replace(data, integration=replace(section, **given))
+    return resolve_integration(target, grid, domain, preset, root)
+
+
 def evaluation_samples(data: DataConfig, grid: GridConfig, root: str, split: Optional[str],
                        preset: Optional[str], limit: Optional[int] = None,
-                       frames: Optional[Sequence[str]] = None) -> tuple[FrameSamples, DataIntegration]:
+                       frames: Optional[Sequence[str]] = None,
+                       ego_radius: Optional[float] = None) -> tuple[FrameSamples, DataIntegration]:
     """Target frames for testing: the target's integration, no augmentation; frames kept for output."""
     dataset = open_dataset(root, split, limit, frames)
-    # the target's own z-shift and FOV rule apply, never the source's explicit overrides
-    target = replace(data, integration=replace(data.integration, z_shift=None, fov_only=None, min_points_in_box=0))
-    integration = resolve_integration(target, grid, dataset.domain, preset, root)
+    integration = target_integration(data, grid, dataset.domain, preset, root, ego_radius=ego_radius)
     samples = FrameSamples(dataset, evaluation_pipeline(integration), voxelizer_for(data, grid, False),
                            data.class_names, seed=0, keep_sample=True)
     return samples, integration

@@ -47,12 +47,34 @@ def load_trained_model(ckpt_path: PathLike, device: torch.device) -> Tuple[nn.Mo
     ckpt = load_checkpoint(ckpt_path)
     cfg = experiment_from_dict(ckpt["config"], source=f"{ckpt_path} (stored config)")
     model = build_detector(cfg.model, cfg.data.class_names, cfg.grid)
-    try:
-        model.load_state_dict(ckpt["model"])
-    except RuntimeError as e:
-        raise InputError(f"the checkpoint's weights do not fit its model config: {str(e).splitlines()[0]}",
-                         ckpt_path) from None
+    problem = weights_mismatch(model, ckpt["model"])
+    if problem:
+        raise InputError(f"the checkpoint's weights do not fit its model config: {problem}", ckpt_path)
+    model.load_state_dict(ckpt["model"])
     return model.to(device).eval(), cfg
+
+
+def weights_mismatch(model: nn.Module, state: object) -> str:
+    """What keeps ``state`` from loading into ``model``, in one line ("" if it fits)."""
+    if not isinstance(state, dict):
+        return f"'model' is a {type(state).__name__}, not a mapping of weights"
+    own = model.state_dict()
+    not_tensors = [k for k, v in state.items() if not isinstance(v, torch.Tensor)]
+    missing = [k for k in own if k not in state]
+    unexpected = [k for k in state if k not in own]
+    shaped = [k for k in own if k in state and k not in not_tensors and state[k].shape != own[k].shape]
+    parts = []
+    if not_tensors:
+        parts.append(f"{len(not_tensors)} not a tensor (first '{not_tensors[0]}')")
+    if missing:
+        parts.append(f"{len(missing)} missing (first '{missing[0]}')")
+    if unexpected:
+        parts.append(f"{len(unexpected)} unexpected (first '{unexpected[0]}')")
+    if shaped:
+        k = shaped[0]
+        parts.append(f"{len(shaped)} of another shape (first '{k}': {tuple(state[k].shape)} in the checkpoint, "
+                     f"{tuple(own[k].shape)} in the model)")
+    return "; ".join(parts)
 
 
 @torch.no_grad()

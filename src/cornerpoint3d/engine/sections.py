@@ -18,18 +18,22 @@ from cornerpoint3d.data.pipeline import AugmentationConfig
 class IntegrationConfig:
     """Data integration (ST3D style) applied to source and target alike.
 
-    ``None`` means "what the dataset declares": ``z_shift`` and ``fov_only`` come
-    from the dataset's ``domain.json`` (or the real-data ``domain`` preset).
+    ``None`` means "what the dataset declares": ``z_shift``, ``fov_only`` and
+    ``ego_radius`` (the ego / minimum-range removal, BEV metres) come from the
+    dataset's ``domain.json`` (or the real-data ``domain`` preset).
     """
 
     z_shift: Optional[float] = None
     fov_only: Optional[bool] = None
     class_map: Dict[str, str] = field(default_factory=dict)
     min_points_in_box: int = 0
+    ego_radius: Optional[float] = None
 
     def __post_init__(self) -> None:
         if self.min_points_in_box < 0:
             raise ValueError(f"'min_points_in_box' must be >= 0, got {self.min_points_in_box}")
+        if self.ego_radius is not None and not self.ego_radius >= 0:
+            raise ValueError(f"'ego_radius' must be >= 0, got {self.ego_radius}")
 
 
 @dataclass

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -27,9 +27,10 @@ from torch import nn
 
 from cornerpoint3d.data.formats.kitti import KittiObjects, write_kitti_file
 from cornerpoint3d.data.sample import META_LABELS
+from cornerpoint3d.data.domain import DomainInfo
 from cornerpoint3d.engine.config import ExperimentConfig
 from cornerpoint3d.engine.data_setup import evaluation_samples
-from cornerpoint3d.engine.inference import predict_frames
+from cornerpoint3d.engine.inference import FramePrediction, predict_frames
 from cornerpoint3d.geometry.calib import KittiCalib
 from cornerpoint3d.engine.kitti_output import boxes_in_image, to_kitti_objects
 from cornerpoint3d.io_utils import atomic_write_json
@@ -51,6 +52,7 @@ class TargetRun:
         evaluate: also compute metrics (needs labels).
         eval_range: ``model`` (ground truth inside the model's BEV point range) or ``all``.
     """
+        ego_radius: ego / minimum-range removal in metres (``None``: the target's default).
 
     data_root: str
     split: Optional[str]
@@ -62,44 +64,46 @@ class TargetRun:
     evaluate: bool = True
     eval_range: str = "model"
 
+    ego_radius: Optional[float] = None
 
-def labels_in_range(labels: KittiObjects, calib: Optional[KittiCalib], point_range) -> KittiObjects:
-    """The label rows whose box centre lies inside ``point_range``'s BEV extent (points frame).
 
-    DontCare rows are kept (they only suppress detections). Without a calib the
-    labels are returned unchanged.
+def target_protocol(domain: Optional[DomainInfo], preset: Optional[str]) -> str:
+    """``kitti`` or ``overall``: what the target's ``domain.json`` declares, else the preset's."""
+    if domain is not None:
+        return domain.eval_protocol
+    return "kitti" if preset == "kitti" else "overall"
+
+
+def target_detections(pred: FramePrediction, class_names: Sequence[str], fov_rule: bool,
+                      image_size: Tuple[int, int]) -> Tuple[np.ndarray, KittiObjects]:
+    """The detections of one frame the target keeps, as KITTI result objects, and their mask.
+
+    With ``fov_rule`` (KITTI-like targets, whose labels exist only in image_2) a
+    detection whose centre does not project into the image is dropped, as the
+    reference does; without a calib the rule cannot apply. ``test`` and
+    ``predict`` both write exactly these rows.
     """
-    if calib is None or len(labels) == 0:
-        return labels
-    care = labels.name != "DontCare"
-    centres = np.zeros((len(labels), 3))
-    centres[care] = calib.camera_boxes_to_lidar(labels.camera_boxes()[care])[:, :3]
-    x, y = centres[:, 0], centres[:, 1]
-    inside = (x >= point_range[0]) & (x <= point_range[3]) & (y >= point_range[1]) & (y <= point_range[4])
-    return labels.select(~care | inside)
+    keep = np.ones(len(pred.boxes), dtype=bool)
+    if fov_rule and pred.frame.calib is not None:
+        keep = boxes_in_image(pred.frame.calib, pred.boxes, image_size)
+    names = [class_names[i] for i in pred.labels[keep]]
+    objects = to_kitti_objects(pred.boxes[keep], pred.scores[keep], names, pred.frame.calib, image_size)
+    return keep, objects
 
 
 def evaluate_on_target(model: nn.Module, cfg: ExperimentConfig, target: TargetRun, out_dir: Path,
                    device: torch.device) -> Dict[str, Any]:
     """Write ``out_dir/predictions/*.txt`` and ``out_dir/metrics.json``; returns a summary."""
     samples, integration = evaluation_samples(cfg.data, cfg.grid, target.data_root, target.split, target.preset,
-                                              target.limit)
-    domain = samples.dataset.domain
-    if domain is not None:
-        protocol = domain.eval_protocol
-    else:
-        protocol = "kitti" if target.preset == "kitti" else "overall"
+                                              target.limit, ego_radius=target.ego_radius)
+    protocol = target_protocol(samples.dataset.domain, target.preset)
     fov_filter = protocol == "kitti" and cfg.eval.fov_filter_predictions
     image_size = tuple(integration.image_size)
     pred_dir = Path(out_dir) / PREDICTIONS_DIR
     pred_dir.mkdir(parents=True, exist_ok=True)
     frame_ids, gts, dets = [], [], []
     for p in predict_frames(model, samples, device, target.batch_size, target.num_workers):
-        keep = slice(None)
-        if fov_filter and p.frame.calib is not None:
-            keep = boxes_in_image(p.frame.calib, p.boxes, image_size)
-        names = [cfg.data.class_names[i] for i in p.labels[keep]]
-        objects = to_kitti_objects(p.boxes[keep], p.scores[keep], names, p.frame.calib, image_size)
+        _, objects = target_detections(p, cfg.data.class_names, fov_filter, image_size)
         write_kitti_file(pred_dir / f"{p.frame.frame_id}.txt", objects)
         frame_ids.append(p.frame.frame_id)
         gt = p.frame.meta.get(META_LABELS)
@@ -109,7 +113,8 @@ def evaluate_on_target(model: nn.Module, cfg: ExperimentConfig, target: TargetRu
         dets.append(objects)
     summary: Dict[str, Any] = {
         "frames": len(frame_ids), "detections": int(sum(len(d) for d in dets)), "protocol": protocol,
-        "z_shift": integration.z_shift, "fov_filtered": fov_filter, "data": str(target.data_root),
+        "z_shift": integration.z_shift, "fov_filtered": fov_filter, "ego_radius": integration.ego_radius,
+        "data": str(target.data_root),
         "split": str(target.split), "eval_range": target.eval_range,
         "model_point_range": list(cfg.grid.point_range), "metrics": None,
     }

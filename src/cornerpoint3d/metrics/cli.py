@@ -7,6 +7,8 @@ Two forms::
                        [--cs-definition paper|released] [--alpha A] [--threshold [CLASS:]METRIC=V ...]
                        [--json OUT] [--markdown OUT]
     cornerpoint3d eval compare A B --gt LABEL_DIR [--split FILE] [--out PNG] [--hist PNG] [--json OUT]
+                               [--name-a NAME] [--name-b NAME] [--bins N] [--interval LO,HI]
+                               [--iou-gate V] [--min-score S] [--normalize interval|all]
 
 ``compare`` draws the paper's G_cs proportion difference ``P_B - P_A`` of two
 result directories. Nothing here imports torch.
@@ -18,7 +20,7 @@ import argparse
 from pathlib import Path
 from typing import List, Optional, Tuple
 
-from cornerpoint3d.cli_types import positive_int
+from cornerpoint3d.cli_types import non_negative_float, positive_int
 
 
 _METRICS = ("bev", "3d", "cs_bev", "cs_abs")
@@ -39,16 +41,6 @@ def _metrics(text: str) -> List[str]:
     return items
 
 
-def _non_negative(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (v >= 0.0) or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
-    return v
-
-
 def _threshold(text: str) -> Tuple[str, Optional[str], float]:
     """``METRIC=V``, ``CLASS:METRIC=V`` or ``METRIC:CLASS=V``."""
     key, sep, value = text.partition("=")
@@ -63,20 +55,20 @@ def _threshold(text: str) -> Tuple[str, Optional[str], float]:
         raise argparse.ArgumentTypeError(f"no metric in {key!r}; choose from {', '.join(_METRICS)}")
     if ":" in key and not cls:
         raise argparse.ArgumentTypeError(f"empty class name in {key!r}")
-    return metric, (cls or None), _non_negative(value)
+    return metric, (cls or None), non_negative_float(value)
 
 
 def _gate(text: str):
     if text in ("auto", "none"):
         return None if text == "none" else "auto"
-    return _non_negative(text)
+    return non_negative_float(text)
 
 
 def _interval(text: str) -> Tuple[float, float]:
     parts = text.split(",")
     if len(parts) != 2:
         raise argparse.ArgumentTypeError(f"expected LO,HI, got {text!r}")
-    lo, hi = _non_negative(parts[0]), _non_negative(parts[1])
+    lo, hi = non_negative_float(parts[0]), non_negative_float(parts[1])
     if hi <= lo:
         raise argparse.ArgumentTypeError(f"need HI > LO, got {text!r}")
     return lo, hi
@@ -101,7 +93,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="comma-separated metrics from bev,3d,cs_bev,cs_abs (default all)")
     parser.add_argument("--cs-definition", choices=["paper", "released"], default="paper",
                         help="G_cs: the paper's equation (default) or the authors' released code")
-    parser.add_argument("--alpha", type=_non_negative, default=1.0, help="CS penalty ratio alpha (default 1)")
+    parser.add_argument("--alpha", type=non_negative_float, default=1.0, help="CS penalty ratio alpha (default 1)")
     parser.add_argument("--threshold", type=_threshold, action="append", default=[], metavar="[CLASS:]METRIC=V",
                         help="override a match threshold, e.g. cs_abs=0.6 or Car:bev=0.5 (repeatable)")
     parser.add_argument("--cs-gate-3d-iou", type=_gate, default="auto", metavar="auto|none|V",
@@ -113,16 +105,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bins", type=positive_int, default=20, help="(compare) sub-intervals (default 20)")
     parser.add_argument("--interval", type=_interval, default=(0.0, 2.0), metavar="LO,HI",
                         help="(compare) G_cs interval in metres (default 0,2)")
-    parser.add_argument("--iou-gate", type=_non_negative, default=0.5,
+    parser.add_argument("--iou-gate", type=non_negative_float, default=0.5,
                         help="(compare) BEV IoU a GT's best detection must exceed (default 0.5)")
-    parser.add_argument("--min-score", type=float, default=0.0, help="(compare) ignore detections below it")
+    parser.add_argument("--min-score", type=float, default=0.0,
+                        help="(compare) ignore detections scoring below it (default 0)")
+    parser.add_argument("--name-a", metavar="NAME", default=None,
+                        help="(compare) name of A in the pictures and the printout (default: its folder name)")
+    parser.add_argument("--name-b", metavar="NAME", default=None, help="(compare) name of B (as --name-a)")
     parser.add_argument("--normalize", choices=["interval", "all"], default="interval",
                         help="(compare) proportions of the pairs inside the interval (default) or of all")
     parser.set_defaults(_eval_parser=parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    from cornerpoint3d.io_utils import check_output_file
+
     parser: argparse.ArgumentParser = args._eval_parser
+    for flag in ("json", "markdown", "out", "hist"):
+        check_output_file(getattr(args, flag), f"--{flag}")
     if args.action == "compare":
         if len(args.runs) != 2:
             parser.error("compare needs exactly two result directories: compare A B")
@@ -165,12 +165,14 @@ def _run_compare(args: argparse.Namespace) -> int:
 
     classes = args.classes or ["Car"]
     run_a, run_b = args.runs
+    name_a, name_b = run_names(run_a, run_b, args.name_a, args.name_b)
     ids, gts, dets_a = load_frames(args.gt, run_a, args.split)
     _, _, dets_b = load_frames(args.gt, run_b, args.split)
     frames_a = FrameSet.from_objects(ids, gts, dets_a)
     frames_b = FrameSet(ids, frames_a.gt, FrameSet.from_objects(ids, gts, dets_b).det)
     report = {"cs_definition": args.cs_definition, "iou_gate": args.iou_gate, "min_score": args.min_score,
               "interval": list(args.interval), "bins": args.bins, "a": str(run_a), "b": str(run_b),
+              "name_a": name_a, "name_b": name_b,
               "classes": {}}
     first = None
     gaps_first = None
@@ -185,7 +187,8 @@ def _run_compare(args: argparse.Namespace) -> int:
             "a": _summary(ga.gap), "b": _summary(gb.gap),
             "proportion_difference": pd.to_json(),
         }
-        print(f"{cls}: {ga.num_gt} GT; matched pairs (BEV IoU > {args.iou_gate:g}): A {len(ga.gap)}, B {len(gb.gap)}")
+        print(f"{cls}: {ga.num_gt} GT; matched pairs (BEV IoU > {args.iou_gate:g}): A = {name_a} {len(ga.gap)}, "
+              f"B = {name_b} {len(gb.gap)}")
         print(f"  G_cs ({args.cs_definition}) median: A {report['classes'][cls]['a']['median']}, "
               f"B {report['classes'][cls]['b']['median']}")
         print(f"  {'bin (m)':<14}{'P_A %':>8}{'P_B %':>8}{'B-A %':>8}")
@@ -196,16 +199,31 @@ def _run_compare(args: argparse.Namespace) -> int:
         from cornerpoint3d.viz.gcs_plots import plot_proportion_difference
 
         cls, pd = first
-        plot_proportion_difference(pd, args.out, label_a=str(run_a), label_b=str(run_b),
+        plot_proportion_difference(pd, args.out, label_a=name_a, label_b=name_b,
                                    title=f"{cls}: P_B - P_A of G_cs ({args.cs_definition}); "
-                                         f"A = {Path(run_a).name}, B = {Path(run_b).name}")
+                                         f"A = {name_a}, B = {name_b}")
     if args.hist and gaps_first is not None:
         from cornerpoint3d.viz.gcs_plots import plot_gap_histograms
 
-        plot_gap_histograms(list(gaps_first), [f"A {run_a}", f"B {run_b}"], args.hist, args.bins, args.interval)
+        plot_gap_histograms(list(gaps_first), [f"A = {name_a}", f"B = {name_b}"], args.hist, args.bins,
+                            args.interval, title=f"{first[0]}: G_cs ({args.cs_definition}) of matched pairs")
     if args.json:
         atomic_write_json(args.json, report)
     return 0
+
+
+def run_names(run_a: str, run_b: str, name_a: Optional[str], name_b: Optional[str]) -> Tuple[str, str]:
+    """Short names of two result folders: the given ones, else the shortest path tails that differ.
+
+    ``runs/centerpoint/predictions`` and ``runs/cornerpoint/predictions`` become
+    ``centerpoint/predictions`` and ``cornerpoint/predictions``, not "predictions" twice.
+    """
+    parts_a, parts_b = Path(run_a).resolve().parts, Path(run_b).resolve().parts
+    depth = 1
+    while depth < max(len(parts_a), len(parts_b)) and parts_a[-depth:] == parts_b[-depth:]:
+        depth += 1
+    auto_a, auto_b = "/".join(parts_a[-depth:]), "/".join(parts_b[-depth:])
+    return name_a or auto_a, name_b or auto_b
 
 
 def _summary(gaps) -> dict:

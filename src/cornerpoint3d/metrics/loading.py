@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import re
+import sys
 from pathlib import Path
 from typing import List, Optional, Tuple, Union
 
@@ -84,10 +86,55 @@ def result_directory(pred_dir: PathLike) -> Path:
     return pred
 
 
-def _txt_files(directory: Path) -> set:
-    """Names of the regular ``*.txt`` files in ``directory`` (one directory scan)."""
+#: Without a split, a frame is a regular file named by a KITTI frame number: ``NNNNNN.txt``.
+_FRAME_FILE = re.compile(r"^[0-9]+\.txt$")
+#: Stray entry names listed in the warning line (the rest are counted).
+_LISTED_STRAYS = 5
+
+
+def frame_files(directory: Path) -> set:
+    """Names of the frame files of ``directory``: regular files named ``NNNNNN.txt`` (one scan).
+
+    An entry with such a name that is not a regular file (a folder, a broken
+    link) is an :class:`InputError` naming it, never "a frame without
+    detections"; any other entry (``notes.txt``, ``000001 (copy).txt``, a folder)
+    is ignored and listed in one warning line on stderr. Hidden entries are skipped.
+    """
+    names, strays = set(), []
     with os.scandir(directory) as it:
-        return {e.name for e in it if e.name.endswith(".txt") and e.is_file()}
+        for entry in it:
+            if _FRAME_FILE.match(entry.name):
+                _check_regular(Path(directory) / entry.name, entry.is_file())
+                names.add(entry.name)
+            elif not entry.name.startswith("."):
+                strays.append(entry.name)
+    if strays:
+        strays.sort()
+        listed = ", ".join(strays[:_LISTED_STRAYS]) + (", ..." if len(strays) > _LISTED_STRAYS else "")
+        print(f"warning: {directory}: ignored {len(strays)} entr{'y' if len(strays) == 1 else 'ies'} that "
+              f"{'is' if len(strays) == 1 else 'are'} not a frame file NNNNNN.txt: {listed}", file=sys.stderr)
+    return names
+
+
+def _check_regular(path: Path, is_file: bool) -> None:
+    if not is_file:
+        raise InputError("named like a frame file but not a regular file (a folder or a broken link)", path)
+
+
+def _frame_file(root: Path, frame_id: str, names: set) -> Optional[str]:
+    """The path of frame ``frame_id``'s file in ``root`` (``None`` if there is none).
+
+    ``names`` are the :func:`frame_files` of ``root``; split ids that are not
+    numbers are looked up on disk, with the same regular-file rule.
+    """
+    name = f"{frame_id}.txt"
+    path = root / name
+    if name in names:
+        return str(path)
+    if _FRAME_FILE.match(name) or not os.path.lexists(path):
+        return None
+    _check_regular(path, path.is_file())
+    return str(path)
 
 
 def _frame_paths(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike]):
@@ -96,22 +143,24 @@ def _frame_paths(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike]
     if not gt_root.is_dir():
         raise InputError("label directory not found", gt_root)
     pred_root = result_directory(pred_dir)
-    gt_files = _txt_files(gt_root)
+    gt_files = frame_files(gt_root)
     if split is not None:
         entries = read_split(split)
+        gt_paths = []
         for frame_id, line in entries:
-            if f"{frame_id}.txt" not in gt_files:
+            path = _frame_file(gt_root, frame_id, gt_files)
+            if path is None:
                 raise InputError(f"frame {frame_id} has no ground-truth file {gt_root / (frame_id + '.txt')}",
                                  split, line)
+            gt_paths.append(path)
         ids = [f for f, _ in entries]
     else:
         ids = sorted(name[:-4] for name in gt_files)
         if not ids:
-            raise InputError("label directory has no *.txt file", gt_root)
-    present = _txt_files(pred_root)
-    gt_base, pred_base = str(gt_root), str(pred_root)
-    preds = [os.path.join(pred_base, f"{i}.txt") if f"{i}.txt" in present else None for i in ids]
-    return ids, [os.path.join(gt_base, f"{i}.txt") for i in ids], preds
+            raise InputError("label directory has no frame file NNNNNN.txt", gt_root)
+        gt_paths = [str(gt_root / f"{i}.txt") for i in ids]
+    present = frame_files(pred_root)
+    return ids, gt_paths, [_frame_file(pred_root, i, present) for i in ids]
 
 
 class _Anomaly(Exception):

@@ -16,9 +16,14 @@ from cornerpoint3d.errors import InputError
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="sim_command", metavar="SUBCOMMAND")
-    g = sub.add_parser("generate", help="simulate frames and write them in the KITTI layout (resumable)")
+    g = sub.add_parser("generate", help="simulate frames and write them in the KITTI layout (resumable)",
+                       description="Simulate N frames of a LiDAR domain and write them in the KITTI layout "
+                                   "(training/{velodyne,calib,label_2}, ImageSets/{train,val}.txt, domain.json). "
+                                   "Frame i depends only on (domain, seed, i): rerunning the same command "
+                                   "resumes, and more --frames extends the set.",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     g.add_argument("--domain", required=True, help="kitti, nuscenes, waymo, or a domain YAML file")
-    g.add_argument("--frames", type=int, required=True, help="number of frames")
+    g.add_argument("--frames", type=int, required=True, help="number of frames (more than before extends a set)")
     g.add_argument("--seed", type=int, default=0, help="base seed (frame i uses SeedSequence([seed, i]))")
     g.add_argument("--out", required=True, help="output folder (created; resumed when it holds the same run)")
     g.add_argument("--val-fraction", type=float, default=0.2, help="share of frames in ImageSets/val.txt")

@@ -117,10 +117,16 @@ def _check_or_write_record(out: Path, record: dict) -> None:
             old = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as e:
             raise InputError(f"cannot read the generation record: {e}", path) from None
-        if old != json.loads(json.dumps(record)):
-            diff = [k for k in record if old.get(k) != json.loads(json.dumps(record[k]))]
-            raise InputError(f"{out} holds a generation with other arguments ({', '.join(diff) or 'format'}); "
-                             "rerun with the same arguments to resume, or use another --out", path)
+        new = json.loads(json.dumps(record))
+        diff = [k for k in new if old.get(k) != new[k]]
+        # frames are independent, so more frames extend the set (the splits are rewritten)
+        extends = diff == ["frames"] and isinstance(old.get("frames"), int) and new["frames"] > old["frames"]
+        if diff and not extends:
+            raise InputError(f"{out} holds a generation with other arguments ({', '.join(diff)}); "
+                             "rerun with the same arguments to resume (or more --frames to extend it), "
+                             "or use another --out", path)
+        if extends:
+            atomic_write_json(path, record)
         return
     if out.exists() and any(out.iterdir()):
         raise InputError("output folder is not empty and was not written by `sim generate`", out)

@@ -6,6 +6,12 @@ eval`` reads them and put into the LiDAR frame through the frame's calib);
 ``--ckpt CKPT`` runs a trained model instead (when ``--pred`` is not given) and
 ``--heatmap`` draws its dense head's heatmap (centre for CenterPoint, nearest
 corner for CornerPoint3D) under the points. Writes ``OUT/<frame id>.png``.
+
+Every picture of a frame has the same view, with or without ``--heatmap``: the
+points' extent, bounded by the model's range when ``--ckpt`` is given (drawn as
+a rectangle; the model ignores the points beyond it). Ground truth is coloured by
+class (Car green, Pedestrian purple, Cyclist orange, other classes blue dotted);
+the title counts what lies in the view.
 """
 
 from __future__ import annotations
@@ -27,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--heatmap", action="store_true", help="draw the model's heatmap (needs --ckpt)")
     parser.add_argument("--domain", choices=["kitti", "nuscenes", "waymo"], default=None,
                         help="real-data preset for --ckpt when DATA has no domain.json")
-    parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="cpu")
+    parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="cpu",
+                        help="where --ckpt's model runs (default cpu)")
     parser.add_argument("--out", required=True, help="output folder for the PNGs")
 
 
@@ -66,9 +73,9 @@ def run(args: argparse.Namespace) -> int:
     ids = _frame_ids(args.frames)
     dataset = KittiLayoutDataset(args.data, split=None, frames=ids)
     model_outputs: Dict[str, tuple] = {}
-    view_range = None
+    model_range = None
     if args.ckpt:
-        model_outputs, view_range = _model_outputs(args, ids)
+        model_outputs, model_range = _model_outputs(args, ids)
     out = Path(args.out)
     for fid in ids:
         frame = dataset.load(fid)
@@ -80,9 +87,9 @@ def run(args: argparse.Namespace) -> int:
             m_boxes, m_scores, heat = model_outputs[fid]
             if pred_dir is None:
                 boxes, scores = m_boxes, m_scores
-        render_bev(out / f"{fid}.png", frame.points, frame.gt_boxes, boxes, scores, view_range=view_range,
-                   heatmap=heat if args.heatmap else None,
-                   title=f"{Path(args.data).name} {fid}: {len(frame.gt_boxes)} GT, {len(boxes)} predictions")
+        render_bev(out / f"{fid}.png", frame.points, frame.gt_boxes, boxes, scores, model_range=model_range,
+                   heatmap=heat if args.heatmap else None, gt_names=frame.gt_names,
+                   title=f"{Path(args.data).name} {fid}")
     print(f"viz: {len(ids)} picture(s) in {out}")
     return 0
 

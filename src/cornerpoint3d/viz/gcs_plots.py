@@ -50,18 +50,24 @@ def plot_proportion_difference(pd: ProportionDifference, path: PathLike, label_a
 
 
 def plot_gap_histograms(gaps: Sequence[np.ndarray], labels: Sequence[str], path: PathLike, bins: int = 20,
-                        interval=(0.0, 2.0)) -> None:
-    """Overlaid G_cs histograms (share of pairs per bin) of several runs, written to ``path`` (PNG)."""
+                        interval=(0.0, 2.0), title: str = "") -> None:
+    """Overlaid G_cs histograms (share of pairs per bin, every bin drawn) of several runs, written to ``path``.
+
+    The legend (the run names with their pair counts) sits below the axes, off the curves.
+    """
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.0, 3.4))
+    fig, ax = plt.subplots(figsize=(6.0, 3.8))
     edges = np.linspace(interval[0], interval[1], bins + 1)
     for g, lab in zip(gaps, labels):
         counts, _ = np.histogram(np.asarray(g), bins=edges)
         share = counts / max(len(g), 1) * 100.0
-        ax.step(edges[:-1], share, where="post", label=f"{lab} (n={len(g)})")
+        ax.stairs(share, edges, label=f"{lab} (n={len(g)})", linewidth=1.4)
+    ax.set_xlim(edges[0], edges[-1])
     ax.set_xlabel("closer-surface gap $G_{cs}$ (m)")
     ax.set_ylabel("pairs (%)")
-    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=max(1, len(labels)), frameon=False)
     try:
         _save(fig, path)
     finally:

@@ -32,12 +32,13 @@ def check_finite_points(points: np.ndarray, path: PathLike) -> None:
                          f"(first at point index {int(bad_rows[0])})", path)
 
 
-def read_points_bin(path: PathLike, point_features: int = 4) -> np.ndarray:
+def read_points_bin(path: PathLike, point_features: int = 4, allow_non_finite: bool = False) -> np.ndarray:
     """Read a ``.bin`` point file.
 
     Args:
         path: the file.
         point_features: the declared number of float32 values per point (>= 3).
+        allow_non_finite: return NaN/inf values instead of refusing them (the caller filters).
 
     Returns:
         ``(P, point_features)`` float32 array (native byte order), columns as stored.
@@ -56,7 +57,8 @@ def read_points_bin(path: PathLike, point_features: int = 4) -> np.ndarray:
                          f"(float32 x {point_features} features per point); wrong feature count or a "
                          f"truncated file", path)
     points = np.frombuffer(raw, dtype=_FLOAT32_LE).reshape(-1, point_features).astype(np.float32)
-    check_finite_points(points, path)
+    if not allow_non_finite:
+        check_finite_points(points, path)
     return points
 
 
