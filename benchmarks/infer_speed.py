@@ -148,14 +148,18 @@ def main(argv=None) -> int:
     p.add_argument("--ckpt", help="time this trained checkpoint on --data's frames (full test path)")
     p.add_argument("--data", help="KITTI-layout dataset for --ckpt (e.g. data/sim/kitti)")
     p.add_argument("--split", default="val", help="split of --data (default val)")
-    p.add_argument("--variant", choices=["centerpoint", "cornerpoint3d"], default="cornerpoint3d")
-    p.add_argument("--voxel", type=float, default=0.2, help="voxel edge in metres (CPU scale: 0.2)")
+    p.add_argument("--variant", choices=["centerpoint", "cornerpoint3d"], default="cornerpoint3d",
+                   help="model of the synthetic timing (default cornerpoint3d)")
+    p.add_argument("--voxel", type=float, default=0.2,
+                   help="BEV voxel edge in metres of the synthetic timing (default 0.2; the configs/cpu "
+                        "recipes use 0.24 x 0.24 x 0.3 m, paper scale 0.1 x 0.1 x 0.15 m)")
     p.add_argument("--frame", help="a KITTI-layout .bin frame instead of the synthetic one")
-    p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu",
+                   help="cpu or cuda (default cuda when available)")
     p.add_argument("--batch-size", type=int, default=1, help="frames per training step")
     p.add_argument("--train", action="store_true", help="also time a forward+backward+step")
-    p.add_argument("--warmup", type=int, default=2)
+    p.add_argument("--warmup", type=int, default=2, help="untimed runs first (default 2)")
     p.add_argument("--repeats", type=int, default=5, help="timed runs (frames with --ckpt; default 5)")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
