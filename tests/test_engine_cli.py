@@ -9,6 +9,8 @@ from typing import List
 import numpy as np
 import pytest
 import torch
+
+from cornerpoint3d.sim.generate import SIMULATOR_VERSION
 from torch import nn
 
 from cornerpoint3d.cli import main
@@ -104,6 +106,8 @@ def test_train_test_predict_viz_commands(sim_data, tmp_path, capsys):
     assert main(["train", str(cfg), "--out", str(run), "--device", "cpu", "--threads", "1"]) == 0
     ckpt = run / "checkpoints" / "iter_00000002.pt"
     assert ckpt.is_file() and (run / "config.yaml").is_file() and (run / "train_log.csv").is_file()
+    trained_on = torch.load(ckpt, weights_only=True)["training_data"]
+    assert trained_on["domain"] == "waymo" and trained_on["simulator_version"] == SIMULATOR_VERSION
     assert any((run / "tensorboard").iterdir())
     # a run stopped after iteration 1 and started again ends with the same weights (real detector, spconv)
     straight = {k: v.clone() for k, v in torch.load(ckpt, weights_only=True)["model"].items()}
@@ -123,6 +127,8 @@ def test_train_test_predict_viz_commands(sim_data, tmp_path, capsys):
     assert main(["test", "--ckpt", str(ckpt), "--data", str(sim_data["kitti"]), "--split", "val",
                  "--out", str(out), "--device", "cpu"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["training_data"] == trained_on and summary["simulator_mismatch"] is None
     assert metrics["protocol"] == "kitti" and set(metrics["results"]["Car"]) >= {"bev", "3d", "cs_bev", "cs_abs"}
     val_ids = (sim_data["kitti"] / "ImageSets" / "val.txt").read_text().split()
     assert sorted(p.stem for p in (out / PREDICTIONS_DIR).glob("*.txt")) == sorted(val_ids)

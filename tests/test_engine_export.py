@@ -15,7 +15,7 @@ def test_export_keeps_weights_and_config(tmp_path):
                 "iteration": 10, "epoch": 1, "rng": {"torch": torch.get_rng_state()}}, src)
     dst = export_model_checkpoint(src, tmp_path / "release.pt", note={"trained_by": "test"})
     out = load_checkpoint(dst)
-    assert set(out) == {"format", "version", "model", "config", "iteration", "epoch", "release"}
+    assert set(out) == {"format", "version", "model", "config", "iteration", "epoch", "training_data", "release"}
     assert torch.equal(out["model"]["layer.weight"], weights["layer.weight"])
     assert out["config"] == {"a": 1} and out["iteration"] == 10
     assert out["release"] == {"trained_by": "test", "source": "iter_00000010.pt"}

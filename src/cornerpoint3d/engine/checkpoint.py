@@ -11,7 +11,9 @@ can read it without executing any pickled code:
 - ``data_order``: what the deterministic data order depends on (seed, dataset
   length, batch size, world size), checked on resume;
 - ``rng``: Python, NumPy, torch (and CUDA) generator states, converted to tensors;
-- ``config``: the experiment config as a plain dict (``config_schema.to_dict``).
+- ``config``: the experiment config as a plain dict (``config_schema.to_dict``);
+- ``training_data``: the training set's domain and simulator version
+  (``engine/provenance.py``; absent in checkpoints written before it existed).
 
 Files are ``RUN/checkpoints/iter_00001234.pt``, written atomically (temp file +
 rename); ``RUN/checkpoints/latest`` names the newest one and is replaced
@@ -24,9 +26,9 @@ from __future__ import annotations
 import pickle
 import random
 import re
+import warnings
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Union
-import warnings
 
 import numpy as np
 import torch
@@ -95,8 +97,6 @@ def load_checkpoint(path: PathLike) -> Dict[str, Any]:
     return obj
 
 
-class CheckpointDirectory:
-    """The ``checkpoints/`` folder of a run: atomic saves, a ``latest`` pointer, keep-last-K."""
 #: First bytes of the two files ``torch.save`` writes: a zip archive, or (legacy) a pickle.
 _TORCH_MAGIC = (b"PK\x03\x04", b"\x80")
 #: The name torch's weights-only unpickler gives a refused global (a callable the file would run).
@@ -127,6 +127,8 @@ def _torch_load_plain(path: Path) -> Any:
                          path) from None
 
 
+class CheckpointDirectory:
+    """The ``checkpoints/`` folder of a run: atomic saves, a ``latest`` pointer, keep-last-K."""
 
     def __init__(self, directory: PathLike, keep_last: int = 3):
         if keep_last < 1:
@@ -184,6 +186,7 @@ def export_model_checkpoint(src: PathLike, dst: PathLike, note: Optional[Dict[st
         "config": ckpt["config"],
         "iteration": ckpt["iteration"],
         "epoch": ckpt.get("epoch", 0),
+        "training_data": ckpt.get("training_data"),
         "release": dict(note or {}, source=str(Path(src).name)),
     }
     dst = Path(dst)

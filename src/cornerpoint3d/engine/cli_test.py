@@ -20,14 +20,14 @@ frame, Ctrl-C) leaves ``OUT_DIR`` as it was. A folder that was not written by
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+from typing import Optional, Tuple
 
 from cornerpoint3d.cli_types import non_negative_float, positive_int
 from cornerpoint3d.errors import InputError
 
 SUMMARY_FILE = "summary.json"
-
-
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -65,6 +65,18 @@ def check_output_folder(out: Path) -> None:
                          "it would replace them: choose another folder", out)
 
 
+def provenance_check(ckpt: Path, data_root: Path) -> Tuple[Optional[dict], Optional[str]]:
+    """The checkpoint's ``training_data`` and the simulator-version warning for this target (or ``None``)."""
+    from cornerpoint3d.data.domain import DOMAIN_FILE, DomainInfo
+    from cornerpoint3d.engine.checkpoint import load_checkpoint
+    from cornerpoint3d.engine.provenance import simulator_mismatch
+
+    training_data = load_checkpoint(ckpt).get("training_data")
+    domain_file = data_root / DOMAIN_FILE
+    target = DomainInfo.from_file(domain_file) if domain_file.is_file() else None
+    return training_data, simulator_mismatch(training_data, target)
+
+
 def run(args: argparse.Namespace) -> int:
     from cornerpoint3d.engine.distributed import resolve_device
     from cornerpoint3d.engine.inference import load_trained_model
@@ -75,6 +87,9 @@ def run(args: argparse.Namespace) -> int:
     check_output_folder(out)
     device = resolve_device(args.device)
     model, cfg = load_trained_model(args.ckpt, device)
+    training_data, mismatch = provenance_check(Path(args.ckpt), Path(args.data))
+    if mismatch:
+        print(f"warning: {mismatch}", file=sys.stderr)
     target = TargetRun(data_root=args.data, split=args.split or cfg.eval.split, preset=args.domain,
                        limit=args.limit, batch_size=args.batch_size or cfg.eval.batch_size,
                        num_workers=cfg.eval.num_workers, cs_definition=args.cs_definition or cfg.eval.cs_definition,
@@ -83,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
         summary = evaluate_on_target(model, cfg, target, staging, device)
         result = summary.pop("metrics")
         summary["checkpoint"] = str(args.ckpt)
+        summary["training_data"] = training_data
+        summary["simulator_mismatch"] = mismatch
         atomic_write_json(staging / SUMMARY_FILE, summary)
     if result is not None:
         from cornerpoint3d.metrics.report import format_table

@@ -17,6 +17,7 @@ every ground-truth object. The summary records which was used.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Optional, Sequence, Tuple
@@ -26,8 +27,8 @@ import torch
 from torch import nn
 
 from cornerpoint3d.data.formats.kitti import KittiObjects, write_kitti_file
-from cornerpoint3d.data.sample import META_LABELS
 from cornerpoint3d.data.domain import DomainInfo
+from cornerpoint3d.data.sample import META_LABELS
 from cornerpoint3d.engine.config import ExperimentConfig
 from cornerpoint3d.engine.data_setup import evaluation_samples
 from cornerpoint3d.engine.inference import FramePrediction, predict_frames
@@ -51,8 +52,8 @@ class TargetRun:
         cs_definition: ``paper`` or ``released``.
         evaluate: also compute metrics (needs labels).
         eval_range: ``model`` (ground truth inside the model's BEV point range) or ``all``.
-    """
         ego_radius: ego / minimum-range removal in metres (``None``: the target's default).
+    """
 
     data_root: str
     split: Optional[str]
@@ -63,7 +64,6 @@ class TargetRun:
     cs_definition: str = "paper"
     evaluate: bool = True
     eval_range: str = "model"
-
     ego_radius: Optional[float] = None
 
 
@@ -91,6 +91,31 @@ def target_detections(pred: FramePrediction, class_names: Sequence[str], fov_rul
     return keep, objects
 
 
+def common_names(labels: Optional[KittiObjects], class_map: Dict[str, str]) -> Optional[KittiObjects]:
+    """The label rows with their names mapped to the common names (Waymo ``Vehicle``, nuScenes
+    ``car`` -> ``Car``), as the training data were, so the evaluator finds the model's classes."""
+    if labels is None or len(labels) == 0:
+        return labels
+    mapped = np.array([class_map.get(str(n), str(n)) for n in labels.name], dtype=object)
+    return dataclasses.replace(labels, name=mapped)
+
+
+def labels_in_range(labels: KittiObjects, calib: Optional[KittiCalib], point_range) -> KittiObjects:
+    """The label rows whose box centre lies inside ``point_range``'s BEV extent (points frame).
+
+    DontCare rows are kept (they only suppress detections). Without a calib the
+    labels are returned unchanged.
+    """
+    if calib is None or len(labels) == 0:
+        return labels
+    care = labels.name != "DontCare"
+    centres = np.zeros((len(labels), 3))
+    centres[care] = calib.camera_boxes_to_lidar(labels.camera_boxes()[care])[:, :3]
+    x, y = centres[:, 0], centres[:, 1]
+    inside = (x >= point_range[0]) & (x <= point_range[3]) & (y >= point_range[1]) & (y <= point_range[4])
+    return labels.select(~care | inside)
+
+
 def evaluate_on_target(model: nn.Module, cfg: ExperimentConfig, target: TargetRun, out_dir: Path,
                    device: torch.device) -> Dict[str, Any]:
     """Write ``out_dir/predictions/*.txt`` and ``out_dir/metrics.json``; returns a summary."""
@@ -106,7 +131,7 @@ def evaluate_on_target(model: nn.Module, cfg: ExperimentConfig, target: TargetRu
         _, objects = target_detections(p, cfg.data.class_names, fov_filter, image_size)
         write_kitti_file(pred_dir / f"{p.frame.frame_id}.txt", objects)
         frame_ids.append(p.frame.frame_id)
-        gt = p.frame.meta.get(META_LABELS)
+        gt = common_names(p.frame.meta.get(META_LABELS), integration.class_map)
         if gt is not None and target.eval_range == "model":
             gt = labels_in_range(gt, p.frame.calib, cfg.grid.point_range)
         gts.append(gt)
