@@ -60,8 +60,8 @@ def logged_seconds(run_dir: Path) -> List[float]:
         return [float(row["seconds_per_iteration"]) for row in csv.DictReader(f)]
 
 
-def time_train_command(src: Path, config: Path, iterations: int, warmup: int, extra: Sequence[str]) -> float:
-    """Median s/iteration after ``warmup`` of ``cornerpoint3d train`` from the package in ``src``."""
+def time_train_command(src: Path, config: Path, iterations: int, warmup: int, extra: Sequence[str]) -> List[float]:
+    """Seconds of each iteration after ``warmup`` of ``cornerpoint3d train`` from the package in ``src``."""
     env = dict(os.environ, PYTHONPATH=str(src))
     with tempfile.TemporaryDirectory(prefix="train_speed_") as tmp:
         run_dir = Path(tmp) / "run"
@@ -70,7 +70,7 @@ def time_train_command(src: Path, config: Path, iterations: int, warmup: int, ex
         proc = subprocess.run(cmd, env=env, cwd=tmp, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
-        return statistics.median(logged_seconds(run_dir)[warmup:])
+        return logged_seconds(run_dir)[warmup:]
 
 
 @contextmanager
@@ -212,6 +212,30 @@ def print_breakdown(recipe: Path, med: Dict[str, float]) -> None:
     print(f"  {'sum':24s} {total:8.1f}")
 
 
+def print_side_by_side(recipe: Path, config: Path, a: argparse.Namespace) -> None:
+    """Median s/iteration of this checkout's train command (and of ``--baseline``'s, alternating
+    ``--rounds`` times so that both see the same machine load), and their ratio."""
+    total = a.warmup + a.window
+    new: List[float] = []
+    old: List[float] = []
+    with (worktree(a.baseline) if a.baseline else _no_tree()) as tree:
+        for _ in range(a.rounds):
+            new += time_train_command(Path(a.src), config, total, a.warmup, a.args.split())
+            if tree is not None:
+                old += time_train_command(tree / "src", config, total, a.warmup, a.baseline_args.split())
+    line = f"{recipe.name}: {statistics.median(new):.3f} s/it ({a.args or 'defaults'})"
+    if old:
+        ratio = statistics.median(old) / statistics.median(new)
+        line += (f"; {a.baseline}: {statistics.median(old):.3f} s/it ({a.baseline_args or 'defaults'}); "
+                 f"speed-up {ratio:.2f}x (medians of {len(new)} and {len(old)} iterations, {a.rounds} rounds)")
+    print(line, flush=True)
+
+
+@contextmanager
+def _no_tree() -> Iterator[None]:
+    yield None
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--data", required=True, help="simulated training set (KITTI layout with domain.json)")
@@ -223,6 +247,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--args", default="", help="extra arguments for the timed train command")
     p.add_argument("--baseline", default=None, metavar="REV", help="also time git revision REV, side by side")
     p.add_argument("--baseline-args", default="", help="extra arguments for the baseline train command")
+    p.add_argument("--rounds", type=int, default=2, help="alternating runs of each side (default 2)")
     a = p.parse_args(argv)
     for recipe in map(Path, a.recipes):
         recipe = recipe if recipe.is_absolute() else ROOT / recipe
@@ -232,15 +257,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             continue
         with tempfile.TemporaryDirectory(prefix="train_speed_cfg_") as tmp:
             config = timing_config(recipe, a.data, Path(tmp) / recipe.name)
-            total = a.warmup + a.window
-            new = time_train_command(Path(a.src), config, total, a.warmup, a.args.split())
-            line = f"{recipe.name}: {new:.3f} s/it ({a.args or 'defaults'})"
-            if a.baseline:
-                with worktree(a.baseline) as tree:
-                    old = time_train_command(tree / "src", config, total, a.warmup, a.baseline_args.split())
-                line += (f"; {a.baseline} {old:.3f} s/it ({a.baseline_args or 'defaults'}); "
-                         f"speed-up {old / new:.2f}x")
-            print(line, flush=True)
+            print_side_by_side(recipe, config, a)
     return 0
 
 

@@ -144,3 +144,30 @@ def test_a_resumed_run_keeps_its_process_count(tmp_path, monkeypatch):
     assert local_process_count(_args(tmp_path), 2) == 1
     CheckpointDirectory(ckpts).save({**stub, "data_order": {"world_size": 2, "batch_size": 1}}, 6)
     assert local_process_count(_args(tmp_path), 2) == 2
+
+
+def test_shared_memory_sum_adds_in_rank_order_in_chunks(tmp_path):
+    from cornerpoint3d.engine import shm_sum
+
+    path = shm_sum.create_file(2)
+    try:
+        ranks = [shm_sum.SharedMemorySum(path, 2, r) for r in range(2)]
+        values = [[torch.tensor([1.5, -2.0], dtype=torch.float32), torch.arange(shm_sum.CAPACITY + 7.0),
+                   torch.tensor([3.0], dtype=torch.float64)],
+                  [torch.tensor([0.25, 4.0], dtype=torch.float32), torch.ones(shm_sum.CAPACITY + 7),
+                   torch.tensor([-1.0], dtype=torch.float64)]]
+        out: List[List[torch.Tensor]] = [[], []]
+
+        def rank(r: int) -> None:
+            out[r] = [ranks[r](v) for v in values[r]]
+
+        threads = [threading.Thread(target=rank, args=(r,)) for r in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(30)
+        for r in range(2):
+            for got, a, b in zip(out[r], values[0], values[1]):
+                assert got.dtype == a.dtype and torch.equal(got, a + b)
+    finally:
+        path.unlink()

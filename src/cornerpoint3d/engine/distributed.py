@@ -16,6 +16,7 @@ between them instead of each taking a full one (:attr:`DistContext.shares_batch`
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from dataclasses import dataclass
 from typing import Any, Callable, List, Literal
 
@@ -23,6 +24,7 @@ import torch
 import torch.distributed as dist
 from torch import nn
 
+from cornerpoint3d.engine.shm_sum import SHM_FILE_ENV, SharedMemorySum
 from cornerpoint3d.errors import InputError
 
 DeviceChoice = Literal["auto", "cpu", "cuda"]
@@ -109,8 +111,12 @@ def wrap_model(model: nn.Module, ctx: DistContext, find_unused_parameters: bool 
 
 
 def sum_reducer(ctx: DistContext) -> Callable[[torch.Tensor], torch.Tensor]:
-    """A function summing a CPU tensor over all ranks (a new tensor), on a process group of its own
-    so that it never interleaves with DDP's gradient all-reduce."""
+    """A function summing a CPU tensor over all ranks (a new tensor): through shared memory when
+    the CPU launcher provides it (:mod:`cornerpoint3d.engine.shm_sum`), else with Gloo on a process
+    group of its own, so that it never interleaves with DDP's gradient all-reduce."""
+    shared_file = os.environ.get(SHM_FILE_ENV)
+    if shared_file:
+        return SharedMemorySum(Path(shared_file), ctx.world_size, ctx.rank)
     group = dist.new_group(backend="gloo")
 
     def reduce(value: torch.Tensor) -> torch.Tensor:

@@ -6,7 +6,8 @@ single-threaded); two processes of one thread each, every one computing half of 
 batch, keep both cores busy. :func:`launch` starts them as a ``torchrun`` would (``RANK``,
 ``WORLD_SIZE``, ``MASTER_ADDR``/``MASTER_PORT``, Gloo) with
 ``CORNERPOINT3D_SHARED_BATCH=1``, so that they split the recipe's batch instead of each
-taking a full one (see :mod:`cornerpoint3d.models.shared_batch`). The processes die with
+taking a full one (see :mod:`cornerpoint3d.models.shared_batch`); the batch statistics are
+summed through shared memory (:mod:`cornerpoint3d.engine.shm_sum`), the gradients by DDP. The processes die with
 their parent (a SIGKILL of ``cornerpoint3d train`` ends the whole run, which the same
 command then resumes), and when one fails the others are stopped.
 """
@@ -22,6 +23,7 @@ import socket
 import sys
 from typing import Any, Callable, List
 
+from cornerpoint3d.engine import shm_sum
 from cornerpoint3d.engine.distributed import SHARED_BATCH_ENV
 
 PR_SET_PDEATHSIG = 1
@@ -56,8 +58,8 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-def _entry(rank: int, world_size: int, port: int, parent: int, target: Callable[[Any], int],
-           payload: Any) -> None:
+def _entry(rank: int, world_size: int, port: int, parent: int, shared_file: str,
+           target: Callable[[Any], int], payload: Any) -> None:
     """Body of launched process ``rank``: join the job as a torchrun rank and run ``target``."""
     _die_with_parent(parent)
     import torch
@@ -65,6 +67,8 @@ def _entry(rank: int, world_size: int, port: int, parent: int, target: Callable[
     os.environ.update(RANK=str(rank), LOCAL_RANK=str(rank), WORLD_SIZE=str(world_size),
                       MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), OMP_NUM_THREADS="1")
     os.environ[SHARED_BATCH_ENV] = "1"
+    if shared_file:
+        os.environ[shm_sum.SHM_FILE_ENV] = shared_file
     torch.set_num_threads(1)
     sys.exit(int(target(payload) or 0))
 
@@ -89,7 +93,9 @@ def launch(world_size: int, target: Callable[[Any], int], payload: Any) -> int:
     """
     ctx = multiprocessing.get_context("spawn")
     port, parent = _free_port(), os.getpid()
-    procs = [ctx.Process(target=_entry, args=(r, world_size, port, parent, target, payload), daemon=False)
+    shared_file = shm_sum.create_file(world_size) if shm_sum.supported() else None
+    procs = [ctx.Process(target=_entry, args=(r, world_size, port, parent, str(shared_file or ""), target, payload),
+                         daemon=False)
              for r in range(world_size)]
     try:
         for p in procs:
@@ -106,3 +112,5 @@ def launch(world_size: int, target: Callable[[Any], int], payload: Any) -> int:
         return 0
     finally:
         _stop(procs)
+        if shared_file is not None:
+            shared_file.unlink(missing_ok=True)
