@@ -12,7 +12,7 @@ from cornerpoint3d.engine.config import experiment_from_dict, load_experiment
 from cornerpoint3d.errors import ConfigError
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
-ALL_CONFIGS = sorted(CONFIGS.rglob("*.yaml"))
+ALL_CONFIGS = sorted(p for p in CONFIGS.rglob("*.yaml") if "_base" not in p.parts)  # not the base fragments
 
 
 def test_the_expected_configs_exist():

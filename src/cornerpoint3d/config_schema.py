@@ -18,10 +18,9 @@ from __future__ import annotations
 import dataclasses
 import typing
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional, Type, TypeVar, Union
+from typing import Any, Dict, Mapping, Optional, Sequence, Type, TypeVar, Union
 
-import yaml
-
+from cornerpoint3d.config_compose import Override, load_composed
 from cornerpoint3d.errors import ConfigError
 
 T = TypeVar("T")
@@ -130,22 +129,10 @@ def from_dict(cls: Type[T], data: Optional[Mapping[str, Any]], source: Optional[
     return _build(cls, data, "", source)
 
 
-def load_yaml(cls: Type[T], path: Union[str, Path]) -> T:
-    """Read a YAML file with ``yaml.safe_load`` and build ``cls`` from it."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise ConfigError(f"cannot read config: {e.strerror}", path) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        line = getattr(getattr(e, "problem_mark", None), "line", None)
-        raise ConfigError(f"not valid YAML: {getattr(e, 'problem', e)}", path,
-                          None if line is None else line + 1) from None
-    if data is None:
-        raise ConfigError("the config file is empty", path)
-    return from_dict(cls, data, str(path))
+def load_yaml(cls: Type[T], path: Union[str, Path], overrides: Sequence[Override] = ()) -> T:
+    """Read a YAML file (``yaml.safe_load``; its ``_base_`` files merged in and ``overrides``
+    applied, see :mod:`cornerpoint3d.config_compose`) and build ``cls`` from it."""
+    return from_dict(cls, load_composed(path, overrides), str(path))
 
 
 def to_dict(obj: Any) -> Any:

@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 from typing import Optional, Tuple
 
-from cornerpoint3d.cli_types import non_negative_float, positive_int
+from cornerpoint3d.cli_types import add_set_argument, non_negative_float, positive_int
 from cornerpoint3d.errors import InputError
 
 SUMMARY_FILE = "summary.json"
@@ -54,6 +54,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eval-range", choices=["model", "all"], default="model",
                         help="model: evaluate the ground truth inside the model's BEV point range (default); "
                              "all: every ground-truth object")
+    add_set_argument(parser, "the checkpoint's stored config, at test time: eval.* (the flags above still win), "
+                             "data.max_voxels_test and the head's decoding (model.head.score_threshold, top_k, "
+                             "peak_kernel, vote_radius, vote_gate, yaw_from_vector, candidates, post_center_margin, "
+                             "nms_*); keys that shape the weights are refused")
 
 
 def check_output_folder(out: Path) -> None:
@@ -78,6 +82,7 @@ def provenance_check(ckpt: Path, data_root: Path) -> Tuple[Optional[dict], Optio
 
 
 def run(args: argparse.Namespace) -> int:
+    from cornerpoint3d.config_compose import override_text
     from cornerpoint3d.engine.distributed import resolve_device
     from cornerpoint3d.engine.inference import load_trained_model
     from cornerpoint3d.engine.target_eval import TargetRun, evaluate_on_target
@@ -86,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_output_folder(out)
     device = resolve_device(args.device)
-    model, cfg = load_trained_model(args.ckpt, device)
+    model, cfg = load_trained_model(args.ckpt, device, args.set)
     training_data, mismatch = provenance_check(Path(args.ckpt), Path(args.data))
     if mismatch:
         print(f"warning: {mismatch}", file=sys.stderr)
@@ -98,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
         summary = evaluate_on_target(model, cfg, target, staging, device)
         result = summary.pop("metrics")
         summary["checkpoint"] = str(args.ckpt)
+        summary["config_overrides"] = [override_text(o) for o in args.set]
         summary["training_data"] = training_data
         summary["simulator_mismatch"] = mismatch
         atomic_write_json(staging / SUMMARY_FILE, summary)

@@ -25,7 +25,7 @@ from typing import Optional
 
 import yaml
 
-from cornerpoint3d.cli_types import positive_int
+from cornerpoint3d.cli_types import add_set_argument, positive_int
 from cornerpoint3d.errors import InputError
 
 
@@ -57,6 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--export", default=None, metavar="PATH",
                         help="when training is complete, also write a release checkpoint (weights + "
                              "config, no optimiser state) to PATH, e.g. checkpoints/NAME.pt")
+    add_set_argument(parser, "the config (the overridden config is the run's: a resumed run needs the same --set)")
 
 
 def _as_stored(plain: dict, out: Path) -> dict:
@@ -154,7 +155,7 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.resume == "never" and CheckpointDirectory(out / CHECKPOINT_DIR).latest() is not None:
         raise InputError("the run folder already holds checkpoints (use --resume auto to continue it)", out)
-    processes = local_process_count(args, load_experiment(args.config).train.batch_size_per_gpu)
+    processes = local_process_count(args, load_experiment(args.config, args.set).train.batch_size_per_gpu)
     if processes > 1:
         return launch(processes, launched_process, args)
     return train_here(args)
@@ -173,7 +174,7 @@ def train_here(args: argparse.Namespace) -> int:
     from cornerpoint3d.io_utils import atomic_write_text
     from cornerpoint3d.models.detectors import build_detector
 
-    cfg = load_experiment(args.config)
+    cfg = load_experiment(args.config, args.set)
     if args.iterations is not None:
         cfg.train.iterations = args.iterations
     if args.data is not None:

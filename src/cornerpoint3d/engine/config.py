@@ -1,10 +1,13 @@
 """The experiment config: one YAML file = data + model + grid + training + evaluation.
 
 Loaded with :func:`load_experiment` (``yaml.safe_load`` through
-``config_schema.load_yaml``): an unknown key or a wrong type is a
+``config_schema.load_yaml``; ``_base_`` files and ``--set`` overrides composed as
+:mod:`cornerpoint3d.config_compose` says): an unknown key or a wrong type is a
 ``ConfigError`` naming the dotted key and the file. The same dataclass, as a
-plain dict, is stored in every checkpoint, so ``cornerpoint3d test`` and
-``predict`` rebuild the exact model a run trained.
+plain dict (the resolved config), is stored in every checkpoint, so
+``cornerpoint3d test`` and ``predict`` rebuild the exact model a run trained.
+``test --set`` may change only the keys in :data:`TEST_TIME_KEYS` of that stored
+config (:func:`check_test_time_overrides`): the others shape the weights.
 
 Example (see ``configs/``)::
 
@@ -21,11 +24,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional, Union
+from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
+from cornerpoint3d.config_compose import Override, apply_overrides
 from cornerpoint3d.config_schema import from_dict, load_yaml, to_dict
 from cornerpoint3d.engine.sections import (AugmentationConfig, DataConfig, EvalConfig, IntegrationConfig,
                                            OptimizerConfig, TrainConfig)
+from cornerpoint3d.errors import ConfigError
 from cornerpoint3d.models.config import DetectorConfig, GridConfig
 
 __all__ = ["ExperimentConfig", "load_experiment", "experiment_from_dict", "AugmentationConfig", "DataConfig",
@@ -58,14 +63,38 @@ class ExperimentConfig:
                              f"model.vfe.num_point_features ({self.model.vfe.num_point_features})")
 
 
-def load_experiment(path: Union[str, Path]) -> ExperimentConfig:
-    """Read and validate an experiment YAML."""
-    return load_yaml(ExperimentConfig, path)
+#: Keys (and whole sections, for every key below them) that ``cornerpoint3d test --set`` may
+#: change in a checkpoint's stored config: evaluation settings and the head's decoding (after
+#: the network: score threshold, peaks, voting, corner decoding, NMS), and the test voxel cap.
+#: Everything else shapes the weights or the training and cannot change under trained weights.
+TEST_TIME_KEYS = (
+    "eval", "data.max_voxels_test",
+    "model.head.score_threshold", "model.head.top_k", "model.head.peak_kernel", "model.head.vote_radius",
+    "model.head.vote_gate", "model.head.yaw_from_vector", "model.head.candidates",
+    "model.head.post_center_margin", "model.head.nms_iou_threshold", "model.head.nms_pre_max",
+    "model.head.nms_post_max",
+)
 
 
-def experiment_from_dict(data: Mapping[str, Any], source: Optional[str] = None) -> ExperimentConfig:
-    """Rebuild a config from its plain-dict form (e.g. the one inside a checkpoint)."""
-    return from_dict(ExperimentConfig, data, source)
+def load_experiment(path: Union[str, Path], overrides: Sequence[Override] = ()) -> ExperimentConfig:
+    """Read and validate an experiment YAML (bases merged), with ``--set`` ``overrides`` applied."""
+    return load_yaml(ExperimentConfig, path, overrides)
+
+
+def experiment_from_dict(data: Mapping[str, Any], source: Optional[str] = None,
+                         overrides: Sequence[Override] = ()) -> ExperimentConfig:
+    """Rebuild a config from its plain-dict form (e.g. the one inside a checkpoint), with
+    ``overrides`` merged in first (``config_compose.apply_overrides``)."""
+    return from_dict(ExperimentConfig, apply_overrides(data, overrides) if overrides else data, source)
+
+
+def check_test_time_overrides(overrides: Sequence[Override]) -> None:
+    """Refuse a ``test --set`` key outside :data:`TEST_TIME_KEYS` (one line naming the key)."""
+    for parts, _ in overrides:
+        key = ".".join(parts)
+        if not any(key == k or key.startswith(k + ".") for k in TEST_TIME_KEYS):
+            raise ConfigError(f"--set {key}: cannot change at test time (the checkpoint's weights were trained "
+                              f"with the stored value); test may set: {', '.join(TEST_TIME_KEYS)}")
 
 
 def experiment_to_dict(cfg: ExperimentConfig) -> Dict[str, Any]:

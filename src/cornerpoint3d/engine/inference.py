@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, Tuple, Union
+from typing import Iterator, Sequence, Tuple, Union
 
 import numpy as np
 import torch
@@ -15,7 +15,8 @@ from cornerpoint3d.data.sample import FrameSample
 from cornerpoint3d.data.transforms import z_shift_of
 from cornerpoint3d.engine.checkpoint import load_checkpoint
 from cornerpoint3d.engine.collate import collate_voxel_samples
-from cornerpoint3d.engine.config import ExperimentConfig, experiment_from_dict
+from cornerpoint3d.config_compose import Override
+from cornerpoint3d.engine.config import ExperimentConfig, check_test_time_overrides, experiment_from_dict
 from cornerpoint3d.engine.samples import FrameSamples
 from cornerpoint3d.errors import InputError
 
@@ -40,12 +41,18 @@ class FramePrediction:
     labels: np.ndarray
 
 
-def load_trained_model(ckpt_path: PathLike, device: torch.device) -> Tuple[nn.Module, ExperimentConfig]:
-    """The model of a checkpoint (config inside), weights loaded, in eval mode on ``device``."""
+def load_trained_model(ckpt_path: PathLike, device: torch.device,
+                       overrides: Sequence[Override] = ()) -> Tuple[nn.Module, ExperimentConfig]:
+    """The model of a checkpoint (config inside), weights loaded, in eval mode on ``device``.
+
+    ``overrides`` (``test --set``) change the stored config first; only the keys of
+    ``engine.config.TEST_TIME_KEYS`` may be changed (a one-line ``ConfigError`` otherwise).
+    """
     from cornerpoint3d.models.detectors import build_detector
 
+    check_test_time_overrides(overrides)
     ckpt = load_checkpoint(ckpt_path)
-    cfg = experiment_from_dict(ckpt["config"], source=f"{ckpt_path} (stored config)")
+    cfg = experiment_from_dict(ckpt["config"], source=f"{ckpt_path} (stored config)", overrides=overrides)
     model = build_detector(cfg.model, cfg.data.class_names, cfg.grid)
     problem = weights_mismatch(model, ckpt["model"])
     if problem:

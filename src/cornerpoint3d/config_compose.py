@@ -1,0 +1,145 @@
+"""Config composition: a YAML file names bases and overrides their keys; ``--set KEY=VALUE`` on top.
+
+Rules (the README's "Configs" section says the same for users):
+
+- ``_base_: path.yaml`` or ``_base_: [a.yaml, b.yaml]`` at the top level of a file names its
+  bases, resolved relative to that file. Bases are merged in order (a later base overrides an
+  earlier one), then the file's own keys override them; a base may name bases of its own.
+- Merging is deep: two mappings merge key by key, recursively; a list or a scalar replaces
+  what was there as a whole (lists are never concatenated).
+- A ``null`` value (``~``) deletes the key from the merged result, so the schema's default
+  applies. That is the same as an explicit ``null`` for every field whose default is ``null``,
+  and it lets a diff restore a default that a base changed (``eval: {split: ~}``). It holds in a
+  file with no base, too: ``null`` always means "the default".
+- A cycle of bases, a missing base, a base that is not a mapping, or a malformed ``_base_`` is a
+  :class:`~cornerpoint3d.errors.ConfigError` naming the file whose ``_base_`` is wrong.
+- ``--set a.b.c=VALUE`` (:func:`parse_set`) is one more override, ``{a: {b: {c: VALUE}}}``,
+  merged by the same rules after the file; VALUE is parsed as YAML (``0.2``, ``true``,
+  ``[1, 2]``, ``{kernel_sizes: [1, 3]}``, ``~`` for the default). Unknown keys are left for the
+  schema, which names them as it does a bad key in a file.
+
+Only ``yaml.safe_load`` is used.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Sequence, Tuple, Union
+
+import yaml
+
+from cornerpoint3d.errors import ConfigError
+
+BASE_KEY = "_base_"
+
+#: One ``--set`` override: the dotted key split into its parts, and the parsed value.
+Override = Tuple[Tuple[str, ...], Any]
+
+
+def read_yaml_mapping(path: Path) -> Dict[str, Any]:
+    """The top-level mapping of one YAML file (``yaml.safe_load``), bases not resolved.
+
+    Raises:
+        ConfigError: the file cannot be read, is not YAML (with its line), is empty, or its
+            top level is not a mapping.
+    """
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ConfigError(f"cannot read config: {e.strerror}", path) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        line = getattr(getattr(e, "problem_mark", None), "line", None)
+        raise ConfigError(f"not valid YAML: {getattr(e, 'problem', e)}", path,
+                          None if line is None else line + 1) from None
+    if data is None:
+        raise ConfigError("the config file is empty", path)
+    if not isinstance(data, dict):
+        raise ConfigError(f"a config must be a mapping at the top level, got {type(data).__name__}", path)
+    return data
+
+
+def deep_merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> Dict[str, Any]:
+    """``base`` with ``override`` merged in (a new dict; neither argument is changed).
+
+    Mappings merge recursively, anything else replaces, and a ``None`` in ``override``
+    deletes the key (also inside a mapping that ``base`` does not have).
+    """
+    merged = copy.deepcopy(dict(base))
+    for key, value in override.items():
+        if value is None:
+            merged.pop(key, None)
+        elif isinstance(value, Mapping):
+            below = merged.get(key)
+            merged[key] = deep_merge(below if isinstance(below, Mapping) else {}, value)
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def _base_paths(data: Mapping[str, Any], path: Path) -> List[Path]:
+    """The files named by ``data``'s ``_base_`` (none: ``[]``), relative to ``path``'s folder."""
+    names = data.get(BASE_KEY)
+    if names is None:
+        return []
+    if isinstance(names, str):
+        names = [names]
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) and n for n in names):
+        raise ConfigError(f"'{BASE_KEY}' must be a file name or a list of file names, got {names!r}", path)
+    return [path.parent / name for name in names]
+
+
+def _composed(path: Path, chain: Tuple[Path, ...]) -> Dict[str, Any]:
+    """The mapping of ``path`` with its bases merged in; ``chain``: the files naming it, outermost first."""
+    data = read_yaml_mapping(path)
+    merged: Dict[str, Any] = {}
+    for base in _base_paths(data, path):
+        if base.resolve() in {p.resolve() for p in chain + (path,)}:
+            cycle = " -> ".join(str(p) for p in chain + (path, base))
+            raise ConfigError(f"'{BASE_KEY}' makes a cycle: {cycle}", path)
+        if not base.is_file():
+            raise ConfigError(f"'{BASE_KEY}' names {base}, which does not exist", path)
+        merged = deep_merge(merged, _composed(base, chain + (path,)))
+    return deep_merge(merged, {k: v for k, v in data.items() if k != BASE_KEY})
+
+
+def load_composed(path: Union[str, Path], overrides: Sequence[Override] = ()) -> Dict[str, Any]:
+    """The plain mapping a config file stands for: its bases merged, then ``overrides`` applied."""
+    return apply_overrides(_composed(Path(path), ()), overrides)
+
+
+def parse_set(text: str) -> Override:
+    """``"a.b.c=VALUE"`` -> ``(("a", "b", "c"), yaml.safe_load(VALUE))`` (one ``--set``).
+
+    Raises:
+        ValueError: no ``=``, an empty key part, an empty value, or a VALUE that is not YAML.
+    """
+    key, sep, value = text.partition("=")
+    parts = tuple(key.strip().split("."))
+    if not sep or not all(parts):
+        raise ValueError(f"expected KEY=VALUE with a dotted KEY (e.g. eval.split=val), got {text!r}")
+    if not value.strip():
+        raise ValueError(f"{key}= needs a value (~ for the default)")
+    try:
+        return parts, yaml.safe_load(value)
+    except yaml.YAMLError as e:
+        raise ValueError(f"{key}: the value is not YAML: {getattr(e, 'problem', e)}") from None
+
+
+def override_text(override: Override) -> str:
+    """``--set`` form of one override, for messages: ``a.b.c=VALUE``."""
+    parts, value = override
+    return f"{'.'.join(parts)}={yaml.safe_dump(value, default_flow_style=True).strip().removesuffix('...').strip()}"
+
+
+def apply_overrides(data: Mapping[str, Any], overrides: Sequence[Override]) -> Dict[str, Any]:
+    """``data`` with each ``--set`` override merged in, in order (the rules of :func:`deep_merge`)."""
+    merged = dict(data)
+    for parts, value in overrides:
+        nested: Any = value
+        for part in reversed(parts):
+            nested = {part: nested}
+        merged = deep_merge(merged, nested)
+    return merged
