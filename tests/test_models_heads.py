@@ -13,8 +13,8 @@ from cornerpoint3d.models.heads import corner_geometry as cg
 from cornerpoint3d.models.heads.anchor_coding import BEVMap, CenterCoder, NearestCornerCoder
 from cornerpoint3d.models.heads.gaussian import draw_gaussian, gaussian_kernel, gaussian_radius, heatmap_radius
 from cornerpoint3d.models.heads.losses import clamped_sigmoid, heatmap_focal_loss, masked_l1_loss
-from cornerpoint3d.models.heads.nms import rotated_nms
 from cornerpoint3d.models.heads.targets import build_targets
+from cornerpoint3d.models.ops.nms import rotated_nms
 
 BEV = BEVMap(x_min=0.0, y_min=-40.0, cell_x=0.4, cell_y=0.4, width=176, height=200)
 

@@ -1,10 +1,9 @@
-"""Torch versions of the BEV corner rules of :mod:`cornerpoint3d.geometry.boxes`.
+"""The corner head's geometry: the candidate boxes a corner and a corner-to-centre vector imply.
 
-Same conventions: boxes ``(x, y, z, l, w, h, yaw)``; BEV corners counter-clockwise
-FL, RL, RR, FR (local signs ``(+,+), (-,+), (-,-), (+,-)`` times ``(l/2, w/2)``);
-the nearest corner is the one closest to ``origin`` with ties (within
-``TIE_TOLERANCE``) going to the lowest index. Works on any device; the callers
-use float64 for the tie test.
+The BEV corner rules themselves (corners, nearest corner, angle wrapping) are the shared
+torch box operations of :mod:`cornerpoint3d.models.ops.corners` (re-exported here), which
+follow :mod:`cornerpoint3d.geometry.boxes`. Works on any device; the callers use float64
+for the tie test.
 """
 
 from __future__ import annotations
@@ -13,39 +12,9 @@ from typing import Sequence
 
 import torch
 
-from cornerpoint3d.geometry.boxes import CORNER_SIGNS_BEV, TIE_TOLERANCE
-
-
-def corner_signs(like: torch.Tensor) -> torch.Tensor:
-    """``(4, 2)`` local (along, left) half-extent signs of the corners, dtype/device of ``like``."""
-    return torch.as_tensor(CORNER_SIGNS_BEV * 2.0, dtype=like.dtype, device=like.device)
-
-
-def rotate(local: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
-    """Rotate local (along, left) vectors ``(..., 2)`` by ``yaw`` (broadcast to ``...``) into the frame."""
-    c, s = torch.cos(yaw), torch.sin(yaw)
-    return torch.stack([local[..., 0] * c - local[..., 1] * s, local[..., 0] * s + local[..., 1] * c], -1)
-
-
-def corners_bev(center: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
-    """BEV corners ``(N, 4, 2)`` of boxes with centres ``(N, 2)``, ``(l, w)`` ``(N, 2)``, yaw ``(N,)``."""
-    local = corner_signs(center)[None] * dims[:, None, :] / 2  # (N, 4, 2)
-    return rotate(local, yaw[:, None]) + center[:, None, :]
-
-
-def nearest_index(corners: torch.Tensor, origin: Sequence[float]) -> torch.Tensor:
-    """Index ``(N,)`` of the corner of ``corners`` ``(N, 4, 2)`` nearest to ``origin``; ties -> lowest index."""
-    o = torch.as_tensor(origin, dtype=corners.dtype, device=corners.device)
-    d = torch.linalg.norm(corners - o, dim=-1)
-    near = d <= d.min(dim=1, keepdim=True).values + TIE_TOLERANCE
-    # the first True along the corners: argmax of a strictly decreasing score over the True ones
-    rank = near.to(torch.int64) * (4 - torch.arange(4, device=corners.device))
-    return rank.argmax(dim=1)
-
-
-def nearest_corner_index(boxes: torch.Tensor, origin: Sequence[float] = (0.0, 0.0)) -> torch.Tensor:
-    """``(N,)`` nearest BEV corner index of boxes ``(N, 7)`` (as ``geometry.boxes.nearest_corner_index``)."""
-    return nearest_index(corners_bev(boxes[:, :2], boxes[:, 3:5], boxes[:, 6]), origin)
+from cornerpoint3d.models.ops.corners import (  # noqa: F401  (re-exported)
+    corner_signs, corners_bev, nearest_corner_index, nearest_index, rotate, wrap_angle,
+)
 
 
 def candidate_centers(corner: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
@@ -94,11 +63,6 @@ def select_candidate(corner: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor
     is taken.
     """
     return place_from_corner(corner, dims, yaw, to_center, origin, nearest_only=True)[0]
-
-
-def wrap_angle(a: torch.Tensor) -> torch.Tensor:
-    """Angles wrapped into ``[-pi, pi)``."""
-    return torch.remainder(a + torch.pi, 2 * torch.pi) - torch.pi
 
 
 def vector_yaw(dims: torch.Tensor, to_center: torch.Tensor, choice: torch.Tensor) -> torch.Tensor:

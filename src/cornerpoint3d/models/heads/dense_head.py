@@ -17,7 +17,7 @@ from cornerpoint3d.models.batch import Detections
 from cornerpoint3d.models.config import HeadConfig
 from cornerpoint3d.models.heads.anchor_coding import AnchorCoder
 from cornerpoint3d.models.heads.losses import clamped_sigmoid, heatmap_focal_loss, masked_l1_loss
-from cornerpoint3d.models.heads.nms import rotated_nms
+from cornerpoint3d.models.ops.nms import rotated_nms
 from cornerpoint3d.models.heads.separate_head import SeparateHead
 from cornerpoint3d.models.heads.targets import build_targets, gather_codes, neighbourhood_targets
 from cornerpoint3d.models.heads.voting import vote_codes
