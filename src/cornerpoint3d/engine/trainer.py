@@ -38,6 +38,7 @@ from cornerpoint3d.engine.checkpoint import (CheckpointDirectory, capture_rng_st
                                              restore_rng_state)
 from cornerpoint3d.engine.collate import collate_voxel_samples
 from cornerpoint3d.engine.data_order import DataOrder, EpochBatches
+from cornerpoint3d.engine.provenance import training_data_provenance
 from cornerpoint3d.engine.distributed import (DistContext, all_gather_objects, barrier, sum_reducer,
                                                unwrap_model, wrap_model)
 from cornerpoint3d.engine.optim import OneCycleSettings, build_adam_onecycle, clip_gradients
@@ -246,6 +247,9 @@ def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool
                                 "data_order": order.state_dict(),
                                 "rng": rng_states,
                                 "config": job.config,
+                                "training_data": training_data_provenance(
+                                    getattr(job.samples.dataset, "domain", None),
+                                    getattr(job.samples.dataset, "root", "")),
                             }, iteration)
                     if iteration >= total:
                         break
