@@ -45,9 +45,17 @@ RECIPES = ("configs/cpu/centerpoint_sim-waymo.yaml", "configs/cpu/cornerpoint3d_
 # ----------------------------------------------------------------------------- end to end
 
 
-def timing_config(recipe: Path, data: str, dst: Path) -> Path:
-    """A copy of ``recipe`` that logs every iteration and checkpoints only at the end."""
-    cfg = yaml.safe_load(recipe.read_text(encoding="utf-8"))
+#: Resolves a recipe with the config loader of the package on PYTHONPATH (bases, defaults).
+_RESOLVE = ("import sys, yaml; from cornerpoint3d.engine.config import load_experiment; "
+            "from cornerpoint3d.config_schema import to_dict; "
+            "print(yaml.safe_dump(to_dict(load_experiment(sys.argv[1]))))")
+
+
+def timing_config(src: Path, recipe: Path, data: str, dst: Path) -> Path:
+    """``recipe`` resolved by the package in ``src``, logging every iteration, no checkpoint before the end."""
+    text = subprocess.run([sys.executable, "-c", _RESOLVE, str(recipe)], env=dict(os.environ, PYTHONPATH=str(src)),
+                          check=True, stdout=subprocess.PIPE, text=True).stdout
+    cfg = yaml.safe_load(text)
     cfg["data"]["root"] = str(Path(data).resolve())
     cfg["train"].update(log_every=1, checkpoint_every=10**6, tensorboard=False)
     dst.write_text(yaml.safe_dump(cfg, sort_keys=False), encoding="utf-8")
@@ -212,17 +220,23 @@ def print_breakdown(recipe: Path, med: Dict[str, float]) -> None:
     print(f"  {'sum':24s} {total:8.1f}")
 
 
-def print_side_by_side(recipe: Path, config: Path, a: argparse.Namespace) -> None:
+def print_side_by_side(recipe: Path, a: argparse.Namespace) -> None:
     """Median s/iteration of this checkout's train command (and of ``--baseline``'s, alternating
-    ``--rounds`` times so that both see the same machine load), and their ratio."""
+    ``--rounds`` times so that both see the same machine load), and their ratio. Each side
+    trains its own version of the recipe (``configs/...`` of its tree)."""
     total = a.warmup + a.window
     new: List[float] = []
     old: List[float] = []
-    with (worktree(a.baseline) if a.baseline else _no_tree()) as tree:
+    rel = recipe.relative_to(ROOT)
+    with (worktree(a.baseline) if a.baseline else _no_tree()) as tree, \
+            tempfile.TemporaryDirectory(prefix="train_speed_cfg_") as tmp:
+        config = timing_config(Path(a.src), recipe, a.data, Path(tmp) / f"new_{recipe.name}")
+        if tree is not None:
+            old_config = timing_config(tree / "src", tree / rel, a.data, Path(tmp) / f"old_{recipe.name}")
         for _ in range(a.rounds):
             new += time_train_command(Path(a.src), config, total, a.warmup, a.args.split())
             if tree is not None:
-                old += time_train_command(tree / "src", config, total, a.warmup, a.baseline_args.split())
+                old += time_train_command(tree / "src", old_config, total, a.warmup, a.baseline_args.split())
     line = f"{recipe.name}: {statistics.median(new):.3f} s/it ({a.args or 'defaults'})"
     if old:
         ratio = statistics.median(old) / statistics.median(new)
@@ -255,9 +269,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             sys.path.insert(0, a.src)
             print_breakdown(recipe, breakdown(recipe, a.data, a.window, a.warmup))
             continue
-        with tempfile.TemporaryDirectory(prefix="train_speed_cfg_") as tmp:
-            config = timing_config(recipe, a.data, Path(tmp) / recipe.name)
-            print_side_by_side(recipe, config, a)
+        print_side_by_side(recipe, a)
     return 0
 
 

@@ -116,7 +116,11 @@ def sum_reducer(ctx: DistContext) -> Callable[[torch.Tensor], torch.Tensor]:
     group of its own, so that it never interleaves with DDP's gradient all-reduce."""
     shared_file = os.environ.get(SHM_FILE_ENV)
     if shared_file:
-        return SharedMemorySum(Path(shared_file), ctx.world_size, ctx.rank)
+        reducer = SharedMemorySum(Path(shared_file), ctx.world_size, ctx.rank)
+        dist.barrier()  # every rank has mapped the file: its name is no longer needed
+        if ctx.is_main:  # nothing is left in /dev/shm even if the job is SIGKILLed later
+            Path(shared_file).unlink(missing_ok=True)
+        return reducer
     group = dist.new_group(backend="gloo")
 
     def reduce(value: torch.Tensor) -> torch.Tensor:
