@@ -29,8 +29,8 @@ import torch
 from cornerpoint3d.data.voxelize import batch_coords, voxelize
 from cornerpoint3d.models.batch import VoxelBatch
 from cornerpoint3d.models.config import (BackboneConfig, BEVBackboneConfig, DetectorConfig, GridConfig,
-                                         HeadConfig, MSGMConfig)
-from cornerpoint3d.models.detectors import build_detector
+                                         HeatmapHeadConfig, MSGMConfig)
+from cornerpoint3d.models.build import build_detector
 
 MOUNT_HEIGHT = 1.73  # KITTI's Velodyne above the ground
 
@@ -45,7 +45,8 @@ def cpu_scale_config(variant: str, voxel: float = 0.2) -> Tuple[DetectorConfig, 
         bev_backbone=BEVBackboneConfig(layer_nums=[3, 3], layer_strides=[1, 2], num_filters=[64, 128],
                                        upsample_strides=[1, 2], num_upsample_filters=[64, 64]),
         msgm=MSGMConfig() if variant == "cornerpoint3d" else None,
-        head=HeadConfig(head_channels=64, nms_iou_threshold=0.1),
+        head=HeatmapHeadConfig(type="corner_heatmap" if variant == "cornerpoint3d" else "centre_heatmap",
+                               head_channels=64, nms_iou_threshold=0.1),
     )
     return cfg, grid
 

@@ -141,7 +141,7 @@ def breakdown(recipe: Path, data: str, iterations: int, warmup: int) -> Dict[str
     from cornerpoint3d.engine.data_setup import training_samples
     from cornerpoint3d.engine.optim import OneCycleSettings, build_adam_onecycle, clip_gradients
     from cornerpoint3d.engine.trainer import seed_everything
-    from cornerpoint3d.models.detectors import build_detector
+    from cornerpoint3d.models.build import build_detector
 
     torch.set_num_threads(1)
     cfg = load_experiment(str(recipe))

@@ -25,14 +25,18 @@ def recipes() -> list:
 
 def test_every_shipped_config_resolves_to_its_snapshot():
     """The configs were rewritten as bases + diffs while models train from them (a resumed run
-    compares configs): each must resolve to the dict it had before (tests/data snapshot).
+    compares configs): each must resolve to the dict it had before (tests/data snapshot, in the
+    schema of that time: migrated by ``engine.config_migration`` first, as a checkpoint's is).
     A deliberate change to a recipe or a schema default must regenerate the snapshot."""
+    from cornerpoint3d.engine.config_migration import migrate_config
+
     snapshot = json.loads(SNAPSHOT.read_text())
     names = [str(p.relative_to(ROOT)) for p in recipes()]
     assert sorted(snapshot) == names
     for name in names:
         resolved = json.loads(json.dumps(to_dict(load_experiment(ROOT / name))))
-        assert resolved == snapshot[name], name
+        assert "anchor" in snapshot[name]["model"]["head"]  # the old schema
+        assert resolved == migrate_config(snapshot[name]), name
 
 
 def test_the_recipes_name_bases():
@@ -67,7 +71,8 @@ def test_bases_resolve_relative_to_the_file_in_order(tmp_path):
 
 
 def test_null_in_a_diff_restores_the_schema_default(tmp_path):
-    _write(tmp_path, "base.yaml", "data: {root: r, point_features: 3}\nmodel: {vfe: {num_point_features: 3}}\n"
+    _write(tmp_path, "base.yaml", "data: {root: r, point_features: 3}\n"
+                                  "model: {vfe: {num_point_features: 3}, head: {type: centre_heatmap}}\n"
                                   "eval: {split: test, batch_size: 7}\n")
     top = _write(tmp_path, "top.yaml", "_base_: base.yaml\neval: {split: ~}\n")
     cfg = load_experiment(top)

@@ -32,13 +32,13 @@ def test_shipped_config_loads_and_round_trips(path):
         assert cfg.grid.point_range == (-75.2, -75.2, -2.0, 75.2, 75.2, 4.0)
         assert cfg.grid.voxel_size == (0.1, 0.1, 0.15)
         assert cfg.train.batch_size_per_gpu == 4 and cfg.train.grad_clip_norm == 10.0
-    expected_anchor = "nearest_corner" if path.name.startswith("cornerpoint3d") else "center"
-    assert cfg.model.head.anchor == expected_anchor
+    expected_type = "corner_heatmap" if path.name.startswith("cornerpoint3d") else "centre_heatmap"
+    assert cfg.model.head.type == expected_type
     assert (cfg.model.msgm is not None) == path.name.startswith("cornerpoint3d")
 
 
 def test_cpu_configs_build_a_detector():
-    from cornerpoint3d.models.detectors import build_detector
+    from cornerpoint3d.models.build import build_detector
 
     for path in sorted((CONFIGS / "cpu").glob("*.yaml")):
         cfg = load_experiment(path)
@@ -52,7 +52,8 @@ def _write(tmp_path: Path, text: str) -> Path:
     return path
 
 
-BASE = "data: {root: somewhere, point_features: 3}\nmodel: {vfe: {num_point_features: 3}}\n"
+MODEL = "model: {vfe: {num_point_features: 3}, head: {type: centre_heatmap}}\n"
+BASE = "data: {root: somewhere, point_features: 3}\n" + MODEL
 
 
 @pytest.mark.parametrize("extra, key", [
@@ -71,14 +72,14 @@ def test_bad_values_name_the_key(tmp_path, extra, key):
 
 
 def test_feature_count_must_agree_between_data_and_model(tmp_path):
-    path = _write(tmp_path, "data: {root: x, point_features: 4}\nmodel: {vfe: {num_point_features: 3}}\n")
+    path = _write(tmp_path, "data: {root: x, point_features: 4}\n" + MODEL)
     with pytest.raises(ConfigError, match="point_features"):
         load_experiment(path)
 
 
 def test_source_formats_other_than_kitti_layout_need_a_domain(tmp_path):
     path = _write(tmp_path, "data: {root: x, format: waymo_processed, info_file: i.pkl}\n"
-                            "model: {vfe: {num_point_features: 3}}\n")
+                            + MODEL)
     with pytest.raises(ConfigError, match="domain"):
         load_experiment(path)
 

@@ -18,7 +18,7 @@ from cornerpoint3d.engine.cli_train import local_process_count
 from cornerpoint3d.engine.local_launch import processes_for_batch
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.models.batch import VoxelBatch
-from cornerpoint3d.models.detectors import build_detector
+from cornerpoint3d.models.build import build_detector
 from cornerpoint3d.models.shared_batch import SharedBatchNorm, convert_to_shared_batchnorm, shared_batch
 
 from test_models_detector import GRID, make_batch, synthetic_frame, tiny_config

@@ -17,9 +17,11 @@ from cornerpoint3d.geometry.iou import bev_iou
 from cornerpoint3d.models.batch import Detections, VoxelBatch
 from cornerpoint3d.models.batchnorm import recalibrate_batchnorm
 from cornerpoint3d.models.config import (BackboneConfig, BEVBackboneConfig, DetectorConfig, GridConfig,
-                                         HeadConfig, MSGMConfig)
-from cornerpoint3d.models.detectors import build_detector
+                                         HeatmapHeadConfig, MSGMConfig)
+from cornerpoint3d.models.build import build_detector
 
+#: the head type of each detector name in these tests
+HEAD_TYPE = {"centerpoint": "centre_heatmap", "cornerpoint3d": "corner_heatmap"}
 GRID = GridConfig(point_range=(0.0, -12.8, -3.0, 25.6, 12.8, 1.0), voxel_size=(0.2, 0.2, 0.25))
 
 
@@ -31,7 +33,7 @@ def tiny_config(name: str, msgm: bool) -> DetectorConfig:
         bev_backbone=BEVBackboneConfig(layer_nums=[2], layer_strides=[1], num_filters=[32],
                                        upsample_strides=[2], num_upsample_filters=[32]),
         msgm=MSGMConfig() if msgm else None,
-        head=HeadConfig(head_channels=32, score_threshold=0.1, nms_iou_threshold=0.1),
+        head=HeatmapHeadConfig(type=HEAD_TYPE[name], head_channels=32, score_threshold=0.1, nms_iou_threshold=0.1),
     )
 
 
@@ -74,31 +76,38 @@ def make_batch(frames) -> VoxelBatch:
                       frame_ids=[f"{i:06d}" for i in range(len(frames))])
 
 
-def test_config_from_dict_round_trip_and_anchor_default():
-    cfg = from_dict(DetectorConfig, {"name": "cornerpoint3d", "msgm": {}, "head": {"max_objects": 100}})
-    assert cfg.head.anchor == "nearest_corner" and cfg.msgm is not None and cfg.head.max_objects == 100
+def test_config_from_dict_round_trip_and_head_type():
+    cfg = from_dict(DetectorConfig, {"name": "cornerpoint3d", "msgm": {},
+                                     "head": {"type": "corner_heatmap", "max_objects": 100}})
+    assert cfg.head.keypoint == "corner" and cfg.msgm is not None and cfg.head.max_objects == 100
     again = from_dict(DetectorConfig, to_dict(cfg))
     assert again == cfg
-    assert from_dict(DetectorConfig, {}).head.anchor == "center"
-    ablation = from_dict(DetectorConfig, {"name": "centerpoint", "head": {"anchor": "nearest_corner"}})
-    assert ablation.head.anchor == "nearest_corner"
+    ablation = from_dict(DetectorConfig, {"name": "centerpoint", "head": {"type": "corner_heatmap"}})
+    assert ablation.head.keypoint == "corner" and ablation.head.peak_kernel == 3  # the type decides, not the name
+    with pytest.raises(ConfigError, match="missing required key 'head'"):
+        from_dict(DetectorConfig, {"name": "cornerpoint3d"})
+    with pytest.raises(ConfigError, match="'head' needs a 'type:'"):
+        from_dict(DetectorConfig, {"name": "cornerpoint3d", "head": {}})  # fits both heatmap types
+    with pytest.raises(ConfigError, match="unknown key 'head.anchor'"):
+        from_dict(DetectorConfig, {"head": {"type": "centre_heatmap", "anchor": "center"}})  # the old key
     grid = from_dict(GridConfig, {"point_range": [0, -40, -3, 70.4, 40, 1], "voxel_size": [0.05, 0.05, 0.1]})
     assert grid.grid_size == (1408, 1600, 40)
 
 
 @pytest.mark.parametrize("bad, key", [
-    ({"head": {"gaussian_overlap": 1.5}}, "head"),
+    ({"head": {"gaussian_overlap": 1.5}}, "'head'"),
     ({"backbone_3d": {"channels": [16, 32, 64]}}, "backbone_3d"),
     ({"bev_backbone": {"layer_nums": [5, 5], "layer_strides": [1], "num_filters": [1], "upsample_strides": [1],
                        "num_upsample_filters": [1]}}, "bev_backbone"),
     ({"msgm": {"kernel_sizes": [1, 2]}}, "msgm"),
-    ({"head": {"code_weights": [1.0] * 8}, "name": "cornerpoint3d"}, "DetectorConfig"),
+    ({"head": {"type": "corner_heatmap", "code_weights": [1.0] * 8}}, "'head': code_weights"),
     ({"name": "pointpillars"}, "name"),
-    ({"head": {"nms_iou": 0.1}}, "head.nms_iou"),
+    ({"head": {"type": "centre_heatmap", "nms_iou": 0.1}}, "head.nms_iou"),
+    ({"head": {"nms_iou": 0.1}}, "unknown key 'head.nms_iou'"),  # no type, and a key no type has
 ])
 def test_config_errors_name_the_key(bad, key):
     with pytest.raises(ConfigError, match=key):
-        from_dict(DetectorConfig, bad)
+        from_dict(DetectorConfig, {"head": {"type": "centre_heatmap"}, **bad})
 
 
 def test_stride_4_backbone_gives_the_same_head_map_with_less_upsampling():
@@ -121,10 +130,10 @@ def test_stride_4_backbone_gives_the_same_head_map_with_less_upsampling():
 
 def test_build_rejects_inconsistent_stride_and_flat_grid():
     with pytest.raises(ConfigError, match="head.stride"):
-        build_detector(DetectorConfig(backbone_3d=BackboneConfig(stage4_padding_z=1), head=HeadConfig(stride=4)),
-                       ["Car"], GRID)
-    with pytest.raises(ConfigError, match="z"):
-        build_detector(DetectorConfig(), ["Car"], GRID)  # 16 z voxels and no stage-4 z padding
+        build_detector(DetectorConfig(backbone_3d=BackboneConfig(stage4_padding_z=1),
+                                      head=HeatmapHeadConfig(type="centre_heatmap", stride=4)), ["Car"], GRID)
+    with pytest.raises(ConfigError, match="z"):  # 16 z voxels and no stage-4 z padding
+        build_detector(DetectorConfig(head=HeatmapHeadConfig(type="centre_heatmap")), ["Car"], GRID)
 
 
 @pytest.mark.parametrize("name, msgm", [("centerpoint", False), ("cornerpoint3d", True)])
@@ -191,3 +200,24 @@ def test_tiny_model_overfits_synthetic_frames(name, msgm):
         confident = Detections(d.boxes[d.scores > 0.3], d.scores[d.scores > 0.3], d.labels[d.scores > 0.3])
         assert _matched(confident, gt, 0.7) == len(gt), (confident.boxes, gt)
         assert len(confident.boxes) == len(gt)  # no confident false positives
+
+
+def test_parts_declare_channels_and_stride_and_the_detector_owns_the_bev_grid():
+    from cornerpoint3d.models.bev_grid import BEVGrid
+    from cornerpoint3d.models.detectors.single_stage import SingleStageDetector
+
+    cfg = tiny_config("cornerpoint3d", True)
+    cfg.head.sensor_direction = True
+    model = build_detector(cfg, ["Car"], GRID)
+    assert model.backbone_3d.out_shape == (1, 16, 16) and model.backbone_3d.stride == 8
+    assert model.bev_backbone.output_size(16, 16) == (32, 32) and model.bev_backbone.stride == 0.5
+    assert model.neck_names == ["msgm", "sensor_direction"]
+    assert model.msgm.out_channels == 32 and model.sensor_direction.out_channels == model.dense_head.in_channels == 34
+    assert model.bev_grid == BEVGrid(0.0, -12.8, 0.8, 0.8, 32, 32) and model.feature_stride == 4
+    assert not hasattr(model.dense_head.coder, "bev_map")  # the grid is handed in, not read out of a coder
+    rng = np.random.default_rng(0)
+    assert model.extract(make_batch([synthetic_frame(rng)])).bev.shape == (1, 34, 32, 32)
+    parts = dict(vfe=model.vfe, backbone_3d=model.backbone_3d, to_bev=model.height_compression,
+                 bev_backbone=model.bev_backbone, dense_head=model.dense_head, voxel_grid=GRID, class_names=["Car"])
+    with pytest.raises(ConfigError, match="takes 34 channels, the parts before it give 32"):
+        SingleStageDetector(**parts, necks={"msgm": model.msgm})

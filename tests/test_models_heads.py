@@ -9,14 +9,15 @@ import pytest
 import torch
 
 from cornerpoint3d.geometry import boxes as gboxes
-from cornerpoint3d.models.heads import corner_geometry as cg
-from cornerpoint3d.models.heads.anchor_coding import BEVMap, CenterCoder, NearestCornerCoder
-from cornerpoint3d.models.heads.gaussian import draw_gaussian, gaussian_kernel, gaussian_radius, heatmap_radius
-from cornerpoint3d.models.heads.losses import clamped_sigmoid, heatmap_focal_loss, masked_l1_loss
-from cornerpoint3d.models.heads.targets import build_targets
+from cornerpoint3d.models.dense_heads import corner_geometry as cg
+from cornerpoint3d.models.bev_grid import BEVGrid
+from cornerpoint3d.models.dense_heads.keypoint_coding import CentreCoder, NearestCornerCoder
+from cornerpoint3d.models.dense_heads.gaussian import draw_gaussian, gaussian_kernel, gaussian_radius, heatmap_radius
+from cornerpoint3d.models.dense_heads.losses import clamped_sigmoid, heatmap_focal_loss, masked_l1_loss
+from cornerpoint3d.models.dense_heads.targets import build_targets
 from cornerpoint3d.models.ops.nms import rotated_nms
 
-BEV = BEVMap(x_min=0.0, y_min=-40.0, cell_x=0.4, cell_y=0.4, width=176, height=200)
+BEV = BEVGrid(x_min=0.0, y_min=-40.0, cell_x=0.4, cell_y=0.4, width=176, height=200)
 
 
 def random_boxes(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -125,30 +126,30 @@ def test_nearest_corner_ties_go_to_lowest_index():
 
 def test_coder_sizes_match_the_config_constants():
     from cornerpoint3d.models.config import CODE_SIZES
-    from cornerpoint3d.models.heads.anchor_coding import CODERS
-    assert {k: c(BEV).code_size for k, c in CODERS.items()} == CODE_SIZES
+    from cornerpoint3d.models.dense_heads.keypoint_coding import CODERS
+    assert {k: c().code_size for k, c in CODERS.items()} == CODE_SIZES
 
 
-@pytest.mark.parametrize("coder_cls", [CenterCoder, NearestCornerCoder])
+@pytest.mark.parametrize("coder_cls", [CentreCoder, NearestCornerCoder])
 def test_encode_decode_round_trip(coder_cls):
     rng = np.random.default_rng(2)
     boxes = random_boxes(rng, 2000)
     boxes[:100, 6] = rng.choice([0.0, math.pi / 2, math.pi, -math.pi / 2], 100)
     boxes[:40, 1] = 0.0
-    coder = coder_cls(BEV)
-    enc = coder.encode(torch.from_numpy(boxes))
+    coder = coder_cls()
+    enc = coder.encode(torch.from_numpy(boxes), BEV)
     assert enc.codes.shape == (2000, coder.code_size)
     off = enc.codes[:, :2]
     assert torch.all((off >= 0) & (off < 1))
-    assert_same_boxes(coder.decode(enc.cells, enc.codes), boxes)
+    assert_same_boxes(coder.decode(enc.cells, enc.codes, BEV), boxes)
 
 
-def test_corner_anchor_is_the_nearest_corner():
+def test_corner_keypoint_is_the_nearest_corner():
     rng = np.random.default_rng(3)
     boxes = random_boxes(rng, 300)
-    enc = NearestCornerCoder(BEV).encode(torch.from_numpy(boxes))
-    anchor = BEV.to_metres(enc.cells.double() + enc.codes[:, :2].double()).numpy()
-    np.testing.assert_allclose(anchor, gboxes.nearest_corner(boxes), atol=1e-4)
+    enc = NearestCornerCoder().encode(torch.from_numpy(boxes), BEV)
+    keypoint = BEV.to_metres(enc.cells.double() + enc.codes[:, :2].double()).numpy()
+    np.testing.assert_allclose(keypoint, gboxes.nearest_corner(boxes), atol=1e-4)
     np.testing.assert_allclose(enc.codes[:, 8:].numpy(), boxes[:, :2] - gboxes.nearest_corner(boxes), atol=1e-4)
 
 
@@ -158,22 +159,22 @@ def test_corner_decoding_survives_a_noisy_center_vector():
     boxes = random_boxes(rng, 1000)
     boxes[:, 3] = rng.uniform(3.5, 5.0, 1000)
     boxes[:, 4] = rng.uniform(1.5, 2.0, 1000)
-    coder = NearestCornerCoder(BEV)
-    enc = coder.encode(torch.from_numpy(boxes))
+    coder = NearestCornerCoder()
+    enc = coder.encode(torch.from_numpy(boxes), BEV)
     codes = enc.codes.clone()
     noise = torch.from_numpy(rng.normal(0, 1, (1000, 2))).float()
     codes[:, 8:] += 0.3 * noise / noise.norm(dim=1, keepdim=True)
-    assert_same_boxes(coder.decode(enc.cells, codes), boxes)
+    assert_same_boxes(coder.decode(enc.cells, codes, BEV), boxes)
 
 
 def test_corner_decoding_without_vector_yields_a_box_whose_nearest_corner_is_the_prediction():
     rng = np.random.default_rng(5)
     boxes = random_boxes(rng, 500)
-    coder = NearestCornerCoder(BEV)
-    enc = coder.encode(torch.from_numpy(boxes))
+    coder = NearestCornerCoder()
+    enc = coder.encode(torch.from_numpy(boxes), BEV)
     codes = enc.codes.clone()
     codes[:, 8:] = 0.0  # uninformative vector: any valid candidate will do
-    dec = coder.decode(enc.cells, codes).double().numpy()
+    dec = coder.decode(enc.cells, codes, BEV).double().numpy()
     np.testing.assert_allclose(gboxes.nearest_corner(dec), gboxes.nearest_corner(boxes), atol=1e-4)
 
 
@@ -208,13 +209,13 @@ def test_targets_heatmap_peaks_and_codes():
     boxes = torch.tensor([[20.0, 0.0, -1.0, 4.0, 1.8, 1.5, 0.3], [40.0, 10.0, -1.0, 0.8, 0.6, 1.7, 1.0],
                           [30.0, 0.0, -1.0, 0.0, 1.0, 1.0, 0.0]])  # the last is degenerate: skipped
     labels = torch.tensor([0, 1, 0])
-    t = build_targets(CenterCoder(BEV), [boxes, boxes[:0]], [labels, labels[:0]], 2, 0.1, 2, 500, torch.device("cpu"))
+    t = build_targets(CentreCoder(), BEV, [boxes, boxes[:0]], [labels, labels[:0]], 2, 0.1, 2, 500, torch.device("cpu"))
     assert t.heatmap.shape == (2, 2, 200, 176)
     assert t.cells.shape == (2, 2) and t.batch_index.tolist() == [0, 0]
     assert t.heatmap[0, 0, 100, 50] == 1.0 and t.heatmap[0, 1, 125, 100] == 1.0
     assert t.heatmap[1].sum() == 0 and int((t.heatmap == 1).sum()) == 2
     with pytest.raises(ValueError, match="class index"):
-        build_targets(CenterCoder(BEV), [boxes], [torch.tensor([0, 5, 0])], 2, 0.1, 2, 500, torch.device("cpu"))
+        build_targets(CentreCoder(), BEV, [boxes], [torch.tensor([0, 5, 0])], 2, 0.1, 2, 500, torch.device("cpu"))
 
 
 # --- NMS ----------------------------------------------------------------------------------
@@ -231,11 +232,10 @@ def test_rotated_nms_suppresses_overlaps_only():
     assert rotated_nms(boxes[:0], scores[:0], 0.5, 10, 10).numel() == 0
 
 
-@pytest.mark.parametrize("anchor", ["center", "nearest_corner"])
-def test_dense_head_decodes_perfect_outputs_into_the_ground_truth(anchor):
-    from cornerpoint3d.models.config import HeadConfig
-    from cornerpoint3d.models.heads.anchor_coding import make_coder
-    from cornerpoint3d.models.heads.dense_head import DenseHead
+@pytest.mark.parametrize("head_type", ["centre_heatmap", "corner_heatmap"])
+def test_dense_head_decodes_perfect_outputs_into_the_ground_truth(head_type):
+    from cornerpoint3d.models.config import HeatmapHeadConfig
+    from cornerpoint3d.models.dense_heads.heatmap_head import HeatmapHead
 
     rng = np.random.default_rng(7)
     frames = []
@@ -247,14 +247,14 @@ def test_dense_head_decodes_perfect_outputs_into_the_ground_truth(anchor):
                 keep.append(i)
         frames.append(torch.from_numpy(b[keep]).float())
     labels = [torch.from_numpy(rng.integers(0, 2, len(f))) for f in frames]
-    coder = make_coder(anchor, BEV, (0.0, 0.0))
-    cfg = HeadConfig(anchor=anchor, score_threshold=0.99, nms_iou_threshold=0.1)
-    head = DenseHead(8, 2, coder, cfg, [-10, -50, -10, 80, 50, 10])
-    t = build_targets(coder, frames, labels, 2, 0.1, 2, 500, torch.device("cpu"))
+    cfg = HeatmapHeadConfig(type=head_type, vote_radius=0, score_threshold=0.99, nms_iou_threshold=0.1)
+    head = HeatmapHead(8, 2, cfg, [-10, -50, -10, 80, 50, 10])
+    coder = head.coder
+    t = build_targets(coder, BEV, frames, labels, 2, 0.1, 2, 500, torch.device("cpu"))
     codes = torch.zeros(2, coder.code_size, BEV.height, BEV.width)
     codes[t.batch_index, :, t.cells[:, 1], t.cells[:, 0]] = t.codes
     logits = torch.logit(t.heatmap.clamp(1e-6, 1 - 1e-6))
-    dets = head.decode({"heatmap": logits, "codes": codes})
+    dets = head.decode({"heatmap": logits, "codes": codes}, BEV)
     for d, gt, lab in zip(dets, frames, labels):
         assert len(d.boxes) == len(gt)
         order = torch.argsort(d.boxes[:, 0])
@@ -266,36 +266,35 @@ def test_dense_head_decodes_perfect_outputs_into_the_ground_truth(anchor):
 @pytest.mark.parametrize("kernel, expected", [(1, 3), (3, 1)])
 def test_peak_extraction_keeps_only_local_maxima(kernel, expected):
     """A corner peak with two strong neighbours yields one detection with peak extraction."""
-    from cornerpoint3d.models.config import HeadConfig
-    from cornerpoint3d.models.heads.anchor_coding import make_coder
-    from cornerpoint3d.models.heads.dense_head import DenseHead
+    from cornerpoint3d.models.config import HeatmapHeadConfig
+    from cornerpoint3d.models.dense_heads.heatmap_head import HeatmapHead
 
-    coder = make_coder("nearest_corner", BEV, (0.0, 0.0))
-    cfg = HeadConfig(anchor="nearest_corner", peak_kernel=kernel, score_threshold=0.5, nms_iou_threshold=1.0)
-    head = DenseHead(8, 1, coder, cfg, [-10, -50, -10, 80, 50, 10])
+    cfg = HeatmapHeadConfig(type="corner_heatmap", peak_kernel=kernel, score_threshold=0.5, nms_iou_threshold=1.0)
+    head = HeatmapHead(8, 1, cfg, [-10, -50, -10, 80, 50, 10])
+    coder = head.coder
     heat = torch.zeros(1, 1, BEV.height, BEV.width)
     heat[0, 0, 100, 50], heat[0, 0, 100, 51], heat[0, 0, 101, 50] = 0.9, 0.7, 0.6
     codes = torch.zeros(1, coder.code_size, BEV.height, BEV.width)
     codes[:, 3:6] = math.log(2.0)  # 2 m cubes
     codes[:, 6] = 1.0  # yaw 0
-    dets = head.decode({"heatmap": torch.logit(heat.clamp(1e-6, 1 - 1e-6)), "codes": codes})
+    dets = head.decode({"heatmap": torch.logit(heat.clamp(1e-6, 1 - 1e-6)), "codes": codes}, BEV)
     assert len(dets[0].boxes) == expected
     assert dets[0].scores.max().item() == pytest.approx(0.9, abs=1e-5)
 
 
-# --- regression targets around the anchor cell ------------------------------------------
+# --- regression targets around the keypoint cell ----------------------------------------
 
 def test_neighbourhood_targets_decode_every_cell_to_the_same_box():
     """Every neighbour's codes, decoded at that neighbour, give back the ground-truth box."""
-    from cornerpoint3d.models.heads.targets import neighbourhood_targets
+    from cornerpoint3d.models.dense_heads.targets import neighbourhood_targets
 
-    coder = NearestCornerCoder(BEV)
+    coder = NearestCornerCoder()
     boxes = torch.tensor([[20.0, 5.0, -1.0, 4.5, 1.9, 1.6, 0.4], [50.0, -20.0, -1.0, 4.0, 1.8, 1.5, -2.0]])
-    t = build_targets(coder, [boxes], [torch.tensor([0, 0])], 1, 0.1, 2, 500, torch.device("cpu"))
+    t = build_targets(coder, BEV, [boxes], [torch.tensor([0, 0])], 1, 0.1, 2, 500, torch.device("cpu"))
     r = neighbourhood_targets(t, 1, BEV.width, BEV.height)
     assert r.cells.shape[0] == 18 and r.codes.shape == (18, coder.code_size)
     assert torch.equal(r.heatmap, t.heatmap)
-    decoded = coder.decode(r.cells, r.codes.double())
+    decoded = coder.decode(r.cells, r.codes.double(), BEV)
     for i in range(2):
         mine = (r.cells - t.cells[i]).abs().max(dim=1).values <= 1
         assert int(mine.sum()) == 9
@@ -306,7 +305,7 @@ def test_neighbourhood_targets_decode_every_cell_to_the_same_box():
 
 
 def test_neighbourhood_targets_clip_at_the_map_edge_and_share_cells_by_distance():
-    from cornerpoint3d.models.heads.targets import HeadTargets, neighbourhood_targets
+    from cornerpoint3d.models.dense_heads.targets import HeadTargets, neighbourhood_targets
 
     heat = torch.zeros(1, 1, 5, 5)
     # object 0 in the corner cell (0, 0), object 1 in (1, 1); they compete for (1, 0), (0, 1), (1, 1)...
@@ -316,32 +315,32 @@ def test_neighbourhood_targets_clip_at_the_map_edge_and_share_cells_by_distance(
     got = {tuple(c): k for c, k in zip(r.cells.tolist(), r.codes.tolist())}
     assert len(got) == r.cells.shape[0] == 9  # 4 cells of object 0 inside the map, 9 of object 1, 4 shared
     assert all(0 <= x < 5 and 0 <= y < 5 for x, y in got)
-    # (1, 0): anchor 0 at (0.2, 0.3) is 1.31 cells from the centre (1.5, 0.5), anchor 1 at (1.9, 1.9) 1.46
+    # (1, 0): keypoint 0 at (0.2, 0.3) is 1.31 cells from the centre (1.5, 0.5), keypoint 1 at (1.9, 1.9) 1.46
     assert got[(1, 0)][2] == 1.0 and got[(1, 0)][:2] == pytest.approx([-0.8, 0.3])
     assert got[(0, 0)][2] == 1.0 and got[(1, 1)][2] == 2.0 and got[(2, 2)][2] == 2.0
     assert got[(2, 2)][:2] == pytest.approx([-0.1, -0.1])
 
 
 def test_corner_head_trains_the_neighbour_cells_by_default():
-    from cornerpoint3d.models.config import DetectorConfig, HeadConfig
+    from cornerpoint3d.models.config import HeatmapHeadConfig
 
-    assert DetectorConfig(name="cornerpoint3d").head.regression_radius == 1
-    assert DetectorConfig(name="centerpoint").head.regression_radius == 0
-    assert DetectorConfig(name="cornerpoint3d", head=HeadConfig(regression_radius=0)).head.regression_radius == 0
+    assert HeatmapHeadConfig(type="corner_heatmap").regression_radius == 1
+    assert HeatmapHeadConfig(type="centre_heatmap").regression_radius == 0
+    assert HeatmapHeadConfig(type="corner_heatmap", regression_radius=0).regression_radius == 0
     with pytest.raises(ValueError, match="regression_radius"):
-        HeadConfig(regression_radius=-1)
+        HeatmapHeadConfig(type="corner_heatmap", regression_radius=-1)
 
 
 def test_head_loss_sees_the_neighbour_cells():
     """With radius 1 a wrong code at a neighbour cell raises the regression loss; with 0 it does not."""
-    from cornerpoint3d.models.config import HeadConfig
-    from cornerpoint3d.models.heads.dense_head import DenseHead
+    from cornerpoint3d.models.config import HeatmapHeadConfig
+    from cornerpoint3d.models.dense_heads.heatmap_head import HeatmapHead
 
-    coder = NearestCornerCoder(BEV)
+    coder = NearestCornerCoder()
     boxes = [torch.tensor([[20.0, 5.0, -1.0, 4.5, 1.9, 1.6, 0.4]])]
     labels = [torch.tensor([0])]
-    t = build_targets(coder, boxes, labels, 1, 0.1, 2, 500, torch.device("cpu"))
-    from cornerpoint3d.models.heads.targets import neighbourhood_targets
+    t = build_targets(coder, BEV, boxes, labels, 1, 0.1, 2, 500, torch.device("cpu"))
+    from cornerpoint3d.models.dense_heads.targets import neighbourhood_targets
 
     r = neighbourhood_targets(t, 1, BEV.width, BEV.height)
     codes = torch.zeros(1, coder.code_size, BEV.height, BEV.width)
@@ -349,31 +348,33 @@ def test_head_loss_sees_the_neighbour_cells():
     outputs = {"heatmap": torch.zeros(1, 1, BEV.height, BEV.width), "codes": codes}
     losses = {}
     for radius in (0, 1):
-        head = DenseHead(8, 1, coder, HeadConfig(anchor="nearest_corner", regression_radius=radius), [-10, -50, -10, 80, 50, 10])
-        perfect = head.loss(outputs, boxes, labels)["loc_loss"].item()
+        head = HeatmapHead(8, 1, HeatmapHeadConfig(type="corner_heatmap", regression_radius=radius),
+                           [-10, -50, -10, 80, 50, 10])
+        perfect = head.loss(outputs, boxes, labels, BEV)["loc_loss"].item()
         bad = {k: v.clone() for k, v in outputs.items()}
         cx, cy = t.cells[0].tolist()
         bad["codes"][0, 3, cy + 1, cx + 1] += 5.0  # a wrong log-length at a diagonal neighbour
-        losses[radius] = (perfect, head.loss(bad, boxes, labels)["loc_loss"].item())
+        losses[radius] = (perfect, head.loss(bad, boxes, labels, BEV)["loc_loss"].item())
     assert losses[0][0] == pytest.approx(0.0, abs=1e-5) and losses[0][1] == pytest.approx(0.0, abs=1e-5)
     assert losses[1][0] == pytest.approx(0.0, abs=1e-5) and losses[1][1] == pytest.approx(5.0 / 9, rel=1e-4)  # L1 5 over 9 cells (before loc_weight)
 
 
 def test_sensor_direction_channels():
-    from cornerpoint3d.models.config import HeadConfig
-    from cornerpoint3d.models.heads.dense_head import DenseHead, sensor_direction_map
+    from cornerpoint3d.models.necks.sensor_direction import SensorDirection, sensor_direction_map
 
-    bm = BEVMap(x_min=-4.0, y_min=-4.0, cell_x=1.0, cell_y=1.0, width=8, height=8)
-    coder = NearestCornerCoder(bm)
-    d = sensor_direction_map(coder, torch.zeros(2, 3, 8, 8))
+    bm = BEVGrid(x_min=-4.0, y_min=-4.0, cell_x=1.0, cell_y=1.0, width=8, height=8)
+    d = sensor_direction_map(bm, (0.0, 0.0), torch.zeros(2, 3, 8, 8))
     assert d.shape == (1, 2, 8, 8)
     torch.testing.assert_close(d.norm(dim=1), torch.ones(1, 8, 8))
     # cell (x=7, y=4) has its centre at (3.5, 0.5): direction (0.99, 0.14)
     torch.testing.assert_close(d[0, :, 4, 7], torch.tensor([3.5, 0.5]) / math.hypot(3.5, 0.5))
-    head = DenseHead(8, 1, coder, HeadConfig(anchor="nearest_corner", sensor_direction=True), [-9, -9, -9, 9, 9, 9])
-    assert head.head.shared[0].in_channels == 10
-    out = head(torch.randn(2, 8, 8, 8))
-    assert out["codes"].shape == (2, coder.code_size, 8, 8)
+    neck = SensorDirection(8, (0.0, 0.0))
+    assert neck.out_channels == 10 and neck.stride == 1
+    x = torch.randn(2, 8, 8, 8)
+    out = neck(x, bm)
+    assert out.shape == (2, 10, 8, 8) and torch.equal(out[:, :8], x) and torch.equal(out[1, 8:], d[0])
+    shifted = SensorDirection(8, (3.5, 0.5))(x, bm)  # the sensor at that cell centre: zero there
+    assert shifted[0, 8:, 4, 7].abs().max() < 1e-6
 
 
 # --- heading refinement from the corner-to-centre vector ------------------------------------
@@ -415,9 +416,9 @@ def test_place_from_corner_ignores_a_vector_that_points_elsewhere():
 def test_corner_coder_round_trip_with_heading_refinement():
     rng = np.random.default_rng(3)
     boxes = random_boxes(rng, 200)
-    coder = NearestCornerCoder(BEV, yaw_from_vector=0.75)
-    enc = coder.encode(torch.from_numpy(boxes))
-    assert_same_boxes(coder.decode(enc.cells, enc.codes.double()), boxes, atol=2e-4)
+    coder = NearestCornerCoder(yaw_from_vector=0.75)
+    enc = coder.encode(torch.from_numpy(boxes), BEV)
+    assert_same_boxes(coder.decode(enc.cells, enc.codes.double(), BEV), boxes, atol=2e-4)
 
 
 # --- choosing the candidate box and voting over the neighbour cells ---------------------
@@ -454,31 +455,33 @@ def test_all_candidates_lets_the_vector_pick_the_true_box(weight):
 
 
 def test_corner_decoding_defaults_and_checks():
-    from cornerpoint3d.models.config import DetectorConfig, HeadConfig
+    from cornerpoint3d.models.config import HeatmapHeadConfig
 
-    c3d = DetectorConfig(name="cornerpoint3d").head
-    assert (c3d.candidates, c3d.vote_radius, c3d.vote_gate) == ("all", 1, 0.6)
-    assert DetectorConfig(name="centerpoint").head.vote_radius == 0
-    assert DetectorConfig(name="cornerpoint3d", head=HeadConfig(regression_radius=0)).head.vote_radius == 0
+    c3d = HeatmapHeadConfig(type="corner_heatmap")
+    assert (c3d.candidates, c3d.vote_radius, c3d.vote_gate, c3d.yaw_from_vector) == ("all", 1, 0.6, 0.75)
+    assert HeatmapHeadConfig(type="centre_heatmap").vote_radius == 0
+    assert HeatmapHeadConfig(type="corner_heatmap", regression_radius=0).vote_radius == 0
     with pytest.raises(ValueError, match="vote_radius"):
-        DetectorConfig(name="cornerpoint3d", head=HeadConfig(vote_radius=2))
+        HeatmapHeadConfig(type="corner_heatmap", vote_radius=2)
     with pytest.raises(ValueError, match="yaw_from_vector"):
-        DetectorConfig(name="centerpoint", head=HeadConfig(yaw_from_vector=0.5))
+        HeatmapHeadConfig(type="centre_heatmap", yaw_from_vector=0.5)
     with pytest.raises(ValueError, match="candidates"):
-        HeadConfig(candidates="some")
+        HeatmapHeadConfig(type="corner_heatmap", candidates="some")
     with pytest.raises(ValueError, match="vote_gate"):
-        HeadConfig(vote_gate=0.0)
+        HeatmapHeadConfig(type="corner_heatmap", vote_gate=0.0)
+    with pytest.raises(ValueError, match="type"):
+        HeatmapHeadConfig(type="anchor_heatmap")
 
 
 def _code_map(h=6, w=6, r=4):
     return torch.zeros(r, h, w), torch.zeros(1, h, w)
 
 
-def test_vote_codes_averages_anchor_positions_and_codes_by_heatmap_weight():
-    from cornerpoint3d.models.heads.voting import vote_codes
+def test_vote_codes_averages_keypoint_positions_and_codes_by_heatmap_weight():
+    from cornerpoint3d.models.dense_heads.voting import vote_codes
 
     codes, scores = _code_map()
-    # the object's anchor is at (2.5, 3.25) cells; peak cell (2, 3); a neighbour (3, 3) sees it at 2.7
+    # the object's keypoint is at (2.5, 3.25) cells; peak cell (2, 3); a neighbour (3, 3) sees it at 2.7
     codes[0:2, 3, 2] = torch.tensor([0.5, 0.25])
     codes[2:, 3, 2] = torch.tensor([1.0, 10.0])
     codes[0:2, 3, 3] = torch.tensor([-0.3, 0.25])
@@ -486,19 +489,19 @@ def test_vote_codes_averages_anchor_positions_and_codes_by_heatmap_weight():
     scores[0, 3, 2], scores[0, 3, 3] = 0.75, 0.25
     cells, labels = torch.tensor([[2, 3]]), torch.tensor([0])
     voted = vote_codes(codes, scores, cells, labels, radius=1, gate=0.6)
-    # anchor x: 0.75 * 2.5 + 0.25 * 2.7 = 2.55 -> offset 0.55 from the peak cell
+    # keypoint x: 0.75 * 2.5 + 0.25 * 2.7 = 2.55 -> offset 0.55 from the peak cell
     torch.testing.assert_close(voted[0], torch.tensor([0.55, 0.25, 1.25, 12.5]))
     torch.testing.assert_close(vote_codes(codes, scores, cells, labels, radius=0, gate=0.6)[0],
                                torch.tensor([0.5, 0.25, 1.0, 10.0]))
 
 
 def test_vote_codes_leaves_out_other_objects_and_the_map_outside():
-    from cornerpoint3d.models.heads.voting import vote_codes
+    from cornerpoint3d.models.dense_heads.voting import vote_codes
 
     codes, scores = _code_map()
     codes[0:2, 0, 0] = torch.tensor([0.2, 0.2])
     codes[2:, 0, 0] = 1.0
-    codes[0:2, 0, 1] = torch.tensor([0.9, 0.2])  # anchor at x 1.9: 1.7 cells away, another object
+    codes[0:2, 0, 1] = torch.tensor([0.9, 0.2])  # keypoint at x 1.9: 1.7 cells away, another object
     codes[2:, 0, 1] = 5.0
     scores[0, 0, 0], scores[0, 0, 1] = 0.9, 0.9
     voted = vote_codes(codes, scores, torch.tensor([[0, 0]]), torch.tensor([0]), radius=1, gate=0.6)
@@ -509,19 +512,20 @@ def test_vote_codes_leaves_out_other_objects_and_the_map_outside():
 
 
 def test_dense_head_with_voting_decodes_perfect_neighbourhood_outputs_into_the_ground_truth():
-    from cornerpoint3d.models.config import HeadConfig
-    from cornerpoint3d.models.heads.dense_head import DenseHead
-    from cornerpoint3d.models.heads.targets import neighbourhood_targets
+    from cornerpoint3d.models.config import HeatmapHeadConfig
+    from cornerpoint3d.models.dense_heads.heatmap_head import HeatmapHead
+    from cornerpoint3d.models.dense_heads.targets import neighbourhood_targets
 
-    coder = NearestCornerCoder(BEV, yaw_from_vector=0.75, nearest_only=False)
+    coder = NearestCornerCoder(yaw_from_vector=0.75, nearest_only=False)
     boxes = torch.tensor([[20.0, 5.0, -1.0, 4.5, 1.9, 1.6, 0.4], [50.0, -20.0, -1.2, 4.0, 1.8, 1.5, -2.0]])
-    t = build_targets(coder, [boxes], [torch.tensor([0, 0])], 1, 0.1, 2, 500, torch.device("cpu"))
+    t = build_targets(coder, BEV, [boxes], [torch.tensor([0, 0])], 1, 0.1, 2, 500, torch.device("cpu"))
     r = neighbourhood_targets(t, 1, BEV.width, BEV.height)
     codes = torch.zeros(1, coder.code_size, BEV.height, BEV.width)
     codes[0, :, r.cells[:, 1], r.cells[:, 0]] = r.codes.T
-    cfg = HeadConfig(anchor="nearest_corner", regression_radius=1, vote_radius=1, score_threshold=0.99,
-                     nms_iou_threshold=0.1)
-    head = DenseHead(8, 1, coder, cfg, [-10, -50, -10, 80, 50, 10])
-    dets = head.decode({"heatmap": torch.logit(t.heatmap.clamp(1e-6, 1 - 1e-6)), "codes": codes})[0]
+    cfg = HeatmapHeadConfig(type="corner_heatmap", regression_radius=1, vote_radius=1, score_threshold=0.99,
+                            nms_iou_threshold=0.1)
+    head = HeatmapHead(8, 1, cfg, [-10, -50, -10, 80, 50, 10])
+    assert head.coder.yaw_from_vector == coder.yaw_from_vector and head.coder.nearest_only == coder.nearest_only
+    dets = head.decode({"heatmap": torch.logit(t.heatmap.clamp(1e-6, 1 - 1e-6)), "codes": codes}, BEV)[0]
     order = torch.argsort(dets.boxes[:, 0])
     assert_same_boxes(dets.boxes[order], boxes.double().numpy(), atol=2e-4)

@@ -128,17 +128,17 @@ def test_fast_nms_with_non_finite_boxes_matches_the_dense_nms():
 def test_the_heads_detect_the_same_with_the_fast_nms(name, monkeypatch):
     """The shipped checkpoints' heads decode random heatmaps / codes identically with either NMS."""
     from cornerpoint3d.engine.inference import load_trained_model
-    from cornerpoint3d.models.heads import dense_head
+    from cornerpoint3d.models.dense_heads import heatmap_head
 
     model, _ = load_trained_model(ROOT / "checkpoints" / f"{name}.pt", torch.device("cpu"))
     head = model.dense_head
-    bm = head.coder.bev_map
+    bm = model.bev_grid
     g = torch.Generator().manual_seed(0)
     outputs = {"heatmap": torch.randn(2, head.num_classes, bm.height, bm.width, generator=g) * 2,
                "codes": torch.randn(2, head.coder.code_size, bm.height, bm.width, generator=g) * 0.5}
-    fast = head.decode(outputs)
-    monkeypatch.setattr(dense_head, "rotated_nms", rotated_nms_dense)
-    dense = head.decode(outputs)
+    fast = head.decode(outputs, bm)
+    monkeypatch.setattr(heatmap_head, "rotated_nms", rotated_nms_dense)
+    dense = head.decode(outputs, bm)
     assert sum(len(d.boxes) for d in fast) > 50
     for f, d in zip(fast, dense):
         assert torch.equal(f.boxes, d.boxes) and torch.equal(f.scores, d.scores) and torch.equal(f.labels, d.labels)

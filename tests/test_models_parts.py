@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 import torch
 
-from cornerpoint3d.models.bev_backbone import BEVBackbone
+from cornerpoint3d.models.backbones.bev_backbone import BEVBackbone
 from cornerpoint3d.models.config import BackboneConfig, BEVBackboneConfig, MSGMConfig
-from cornerpoint3d.models.height_compression import HeightCompression
-from cornerpoint3d.models.msgm import MSGM
-from cornerpoint3d.models.sparse_backbone import VoxelResBackbone8x, backbone_output_depth
-from cornerpoint3d.models.vfe import MeanVFE
+from cornerpoint3d.models.backbones.height_compression import HeightCompression
+from cornerpoint3d.models.necks.msgm import MSGM
+from cornerpoint3d.models.backbones.sparse_backbone import VoxelResBackbone8x, backbone_output_depth
+from cornerpoint3d.models.backbones.vfe import MeanVFE
 
 
 def test_mean_vfe_ignores_padding():

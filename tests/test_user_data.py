@@ -139,7 +139,7 @@ model:
   backbone_3d: {{channels: [4, 8, 8, 8], blocks_per_stage: [0, 0, 0, 0], out_channels: 8, stage4_padding_z: 1}}
   bev_backbone: {{layer_nums: [0], layer_strides: [1], num_filters: [8], upsample_strides: [2],
                   num_upsample_filters: [8]}}
-  head: {{head_channels: 8, num_conv: 1}}
+  head: {{type: centre_heatmap, head_channels: 8, num_conv: 1}}
 train: {{iterations: 2, batch_size_per_gpu: 2, checkpoint_every: 1, num_workers: 1, tensorboard: true}}
 """)
     run = tmp_path / "run"

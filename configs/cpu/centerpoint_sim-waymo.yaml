@@ -8,6 +8,6 @@
 _base_: _base/sim-waymo.yaml
 description: CenterPoint, sim-waymo source, CPU scale
 model:
-  name: centerpoint               # centre heatmap head
+  name: centerpoint               # the base's centre heatmap head
 train:
   iterations: 4000

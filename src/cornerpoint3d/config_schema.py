@@ -9,7 +9,9 @@ config can be stored inside a checkpoint and rebuilt exactly.
 
 Supported field types: bool, int, float, str, ``Optional[X]``, ``List[X]``,
 ``Tuple[X, ...]``/fixed tuples, ``Dict[str, X]``, ``Literal[...]`` and nested
-dataclasses. Validation of values (ranges, consistency) lives in a section's
+dataclasses. A dataclass (or a ``Union`` of them) whose ``type`` field is a required
+``Literal`` is *tagged*: the mapping's ``type:`` value picks the class; without one, the
+mapping's keys must fit exactly one type (a mapping that fits two is an error, never the first). Validation of values (ranges, consistency) lives in a section's
 ``__post_init__``; raise ``ValueError`` there and it is reported with the key.
 """
 
@@ -30,11 +32,51 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
 
 
+def _tagged_classes(tp: Any) -> Optional[Dict[str, type]]:
+    """``{type value: dataclass}`` of a tagged section type (see the module doc), else None."""
+    classes = [a for a in typing.get_args(tp) if a is not type(None)] if typing.get_origin(tp) is Union else [tp]
+    tagged: Dict[str, type] = {}
+    for cls in classes:
+        if not dataclasses.is_dataclass(cls):
+            return None
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        tag = fields.get("type")
+        if tag is None or tag.default is not dataclasses.MISSING or tag.default_factory is not dataclasses.MISSING:
+            return None
+        hint = typing.get_type_hints(cls)["type"]
+        if typing.get_origin(hint) is not typing.Literal:
+            return None
+        tagged.update({value: cls for value in typing.get_args(hint)})
+    return tagged
+
+
+def _convert_tagged(value: Mapping[str, Any], tagged: Dict[str, type], key: str, source: Optional[str]) -> Any:
+    kind = value.get("type")
+    if kind is None:
+        known = {name: {f.name for f in dataclasses.fields(cls) if f.init} for name, cls in tagged.items()}
+        fits = [name for name in tagged if all(k in known[name] for k in value)]
+        if not fits:
+            every = set().union(*known.values())
+            stray = next((k for k in value if k not in every), None)
+            if stray is not None:
+                raise ConfigError(f"unknown key '{key}.{stray}' (known keys: {', '.join(sorted(every))})", source)
+        if len(fits) != 1:
+            found = f"its keys fit {', '.join(fits)}" if fits else "no one type has all its keys"
+            raise ConfigError(f"'{key}' needs a 'type:' (one of {', '.join(tagged)}): {found}", source)
+        value, kind = {**value, "type": fits[0]}, fits[0]
+    if kind not in tagged:
+        raise ConfigError(f"'{key}.type' must be one of {list(tagged)}, got {kind!r}", source)
+    return _build(tagged[kind], value, key, source)
+
+
 def _convert(value: Any, tp: Any, key: str, source: Optional[str]) -> Any:
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if tp is Any:
         return value
+    tagged = _tagged_classes(tp) if isinstance(value, Mapping) else None
+    if tagged:
+        return _convert_tagged(value, tagged, key, source)
     if dataclasses.is_dataclass(tp):
         if isinstance(value, tp):
             return value

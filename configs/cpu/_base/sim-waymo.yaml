@@ -15,7 +15,7 @@
 #   (head.sensor_direction, not in the paper): which corner is the nearest depends
 #   on where the sensor is, which a convolution cannot see; CenterPoint has them too,
 #   so the two CPU recipes share backbone, head inputs and schedule, and differ only in
-#   what the paper changes (the heatmap anchor, the corner-to-centre head, the MSGM);
+#   what the paper changes (the heatmap keypoint, the corner-to-centre head, the MSGM);
 # - batch 2, a fixed number of iterations (train.iterations, set by each recipe;
 #   --iterations overrides it).
 # The optimiser is the paper's adam_onecycle (lr 3e-3, wd 0.01, pct_start 0.4).
@@ -53,6 +53,7 @@ model:
     upsample_strides: [1, 2]      # both levels end at stride 4 (voxels)
     num_upsample_filters: [32, 32]
   head:
+    type: centre_heatmap          # the heatmap marks the box centre
     head_channels: 32
     sensor_direction: true
     nms_iou_threshold: 0.1   # single class: cars never overlap in BEV

@@ -29,7 +29,7 @@ grid:
   point_range: [-75.2, -75.2, -2.0, 75.2, 75.2, 4.0]
   voxel_size: [0.1, 0.1, 0.15]
 model:
-  name: centerpoint               # centre heatmap head
+  name: centerpoint
   vfe: {num_point_features: 3}
   backbone_3d:
     channels: [16, 32, 64, 128]
@@ -43,6 +43,7 @@ model:
     upsample_strides: [1, 2]
     num_upsample_filters: [256, 256]
   head:
+    type: centre_heatmap          # the heatmap marks the box centre
     head_channels: 64
     gaussian_overlap: 0.1
     min_radius: 2

@@ -63,14 +63,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _as_stored(plain: dict, out: Path) -> dict:
     """The config as the run in ``out`` stored it, when that is the same experiment.
 
-    A run whose checkpoint was written before a config field was added stores a dict
-    without that field; read back through today's schema (defaults filled in) it may
-    equal ``plain``, and then the stored dict is used so that the resume check passes.
+    A run whose checkpoint was written before a config field was added (or renamed: the
+    dict is migrated, ``engine.config_migration``) stores a dict in the older schema; read
+    back through today's (defaults filled in) it may equal ``plain``, and then the stored
+    dict is used so that the resume check passes.
     Any real difference is left for the trainer to refuse.
     """
     from cornerpoint3d.config_schema import to_dict
     from cornerpoint3d.engine.checkpoint import CheckpointDirectory, load_checkpoint
-    from cornerpoint3d.engine.config import experiment_from_dict
+    from cornerpoint3d.engine.config import stored_experiment
     from cornerpoint3d.engine.trainer import CHECKPOINT_DIR
 
     latest = CheckpointDirectory(out / CHECKPOINT_DIR).latest()
@@ -78,7 +79,7 @@ def _as_stored(plain: dict, out: Path) -> dict:
         return plain
     stored = load_checkpoint(latest)["config"]
     try:
-        normalized = to_dict(experiment_from_dict(stored))
+        normalized = to_dict(stored_experiment(stored))
     except InputError:
         return plain
     return stored if normalized == plain else plain
@@ -172,7 +173,7 @@ def train_here(args: argparse.Namespace) -> int:
     from cornerpoint3d.engine.distributed import init_distributed, shutdown
     from cornerpoint3d.engine.trainer import CHECKPOINT_DIR, TrainingJob, run_training, seed_everything
     from cornerpoint3d.io_utils import atomic_write_text
-    from cornerpoint3d.models.detectors import build_detector
+    from cornerpoint3d.models.build import build_detector
 
     cfg = load_experiment(args.config, args.set)
     if args.iterations is not None:

@@ -16,7 +16,7 @@ Example (see ``configs/``)::
       class_names: [Car]
       augmentation: {flip_x: true, flip_y: true, rotation: [-0.785398, 0.785398], scaling: [0.95, 1.05]}
     grid: {point_range: [-75.2, -75.2, -2, 75.2, 75.2, 4], voxel_size: [0.1, 0.1, 0.15]}
-    model: {name: cornerpoint3d, vfe: {num_point_features: 3}, msgm: {}}
+    model: {name: cornerpoint3d, vfe: {num_point_features: 3}, msgm: {}, head: {type: corner_heatmap}}
     train: {epochs: 30, batch_size_per_gpu: 4, optimizer: {lr: 0.003}}
 """
 
@@ -33,8 +33,8 @@ from cornerpoint3d.engine.sections import (AugmentationConfig, DataConfig, EvalC
 from cornerpoint3d.errors import ConfigError
 from cornerpoint3d.models.config import DetectorConfig, GridConfig
 
-__all__ = ["ExperimentConfig", "load_experiment", "experiment_from_dict", "AugmentationConfig", "DataConfig",
-           "EvalConfig", "IntegrationConfig", "OptimizerConfig", "TrainConfig"]
+__all__ = ["ExperimentConfig", "load_experiment", "experiment_from_dict", "stored_experiment",
+           "AugmentationConfig", "DataConfig", "EvalConfig", "IntegrationConfig", "OptimizerConfig", "TrainConfig"]
 
 
 @dataclass
@@ -51,8 +51,8 @@ class ExperimentConfig:
     """
 
     data: DataConfig
+    model: DetectorConfig
     grid: GridConfig = field(default_factory=GridConfig)
-    model: DetectorConfig = field(default_factory=DetectorConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     description: str = ""
@@ -86,6 +86,15 @@ def experiment_from_dict(data: Mapping[str, Any], source: Optional[str] = None,
     """Rebuild a config from its plain-dict form (e.g. the one inside a checkpoint), with
     ``overrides`` merged in first (``config_compose.apply_overrides``)."""
     return from_dict(ExperimentConfig, apply_overrides(data, overrides) if overrides else data, source)
+
+
+def stored_experiment(stored: Mapping[str, Any], source: Optional[str] = None,
+                      overrides: Sequence[Override] = ()) -> ExperimentConfig:
+    """The config a checkpoint stores (any schema since the head ``type:``, migrated by
+    ``engine.config_migration``), with ``overrides`` merged in after the migration."""
+    from cornerpoint3d.engine.config_migration import migrate_config
+
+    return experiment_from_dict(migrate_config(stored), source, overrides)
 
 
 def check_test_time_overrides(overrides: Sequence[Override]) -> None:

@@ -16,7 +16,7 @@ from cornerpoint3d.data.transforms import z_shift_of
 from cornerpoint3d.engine.checkpoint import load_checkpoint
 from cornerpoint3d.engine.collate import collate_voxel_samples
 from cornerpoint3d.config_compose import Override
-from cornerpoint3d.engine.config import ExperimentConfig, check_test_time_overrides, experiment_from_dict
+from cornerpoint3d.engine.config import ExperimentConfig, check_test_time_overrides, stored_experiment
 from cornerpoint3d.engine.samples import FrameSamples
 from cornerpoint3d.errors import InputError
 
@@ -48,11 +48,11 @@ def load_trained_model(ckpt_path: PathLike, device: torch.device,
     ``overrides`` (``test --set``) change the stored config first; only the keys of
     ``engine.config.TEST_TIME_KEYS`` may be changed (a one-line ``ConfigError`` otherwise).
     """
-    from cornerpoint3d.models.detectors import build_detector
+    from cornerpoint3d.models.build import build_detector
 
     check_test_time_overrides(overrides)
     ckpt = load_checkpoint(ckpt_path)
-    cfg = experiment_from_dict(ckpt["config"], source=f"{ckpt_path} (stored config)", overrides=overrides)
+    cfg = stored_experiment(ckpt["config"], source=f"{ckpt_path} (stored config)", overrides=overrides)
     model = build_detector(cfg.model, cfg.data.class_names, cfg.grid)
     problem = weights_mismatch(model, ckpt["model"])
     if problem:

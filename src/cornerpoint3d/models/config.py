@@ -16,11 +16,14 @@ import math
 from dataclasses import dataclass, field
 from typing import List, Literal, Optional, Tuple
 
-AnchorKind = Literal["center", "nearest_corner"]
+Keypoint = Literal["centre", "corner"]
+HeatmapHeadType = Literal["centre_heatmap", "corner_heatmap"]
 
-#: regression channels per anchor kind (offset 2, z 1, log size 3, cos/sin 2; the corner adds
-#: the corner-to-centre vector 2); ``heads.anchor_coding`` checks its coders against these.
-CODE_SIZES = {"center": 8, "nearest_corner": 10}
+#: the point of a box a heatmap head's heatmap marks, by head type
+KEYPOINT_OF_TYPE = {"centre_heatmap": "centre", "corner_heatmap": "corner"}
+#: regression channels per keypoint (offset 2, z 1, log size 3, cos/sin 2; the corner adds
+#: the corner-to-centre vector 2); ``dense_heads.keypoint_coding`` checks its coders against these.
+CODE_SIZES = {"centre": 8, "corner": 10}
 
 
 def _positive(name: str, values) -> None:
@@ -190,11 +193,16 @@ class MSGMConfig:
 
 
 @dataclass
-class HeadConfig:
+class HeatmapHeadConfig:
     """Dense heatmap head: centre (CenterPoint) or nearest BEV corner (CornerPoint3D).
 
+    ``None`` values are the type's own defaults, filled in on construction (so the resolved
+    config shows them).
+
     Attributes:
-        anchor: which point of a box the heatmap marks; None: chosen by ``DetectorConfig.name``.
+        type: ``centre_heatmap`` (the heatmap marks the box centre, CenterPoint) or
+            ``corner_heatmap`` (the BEV corner nearest to the sensor, CornerPoint3D). Required:
+            the same keys fit both types.
         stride: feature-map stride in voxels; None: derived from the backbones (checked if given).
         head_channels: channels of the shared 3x3 conv.
         num_conv: convs per regression branch (the last one is the output conv).
@@ -204,15 +212,15 @@ class HeadConfig:
         top_k: candidates taken from the heatmap per frame at decoding (500).
         peak_kernel: at decoding, keep only heatmap cells that are the maximum of their
             ``peak_kernel x peak_kernel`` neighbourhood (CenterNet's peak extraction); 1 = off.
-            None: chosen by the anchor. The centre head keeps OpenPCDet's behaviour (1, no
+            None: chosen by the type. The centre head keeps OpenPCDet's behaviour (1, no
             peak extraction: neighbouring cells decode to nearly the same box, which NMS
             removes). The corner head uses 3: a cell next to a corner peak decodes, through
             its untrained corner-to-centre vector, into a box on another side of the corner
             that barely overlaps the right one, so NMS cannot remove it and every corner
             would yield several confident false positives.
         regression_radius: the regression codes are trained at every cell within this Chebyshev
-            distance of the anchor cell (offsets re-measured from each cell); 0 = the anchor cell
-            only. None: chosen by the anchor. The centre head keeps OpenPCDet's 0. The corner
+            distance of the keypoint cell (offsets re-measured from each cell); 0 = the keypoint cell
+            only. None: chosen by the type. The centre head keeps OpenPCDet's 0. The corner
             head uses 1: on sim-waymo val the trained radius-0 CornerPoint3D put its 3x3 heatmap
             maximum on the ground-truth corner cell for only 37 % of the cars (CenterPoint: 72 %
             for the centre cell), and the codes of the neighbouring cells decoded to boxes of
@@ -220,7 +228,7 @@ class HeadConfig:
         yaw_from_vector: corner decoding only: after the corner-to-centre vector has chosen the
             candidate box, the heading moves this fraction of the way to the heading that vector
             implies (``corner_geometry.place_from_corner``; 0 = the paper's decoding, yaw head
-            only). None: 0.75 for the corner anchor. A box built from its corner turns a heading
+            only). None: 0.75 for the corner type. A box built from its corner turns a heading
             error into a centre error; on 40 sim-waymo *training* frames, decoding a trained
             CornerPoint3D at the true corner cells, the vector's heading erred by a median 3.6
             degrees and the yaw head's by 6.9, and the share of boxes with BEV IoU >= 0.7 went
@@ -229,7 +237,7 @@ class HeadConfig:
         candidates: corner decoding only: which of the four boxes that have the predicted corner
             as a corner the corner-to-centre vector may choose from. ``nearest_only`` (the paper's
             Figure 5): those for which that corner is the nearest to the sensor; ``all``: all four.
-            None: ``all`` for the corner anchor. The nearest-corner test is made with the
+            None: ``all`` for the corner type. The nearest-corner test is made with the
             predicted heading, and near the end-on and abreast views a few degrees of heading
             error flip its answer: decoding the 4,000-iteration CornerPoint3D at the true corner
             cells of 60 sim-waymo *training* frames, the right box had been ruled out for 15 % of
@@ -238,7 +246,7 @@ class HeadConfig:
             0.2-0.3 m, far less than the 1.5-2 m between candidates, so it is the safer judge.
         vote_radius: at decoding, the regression codes of a heatmap peak are the heatmap-weighted
             mean of the codes of the cells within this Chebyshev distance (each cell's sub-cell
-            offset turned into an absolute anchor position first; a neighbour whose anchor lies
+            offset turned into an absolute keypoint position first; a neighbour whose keypoint lies
             more than ``vote_gate`` cells from the peak's own is left out: it belongs to another
             object). 0 = the peak cell's codes only. None: ``regression_radius`` (cells outside it
             are not trained to predict the object). On 200 sim-waymo training frames the
@@ -258,7 +266,7 @@ class HeadConfig:
         hm_bias_init: initial bias of the heatmap output conv (-2.19: prior 0.1).
     """
 
-    anchor: Optional[AnchorKind] = None
+    type: HeatmapHeadType
     stride: Optional[int] = None
     head_channels: int = 64
     num_conv: int = 2
@@ -285,6 +293,8 @@ class HeadConfig:
     hm_bias_init: float = -2.19
 
     def __post_init__(self) -> None:
+        if self.type not in KEYPOINT_OF_TYPE:
+            raise ValueError(f"type must be one of {sorted(KEYPOINT_OF_TYPE)}, got {self.type!r}")
         self.corner_origin = tuple(float(v) for v in self.corner_origin)  # type: ignore[assignment]
         for name in ("head_channels", "num_conv", "max_objects", "top_k", "nms_pre_max", "nms_post_max"):
             _positive(name, getattr(self, name))
@@ -314,58 +324,60 @@ class HeadConfig:
             raise ValueError("cls_weight and loc_weight must be >= 0")
         if self.code_weights is not None and any(w < 0 for w in self.code_weights):
             raise ValueError(f"code_weights must be >= 0, got {self.code_weights}")
+        keypoint = self.keypoint
+        if self.peak_kernel is None:
+            self.peak_kernel = DEFAULT_PEAK_KERNEL[keypoint]
+        if self.regression_radius is None:
+            self.regression_radius = DEFAULT_REGRESSION_RADIUS[keypoint]
+        if self.yaw_from_vector is None:
+            self.yaw_from_vector = DEFAULT_YAW_FROM_VECTOR[keypoint]
+        if self.candidates is None:
+            self.candidates = DEFAULT_CANDIDATES  # type: ignore[assignment]
+        if self.vote_radius is None:
+            self.vote_radius = self.regression_radius
+        if keypoint == "centre" and self.yaw_from_vector:
+            raise ValueError("yaw_from_vector needs type corner_heatmap (a centre has no vector)")
+        if self.vote_radius > self.regression_radius:
+            raise ValueError(f"vote_radius ({self.vote_radius}) exceeds regression_radius "
+                             f"({self.regression_radius}): cells outside it are not trained to "
+                             "predict the object")
+        n_code = CODE_SIZES[keypoint]
+        if self.code_weights is not None and len(self.code_weights) != n_code:
+            raise ValueError(f"code_weights needs {n_code} values for type {self.type!r}, "
+                             f"got {len(self.code_weights)}")
+
+    @property
+    def keypoint(self) -> Keypoint:
+        """The point of a box the heatmap marks: ``centre`` or ``corner``."""
+        return KEYPOINT_OF_TYPE[self.type]  # type: ignore[return-value]
 
 
-DEFAULT_ANCHOR = {"centerpoint": "center", "cornerpoint3d": "nearest_corner"}
-#: heatmap peak extraction kernel by anchor (see HeadConfig.peak_kernel)
-DEFAULT_PEAK_KERNEL = {"center": 1, "nearest_corner": 3}
-#: cells around the anchor cell that get regression targets, by anchor (see HeadConfig.regression_radius)
-DEFAULT_REGRESSION_RADIUS = {"center": 0, "nearest_corner": 1}
-#: share of the vector-implied heading in the decoded yaw, by anchor (see HeadConfig.yaw_from_vector)
-DEFAULT_YAW_FROM_VECTOR = {"center": 0.0, "nearest_corner": 0.75}
-#: candidate boxes the corner-to-centre vector chooses from (see HeadConfig.candidates)
+#: heatmap peak extraction kernel by keypoint (see HeatmapHeadConfig.peak_kernel)
+DEFAULT_PEAK_KERNEL = {"centre": 1, "corner": 3}
+#: cells around the keypoint cell that get regression targets (see HeatmapHeadConfig.regression_radius)
+DEFAULT_REGRESSION_RADIUS = {"centre": 0, "corner": 1}
+#: share of the vector-implied heading in the decoded yaw (see HeatmapHeadConfig.yaw_from_vector)
+DEFAULT_YAW_FROM_VECTOR = {"centre": 0.0, "corner": 0.75}
+#: candidate boxes the corner-to-centre vector chooses from (see HeatmapHeadConfig.candidates)
 DEFAULT_CANDIDATES = "all"
+
+#: the head configs by ``type:`` (``config_schema`` picks the class from the value; later: anchor, edgehead)
+HeadConfig = HeatmapHeadConfig
 
 
 @dataclass
 class DetectorConfig:
     """A one-stage detector: VFE -> sparse 3D backbone -> height compression -> BEV backbone
-    -> [MSGM] -> dense head.
+    -> [MSGM] -> [sensor-direction channels] -> dense head (``models.build`` maps it to parts).
 
-    ``name`` picks the default heatmap anchor (``centerpoint`` -> centre, ``cornerpoint3d``
-    -> nearest corner); set ``head.anchor`` explicitly for the paper's ablations (e.g.
-    CenterPoint + MSGM, or a CenterPoint with the corner heatmap).
+    ``name`` labels the detector (it chooses nothing: the head's ``type`` does), so the paper's
+    ablations are configs (e.g. CenterPoint + MSGM, or a CenterPoint with the corner heatmap).
+    ``head`` is required: its ``type`` decides the head and its defaults.
     """
 
+    head: HeadConfig
     name: Literal["centerpoint", "cornerpoint3d"] = "centerpoint"
     vfe: VFEConfig = field(default_factory=VFEConfig)
     backbone_3d: BackboneConfig = field(default_factory=BackboneConfig)
     bev_backbone: BEVBackboneConfig = field(default_factory=BEVBackboneConfig)
     msgm: Optional[MSGMConfig] = None
-    head: HeadConfig = field(default_factory=HeadConfig)
-
-    def __post_init__(self) -> None:
-        if self.name not in DEFAULT_ANCHOR:
-            raise ValueError(f"name must be one of {sorted(DEFAULT_ANCHOR)}, got {self.name!r}")
-        if self.head.anchor is None:
-            self.head.anchor = DEFAULT_ANCHOR[self.name]  # type: ignore[assignment]
-        if self.head.peak_kernel is None:
-            self.head.peak_kernel = DEFAULT_PEAK_KERNEL[self.head.anchor]
-        if self.head.regression_radius is None:
-            self.head.regression_radius = DEFAULT_REGRESSION_RADIUS[self.head.anchor]
-        if self.head.yaw_from_vector is None:
-            self.head.yaw_from_vector = DEFAULT_YAW_FROM_VECTOR[self.head.anchor]
-        if self.head.candidates is None:
-            self.head.candidates = DEFAULT_CANDIDATES  # type: ignore[assignment]
-        if self.head.vote_radius is None:
-            self.head.vote_radius = self.head.regression_radius
-        if self.head.anchor == "center" and self.head.yaw_from_vector:
-            raise ValueError("head.yaw_from_vector needs the nearest_corner anchor (a centre has no vector)")
-        if self.head.vote_radius > self.head.regression_radius:
-            raise ValueError(f"head.vote_radius ({self.head.vote_radius}) exceeds head.regression_radius "
-                             f"({self.head.regression_radius}): cells outside it are not trained to "
-                             "predict the object")
-        n_code = CODE_SIZES[self.head.anchor]
-        if self.head.code_weights is not None and len(self.head.code_weights) != n_code:
-            raise ValueError(f"head.code_weights needs {n_code} values for anchor {self.head.anchor!r}, "
-                             f"got {len(self.head.code_weights)}")

@@ -16,14 +16,15 @@ from cornerpoint3d.viz.bev import HeatmapLayer
 def model_heatmaps(model: nn.Module, batch: VoxelBatch, class_index: int = 0) -> List[HeatmapLayer]:
     """Per frame of ``batch``, the sigmoid heatmap of class ``class_index`` in the model's (shifted) frame.
 
-    Needs a ``cornerpoint3d.models.detectors.Detector`` (its ``extract`` and ``dense_head``).
+    Needs a ``cornerpoint3d.models.detectors.single_stage.SingleStageDetector`` with a heatmap head
+    (its ``extract``, ``bev_grid`` and ``dense_head``).
     """
     model.eval()
     head = model.dense_head
     outputs = head(model.extract(batch).bev)
     scores = torch.sigmoid(outputs["heatmap"][:, class_index]).float().cpu().numpy()  # (B, H, W)
-    bm = head.coder.bev_map
+    bm = model.bev_grid
     extent = (bm.x_min, bm.x_min + bm.cell_x * bm.width, bm.y_min, bm.y_min + bm.cell_y * bm.height)
-    kind = "nearest-corner" if model.cfg.head.anchor == "nearest_corner" else "centre"
+    kind = "nearest-corner" if head.cfg.keypoint == "corner" else "centre"
     label = f"{kind} heatmap, {model.class_names[class_index]}"
     return [HeatmapLayer(values=np.asarray(s), extent=extent, label=label) for s in scores]

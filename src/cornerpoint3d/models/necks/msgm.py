@@ -14,6 +14,7 @@ from typing import Optional, Tuple
 import torch
 from torch import nn
 
+from cornerpoint3d.models.bev_grid import BEVGrid
 from cornerpoint3d.models.config import MSGMConfig
 
 
@@ -21,6 +22,9 @@ class MSGM(nn.Module):
     """Args:
         in_channels: C of the BEV features.
         cfg: kernel sizes, output channels, gate width.
+
+    Attributes:
+        out_channels, stride: channels of the output; its stride relative to the input (1).
     """
 
     def __init__(self, in_channels: int, cfg: MSGMConfig):
@@ -31,16 +35,18 @@ class MSGM(nn.Module):
         self.fc1 = nn.Linear(in_channels, hidden)
         self.fc2 = nn.Linear(hidden, len(cfg.kernel_sizes))
         self.out_channels = out
+        self.stride = 1
 
     def gate_weights(self, bev: torch.Tensor) -> torch.Tensor:
         """``(B, S)`` softmax weights of the S scales for each sample of ``bev`` (B, C, H, W)."""
         pooled = bev.mean(dim=(2, 3))
         return torch.softmax(self.fc2(torch.relu(self.fc1(pooled))), dim=1)
 
-    def forward(self, bev: torch.Tensor, return_weights: bool = False
+    def forward(self, bev: torch.Tensor, grid: Optional[BEVGrid] = None, return_weights: bool = False
                 ) -> torch.Tensor | Tuple[torch.Tensor, torch.Tensor]:
         """Args:
             bev: ``(B, C, H, W)`` BEV features.
+            grid: the detector's BEV grid (the neck interface; not used: the module is translation invariant).
 
         Returns:
             ``(B, C_out, H, W)`` gated multi-scale features (and the ``(B, S)`` weights if asked).

@@ -12,11 +12,15 @@ class HeightCompression(nn.Module):
     Args:
         channels: C of the sparse tensor.
         depth: D, its z depth.
+
+    Attributes:
+        out_channels: C * D; stride: 1 (x and y are kept).
     """
 
     def __init__(self, channels: int, depth: int):
         super().__init__()
         self.out_channels = channels * depth
+        self.stride = 1
 
     def forward(self, sparse) -> torch.Tensor:
         """Args:

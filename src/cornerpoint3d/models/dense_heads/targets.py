@@ -1,4 +1,4 @@
-"""Training targets of a dense head: Gaussian heatmaps + regression codes at the anchor cells."""
+"""Training targets of a dense head: Gaussian heatmaps + regression codes at the keypoint cells."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ from typing import List
 
 import torch
 
-from cornerpoint3d.models.heads.anchor_coding import AnchorCoder
-from cornerpoint3d.models.heads.gaussian import draw_gaussian, heatmap_radius
+from cornerpoint3d.models.bev_grid import BEVGrid
+from cornerpoint3d.models.dense_heads.keypoint_coding import KeypointCoder
+from cornerpoint3d.models.dense_heads.gaussian import draw_gaussian, heatmap_radius
 
 
 @dataclass
@@ -16,9 +17,9 @@ class HeadTargets:
     """Targets of one batch.
 
     Attributes:
-        heatmap: ``(B, C, H, W)`` Gaussian heatmaps, one channel per class, peak 1 at the anchor cells.
+        heatmap: ``(B, C, H, W)`` Gaussian heatmaps, one channel per class, peak 1 at the keypoint cells.
         batch_index: ``(N,)`` int64 frame of each target object (all frames together).
-        cells: ``(N, 2)`` int64 ``(x, y)`` anchor cells.
+        cells: ``(N, 2)`` int64 ``(x, y)`` keypoint cells.
         codes: ``(N, R)`` regression codes.
     """
 
@@ -28,20 +29,20 @@ class HeadTargets:
     codes: torch.Tensor
 
 
-def build_targets(coder: AnchorCoder, gt_boxes: List[torch.Tensor], gt_labels: List[torch.Tensor],
+def build_targets(coder: KeypointCoder, grid: BEVGrid, gt_boxes: List[torch.Tensor], gt_labels: List[torch.Tensor],
                   num_classes: int, overlap: float, min_radius: int, max_objects: int,
                   device: torch.device) -> HeadTargets:
-    """Encode the ground truth of every frame.
+    """Encode the ground truth of every frame on the BEV ``grid``.
 
     Boxes with a non-positive length or width are skipped; at most ``max_objects`` per frame
     are kept (in their given order). The Gaussian radius uses the box's length and width in
-    feature cells (CenterPoint's rule), for both anchors.
+    feature cells (CenterPoint's rule), for both keypoints.
 
     Args:
         gt_boxes: per frame ``(M_i, 7)`` boxes.
         gt_labels: per frame ``(M_i,)`` class indices in ``[0, num_classes)``.
     """
-    bm = coder.bev_map
+    bm = grid
     heatmap = torch.zeros((len(gt_boxes), num_classes, bm.height, bm.width), device=device)
     batch_index, cells, codes = [], [], []
     for b, (boxes, labels) in enumerate(zip(gt_boxes, gt_labels)):
@@ -53,7 +54,7 @@ def build_targets(coder: AnchorCoder, gt_boxes: List[torch.Tensor], gt_labels: L
             continue
         if labels.min() < 0 or labels.max() >= num_classes:
             raise ValueError(f"frame {b}: class index out of [0, {num_classes}): {labels.tolist()}")
-        enc = coder.encode(boxes)
+        enc = coder.encode(boxes, grid)
         lengths = (boxes[:, 3] / bm.cell_x).tolist()
         widths = (boxes[:, 4] / bm.cell_y).tolist()
         for (cx, cy), label, lc, wc in zip(enc.cells.tolist(), labels.tolist(), lengths, widths):
@@ -69,21 +70,21 @@ def build_targets(coder: AnchorCoder, gt_boxes: List[torch.Tensor], gt_labels: L
 
 
 def neighbourhood_targets(targets: HeadTargets, radius: int, width: int, height: int) -> HeadTargets:
-    """Regression targets at every cell within Chebyshev distance ``radius`` of each anchor cell.
+    """Regression targets at every cell within Chebyshev distance ``radius`` of each keypoint cell.
 
-    CenterPoint supervises the codes at the anchor cell only and trusts the heatmap peak to land
+    CenterPoint supervises the codes at the keypoint cell only and trusts the heatmap peak to land
     there. A neighbouring cell that wins the peak then decodes with untrained codes. For a centre
     this costs little (neighbours lie inside the object and see the same points); for a corner,
     whose neighbours lie half outside the object, it is the common case and the decoded box is
-    far off (see ``HeadConfig.regression_radius``). Every code except the sub-cell offset is
+    far off (see ``HeatmapHeadConfig.regression_radius``). Every code except the sub-cell offset is
     independent of the cell (z, log size, yaw and the corner-to-centre vector are properties of
-    the box), so a neighbour's codes are the anchor's with the offset re-measured from that cell:
+    the box), so a neighbour's codes are the keypoint's with the offset re-measured from that cell:
     ``offset' = offset - (dx, dy)``, in ``[-radius, 1 + radius)``. Cells outside the map are
-    skipped; a cell claimed by several objects keeps the object whose anchor point is nearest
+    skipped; a cell claimed by several objects keeps the object whose keypoint is nearest
     to the cell's centre (ties: the earlier object), so each cell has one target.
 
     Args:
-        targets: anchor-cell targets (:func:`build_targets`).
+        targets: keypoint-cell targets (:func:`build_targets`).
         radius: 0 returns ``targets`` unchanged.
         width, height: W and H of the feature map.
 
@@ -103,7 +104,7 @@ def neighbourhood_targets(targets: HeadTargets, radius: int, width: int, height:
     codes[:, :, 0:2] -= shifts[None].to(codes.dtype)
     codes = codes.reshape(n * s, -1)
     batch_index = targets.batch_index[:, None].expand(n, s).reshape(-1)
-    # distance from the anchor point to the cell centre (anchor = cell + offset)
+    # distance from the keypoint to the cell centre (keypoint = cell + offset)
     dist = (codes[:, 0:2] - 0.5).norm(dim=1)
     inside = (cells[:, 0] >= 0) & (cells[:, 0] < width) & (cells[:, 1] >= 0) & (cells[:, 1] < height)
     cells, codes, batch_index, dist = cells[inside], codes[inside], batch_index[inside], dist[inside]

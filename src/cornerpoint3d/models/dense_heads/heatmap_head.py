@@ -1,8 +1,10 @@
-"""The dense heatmap head shared by CenterPoint and CornerPoint3D.
+"""The dense heatmap head shared by CenterPoint and CornerPoint3D (``type: centre_heatmap |
+corner_heatmap``).
 
-One module, parameterised by an :class:`~cornerpoint3d.models.heads.anchor_coding.AnchorCoder`:
-the centre coder gives CenterPoint's head, the nearest-corner coder CornerPoint3D's
-(its extra ``to_center`` branch is the paper's "additional separate head").
+One module, parameterised by a :class:`~cornerpoint3d.models.dense_heads.keypoint_coding.KeypointCoder`
+chosen by the config's keypoint: the centre coder gives CenterPoint's head, the nearest-corner
+coder CornerPoint3D's (its extra ``to_center`` branch is the paper's "additional separate head").
+The detector's BEV grid is handed to :meth:`HeatmapHead.loss` and :meth:`HeatmapHead.decode`.
 """
 
 from __future__ import annotations
@@ -14,75 +16,57 @@ import torch.nn.functional as F
 from torch import nn
 
 from cornerpoint3d.models.batch import Detections
-from cornerpoint3d.models.config import HeadConfig
-from cornerpoint3d.models.heads.anchor_coding import AnchorCoder
-from cornerpoint3d.models.heads.losses import clamped_sigmoid, heatmap_focal_loss, masked_l1_loss
+from cornerpoint3d.models.bev_grid import BEVGrid
+from cornerpoint3d.models.config import HeatmapHeadConfig
+from cornerpoint3d.models.dense_heads.keypoint_coding import make_coder
+from cornerpoint3d.models.dense_heads.losses import clamped_sigmoid, heatmap_focal_loss, masked_l1_loss
+from cornerpoint3d.models.dense_heads.separate_head import SeparateHead
+from cornerpoint3d.models.dense_heads.targets import build_targets, gather_codes, neighbourhood_targets
+from cornerpoint3d.models.dense_heads.voting import vote_codes
 from cornerpoint3d.models.ops.nms import rotated_nms
-from cornerpoint3d.models.heads.separate_head import SeparateHead
-from cornerpoint3d.models.heads.targets import build_targets, gather_codes, neighbourhood_targets
-from cornerpoint3d.models.heads.voting import vote_codes
 
 HEATMAP = "heatmap"
-SENSOR_DIRECTION_CHANNELS = 2
 
 
-def sensor_direction_map(coder: AnchorCoder, like: torch.Tensor) -> torch.Tensor:
-    """``(1, 2, H, W)`` unit BEV vector from the sensor (``coder.origin``) to each cell centre.
-
-    A convolution cannot tell where the sensor is, but which corner of a box is the nearest
-    depends on it (e.g. the two ends of the one visible side of a car abreast of the sensor);
-    these two channels give the head that direction. Dtype and device of ``like``; zero at
-    the sensor's own cell centre.
-    """
-    bm = coder.bev_map
-    h, w = like.shape[-2:]
-    ys, xs = torch.meshgrid(torch.arange(h, device=like.device, dtype=like.dtype) + 0.5,
-                            torch.arange(w, device=like.device, dtype=like.dtype) + 0.5, indexing="ij")
-    x = xs * bm.cell_x + bm.x_min - coder.origin[0]
-    y = ys * bm.cell_y + bm.y_min - coder.origin[1]
-    r = torch.sqrt(x * x + y * y).clamp(min=1e-6)
-    return torch.stack([x / r, y / r])[None]
-
-
-class DenseHead(nn.Module):
+class HeatmapHead(nn.Module):
     """Heatmap + regression branches, their losses, and box decoding.
 
     Args:
-        in_channels: C of the BEV features.
+        in_channels: C of the BEV features (the sensor-direction channels included, when a neck adds them).
         num_classes: heatmap channels (one per class).
-        coder: the anchor coder (its ``bev_map`` must match the feature map).
-        cfg: head settings.
+        cfg: head settings; ``cfg.keypoint`` picks the coder.
         post_center_range: ``(6,)`` decoded centres outside ``[min, max]`` are dropped.
+
+    Attributes:
+        in_channels, num_classes, cfg, coder: as given / chosen.
     """
 
-    def __init__(self, in_channels: int, num_classes: int, coder: AnchorCoder, cfg: HeadConfig,
-                 post_center_range: List[float]):
+    def __init__(self, in_channels: int, num_classes: int, cfg: HeatmapHeadConfig, post_center_range: List[float]):
         super().__init__()
-        self.coder = coder
+        self.coder = make_coder(cfg.keypoint, cfg.corner_origin, cfg.yaw_from_vector or 0.0,
+                                nearest_only=cfg.candidates == "nearest_only")
         self.cfg = cfg
-        self.num_classes = num_classes
-        branches = {HEATMAP: num_classes, **coder.branches}
-        extra = SENSOR_DIRECTION_CHANNELS if cfg.sensor_direction else 0
-        self.head = SeparateHead(in_channels + extra, cfg.head_channels, branches, cfg.num_conv,
+        self.in_channels, self.num_classes = in_channels, num_classes
+        branches = {HEATMAP: num_classes, **self.coder.branches}
+        self.head = SeparateHead(in_channels, cfg.head_channels, branches, cfg.num_conv,
                                  heatmap_branch=HEATMAP, hm_bias_init=cfg.hm_bias_init)
-        weights = cfg.code_weights or [1.0] * coder.code_size
+        weights = cfg.code_weights or [1.0] * self.coder.code_size
         self.register_buffer("code_weights", torch.tensor(weights, dtype=torch.float32), persistent=False)
         self.register_buffer("post_center_range", torch.tensor(post_center_range, dtype=torch.float32),
                              persistent=False)
 
     def forward(self, bev: torch.Tensor) -> Dict[str, torch.Tensor]:
         """``bev`` ``(B, C, H, W)`` -> ``{"heatmap": (B, classes, H, W) logits, "codes": (B, R, H, W)}``."""
-        if self.cfg.sensor_direction:
-            bev = torch.cat([bev, sensor_direction_map(self.coder, bev).expand(bev.shape[0], -1, -1, -1)], dim=1)
         out = self.head(bev)
         codes = torch.cat([out[name] for name in self.coder.branches], dim=1)
         return {HEATMAP: out[HEATMAP], "codes": codes}
 
     def loss(self, outputs: Dict[str, torch.Tensor], gt_boxes: List[torch.Tensor],
-             gt_labels: List[torch.Tensor]) -> Dict[str, torch.Tensor]:
-        """``{"loss", "hm_loss", "loc_loss"}`` of the head outputs against the ground truth."""
+             gt_labels: List[torch.Tensor], grid: BEVGrid) -> Dict[str, torch.Tensor]:
+        """``{"loss", "hm_loss", "loc_loss"}`` of the head outputs on ``grid`` against the ground truth
+        (per frame ``(M_i, 7)`` boxes and ``(M_i,)`` class indices)."""
         hm_logits = outputs[HEATMAP]
-        targets = build_targets(self.coder, gt_boxes, gt_labels, self.num_classes, self.cfg.gaussian_overlap,
+        targets = build_targets(self.coder, grid, gt_boxes, gt_labels, self.num_classes, self.cfg.gaussian_overlap,
                                 self.cfg.min_radius, self.cfg.max_objects, hm_logits.device)
         hm_loss = heatmap_focal_loss(clamped_sigmoid(hm_logits), targets.heatmap)
         h, w = hm_logits.shape[-2:]
@@ -93,13 +77,13 @@ class DenseHead(nn.Module):
         return {"loss": total, "hm_loss": hm_loss.detach(), "loc_loss": loc_loss.detach()}
 
     @torch.no_grad()
-    def decode(self, outputs: Dict[str, torch.Tensor]) -> List[Detections]:
+    def decode(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid) -> List[Detections]:
         """Top-K heatmap peaks -> [codes voted over the peak's neighbours] -> boxes -> score / range
-        filter -> rotated BEV NMS, per frame."""
+        filter -> rotated BEV NMS, per frame (boxes in metres, the frame of ``grid``)."""
         probs = torch.sigmoid(outputs[HEATMAP])
         scores_map = probs
         kernel = self.cfg.peak_kernel or 1
-        if kernel > 1:  # keep local maxima only (see HeadConfig.peak_kernel)
+        if kernel > 1:  # keep local maxima only (see HeatmapHeadConfig.peak_kernel)
             pooled = F.max_pool2d(scores_map, kernel, stride=1, padding=kernel // 2)
             scores_map = scores_map * (pooled == scores_map)
         b, c, h, w = scores_map.shape
@@ -112,7 +96,7 @@ class DenseHead(nn.Module):
         for i in range(b):
             code_i = vote_codes(outputs["codes"][i], probs[i], cells[i], labels[i], self.cfg.vote_radius or 0,
                                 self.cfg.vote_gate)  # (K, R)
-            boxes = self.coder.decode(cells[i], code_i)
+            boxes = self.coder.decode(cells[i], code_i, grid)
             pr = self.post_center_range
             keep = (top_scores[i] > self.cfg.score_threshold)
             keep &= ((boxes[:, :3] >= pr[:3]) & (boxes[:, :3] <= pr[3:])).all(dim=1)

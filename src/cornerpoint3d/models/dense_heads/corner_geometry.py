@@ -67,7 +67,7 @@ def select_candidate(corner: torch.Tensor, dims: torch.Tensor, yaw: torch.Tensor
 
 def vector_yaw(dims: torch.Tensor, to_center: torch.Tensor, choice: torch.Tensor) -> torch.Tensor:
     """``(K,)`` heading that puts the centre of the box of size ``dims`` (K, 2), whose corner
-    ``choice`` (K,) is the anchor, exactly along ``to_center`` (K, 2) from that corner.
+    ``choice`` (K,) is the keypoint, exactly along ``to_center`` (K, 2) from that corner.
 
     In the box frame the corner-to-centre vector of corner j is ``-signs_j * (l/2, w/2)``; the
     heading rotates it onto ``to_center``.

@@ -7,6 +7,7 @@ from typing import List
 import torch
 from torch import nn
 
+from cornerpoint3d.models.backbones.sparse_backbone import conv_out_size
 from cornerpoint3d.models.config import BEVBackboneConfig
 
 BN_EPS, BN_MOMENTUM = 1e-3, 0.01
@@ -24,6 +25,10 @@ class BEVBackbone(nn.Module):
     Args:
         in_channels: C_in of the BEV map from height compression.
         cfg: levels, strides, filters, upsampling.
+
+    Attributes:
+        out_channels: C of the output; stride: the output's stride relative to the input (a
+            float: 0.5 when it upsamples); see :meth:`output_size`.
     """
 
     def __init__(self, in_channels: int, cfg: BEVBackboneConfig):
@@ -43,6 +48,13 @@ class BEVBackbone(nn.Module):
             cin = f
         self.out_channels = cfg.out_channels
         self.downsample = cfg.downsample
+        self.stride = cfg.downsample
+        self._first = (cfg.layer_strides[0], cfg.upsample_strides[0])
+
+    def output_size(self, height: int, width: int) -> tuple[int, int]:
+        """``(H, W)`` of the output for an input map of ``height x width`` (every level ends there)."""
+        s0, u0 = self._first
+        return conv_out_size(height, 3, s0, 1) * u0, conv_out_size(width, 3, s0, 1) * u0
 
     def forward(self, bev: torch.Tensor) -> torch.Tensor:
         """Args:

@@ -56,6 +56,15 @@ def backbone_output_depth(cfg: BackboneConfig, nz: int) -> int:
     return conv_out_size(d, 3, 2, 0)
 
 
+def backbone_output_shape(cfg: BackboneConfig, grid_size: Tuple[int, int, int]) -> Tuple[int, int, int]:
+    """``(D, H, W)`` of the backbone output for a grid of ``(nx, ny, nz)`` voxels."""
+    nx, ny, nz = grid_size
+    w, h = nx, ny
+    for s in (2, 2, cfg.stage4_stride_xy):  # stages 2-4: kernel 3, padding 1 in x and y
+        w, h = conv_out_size(w, 3, s, 1), conv_out_size(h, 3, s, 1)
+    return backbone_output_depth(cfg, nz), h, w  # the output conv's (3, 1, 1) kernel keeps x and y
+
+
 def _bn(channels: int, cfg: BackboneConfig) -> nn.BatchNorm1d:
     return nn.BatchNorm1d(channels, eps=cfg.bn_eps, momentum=cfg.bn_momentum)
 
@@ -107,13 +116,19 @@ class VoxelResBackbone8x(nn.Module):
         in_channels: voxel feature channels (from the VFE).
         grid_size: ``(nx, ny, nz)`` voxels of the grid.
         cfg: channels, blocks, residual or plain, BN settings.
+
+    Attributes:
+        out_channels: C of the output; out_shape: its ``(D, H, W)``; out_depth: D;
+        stride: its x/y stride in voxels (8, or 4 with ``stage4_stride_xy: 1``);
+        stage_strides: the four stages' x/y strides.
     """
 
     def __init__(self, in_channels: int, grid_size: Tuple[int, int, int], cfg: BackboneConfig):
         super().__init__()
         nx, ny, nz = grid_size
         self.sparse_shape = [nz + 1, ny, nx]
-        self.out_depth = backbone_output_depth(cfg, nz)
+        self.out_shape = backbone_output_shape(cfg, grid_size)
+        self.out_depth = self.out_shape[0]
         if self.out_depth < 1:
             raise ValueError(
                 f"the grid has only {nz} voxels in z: the sparse backbone's output would be empty; "
@@ -137,6 +152,7 @@ class VoxelResBackbone8x(nn.Module):
             nn.ReLU(),
         )
         self.out_channels = cfg.out_channels
+        self.stride = cfg.stride
         self.stage_strides = (1, 2, 4, cfg.stride)
 
     def forward(self, voxel_features: torch.Tensor, coords: torch.Tensor, batch_size: int) -> SparseFeatures:

@@ -1,0 +1,1 @@
+"""Sparse 3D and 2D BEV backbones, the voxel feature encoder and the to-BEV step."""

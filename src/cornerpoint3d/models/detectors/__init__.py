@@ -1,0 +1,1 @@
+"""Detectors composed of parts passed in (single stage; two stage later)."""

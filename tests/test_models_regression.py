@@ -1,0 +1,103 @@
+"""The reshape of ``models/`` (issue 9) changes no behaviour, and old checkpoints still load.
+
+- every config under configs/ builds a model with the same state-dict keys and shapes as
+  before (``tests/data/state_dict_shapes.json``, taken before the reshape);
+- the shipped checkpoints, whose stored configs use the old head schema (``head.anchor``),
+  give bit-identical detections on two real KITTI frames (``tests/data/shipped_detections.npz``);
+- the migration of a stored config (``engine.config_migration``) on hand-made cases, and a
+  resumed run started with the old schema.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cornerpoint3d.config_schema import to_dict
+from cornerpoint3d.engine.config import load_experiment, stored_experiment
+from cornerpoint3d.engine.config_migration import migrate_config
+from cornerpoint3d.errors import ConfigError
+from model_fixtures import CHECKPOINTS, DETECTIONS, ROOT, SHAPES, recipes, shipped_detections, state_dict_shapes
+
+
+def test_every_config_keeps_its_state_dict_keys_and_shapes():
+    snapshot = json.loads(SHAPES.read_text())
+    assert sorted(snapshot) == [str(p.relative_to(ROOT)) for p in recipes()]
+    for name, shapes in snapshot.items():
+        assert state_dict_shapes(ROOT / name) == shapes, name
+
+
+@pytest.mark.parametrize("name", sorted(CHECKPOINTS))
+def test_shipped_checkpoints_give_bit_identical_detections(name):
+    assert "anchor" in torch.load(CHECKPOINTS[name], weights_only=True)["config"]["model"]["head"]  # old schema
+    before = np.load(DETECTIONS)
+    now = shipped_detections(name)
+    assert sorted(now) == sorted(k.split("/", 1)[1] for k in before if k.startswith(name + "/"))
+    assert len(now["000008/boxes"]) > 0
+    for key, value in now.items():
+        old = before[f"{name}/{key}"]
+        assert value.dtype == old.dtype and np.array_equal(value, old), key
+
+
+def _old_model(name: str, head: dict) -> dict:
+    return {"data": {"root": "x", "class_names": ["Car"], "point_features": 3},
+            "model": {"name": name, "vfe": {"num_point_features": 3}, "head": head}}
+
+
+@pytest.mark.parametrize("name, head, expected", [
+    ("centerpoint", {"anchor": "center", "top_k": 7}, "centre_heatmap"),
+    ("centerpoint", {"anchor": "nearest_corner"}, "corner_heatmap"),  # the paper's ablation
+    ("cornerpoint3d", {"anchor": None}, "corner_heatmap"),  # unset: chosen by the name
+    ("cornerpoint3d", {}, "corner_heatmap"),
+    ("centerpoint", {}, "centre_heatmap"),
+])
+def test_migration_of_the_old_head_anchor(name, head, expected):
+    old = _old_model(name, head)
+    new = migrate_config(old)
+    assert new["model"]["head"]["type"] == expected and "anchor" not in new["model"]["head"]
+    assert old == _old_model(name, head)  # not changed in place
+    assert new["model"]["head"].get("top_k") == head.get("top_k")
+    cfg = stored_experiment(old)
+    assert cfg.model.head.type == expected
+    assert cfg.model.head.peak_kernel == (3 if expected == "corner_heatmap" else 1)  # the type's own defaults
+    assert migrate_config(new) == new  # today's schema is left as it is
+
+
+def test_migration_without_a_head_section_and_bad_values():
+    old = _old_model("cornerpoint3d", {})
+    del old["model"]["head"]
+    assert migrate_config(old)["model"]["head"] == {"type": "corner_heatmap"}
+    with pytest.raises(ConfigError, match=r"model\.head"):
+        stored_experiment(_old_model("centerpoint", {"anchor": "middle"}), source="ckpt.pt")
+
+
+def test_a_head_without_type_is_an_error_not_the_first_type():
+    data = migrate_config(_old_model("centerpoint", {}))
+    del data["model"]["head"]["type"]
+    data["model"]["head"]["top_k"] = 5
+    with pytest.raises(ConfigError, match=r"^cfg\.yaml: 'model\.head' needs a 'type:' .*fit centre_heatmap, "
+                                          r"corner_heatmap$"):
+        from cornerpoint3d.engine.config import experiment_from_dict
+
+        experiment_from_dict(data, source="cfg.yaml")
+    data["model"]["head"]["type"] = "anchor_heatmap"
+    with pytest.raises(ConfigError, match=r"'model\.head\.type' must be one of"):
+        experiment_from_dict(data, source="cfg.yaml")
+
+
+def test_a_run_started_with_the_old_schema_resumes(tmp_path):
+    """``train`` on a run folder whose checkpoints store the old schema keeps that stored dict
+    (so the trainer's resume comparison passes) when it migrates to the same experiment."""
+    from cornerpoint3d.engine.checkpoint import CheckpointDirectory
+    from cornerpoint3d.engine.cli_train import _as_stored
+    from cornerpoint3d.engine.trainer import CHECKPOINT_DIR
+
+    old = json.loads((ROOT / "tests/data/resolved_configs.json").read_text())["configs/cpu/cornerpoint3d_sim-waymo.yaml"]
+    CheckpointDirectory(tmp_path / CHECKPOINT_DIR).save({"model": {}, "config": old, "iteration": 1}, 1)
+    plain = to_dict(load_experiment(ROOT / "configs/cpu/cornerpoint3d_sim-waymo.yaml"))
+    assert _as_stored(plain, tmp_path) == old
+    other = to_dict(load_experiment(ROOT / "configs/cpu/centerpoint_sim-waymo.yaml"))
+    assert _as_stored(other, tmp_path) == other  # another experiment: left for the trainer to refuse
