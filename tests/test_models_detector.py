@@ -221,3 +221,53 @@ def test_parts_declare_channels_and_stride_and_the_detector_owns_the_bev_grid():
                  bev_backbone=model.bev_backbone, dense_head=model.dense_head, voxel_grid=GRID, class_names=["Car"])
     with pytest.raises(ConfigError, match="takes 34 channels, the parts before it give 32"):
         SingleStageDetector(**parts, necks={"msgm": model.msgm})
+
+
+class _ShiftRoIHead(torch.nn.Module):
+    """A stand-in RoI head: learns one z shift of every proposal from the mean BEV feature."""
+
+    def __init__(self, channels: int):
+        super().__init__()
+        self.fc = torch.nn.Linear(channels, 1)
+
+    def forward(self, features, proposals, grid):
+        assert features.bev.shape[-2:] == (grid.height, grid.width) and len(features.sparse.stages) == 4
+        shift = self.fc(features.bev.mean(dim=(2, 3)))[:, 0]  # (B,)
+        return {"shift": shift}
+
+    def loss(self, outputs, proposals, gt_boxes, gt_labels):
+        loss = outputs["shift"].square().mean()
+        return {"loss": loss, "shift_loss": loss.detach()}
+
+    def decode(self, outputs, proposals):
+        out = []
+        for d, s in zip(proposals, outputs["shift"]):
+            boxes = d.boxes.clone()
+            boxes[:, 2] += s
+            out.append(Detections(boxes, d.scores, d.labels))
+        return out
+
+
+def test_two_stage_detector_composes_a_first_stage_and_a_roi_head():
+    from cornerpoint3d.models.detectors.two_stage import TwoStageDetector
+
+    torch.manual_seed(0)
+    first = build_detector(tiny_config("centerpoint", False), ["Car"], GRID)
+    model = TwoStageDetector(first, _ShiftRoIHead(first.dense_head.in_channels))
+    assert {k.split(".")[0] for k in model.state_dict()} == {"first_stage", "roi_head"}
+    assert model.bev_grid == first.bev_grid
+    rng = np.random.default_rng(0)
+    batch = make_batch([synthetic_frame(rng), synthetic_frame(rng, 1)])
+    model.train()
+    losses = model(batch)
+    assert {"loss", "hm_loss", "loc_loss", "roi_loss", "roi_shift_loss"} <= set(losses)
+    torch.testing.assert_close(losses["loss"], losses["hm_loss"] * 1.0 + 2.0 * losses["loc_loss"] + losses["roi_loss"])
+    losses["loss"].backward()
+    assert model.roi_head.fc.weight.grad is not None and first.vfe is model.first_stage.vfe
+    model.eval()
+    first_dets, dets = first.predict(batch), model.predict(batch)
+    assert sum(len(d.boxes) for d in dets) > 0
+    shift = model.roi_head(first.extract(batch), first_dets, model.bev_grid)["shift"]
+    for a, b, s in zip(first_dets, dets, shift):
+        torch.testing.assert_close(b.boxes[:, 2], a.boxes[:, 2] + s)
+        assert torch.equal(b.boxes[:, :2], a.boxes[:, :2]) and torch.equal(b.scores, a.scores)
