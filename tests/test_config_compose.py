@@ -16,6 +16,9 @@ from cornerpoint3d.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
 SNAPSHOT = Path(__file__).resolve().parent / "data" / "resolved_configs.json"
+#: recipes written after the snapshot was taken (no earlier form to keep)
+ADDED_AFTER_THE_SNAPSHOT = {"configs/cpu/second_sim-waymo.yaml", "configs/paper/second_kitti.yaml",
+                            "configs/paper/second_nuscenes.yaml", "configs/paper/second_waymo.yaml"}
 
 
 def recipes() -> list:
@@ -32,8 +35,8 @@ def test_every_shipped_config_resolves_to_its_snapshot():
 
     snapshot = json.loads(SNAPSHOT.read_text())
     names = [str(p.relative_to(ROOT)) for p in recipes()]
-    assert sorted(snapshot) == names
-    for name in names:
+    assert sorted(snapshot) == [n for n in names if n not in ADDED_AFTER_THE_SNAPSHOT]
+    for name in snapshot:
         resolved = json.loads(json.dumps(to_dict(load_experiment(ROOT / name))))
         assert "anchor" in snapshot[name]["model"]["head"]  # the old schema
         assert resolved == migrate_config(snapshot[name]), name

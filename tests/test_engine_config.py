@@ -17,7 +17,7 @@ ALL_CONFIGS = sorted(p for p in CONFIGS.rglob("*.yaml") if "_base" not in p.part
 
 def test_the_expected_configs_exist():
     names = {str(p.relative_to(CONFIGS)) for p in ALL_CONFIGS}
-    for model in ("centerpoint", "cornerpoint3d"):
+    for model in ("centerpoint", "cornerpoint3d", "second"):
         for dataset in ("kitti", "nuscenes", "waymo"):
             assert f"paper/{model}_{dataset}.yaml" in names
         assert f"cpu/{model}_sim-waymo.yaml" in names
@@ -32,7 +32,8 @@ def test_shipped_config_loads_and_round_trips(path):
         assert cfg.grid.point_range == (-75.2, -75.2, -2.0, 75.2, 75.2, 4.0)
         assert cfg.grid.voxel_size == (0.1, 0.1, 0.15)
         assert cfg.train.batch_size_per_gpu == 4 and cfg.train.grad_clip_norm == 10.0
-    expected_type = "corner_heatmap" if path.name.startswith("cornerpoint3d") else "centre_heatmap"
+    expected_type = {"cornerpoint3d": "corner_heatmap", "centerpoint": "centre_heatmap",
+                     "second": "anchor"}[path.name.split("_")[0]]
     assert cfg.model.head.type == expected_type
     assert (cfg.model.msgm is not None) == path.name.startswith("cornerpoint3d")
 

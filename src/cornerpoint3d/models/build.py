@@ -16,7 +16,8 @@ from cornerpoint3d.models.backbones.bev_backbone import BEVBackbone
 from cornerpoint3d.models.backbones.height_compression import HeightCompression
 from cornerpoint3d.models.backbones.sparse_backbone import VoxelResBackbone8x
 from cornerpoint3d.models.backbones.vfe import MeanVFE
-from cornerpoint3d.models.config import DetectorConfig, GridConfig, HeadConfig, HeatmapHeadConfig
+from cornerpoint3d.models.config import AnchorHeadConfig, DetectorConfig, GridConfig, HeadConfig, HeatmapHeadConfig
+from cornerpoint3d.models.dense_heads.anchor_head import AnchorHead
 from cornerpoint3d.models.dense_heads.heatmap_head import HeatmapHead
 from cornerpoint3d.models.detectors.single_stage import SingleStageDetector
 from cornerpoint3d.models.necks.msgm import MSGM
@@ -42,10 +43,16 @@ def build_necks(cfg: DetectorConfig, in_channels: int) -> Dict[str, nn.Module]:
     return necks
 
 
-def build_dense_head(cfg: HeadConfig, in_channels: int, num_classes: int, grid: GridConfig) -> nn.Module:
+def build_dense_head(cfg: HeadConfig, in_channels: int, class_names: Sequence[str], grid: GridConfig) -> nn.Module:
     """The dense head of ``cfg.type`` on ``in_channels`` BEV features."""
+    post_range = post_center_range(grid, cfg.post_center_margin)
     if isinstance(cfg, HeatmapHeadConfig):
-        return HeatmapHead(in_channels, num_classes, cfg, post_center_range(grid, cfg.post_center_margin))
+        return HeatmapHead(in_channels, len(class_names), cfg, post_range)
+    if isinstance(cfg, AnchorHeadConfig):
+        try:
+            return AnchorHead(in_channels, class_names, cfg, post_range)
+        except ValueError as e:
+            raise ConfigError(f"model.head: {e}") from None
     raise ConfigError(f"model.head: no dense head for type {cfg.type!r}")
 
 
@@ -62,7 +69,7 @@ def build_detector(cfg: DetectorConfig, class_names: Sequence[str], grid: GridCo
     bev_backbone = BEVBackbone(to_bev.out_channels, cfg.bev_backbone)
     necks = build_necks(cfg, bev_backbone.out_channels)
     channels = list(necks.values())[-1].out_channels if necks else bev_backbone.out_channels
-    head = build_dense_head(cfg.head, channels, len(class_names), grid)
+    head = build_dense_head(cfg.head, channels, class_names, grid)
     detector = SingleStageDetector(vfe, backbone_3d, to_bev, bev_backbone, head, grid, class_names, necks)
     if cfg.head.stride is not None and cfg.head.stride != detector.feature_stride:
         raise ConfigError(f"head.stride is {cfg.head.stride} but the backbones give a feature stride of "

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import List, Literal, Optional, Tuple
+from typing import List, Literal, Optional, Tuple, Union
 
 Keypoint = Literal["centre", "corner"]
 HeatmapHeadType = Literal["centre_heatmap", "corner_heatmap"]
@@ -361,14 +361,107 @@ DEFAULT_YAW_FROM_VECTOR = {"centre": 0.0, "corner": 0.75}
 #: candidate boxes the corner-to-centre vector chooses from (see HeatmapHeadConfig.candidates)
 DEFAULT_CANDIDATES = "all"
 
-#: the head configs by ``type:`` (``config_schema`` picks the class from the value; later: anchor, edgehead)
-HeadConfig = HeatmapHeadConfig
+@dataclass
+class AnchorClassConfig:
+    """SECOND's anchors of one class (``models.ops.anchors.AnchorClass``), at yaw 0 and pi/2.
+
+    Attributes:
+        name: the class (one of ``data.class_names``, in the same order).
+        size: ``(l, w, h)`` metres: the source dataset's mean size of the class.
+        bottom: height of the anchors' bottom face (metres, after the data-integration z-shift).
+        matched_threshold, unmatched_threshold: IoU at or above which an anchor is positive, below
+            which it is background (in between: ignored).
+    """
+
+    name: str
+    size: Tuple[float, float, float]
+    bottom: float
+    matched_threshold: float = 0.6
+    unmatched_threshold: float = 0.45
+
+    def __post_init__(self) -> None:
+        self.size = tuple(float(v) for v in self.size)  # type: ignore[assignment]
+        _positive("size", list(self.size))
+        if not 0.0 <= self.unmatched_threshold <= self.matched_threshold <= 1.0:
+            raise ValueError(f"need 0 <= unmatched_threshold ({self.unmatched_threshold}) <= matched_threshold "
+                             f"({self.matched_threshold}) <= 1")
+
+
+@dataclass
+class AnchorHeadConfig:
+    """SECOND's anchor head (OpenPCDet's ``AnchorHeadSingle``): per cell and anchor, 1x1 convs give
+    class logits, residual box codes and direction-bin logits.
+
+    Attributes:
+        type: ``anchor``.
+        anchors: one entry per class of ``data.class_names``, in that order.
+        stride: feature-map stride in voxels; None: derived from the backbones (checked if given).
+        iou: the assignment's IoU: ``nearest`` (axis-aligned after turning each box to its nearest
+            axis, OpenPCDet's default) or ``rotated``.
+        num_dir_bins, dir_offset, dir_limit_offset: the direction classifier (OpenPCDet: 2 bins,
+            pi/4, 0): the bin of a heading ``r`` is ``floor(((r - dir_offset) mod 2 pi) / (2 pi / bins))``.
+        focal_alpha, focal_gamma: sigmoid focal classification loss (0.25, 2).
+        smooth_l1_beta: of the box regression (1/9), the heading through sin(p - t).
+        cls_weight, loc_weight, dir_weight: loss weights (1, 2, 0.2).
+        code_weights: per box-code channel (7); None: all 1.
+        cls_bias_prior: initial probability of the class logits (0.01).
+        score_threshold, nms_iou_threshold, nms_pre_max, nms_post_max: decoding (0.1, class-agnostic
+            rotated NMS 0.01, 4096 -> 500).
+        post_center_margin: decoded boxes whose centre lies more than this outside the point range are dropped.
+    """
+
+    type: Literal["anchor"]
+    anchors: List[AnchorClassConfig] = field(default_factory=list)
+    stride: Optional[int] = None
+    iou: Literal["nearest", "rotated"] = "nearest"
+    num_dir_bins: int = 2
+    dir_offset: float = 0.78539
+    dir_limit_offset: float = 0.0
+    focal_alpha: float = 0.25
+    focal_gamma: float = 2.0
+    smooth_l1_beta: float = 1.0 / 9.0
+    cls_weight: float = 1.0
+    loc_weight: float = 2.0
+    dir_weight: float = 0.2
+    code_weights: Optional[List[float]] = None
+    cls_bias_prior: float = 0.01
+    score_threshold: float = 0.1
+    nms_iou_threshold: float = 0.01
+    nms_pre_max: int = 4096
+    nms_post_max: int = 500
+    post_center_margin: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.type != "anchor":
+            raise ValueError(f"type must be 'anchor', got {self.type!r}")
+        if not self.anchors:
+            raise ValueError("anchors needs one entry per class (name, size, bottom)")
+        for name in ("num_dir_bins", "nms_pre_max", "nms_post_max"):
+            _positive(name, getattr(self, name))
+        if self.stride is not None:
+            _positive("stride", self.stride)
+        if not 0.0 < self.cls_bias_prior < 1.0:
+            raise ValueError(f"cls_bias_prior must be in (0, 1), got {self.cls_bias_prior}")
+        if not 0.0 <= self.score_threshold < 1.0:
+            raise ValueError(f"score_threshold must be in [0, 1), got {self.score_threshold}")
+        if not 0.0 <= self.nms_iou_threshold <= 1.0:
+            raise ValueError(f"nms_iou_threshold must be in [0, 1], got {self.nms_iou_threshold}")
+        if min(self.cls_weight, self.loc_weight, self.dir_weight) < 0 or not self.smooth_l1_beta > 0:
+            raise ValueError("cls_weight, loc_weight and dir_weight must be >= 0 and smooth_l1_beta > 0")
+        if self.code_weights is not None and (len(self.code_weights) != 7 or any(w < 0 for w in self.code_weights)):
+            raise ValueError(f"code_weights needs 7 values >= 0, got {self.code_weights}")
+
+
+#: the head configs, told apart by ``type:`` (``config_schema`` picks the class from the value; later: edgehead)
+HeadConfig = Union[HeatmapHeadConfig, AnchorHeadConfig]
 
 
 @dataclass
 class DetectorConfig:
     """A one-stage detector: VFE -> sparse 3D backbone -> height compression -> BEV backbone
-    -> [MSGM] -> [sensor-direction channels] -> dense head (``models.build`` maps it to parts).
+    -> [MSGM] -> [sensor-direction channels] -> dense head (``models.build`` maps it to parts):
+    CenterPoint (``centre_heatmap``), CornerPoint3D (``corner_heatmap``), SECOND (``anchor``;
+    its sparse backbone is ``backbone_3d.residual: false``, OpenPCDet's VoxelBackBone8x).
 
     ``name`` labels the detector (it chooses nothing: the head's ``type`` does), so the paper's
     ablations are configs (e.g. CenterPoint + MSGM, or a CenterPoint with the corner heatmap).
@@ -376,7 +469,7 @@ class DetectorConfig:
     """
 
     head: HeadConfig
-    name: Literal["centerpoint", "cornerpoint3d"] = "centerpoint"
+    name: Literal["centerpoint", "cornerpoint3d", "second"] = "centerpoint"
     vfe: VFEConfig = field(default_factory=VFEConfig)
     backbone_3d: BackboneConfig = field(default_factory=BackboneConfig)
     bev_backbone: BEVBackboneConfig = field(default_factory=BEVBackboneConfig)

@@ -1,8 +1,10 @@
-"""Losses of the dense heads: CornerNet focal loss on heatmaps, masked L1 on regressions."""
+"""Losses of the dense heads: CornerNet focal loss on heatmaps, masked L1 on regressions (heatmap
+heads); sigmoid focal loss and smooth L1 (the anchor head)."""
 
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 
 from cornerpoint3d.models.shared_batch import batch_count, batch_total
 
@@ -46,3 +48,24 @@ def masked_l1_loss(pred: torch.Tensor, target: torch.Tensor, code_weights: torch
     """
     per_channel = (pred - target).abs().sum(dim=0) / max(batch_count(pred.shape[0]), 1.0)
     return (per_channel * code_weights).sum()
+
+
+def sigmoid_focal_loss(logits: torch.Tensor, target: torch.Tensor, weight: torch.Tensor, alpha: float = 0.25,
+                       gamma: float = 2.0) -> torch.Tensor:
+    """RetinaNet's sigmoid focal loss, summed: ``alpha_t (1 - p_t)^gamma BCE(logits, target)`` x ``weight``.
+
+    Args:
+        logits: ``(N, C)`` class logits; target: ``(N, C)`` one-hot (all zero for background).
+        weight: ``(N,)`` per-row weights (0 for ignored rows).
+    """
+    p = torch.sigmoid(logits)
+    p_t = p * target + (1 - p) * (1 - target)
+    alpha_t = alpha * target + (1 - alpha) * (1 - target)
+    bce = F.binary_cross_entropy_with_logits(logits, target, reduction="none")
+    return (alpha_t * (1 - p_t) ** gamma * bce * weight[:, None]).sum()
+
+
+def smooth_l1(diff: torch.Tensor, beta: float) -> torch.Tensor:
+    """Elementwise smooth L1 of ``diff``: ``0.5 d^2 / beta`` below ``beta``, ``|d| - 0.5 beta`` above."""
+    d = diff.abs()
+    return torch.where(d < beta, 0.5 * d * d / beta, d - 0.5 * beta)
