@@ -101,3 +101,17 @@ def test_a_run_started_with_the_old_schema_resumes(tmp_path):
     assert _as_stored(plain, tmp_path) == old
     other = to_dict(load_experiment(ROOT / "configs/cpu/centerpoint_sim-waymo.yaml"))
     assert _as_stored(other, tmp_path) == other  # another experiment: left for the trainer to refuse
+
+
+def test_a_yaml_file_in_the_old_schema_is_refused_with_the_new_name(tmp_path):
+    """A run's stored ``config.yaml`` from before the head type: one line saying what to write."""
+    import yaml
+
+    old = json.loads((ROOT / "tests/data/resolved_configs.json").read_text())["configs/cpu/centerpoint_sim-waymo.yaml"]
+    path = tmp_path / "config.yaml"
+    path.write_text(yaml.safe_dump(old))
+    with pytest.raises(ConfigError, match=r"config\.yaml: 'model\.head\.anchor' is the schema before the head type: "
+                                          r"write model\.head\.type: centre_heatmap"):
+        load_experiment(path)
+    path.write_text(yaml.safe_dump(migrate_config(old)))
+    assert to_dict(load_experiment(path)) == to_dict(load_experiment(ROOT / "configs/cpu/centerpoint_sim-waymo.yaml"))

@@ -1,7 +1,7 @@
 """The experiment config: one YAML file = data + model + grid + training + evaluation.
 
 Loaded with :func:`load_experiment` (``yaml.safe_load`` through
-``config_schema.load_yaml``; ``_base_`` files and ``--set`` overrides composed as
+``config_compose.load_composed``; ``_base_`` files and ``--set`` overrides composed as
 :mod:`cornerpoint3d.config_compose` says): an unknown key or a wrong type is a
 ``ConfigError`` naming the dotted key and the file. The same dataclass, as a
 plain dict (the resolved config), is stored in every checkpoint, so
@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
-from cornerpoint3d.config_compose import Override, apply_overrides
-from cornerpoint3d.config_schema import from_dict, load_yaml, to_dict
+from cornerpoint3d.config_compose import Override, apply_overrides, load_composed
+from cornerpoint3d.config_schema import from_dict, to_dict
 from cornerpoint3d.engine.sections import (AugmentationConfig, DataConfig, EvalConfig, IntegrationConfig,
                                            OptimizerConfig, TrainConfig)
 from cornerpoint3d.errors import ConfigError
@@ -77,8 +77,17 @@ TEST_TIME_KEYS = (
 
 
 def load_experiment(path: Union[str, Path], overrides: Sequence[Override] = ()) -> ExperimentConfig:
-    """Read and validate an experiment YAML (bases merged), with ``--set`` ``overrides`` applied."""
-    return load_yaml(ExperimentConfig, path, overrides)
+    """Read and validate an experiment YAML (bases merged), with ``--set`` ``overrides`` applied.
+
+    A file in an older schema (e.g. a run's ``config.yaml`` with ``model.head.anchor``) is refused
+    with a line saying what today's schema calls it (checkpoints are migrated, files are not)."""
+    data = load_composed(path, overrides)
+    model = data.get("model") if isinstance(data, Mapping) else None
+    head = model.get("head") if isinstance(model, Mapping) else None
+    if isinstance(head, Mapping) and "anchor" in head and "type" not in head:
+        raise ConfigError("'model.head.anchor' is the schema before the head type: write model.head.type: "
+                          "centre_heatmap (anchor center) or corner_heatmap (nearest_corner)", str(path))
+    return from_dict(ExperimentConfig, data, str(path))
 
 
 def experiment_from_dict(data: Mapping[str, Any], source: Optional[str] = None,
