@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from cornerpoint3d.models.dense_heads.direction import apply_direction, directio
 from cornerpoint3d.models.ops.corners import wrap_angle
 from test_models_detector import GRID, make_batch, synthetic_frame, tiny_config
 
+ROOT = Path(__file__).resolve().parents[1]
 CAR = AnchorClassConfig(name="Car", size=(3.9, 1.6, 1.56), bottom=-1.78)
 PED = AnchorClassConfig(name="Pedestrian", size=(0.8, 0.6, 1.73), bottom=-0.6, matched_threshold=0.5,
                         unmatched_threshold=0.35)
@@ -52,9 +54,11 @@ def test_direction_decode_restores_the_heading_from_a_half_turn_blind_regression
     bins = direction_targets(yaw, 0.78539, 2)
     decoded = apply_direction(yaw + noise + flips, bins, 0.78539, 0.0, 2)
     err = wrap_angle(decoded - yaw - noise)
-    near_edge = (limit_period(yaw - 0.78539, 0.0, math.pi) < 0.2) | (limit_period(yaw - 0.78539, 0.0, math.pi) > math.pi - 0.2)
+    in_bin = limit_period(yaw - 0.78539, 0.0, math.pi)
+    near_edge = (in_bin < 0.2) | (in_bin > math.pi - 0.2)  # the noise may cross into the other bin
     assert err[~near_edge].abs().max() < 1e-9  # the right half-turn
-    assert err[near_edge].abs().max() < 1e-9 or (err[near_edge].abs() - math.pi).abs().min() < 1e-9
+    edge = err[near_edge].abs()
+    assert near_edge.any() and torch.minimum(edge, (edge - math.pi).abs()).max() < 1e-9  # right, or a half-turn off
     # the wrong bin turns the box by pi
     wrong = apply_direction(yaw, 1 - bins, 0.78539, 0.0, 2)
     assert (wrap_angle(wrong - yaw).abs() - math.pi).abs().max() < 1e-9
@@ -82,13 +86,21 @@ def test_anchor_maps_line_up_with_the_anchors_on_the_detector_grid():
     assert torch.equal(unflatten(flatten_anchor_map(maps, 2, 2, 7), 2, 20, 20), maps)
 
 
-def test_anchors_must_name_the_classes_in_order():
+def test_anchors_must_name_the_classes_in_order(tmp_path):
     with pytest.raises(ValueError, match="same order"):
         AnchorHead(8, ["Pedestrian", "Car"], AnchorHeadConfig(type="anchor", anchors=[CAR, PED]), [0] * 6)
     cfg = tiny_config("centerpoint", False)
     cfg.head = AnchorHeadConfig(type="anchor", anchors=[CAR])
     with pytest.raises(ConfigError, match="model.head: anchors name"):
         build_detector(cfg, ["Car", "Pedestrian"], GRID)
+    from cornerpoint3d.engine.config import load_experiment
+
+    path = tmp_path / "second.yaml"
+    base = ROOT / "configs/cpu/second_sim-waymo.yaml"
+    path.write_text(f"_base_: {base}\ndata: {{class_names: [Car, Pedestrian]}}\n")
+    with pytest.raises(ConfigError, match=r"second\.yaml: .*model\.head\.anchors name \['Car'\], but "
+                                          r"data\.class_names are \['Car', 'Pedestrian'\]"):
+        load_experiment(path)
 
 
 def test_assignment_on_the_grid_hand_made():

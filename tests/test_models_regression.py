@@ -22,6 +22,9 @@ from cornerpoint3d.engine.config_migration import migrate_config
 from cornerpoint3d.errors import ConfigError
 from model_fixtures import CHECKPOINTS, DETECTIONS, ROOT, SHAPES, recipes, shipped_detections, state_dict_shapes
 
+#: every config's resolved dict before the head type (the old schema), see test_config_compose.py
+RESOLVED = ROOT / "tests" / "data" / "resolved_configs.json"
+
 
 def test_every_config_keeps_its_state_dict_keys_and_shapes():
     snapshot = json.loads(SHAPES.read_text())
@@ -95,7 +98,7 @@ def test_a_run_started_with_the_old_schema_resumes(tmp_path):
     from cornerpoint3d.engine.cli_train import _as_stored
     from cornerpoint3d.engine.trainer import CHECKPOINT_DIR
 
-    old = json.loads((ROOT / "tests/data/resolved_configs.json").read_text())["configs/cpu/cornerpoint3d_sim-waymo.yaml"]
+    old = json.loads(RESOLVED.read_text())["configs/cpu/cornerpoint3d_sim-waymo.yaml"]
     CheckpointDirectory(tmp_path / CHECKPOINT_DIR).save({"model": {}, "config": old, "iteration": 1}, 1)
     plain = to_dict(load_experiment(ROOT / "configs/cpu/cornerpoint3d_sim-waymo.yaml"))
     assert _as_stored(plain, tmp_path) == old
@@ -107,7 +110,7 @@ def test_a_yaml_file_in_the_old_schema_is_refused_with_the_new_name(tmp_path):
     """A run's stored ``config.yaml`` from before the head type: one line saying what to write."""
     import yaml
 
-    old = json.loads((ROOT / "tests/data/resolved_configs.json").read_text())["configs/cpu/centerpoint_sim-waymo.yaml"]
+    old = json.loads(RESOLVED.read_text())["configs/cpu/centerpoint_sim-waymo.yaml"]
     path = tmp_path / "config.yaml"
     path.write_text(yaml.safe_dump(old))
     with pytest.raises(ConfigError, match=r"config\.yaml: 'model\.head\.anchor' is the schema before the head type: "

@@ -11,8 +11,8 @@ Supported field types: bool, int, float, str, ``Optional[X]``, ``List[X]``,
 ``Tuple[X, ...]``/fixed tuples, ``Dict[str, X]``, ``Literal[...]`` and nested
 dataclasses. A dataclass (or a ``Union`` of them) whose ``type`` field is a required
 ``Literal`` is *tagged*: the mapping's ``type:`` value picks the class; without one, the
-mapping's keys must fit exactly one type (a mapping that fits two is an error, never the first). Validation of values (ranges, consistency) lives in a section's
-``__post_init__``; raise ``ValueError`` there and it is reported with the key.
+mapping's keys must fit exactly one type (a mapping that fits two is an error, never the first).
+Validation of values (ranges, consistency) lives in a section's ``__post_init__``; raise ``ValueError`` there and it is reported with the key.
 """
 
 from __future__ import annotations

@@ -61,6 +61,10 @@ class ExperimentConfig:
         if self.data.point_features != self.model.vfe.num_point_features:
             raise ValueError(f"data.point_features ({self.data.point_features}) must equal "
                              f"model.vfe.num_point_features ({self.model.vfe.num_point_features})")
+        anchors = getattr(self.model.head, "anchors", None)
+        if anchors is not None and [a.name for a in anchors] != list(self.data.class_names):
+            raise ValueError(f"model.head.anchors name {[a.name for a in anchors]}, but data.class_names are "
+                             f"{list(self.data.class_names)} (one anchor class per class, same order)")
 
 
 #: Keys (and whole sections, for every key below them) that ``cornerpoint3d test --set`` may

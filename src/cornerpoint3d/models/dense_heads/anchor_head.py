@@ -91,7 +91,8 @@ class AnchorHead(nn.Module):
         return self._anchors[key]
 
     def forward(self, bev: torch.Tensor) -> Dict[str, torch.Tensor]:
-        """``bev`` ``(B, C, H, W)`` -> ``{"cls": (B, A*classes, H, W), "box": (B, A*7, H, W), "dir": (B, A*bins, H, W)}``."""
+        """``bev`` ``(B, C, H, W)`` -> ``{"cls": (B, A*classes, H, W), "box": (B, A*7, H, W),
+        "dir": (B, A*bins, H, W)}`` (A anchors per cell)."""
         return {"cls": self.conv_cls(bev), "box": self.conv_box(bev), "dir": self.conv_dir_cls(bev)}
 
     def _flat(self, outputs: Dict[str, torch.Tensor]) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -82,7 +82,8 @@ class SingleStageDetector(nn.Module):
             self.neck_names.append(name)
             channels = neck.out_channels
         if getattr(dense_head, "in_channels", channels) != channels:
-            raise ConfigError(f"the dense head takes {dense_head.in_channels} channels, the parts before it give {channels}")
+            raise ConfigError(f"the dense head takes {dense_head.in_channels} channels, "
+                              f"the parts before it give {channels}")
         self.dense_head = dense_head
         self.feature_stride, self.bev_grid = bev_grid_of(voxel_grid, backbone_3d, bev_backbone)
         self._dense_parts_channels_last()
@@ -109,7 +110,8 @@ class SingleStageDetector(nn.Module):
             bev = getattr(self, name)(bev, self.bev_grid)
         g = self.bev_grid
         if bev.shape[-2:] != (g.height, g.width):
-            raise RuntimeError(f"feature map {tuple(bev.shape[-2:])} differs from the BEV grid's ({g.height}, {g.width})")
+            raise RuntimeError(f"feature map {tuple(bev.shape[-2:])} differs from the BEV grid's "
+                               f"({g.height}, {g.width})")
         return DetectorFeatures(sparse=sparse, bev=bev)
 
     def losses(self, batch: VoxelBatch) -> Dict[str, torch.Tensor]:
