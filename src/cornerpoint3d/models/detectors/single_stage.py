@@ -47,6 +47,12 @@ def bev_grid_of(voxel_grid: GridConfig, backbone_3d: nn.Module, bev_backbone: nn
     return stride, BEVGrid(pr[0], pr[1], vs[0] * stride, vs[1] * stride, width, height)
 
 
+def require_ground_truth(batch: VoxelBatch) -> None:
+    """Training needs ``gt_boxes`` and ``gt_labels`` for every frame of ``batch`` (a ValueError otherwise)."""
+    if len(batch.gt_boxes) != batch.batch_size or len(batch.gt_labels) != batch.batch_size:
+        raise ValueError("training needs gt_boxes and gt_labels for every frame of the batch")
+
+
 class SingleStageDetector(nn.Module):
     """Points (voxels) -> boxes through the parts passed in (see the module doc).
 
@@ -116,8 +122,7 @@ class SingleStageDetector(nn.Module):
 
     def losses(self, batch: VoxelBatch) -> Dict[str, torch.Tensor]:
         """``{"loss": total, ...}`` (the head's terms) for a batch with ground truth (any mode)."""
-        if len(batch.gt_boxes) != batch.batch_size or len(batch.gt_labels) != batch.batch_size:
-            raise ValueError("training needs gt_boxes and gt_labels for every frame of the batch")
+        require_ground_truth(batch)
         outputs = self.dense_head(self.extract(batch).bev)
         return self.dense_head.loss(outputs, batch.gt_boxes, batch.gt_labels, self.bev_grid)
 

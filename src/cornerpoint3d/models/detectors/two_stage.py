@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from cornerpoint3d.models.batch import Detections, VoxelBatch
-from cornerpoint3d.models.detectors.single_stage import SingleStageDetector
+from cornerpoint3d.models.detectors.single_stage import SingleStageDetector, require_ground_truth
 
 
 class TwoStageDetector(nn.Module):
@@ -38,8 +38,7 @@ class TwoStageDetector(nn.Module):
     def losses(self, batch: VoxelBatch) -> Dict[str, torch.Tensor]:
         """The first stage's losses plus the RoI head's (prefixed ``roi_``), summed under ``"loss"``."""
         first = self.first_stage
-        if len(batch.gt_boxes) != batch.batch_size or len(batch.gt_labels) != batch.batch_size:
-            raise ValueError("training needs gt_boxes and gt_labels for every frame of the batch")
+        require_ground_truth(batch)
         features = first.extract(batch)
         dense = first.dense_head(features.bev)
         out = first.dense_head.loss(dense, batch.gt_boxes, batch.gt_labels, self.bev_grid)
