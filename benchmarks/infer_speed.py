@@ -2,17 +2,21 @@
 
 Two modes:
 
-- ``--ckpt CKPT --data DIR``: a trained checkpoint (e.g. the shipped ones) on the frames of a
-  KITTI-layout dataset, timing the whole per-frame path of ``cornerpoint3d test``: reading
-  the frame, the target's data integration, voxelization, the network, decoding and NMS.
-- otherwise: a model built from a CPU-scale config defined here (``cpu_scale_config``) on a
-  synthetic KITTI-like frame (~120k points from a 64-beam spinning LiDAR: ground, a few
-  cars, clutter), or on a real ``.bin`` frame (``--frame``); ``--train`` also times a step.
+- ``--ckpt CKPT [--ckpt CKPT2 ...] --data DIR``: trained checkpoints (e.g. the shipped ones) on
+  the frames of a KITTI-layout dataset, timing the whole per-frame path of ``cornerpoint3d test``:
+  reading the frame, the target's data integration, voxelization, the network, decoding and NMS.
+  A two-stage checkpoint is also timed without its RoI stage (its first stage alone, on the
+  same frames), with the ratio.
+- otherwise: a model built from a CPU-scale config defined here (``cpu_scale_config``; SECOND,
+  CenterPoint or CornerPoint3D, ``--edgehead`` adds the RoI stage) on a synthetic KITTI-like
+  frame (~120k points from a 64-beam spinning LiDAR: ground, a few cars, clutter), or on a
+  real ``.bin`` frame (``--frame``); ``--train`` also times a step.
 
 Prints medians over ``--repeats`` runs after ``--warmup`` runs.
 
     .venv/bin/python benchmarks/infer_speed.py --ckpt checkpoints/cornerpoint3d_sim-waymo.pt --data data/sim/kitti --threads 2
     .venv/bin/python benchmarks/infer_speed.py --threads 1 --variant cornerpoint3d --train
+    .venv/bin/python benchmarks/infer_speed.py --threads 1 --variant second --edgehead
 """
 
 from __future__ import annotations
@@ -28,25 +32,32 @@ import torch
 
 from cornerpoint3d.data.voxelize import batch_coords, voxelize
 from cornerpoint3d.models.batch import VoxelBatch
-from cornerpoint3d.models.config import (BackboneConfig, BEVBackboneConfig, DetectorConfig, GridConfig,
-                                         HeatmapHeadConfig, MSGMConfig)
+from cornerpoint3d.models.config import (AnchorClassConfig, AnchorHeadConfig, BackboneConfig, BEVBackboneConfig,
+                                         DetectorConfig, EdgeHeadConfig, GridConfig, HeatmapHeadConfig, MSGMConfig)
 from cornerpoint3d.models.build import build_detector
 
 MOUNT_HEIGHT = 1.73  # KITTI's Velodyne above the ground
 
 
-def cpu_scale_config(variant: str, voxel: float = 0.2) -> Tuple[DetectorConfig, GridConfig]:
-    """Front 51.2 m x +-25.6 m, z [-3, 1], ``voxel`` cubes, half the paper's channels, stride 8."""
+def cpu_scale_config(variant: str, voxel: float = 0.2, edgehead: bool = False) -> Tuple[DetectorConfig, GridConfig]:
+    """Front 51.2 m x +-25.6 m, z [-3, 1], ``voxel`` cubes, half the paper's channels, stride 8;
+    SECOND's anchor head or a heatmap head; with ``edgehead``, EdgeHead at half its width."""
     grid = GridConfig(point_range=(0.0, -25.6, -3.0, 51.2, 25.6, 1.0), voxel_size=(voxel, voxel, voxel))
+    if variant == "second":
+        head = AnchorHeadConfig(type="anchor", anchors=[AnchorClassConfig("Car", (3.9, 1.6, 1.56), -1.78)])
+    else:
+        head = HeatmapHeadConfig(type="corner_heatmap" if variant == "cornerpoint3d" else "centre_heatmap",
+                                 head_channels=64, nms_iou_threshold=0.1)
     cfg = DetectorConfig(
         name=variant,  # type: ignore[arg-type]
         backbone_3d=BackboneConfig(channels=(8, 16, 32, 64), blocks_per_stage=(1, 1, 1, 1), out_channels=64,
-                                   stage4_padding_z=1 if grid.grid_size[2] < 32 else 0),
+                                   stage4_padding_z=1 if grid.grid_size[2] < 32 else 0,
+                                   residual=variant != "second"),
         bev_backbone=BEVBackboneConfig(layer_nums=[3, 3], layer_strides=[1, 2], num_filters=[64, 128],
                                        upsample_strides=[1, 2], num_upsample_filters=[64, 64]),
         msgm=MSGMConfig() if variant == "cornerpoint3d" else None,
-        head=HeatmapHeadConfig(type="corner_heatmap" if variant == "cornerpoint3d" else "centre_heatmap",
-                               head_channels=64, nms_iou_threshold=0.1),
+        head=head,
+        roi_head=EdgeHeadConfig(type="edgehead", pool_channels=16, fc_channels=128) if edgehead else None,
     )
     return cfg, grid
 
@@ -117,40 +128,57 @@ def median_ms(fn: Callable[[], object], warmup: int, repeats: int, sync: Callabl
 
 
 def time_checkpoint(ckpt: str, data: str, split: str, device: torch.device, warmup: int, repeats: int) -> None:
-    """Median ms/frame of the full test path of a trained checkpoint on ``data``'s frames."""
+    """Median ms/frame of the full test path of a trained checkpoint on ``data``'s frames (and of
+    its first stage alone, for a two-stage checkpoint)."""
     from cornerpoint3d.engine.collate import collate_voxel_samples
     from cornerpoint3d.engine.data_setup import evaluation_samples
     from cornerpoint3d.engine.inference import load_trained_model
 
     model, cfg = load_trained_model(ckpt, device)
+    first = getattr(model, "first_stage", None)
     samples, integration = evaluation_samples(cfg.data, cfg.grid, data, split, None, limit=warmup + repeats)
     sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
-    wall, cpu, voxels, points = [], [], [], []
+    wall, cpu, first_wall, voxels, points = [], [], [], [], []
     for i in range(len(samples)):
         sync()
         t, c = time.perf_counter(), time.process_time()
         item = samples[i]  # read + integration + voxelize
-        model.predict(collate_voxel_samples([item]).batch.to(device))
+        batch = collate_voxel_samples([item]).batch.to(device)
+        model.predict(batch)
         sync()
+        elapsed, elapsed_cpu = (time.perf_counter() - t) * 1000, (time.process_time() - c) * 1000
+        if first is not None:  # the same frame through the first stage alone (reading it again)
+            t = time.perf_counter()
+            first.predict(collate_voxel_samples([samples[i]]).batch.to(device))
+            sync()
+            first_elapsed = (time.perf_counter() - t) * 1000
         if i >= warmup:
-            wall.append((time.perf_counter() - t) * 1000)
-            cpu.append((time.process_time() - c) * 1000)
+            wall.append(elapsed)
+            cpu.append(elapsed_cpu)
             voxels.append(len(item.voxels))
             points.append(len(item.sample.points))
+            if first is not None:
+                first_wall.append(first_elapsed)
     print(f"{ckpt}: {cfg.model.name} on {data} ({split}), device={device} threads={torch.get_num_threads()} "
           f"z_shift={integration.z_shift} grid={cfg.grid.grid_size}")
     print(f"  points/frame (after integration) {statistics.median(points):.0f}, voxels {statistics.median(voxels):.0f}")
     print(f"  full path: {statistics.median(wall):.1f} ms/frame wall, {statistics.median(cpu):.1f} ms CPU "
           f"(medians of {len(wall)} frames)")
+    if first is not None:
+        ratio = statistics.median(w / f for w, f in zip(wall, first_wall))
+        print(f"  first stage alone: {statistics.median(first_wall):.1f} ms/frame wall; two-stage / first stage "
+              f"{ratio:.2f}x (median of per-frame ratios)")
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--ckpt", help="time this trained checkpoint on --data's frames (full test path)")
+    p.add_argument("--ckpt", action="append", help="time this trained checkpoint on --data's frames (full test "
+                                                   "path); repeatable")
     p.add_argument("--data", help="KITTI-layout dataset for --ckpt (e.g. data/sim/kitti)")
     p.add_argument("--split", default="val", help="split of --data (default val)")
-    p.add_argument("--variant", choices=["centerpoint", "cornerpoint3d"], default="cornerpoint3d",
+    p.add_argument("--variant", choices=["second", "centerpoint", "cornerpoint3d"], default="cornerpoint3d",
                    help="model of the synthetic timing (default cornerpoint3d)")
+    p.add_argument("--edgehead", action="store_true", help="(synthetic timing) add the EdgeHead RoI stage")
     p.add_argument("--voxel", type=float, default=0.2,
                    help="BEV voxel edge in metres of the synthetic timing (default 0.2; the configs/cpu "
                         "recipes use 0.24 x 0.24 x 0.3 m, paper scale 0.1 x 0.1 x 0.15 m)")
@@ -167,13 +195,14 @@ def main(argv=None) -> int:
     if args.ckpt:
         if not args.data:
             p.error("--ckpt needs --data")
-        time_checkpoint(args.ckpt, args.data, args.split, torch.device(args.device), args.warmup, args.repeats)
+        for ckpt in args.ckpt:
+            time_checkpoint(ckpt, args.data, args.split, torch.device(args.device), args.warmup, args.repeats)
         return 0
     rng = np.random.default_rng(0)
     points, boxes = synthetic_kitti_frame(rng)
     if args.frame:
         points = np.fromfile(args.frame, dtype=np.float32).reshape(-1, 4)
-    cfg, grid = cpu_scale_config(args.variant, args.voxel)
+    cfg, grid = cpu_scale_config(args.variant, args.voxel, args.edgehead)
     device = torch.device(args.device)
     sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
     model = build_detector(cfg, ["Car"], grid).to(device)
@@ -184,9 +213,12 @@ def main(argv=None) -> int:
     model.eval()
     ms, cpu = median_ms(lambda: model.predict(batch1), args.warmup, args.repeats, sync)
     print(f"predict: {ms:.1f} ms/frame wall, {cpu:.1f} ms CPU (medians of {args.repeats})")
+    if args.edgehead:
+        first_ms, _ = median_ms(lambda: model.first_stage.predict(batch1), args.warmup, args.repeats, sync)
+        print(f"first stage alone: {first_ms:.1f} ms/frame wall; two-stage / first stage {ms / first_ms:.2f}x")
     if args.train:
         batch = make_batch(points, boxes, grid, args.batch_size).to(device)
-        opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
+        opt = torch.optim.AdamW([q for q in model.parameters() if q.requires_grad], lr=1e-3)
         model.train()
 
         def step():

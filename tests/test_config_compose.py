@@ -18,7 +18,13 @@ ROOT = Path(__file__).resolve().parent.parent
 SNAPSHOT = Path(__file__).resolve().parent / "data" / "resolved_configs.json"
 #: recipes written after the snapshot was taken (no earlier form to keep)
 ADDED_AFTER_THE_SNAPSHOT = {"configs/cpu/second_sim-waymo.yaml", "configs/paper/second_kitti.yaml",
-                            "configs/paper/second_nuscenes.yaml", "configs/paper/second_waymo.yaml"}
+                            "configs/paper/second_nuscenes.yaml", "configs/paper/second_waymo.yaml",
+                            "configs/cpu/second-refine_sim-waymo.yaml",
+                            *(f"configs/cpu/{m}_sim-waymo.yaml" for m in ("second-edgehead", "centerpoint-edgehead",
+                                                                          "cornerpoint3d-edge")),
+                            *(f"configs/paper/{m}_{d}.yaml" for m in ("second-edgehead", "centerpoint-edgehead",
+                                                                       "cornerpoint3d-edge")
+                              for d in ("kitti", "nuscenes", "waymo"))}
 
 
 def recipes() -> list:
@@ -29,9 +35,10 @@ def recipes() -> list:
 def test_every_shipped_config_resolves_to_its_snapshot():
     """The configs were rewritten as bases + diffs while models train from them (a resumed run
     compares configs): each must resolve to the dict it had before (tests/data snapshot, in the
-    schema of that time: migrated by ``engine.config_migration`` first, as a checkpoint's is).
+    schema of that time: migrated by ``engine.config_migration`` and read through today's schema,
+    as a checkpoint's is, so a key added since with its default, ``model.roi_head``, fills in).
     A deliberate change to a recipe or a schema default must regenerate the snapshot."""
-    from cornerpoint3d.engine.config_migration import migrate_config
+    from cornerpoint3d.engine.config import stored_experiment
 
     snapshot = json.loads(SNAPSHOT.read_text())
     names = [str(p.relative_to(ROOT)) for p in recipes()]
@@ -39,7 +46,7 @@ def test_every_shipped_config_resolves_to_its_snapshot():
     for name in snapshot:
         resolved = json.loads(json.dumps(to_dict(load_experiment(ROOT / name))))
         assert "anchor" in snapshot[name]["model"]["head"]  # the old schema
-        assert resolved == migrate_config(snapshot[name]), name
+        assert resolved == json.loads(json.dumps(to_dict(stored_experiment(snapshot[name])))), name
 
 
 def test_the_recipes_name_bases():

@@ -34,6 +34,9 @@ def small(path: Path):
     cfg = load_experiment(path)
     plain = to_dict(cfg)
     sets = [parse_set("model.head.score_threshold=0.0")]
+    if cfg.model.roi_head is not None:  # an untrained RoI stage: keep every proposal and every box
+        sets += [parse_set(f"model.roi_head.{k}=0.0") for k in ("score_threshold", "proposals_train.score_threshold",
+                                                                "proposals_test.score_threshold")]
     if cfg.grid.point_range[3] > 40:
         pr = cfg.grid.point_range
         sets.append(parse_set(f"grid.point_range=[{-SMALL_RANGE}, {-SMALL_RANGE}, {pr[2]}, {SMALL_RANGE}, "
@@ -72,7 +75,9 @@ def test_every_config_builds_trains_predicts_and_round_trips_a_checkpoint(path, 
         losses = model(batch)
         assert torch.isfinite(losses["loss"])
         losses["loss"].backward()
-        assert not [n for n, p in model.named_parameters() if p.grad is None]
+        # every weight that trains gets a gradient (a two-stage model's first stage is frozen)
+        assert not [n for n, p in model.named_parameters() if p.requires_grad and p.grad is None]
+        assert any(p.requires_grad for p in model.parameters())
         model.eval()
         dets = model.predict(batch)
         assert len(dets) == 2 and sum(len(d.boxes) for d in dets) > 0

@@ -32,10 +32,16 @@ def test_shipped_config_loads_and_round_trips(path):
         assert cfg.grid.point_range == (-75.2, -75.2, -2.0, 75.2, 75.2, 4.0)
         assert cfg.grid.voxel_size == (0.1, 0.1, 0.15)
         assert cfg.train.batch_size_per_gpu == 4 and cfg.train.grad_clip_norm == 10.0
-    expected_type = {"cornerpoint3d": "corner_heatmap", "centerpoint": "centre_heatmap",
-                     "second": "anchor"}[path.name.split("_")[0]]
+    model, stage_two = path.name.split("_")[0].partition("-")[::2]
+    expected_type = {"cornerpoint3d": "corner_heatmap", "centerpoint": "centre_heatmap", "second": "anchor"}[model]
     assert cfg.model.head.type == expected_type
     assert (cfg.model.msgm is not None) == path.name.startswith("cornerpoint3d")
+    # a two-stage config names its RoI stage in the file name, and the first stage it starts from
+    assert (cfg.model.roi_head is not None) == bool(stage_two)
+    if stage_two:
+        assert cfg.model.roi_head.target == ("centre" if stage_two == "refine" else "closest_vertex")
+        expected = f"checkpoints/{model}_sim-waymo.pt" if path.parent.name == "cpu" else None  # paper: --init
+        assert cfg.train.init_from == expected
 
 
 def test_cpu_configs_build_a_detector():

@@ -3,11 +3,14 @@
 1. **The evaluator** on the built-in example (``cornerpoint3d/examples/kitti_small``):
    AP_BEV, AP_3D, AP_CS-BEV and AP_CS-ABS of two result sets, and the G_cs
    proportion-difference plot between them. Needs no torch.
-2. **Cross-domain W->K** (when the shipped checkpoints are there): generate (or
-   reuse) a simulated KITTI-like target set, run the shipped CenterPoint and
-   CornerPoint3D (trained on the simulated Waymo-like domain) on it, print the
-   paper's Table-2 rows (Car, Moderate, R40) and write BEV pictures with the
-   centre / nearest-corner heatmaps of a few frames.
+2. **Cross-domain W->K** (with the shipped checkpoints): generate (or reuse) a
+   simulated KITTI-like target set, run the six shipped detectors (SECOND,
+   SECOND + EdgeHead, CenterPoint, CenterPoint + EdgeHead, CornerPoint3D,
+   CornerPoint3D-Edge; all trained on the simulated Waymo-like domain) on it,
+   print the paper's Table-2 rows (Car, Moderate, R40), draw the paper's G_cs
+   proportion-difference plot of SECOND against SECOND + EdgeHead, and write
+   BEV pictures with the centre / nearest-corner heatmaps of a few frames.
+   A checkpoint that is missing is reported and its row left out.
 
 Everything goes under ``--out`` (default ``demo_out/``); a rerun reuses the
 generated target set.
@@ -25,9 +28,17 @@ from cornerpoint3d.errors import InputError
 EXAMPLE = Path(__file__).parent / "examples" / "kitti_small"
 #: shipped checkpoints, file names inside ``--checkpoints`` (default ``checkpoints/``)
 CHECKPOINTS = {
+    "SECOND": "second_sim-waymo.pt",
+    "SECOND+EdgeHead": "second-edgehead_sim-waymo.pt",
     "CenterPoint": "centerpoint_sim-waymo.pt",
+    "CenterPoint+EdgeHead": "centerpoint-edgehead_sim-waymo.pt",
     "CornerPoint3D": "cornerpoint3d_sim-waymo.pt",
+    "CornerPoint3D-Edge": "cornerpoint3d-edge_sim-waymo.pt",
 }
+#: the models whose heatmaps the pictures show (one-stage heatmap detectors)
+PICTURED = ("CenterPoint", "CornerPoint3D")
+#: the pair of the G_cs proportion-difference plot (the paper's figure: SECOND against SECOND + EdgeHead)
+GCS_PAIR = ("SECOND", "SECOND+EdgeHead")
 TABLE_METRICS = (("bev", "AP_BEV"), ("3d", "AP_3D"), ("cs_bev", "AP_CS-BEV"), ("cs_abs", "AP_CS-ABS"))
 
 
@@ -47,14 +58,16 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     _evaluator_part(out)
     ckpts = {name: Path(args.checkpoints) / p for name, p in CHECKPOINTS.items()}
-    missing = [str(p) for p in ckpts.values() if not p.is_file()]
+    present = {name: p for name, p in ckpts.items() if p.is_file()}
     if args.skip_models:
         pass
-    elif missing:
-        print(f"\n[2/2] cross-domain part skipped: no shipped checkpoint at {', '.join(missing)} "
+    elif not present:
+        print(f"\n[2/2] cross-domain part skipped: no shipped checkpoint in {args.checkpoints}/ "
               "(train them with the commands in the README)")
     else:
-        _cross_domain_part(out, ckpts, args.target_frames, args.seed, args.pictures)
+        for name in sorted(set(ckpts) - set(present), key=list(ckpts).index):
+            print(f"\n[2/2] {name}: no checkpoint at {ckpts[name]}; its row is left out")
+        _cross_domain_part(out, present, args.target_frames, args.seed, args.pictures)
     print(f"\ndemo done in {time.perf_counter() - t0:.0f} s; outputs in {out}/")
     return 0
 
@@ -98,15 +111,15 @@ def _target_set(out: Path, frames: int, seed: int) -> Path:
 
 
 def _cross_domain_part(out: Path, ckpts: Dict[str, Path], frames: int, seed: int, pictures: int) -> None:
-    import torch
 
     from cornerpoint3d.engine.distributed import resolve_device
     from cornerpoint3d.engine.inference import load_trained_model
-    from cornerpoint3d.engine.target_eval import TargetRun, evaluate_on_target
+    from cornerpoint3d.engine.target_eval import PREDICTIONS_DIR, TargetRun, evaluate_on_target
 
     target = _target_set(out, frames, seed)
     device = resolve_device("auto")
     rows: List[tuple] = []
+    predictions: Dict[str, Path] = {}
     for name, ckpt in ckpts.items():
         t = time.perf_counter()
         model, cfg = load_trained_model(ckpt, device)
@@ -116,16 +129,33 @@ def _cross_domain_part(out: Path, ckpts: Dict[str, Path], frames: int, seed: int
         result = summary["metrics"]
         ap = [result.ap["Car"][m]["R40"]["moderate"] for m, _ in TABLE_METRICS]
         rows.append((name, *ap))
+        predictions[name] = run_dir / PREDICTIONS_DIR
         print(f"  {name}: {summary['frames']} frames in {time.perf_counter() - t:.0f} s -> {run_dir}")
-        _pictures(ckpt, target, out / f"pictures_{ckpt.stem}", pictures)
+        if name in PICTURED:
+            _pictures(ckpt, target, out / f"pictures_{ckpt.stem}", pictures)
         del model
-        torch.set_num_threads(torch.get_num_threads())
     print("\nWaymo -> KITTI (simulated), Car, Moderate, R40, G_cs by the paper's equation, alpha 1")
-    header = f"{'model':<16}" + "".join(f"{label:>11}" for _, label in TABLE_METRICS)
+    header = f"{'model':<22}" + "".join(f"{label:>11}" for _, label in TABLE_METRICS)
     print(header)
     print("-" * len(header))
     for name, *ap in rows:
-        print(f"{name:<16}" + "".join(f"{v:>11.2f}" for v in ap))
+        print(f"{name:<22}" + "".join(f"{v:>11.2f}" for v in ap))
+    if all(name in predictions for name in GCS_PAIR):
+        _gcs_pair_plot(out, target, [predictions[n] for n in GCS_PAIR])
+
+
+def _gcs_pair_plot(out: Path, target: Path, runs: List[Path]) -> None:
+    """The paper's proportion-difference plot of G_cs, SECOND + EdgeHead against SECOND, on the target."""
+    from cornerpoint3d.metrics import cli as eval_cli
+
+    png = out / "w2k_gcs_second_vs_second-edgehead.png"
+    parser = argparse.ArgumentParser()
+    eval_cli.add_arguments(parser)
+    print(f"\nG_cs proportion difference, {GCS_PAIR[1]} minus {GCS_PAIR[0]} (matched cars) -> {png}")
+    eval_cli.run(parser.parse_args(["compare", str(runs[0]), str(runs[1]), "--gt",
+                                    str(target / "training" / "label_2"), "--split",
+                                    str(target / "ImageSets" / "val.txt"), "--classes", "Car", "--out", str(png),
+                                    "--json", str(png.with_suffix(".json"))]))
 
 
 def _pictures(ckpt: Path, target: Path, out: Path, count: int) -> None:

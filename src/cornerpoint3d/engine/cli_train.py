@@ -45,6 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--iterations", type=positive_int, default=None,
                         help="train this many iterations instead of the config's epochs")
     parser.add_argument("--data", default=None, help="source dataset root (overrides data.root)")
+    parser.add_argument("--init", default=None, metavar="CKPT",
+                        help="start from this checkpoint's weights (overrides train.init_from); a two-stage "
+                             "config (model.roi_head) needs its trained first stage here")
     parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto",
                         help="where training runs (default auto: cuda when available)")
     parser.add_argument("--processes", type=processes_arg, default="auto",
@@ -148,7 +151,9 @@ def _removing_unstarted_run(out: Path, body) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from cornerpoint3d.config_schema import to_dict
     from cornerpoint3d.engine.checkpoint import CheckpointDirectory
+    from cornerpoint3d.engine.initial_weights import check_initial_config, require_first_stage
     from cornerpoint3d.engine.config import load_experiment
     from cornerpoint3d.engine.local_launch import launch
     from cornerpoint3d.engine.trainer import CHECKPOINT_DIR
@@ -156,7 +161,15 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.resume == "never" and CheckpointDirectory(out / CHECKPOINT_DIR).latest() is not None:
         raise InputError("the run folder already holds checkpoints (use --resume auto to continue it)", out)
-    processes = local_process_count(args, load_experiment(args.config, args.set).train.batch_size_per_gpu)
+    cfg = load_experiment(args.config, args.set)
+    if args.init is not None:
+        cfg.train.init_from = args.init
+    if CheckpointDirectory(out / CHECKPOINT_DIR).latest() is None:  # a new run: its initial weights must fit
+        plain = to_dict(cfg)
+        require_first_stage(plain)
+        if cfg.train.init_from:
+            check_initial_config(plain, cfg.train.init_from)
+    processes = local_process_count(args, cfg.train.batch_size_per_gpu)
     if processes > 1:
         return launch(processes, launched_process, args)
     return train_here(args)
@@ -180,6 +193,8 @@ def train_here(args: argparse.Namespace) -> int:
         cfg.train.iterations = args.iterations
     if args.data is not None:
         cfg.data.root = args.data
+    if args.init is not None:
+        cfg.train.init_from = args.init
     out = Path(args.out)
     if args.threads is not None:
         torch.set_num_threads(args.threads)

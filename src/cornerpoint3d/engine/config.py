@@ -76,7 +76,8 @@ TEST_TIME_KEYS = (
     "model.head.score_threshold", "model.head.top_k", "model.head.peak_kernel", "model.head.vote_radius",
     "model.head.vote_gate", "model.head.yaw_from_vector", "model.head.candidates",
     "model.head.post_center_margin", "model.head.nms_iou_threshold", "model.head.nms_pre_max",
-    "model.head.nms_post_max",
+    "model.head.nms_post_max", "model.roi_head.proposals_test", "model.roi_head.score_threshold",
+    "model.roi_head.nms_iou_threshold", "model.roi_head.nms_pre_max", "model.roi_head.nms_post_max",
 )
 
 

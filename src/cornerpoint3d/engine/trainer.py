@@ -38,6 +38,7 @@ from cornerpoint3d.engine.checkpoint import (CheckpointDirectory, capture_rng_st
                                              restore_rng_state)
 from cornerpoint3d.engine.collate import collate_voxel_samples
 from cornerpoint3d.engine.data_order import DataOrder, EpochBatches
+from cornerpoint3d.engine.initial_weights import load_initial_weights, require_first_stage
 from cornerpoint3d.engine.provenance import training_data_provenance
 from cornerpoint3d.engine.distributed import (DistContext, all_gather_objects, barrier, sum_reducer,
                                                unwrap_model, wrap_model)
@@ -140,16 +141,6 @@ def _epoch_loader(samples: FrameSamples, order: DataOrder, epoch: int, start_bat
                       pin_memory=pin_memory, generator=generator, worker_init_fn=_worker_init)
 
 
-def _load_initial_weights(model: nn.Module, path: str) -> None:
-    """Initialise from another run's checkpoint (e.g. a stage-one detector for EdgeHead)."""
-    ckpt = load_checkpoint(path)
-    own = model.state_dict()
-    matching = {k: v for k, v in ckpt["model"].items() if k in own and own[k].shape == v.shape}
-    if not matching:
-        raise InputError("'train.init_from' shares no parameter with this model", path)
-    model.load_state_dict(matching, strict=False)
-
-
 def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool = True) -> TrainResult:
     """Train to the configured number of iterations, resuming from ``run_dir`` when it holds a run."""
     run_dir = Path(run_dir)
@@ -167,8 +158,10 @@ def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool
         if ckpt["data_order"] != order.state_dict():
             raise InputError(f"the run was started with data order {ckpt['data_order']} but now it is "
                              f"{order.state_dict()} (dataset size or world size changed)", latest)
-    elif train.init_from:
-        _load_initial_weights(job.model, train.init_from)
+    else:
+        require_first_stage(job.config)
+        if train.init_from:
+            load_initial_weights(job.model, job.config, train.init_from)
 
     use_amp = train.amp and ctx.device.type == "cuda"
     if ctx.shares_batch:  # BatchNorm over the whole shared batch (torch's SyncBatchNorm has no CPU path)
@@ -179,7 +172,9 @@ def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool
     settings = OneCycleSettings(total_steps=total, lr_max=opt_cfg.lr, div_factor=opt_cfg.div_factor,
                                 final_div_factor=opt_cfg.final_div_factor, pct_start=opt_cfg.pct_start,
                                 moms=opt_cfg.moms)
-    optimizer, schedule = build_adam_onecycle(model.parameters(), settings, opt_cfg.weight_decay, opt_cfg.beta2)
+    # only what trains (a two-stage model's frozen first stage has requires_grad off)
+    trainable = [p for p in model.parameters() if p.requires_grad]
+    optimizer, schedule = build_adam_onecycle(trainable, settings, opt_cfg.weight_decay, opt_cfg.beta2)
     scaler = torch.amp.GradScaler("cuda", enabled=use_amp)
 
     start = 0
@@ -199,7 +194,7 @@ def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool
         return TrainResult(start, latest, latest)
 
     logger = RunLogger(run_dir, ctx.is_main, start, total, train.tensorboard)
-    params = [p for p in model.parameters() if p.requires_grad]
+    params = trainable
     final_path: Optional[Path] = None
     iteration = start
     # each rank's loss is its share of the batch's; DDP averages, so scale by the world size

@@ -1,13 +1,15 @@
 """Config -> detector parts -> detector, in plain code (no registry).
 
 ``build_detector`` reads a :class:`~cornerpoint3d.models.config.DetectorConfig` and passes
-the parts it makes to :class:`~cornerpoint3d.models.detectors.single_stage.SingleStageDetector`.
+the parts it makes to :class:`~cornerpoint3d.models.detectors.single_stage.SingleStageDetector`,
+and, with a ``roi_head``, that detector and an EdgeHead to
+:class:`~cornerpoint3d.models.detectors.two_stage.TwoStageDetector`.
 Each part is built from the channels the part before it declares.
 """
 
 from __future__ import annotations
 
-from typing import Dict, List, Sequence
+from typing import Dict, List, Sequence, Union
 
 from torch import nn
 
@@ -20,8 +22,10 @@ from cornerpoint3d.models.config import AnchorHeadConfig, DetectorConfig, GridCo
 from cornerpoint3d.models.dense_heads.anchor_head import AnchorHead
 from cornerpoint3d.models.dense_heads.heatmap_head import HeatmapHead
 from cornerpoint3d.models.detectors.single_stage import SingleStageDetector
+from cornerpoint3d.models.detectors.two_stage import TwoStageDetector
 from cornerpoint3d.models.necks.msgm import MSGM
 from cornerpoint3d.models.necks.sensor_direction import SensorDirection
+from cornerpoint3d.models.roi_heads.edge_head import EdgeHead
 
 
 def post_center_range(grid: GridConfig, margin: float) -> List[float]:
@@ -56,8 +60,19 @@ def build_dense_head(cfg: HeadConfig, in_channels: int, class_names: Sequence[st
     raise ConfigError(f"model.head: no dense head for type {cfg.type!r}")
 
 
-def build_detector(cfg: DetectorConfig, class_names: Sequence[str], grid: GridConfig) -> SingleStageDetector:
+def build_detector(cfg: DetectorConfig, class_names: Sequence[str],
+                   grid: GridConfig) -> Union[SingleStageDetector, TwoStageDetector]:
     """Assemble the detector described by ``cfg`` for ``class_names`` on the voxel ``grid``."""
+    first = build_single_stage(cfg.first_stage(), class_names, grid)
+    if cfg.roi_head is None:
+        return first
+    backbone = first.backbone_3d
+    roi_head = EdgeHead(cfg.roi_head, backbone.stage_channels, backbone.stage_strides_zyx, grid)
+    return TwoStageDetector(first, roi_head)
+
+
+def build_single_stage(cfg: DetectorConfig, class_names: Sequence[str], grid: GridConfig) -> SingleStageDetector:
+    """The one-stage detector of ``cfg`` (its ``roi_head`` is not looked at)."""
     if not class_names:
         raise ConfigError("a detector needs at least one class name")
     vfe = MeanVFE(cfg.vfe.num_point_features)

@@ -12,6 +12,7 @@ differs from CenterPoint only in the values here, not in code.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import List, Literal, Optional, Tuple, Union
@@ -452,8 +453,113 @@ class AnchorHeadConfig:
             raise ValueError(f"code_weights needs 7 values >= 0, got {self.code_weights}")
 
 
-#: the head configs, told apart by ``type:`` (``config_schema`` picks the class from the value; later: edgehead)
+#: the head configs, told apart by ``type:`` (``config_schema`` picks the class from the value)
 HeadConfig = Union[HeatmapHeadConfig, AnchorHeadConfig]
+
+
+@dataclass
+class ProposalBudgetConfig:
+    """Which first-stage boxes become RoIs (``models.ops.postprocess``): score threshold ->
+    the ``pre_max`` best -> rotated BEV NMS at ``iou_threshold`` -> the ``post_max`` best."""
+
+    pre_max: int
+    post_max: int
+    iou_threshold: float
+    score_threshold: float = 0.0
+
+    def __post_init__(self) -> None:
+        _positive("pre_max", self.pre_max)
+        _positive("post_max", self.post_max)
+        if not 0.0 <= self.iou_threshold <= 1.0:
+            raise ValueError(f"iou_threshold must be in [0, 1], got {self.iou_threshold}")
+        if not 0.0 <= self.score_threshold < 1.0:
+            raise ValueError(f"score_threshold must be in [0, 1), got {self.score_threshold}")
+
+
+#: what EdgeHead regresses: the rotated closest vertex (the paper) or the centre (its control group)
+EdgeTarget = Literal["closest_vertex", "centre"]
+
+
+@dataclass
+class EdgeHeadConfig:
+    """EdgeHead, the RoI stage of EdgeHead / CornerPoint3D-Edge (``models.roi_heads.edge_head``).
+
+    Defaults are the authors' released head (``SECONDEdgeHead_corner_102``; see
+    ``../shared/reference/edgehead_released_code.md`` section 3) at paper scale.
+
+    Attributes:
+        type: ``edgehead``.
+        target: ``closest_vertex`` regresses (dx, dy) of the RoI's closest BEV vertex to the ground
+            truth's, in the RoI frame over its BEV diagonal, plus dyaw; ``centre`` regresses the centre
+            the same way (the control group, "Refine", of the paper's ablation). z, l, w, h stay the
+            first stage's either way.
+        grid_size: RoI grid points per axis (6: 216 points in each rotated RoI).
+        pool_stages: sparse backbone stages pooled from (1-based; the released code: 2, 3, 4).
+        pool_channels: channels of each stage's pooled grid features.
+        fc_channels: width of the shared, classification and regression layers.
+        dropout: after the first shared layer (0.3).
+        proposals_train, proposals_test: first-stage boxes kept as RoIs (SECOND's proposal layer:
+            9000 -> 512 at 0.8 while training, 1024 -> 100 at 0.7 at test).
+        rois_per_frame: sampled RoIs per training frame (128), at most ``fg_fraction`` foreground.
+        fg_iou: 3D IoU with a ground-truth box from which a RoI is foreground (0.55); it also gates
+            the regression loss.
+        hard_bg_iou: background RoIs at or above it are "hard" (0.1); ``hard_bg_fraction`` of the
+            background is drawn from them (0.8).
+        cls_iou_low, cls_iou_high: the IoU-guided classification target is 0 below ``low``, 1 above
+            ``high`` and linear between (0.25, 0.75).
+        cls_weight, reg_weight: loss weights (1, 10); smooth_l1_beta: of the regression (1/9).
+        score_threshold, nms_iou_threshold, nms_pre_max, nms_post_max: the final class-agnostic
+            rotated NMS (0.1; 0.01; 4096 -> 500).
+        corner_origin: the BEV point the closest vertex is measured from (the sensor).
+    """
+
+    type: Literal["edgehead"]
+    target: EdgeTarget = "closest_vertex"
+    grid_size: int = 6
+    pool_stages: List[int] = field(default_factory=lambda: [2, 3, 4])
+    pool_channels: int = 32
+    fc_channels: int = 256
+    dropout: float = 0.3
+    proposals_train: ProposalBudgetConfig = field(default_factory=lambda: ProposalBudgetConfig(9000, 512, 0.8))
+    proposals_test: ProposalBudgetConfig = field(default_factory=lambda: ProposalBudgetConfig(1024, 100, 0.7))
+    rois_per_frame: int = 128
+    fg_fraction: float = 0.5
+    fg_iou: float = 0.55
+    hard_bg_iou: float = 0.1
+    hard_bg_fraction: float = 0.8
+    cls_iou_low: float = 0.25
+    cls_iou_high: float = 0.75
+    cls_weight: float = 1.0
+    reg_weight: float = 10.0
+    smooth_l1_beta: float = 1.0 / 9.0
+    score_threshold: float = 0.1
+    nms_iou_threshold: float = 0.01
+    nms_pre_max: int = 4096
+    nms_post_max: int = 500
+    corner_origin: Tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if self.type != "edgehead":
+            raise ValueError(f"type must be 'edgehead', got {self.type!r}")
+        self.corner_origin = tuple(float(v) for v in self.corner_origin)  # type: ignore[assignment]
+        for name in ("grid_size", "pool_channels", "fc_channels", "rois_per_frame", "nms_pre_max", "nms_post_max"):
+            _positive(name, getattr(self, name))
+        if not self.pool_stages or any(s not in (1, 2, 3, 4) for s in self.pool_stages) \
+                or len(set(self.pool_stages)) != len(self.pool_stages):
+            raise ValueError(f"pool_stages must be distinct stages among 1-4, got {self.pool_stages}")
+        for name in ("dropout", "fg_fraction", "hard_bg_fraction"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        if not 0.0 <= self.hard_bg_iou <= self.fg_iou <= 1.0:
+            raise ValueError(f"need 0 <= hard_bg_iou ({self.hard_bg_iou}) <= fg_iou ({self.fg_iou}) <= 1")
+        if not 0.0 <= self.cls_iou_low < self.cls_iou_high <= 1.0:
+            raise ValueError(f"need 0 <= cls_iou_low ({self.cls_iou_low}) < cls_iou_high ({self.cls_iou_high}) <= 1")
+        if min(self.cls_weight, self.reg_weight) < 0 or not self.smooth_l1_beta > 0:
+            raise ValueError("cls_weight and reg_weight must be >= 0 and smooth_l1_beta > 0")
+        if not 0.0 <= self.score_threshold < 1.0:
+            raise ValueError(f"score_threshold must be in [0, 1), got {self.score_threshold}")
+        if not 0.0 <= self.nms_iou_threshold <= 1.0:
+            raise ValueError(f"nms_iou_threshold must be in [0, 1], got {self.nms_iou_threshold}")
 
 
 @dataclass
@@ -465,12 +571,20 @@ class DetectorConfig:
 
     ``name`` labels the detector (it chooses nothing: the head's ``type`` does), so the paper's
     ablations are configs (e.g. CenterPoint + MSGM, or a CenterPoint with the corner heatmap).
-    ``head`` is required: its ``type`` decides the head and its defaults.
+    ``head`` is required: its ``type`` decides the head and its defaults. With ``roi_head`` the
+    detector is two-stage: this one-stage detector (frozen) proposes RoIs that EdgeHead refines
+    (SECOND + EdgeHead, CenterPoint + EdgeHead, CornerPoint3D-Edge).
     """
 
     head: HeadConfig
-    name: Literal["centerpoint", "cornerpoint3d", "second"] = "centerpoint"
+    name: Literal["centerpoint", "cornerpoint3d", "second", "second-edgehead", "centerpoint-edgehead",
+                  "cornerpoint3d-edge"] = "centerpoint"
     vfe: VFEConfig = field(default_factory=VFEConfig)
     backbone_3d: BackboneConfig = field(default_factory=BackboneConfig)
     bev_backbone: BEVBackboneConfig = field(default_factory=BEVBackboneConfig)
     msgm: Optional[MSGMConfig] = None
+    roi_head: Optional[EdgeHeadConfig] = None
+
+    def first_stage(self) -> "DetectorConfig":
+        """This config without its RoI stage (the one-stage detector that proposes the RoIs)."""
+        return dataclasses.replace(self, roi_head=None)

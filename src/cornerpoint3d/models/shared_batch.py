@@ -136,6 +136,9 @@ def convert_to_shared_batchnorm(module: nn.Module) -> nn.Module:
                                  module.track_running_stats)
         shared.load_state_dict(module.state_dict())
         shared.train(module.training)
+        if module.affine:  # a frozen BatchNorm (a two-stage model's first stage) stays frozen
+            shared.weight.requires_grad_(module.weight.requires_grad)
+            shared.bias.requires_grad_(module.bias.requires_grad)
         return shared
     for name, child in module.named_children():
         replaced = convert_to_shared_batchnorm(child)

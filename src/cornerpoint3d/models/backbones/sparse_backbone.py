@@ -120,7 +120,8 @@ class VoxelResBackbone8x(nn.Module):
     Attributes:
         out_channels: C of the output; out_shape: its ``(D, H, W)``; out_depth: D;
         stride: its x/y stride in voxels (8, or 4 with ``stage4_stride_xy: 1``);
-        stage_strides: the four stages' x/y strides.
+        stage_strides: the four stages' x/y strides; stage_strides_zyx: their ``(z, y, x)`` strides;
+        stage_channels: their channels.
     """
 
     def __init__(self, in_channels: int, grid_size: Tuple[int, int, int], cfg: BackboneConfig):
@@ -154,6 +155,9 @@ class VoxelResBackbone8x(nn.Module):
         self.out_channels = cfg.out_channels
         self.stride = cfg.stride
         self.stage_strides = (1, 2, 4, cfg.stride)
+        # (z, y, x) strides of the four stages: every down-sampling halves z
+        self.stage_strides_zyx = ((1, 1, 1), (2, 2, 2), (4, 4, 4), (8, cfg.stride, cfg.stride))
+        self.stage_channels = (c1, c2, c3, c4)
 
     def forward(self, voxel_features: torch.Tensor, coords: torch.Tensor, batch_size: int) -> SparseFeatures:
         """Args:

@@ -26,7 +26,7 @@ from torch import nn
 
 from cornerpoint3d.models.batch import Detections
 from cornerpoint3d.models.bev_grid import BEVGrid
-from cornerpoint3d.models.config import AnchorHeadConfig
+from cornerpoint3d.models.config import AnchorHeadConfig, ProposalBudgetConfig
 from cornerpoint3d.models.dense_heads.direction import apply_direction, direction_targets
 from cornerpoint3d.models.dense_heads.losses import sigmoid_focal_loss, smooth_l1
 from cornerpoint3d.models.ops.anchors import AnchorClass, all_anchors
@@ -141,6 +141,18 @@ class AnchorHead(nn.Module):
     @torch.no_grad()
     def decode(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid) -> List[Detections]:
         """Per frame: best class per anchor, residual decode, direction bin, range filter, rotated NMS."""
+        return self._decode(outputs, grid, self.postprocess)
+
+    @torch.no_grad()
+    def proposals(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid,
+                  budget: ProposalBudgetConfig) -> List[Detections]:
+        """RoIs for a second stage: :meth:`decode` with ``budget``'s score threshold and NMS
+        (SECOND's proposal layer: NMS over all anchors)."""
+        post = PostProcess(budget.score_threshold,
+                           test=NMSBudget(budget.pre_max, budget.post_max, budget.iou_threshold))
+        return self._decode(outputs, grid, post)
+
+    def _decode(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid, post: PostProcess) -> List[Detections]:
         cls, box, dirs = self._flat(outputs)
         anchors = torch.cat(self.anchors(grid, cls.device))
         pr = self.post_center_range
@@ -151,6 +163,6 @@ class AnchorHead(nn.Module):
             boxes[:, YAW] = apply_direction(boxes[:, YAW], dirs[i].argmax(dim=1), self.cfg.dir_offset,
                                             self.cfg.dir_limit_offset, self.cfg.num_dir_bins)
             inside = torch.nonzero(((boxes[:, :3] >= pr[:3]) & (boxes[:, :3] <= pr[3:])).all(dim=1), as_tuple=True)[0]
-            kept = inside[self.postprocess(boxes[inside], scores[inside], labels[inside], training=False)]
+            kept = inside[post(boxes[inside], scores[inside], labels[inside], training=False)]
             results.append(Detections(boxes=boxes[kept], scores=scores[kept], labels=labels[kept].long()))
         return results

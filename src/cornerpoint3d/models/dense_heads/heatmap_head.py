@@ -17,7 +17,7 @@ from torch import nn
 
 from cornerpoint3d.models.batch import Detections
 from cornerpoint3d.models.bev_grid import BEVGrid
-from cornerpoint3d.models.config import HeatmapHeadConfig
+from cornerpoint3d.models.config import HeatmapHeadConfig, ProposalBudgetConfig
 from cornerpoint3d.models.dense_heads.keypoint_coding import make_coder
 from cornerpoint3d.models.dense_heads.losses import clamped_sigmoid, heatmap_focal_loss, masked_l1_loss
 from cornerpoint3d.models.dense_heads.separate_head import SeparateHead
@@ -80,6 +80,20 @@ class HeatmapHead(nn.Module):
     def decode(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid) -> List[Detections]:
         """Top-K heatmap peaks -> [codes voted over the peak's neighbours] -> boxes -> score / range
         filter -> rotated BEV NMS, per frame (boxes in metres, the frame of ``grid``)."""
+        cfg = self.cfg
+        return self._decode(outputs, grid, cfg.score_threshold, cfg.nms_iou_threshold, cfg.nms_pre_max,
+                            cfg.nms_post_max)
+
+    @torch.no_grad()
+    def proposals(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid,
+                  budget: ProposalBudgetConfig) -> List[Detections]:
+        """RoIs for a second stage: :meth:`decode` with ``budget``'s score threshold and NMS
+        (the released CenterPoint-EdgeHead: the head's own boxes, NMS 0.7)."""
+        return self._decode(outputs, grid, budget.score_threshold, budget.iou_threshold, budget.pre_max,
+                            budget.post_max)
+
+    def _decode(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid, score_threshold: float,
+                nms_iou_threshold: float, nms_pre_max: int, nms_post_max: int) -> List[Detections]:
         probs = torch.sigmoid(outputs[HEATMAP])
         scores_map = probs
         kernel = self.cfg.peak_kernel or 1
@@ -98,9 +112,9 @@ class HeatmapHead(nn.Module):
                                 self.cfg.vote_gate)  # (K, R)
             boxes = self.coder.decode(cells[i], code_i, grid)
             pr = self.post_center_range
-            keep = (top_scores[i] > self.cfg.score_threshold)
+            keep = (top_scores[i] > score_threshold)
             keep &= ((boxes[:, :3] >= pr[:3]) & (boxes[:, :3] <= pr[3:])).all(dim=1)
             boxes, sc, lab = boxes[keep], top_scores[i][keep], labels[i][keep]
-            kept = rotated_nms(boxes, sc, self.cfg.nms_iou_threshold, self.cfg.nms_pre_max, self.cfg.nms_post_max)
+            kept = rotated_nms(boxes, sc, nms_iou_threshold, nms_pre_max, nms_post_max)
             results.append(Detections(boxes=boxes[kept].float(), scores=sc[kept].float(), labels=lab[kept].long()))
         return results

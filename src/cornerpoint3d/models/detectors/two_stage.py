@@ -1,13 +1,19 @@
-"""A two-stage detector: a one-stage detector proposes boxes, a RoI head refines them.
+"""A two-stage detector: a frozen one-stage detector proposes boxes, a RoI head refines them.
 
 Composed of the parts it is given: ``first_stage`` (a
-:class:`~cornerpoint3d.models.detectors.single_stage.SingleStageDetector`) and ``roi_head``.
-The RoI head (EdgeHead later) sees the first stage's features (its per-stage sparse tensors
-and BEV map), the proposals and the detector's BEV grid, and implements:
+:class:`~cornerpoint3d.models.detectors.single_stage.SingleStageDetector`, trained before) and
+``roi_head`` (:class:`~cornerpoint3d.models.roi_heads.edge_head.EdgeHead`). The RoI head sees the
+first stage's sparse backbone stages and its proposals (the dense head's ``proposals`` with the
+RoI head's train / test budget), and implements ``proposal_budget(training)``,
+``assign_targets(proposals, gt_boxes, gt_labels)``, ``forward(sparse, rois)``,
+``loss(outputs, targets)`` and ``decode(outputs, proposals)``.
 
-- ``forward(features, proposals, grid) -> outputs`` (a dict of tensors);
-- ``loss(outputs, proposals, gt_boxes, gt_labels) -> {"loss": total, ...}``;
-- ``decode(outputs, proposals) -> List[Detections]``.
+The first stage is frozen, as in the released EdgeHead: no gradient and no weight update. Unlike
+the released code it also stays in eval mode, so its BatchNorm running statistics do not drift
+while the RoI head trains: the first stage inside a two-stage checkpoint is bit-identical to the
+one-stage checkpoint it was initialised from, and proposals at test time are the ones that
+checkpoint gives (with drifting statistics they would come from a first stage that was never
+evaluated). It also makes stage-two training cheap: the first stage runs without autograd.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ from cornerpoint3d.models.detectors.single_stage import SingleStageDetector, req
 
 class TwoStageDetector(nn.Module):
     """Args:
-        first_stage: proposes boxes (its dense head's decoding, without gradient).
+        first_stage: proposes boxes (frozen: ``requires_grad`` off, always in eval mode).
         roi_head: refines them (see the module doc).
 
     Attributes:
@@ -33,20 +39,35 @@ class TwoStageDetector(nn.Module):
     def __init__(self, first_stage: SingleStageDetector, roi_head: nn.Module):
         super().__init__()
         self.first_stage, self.roi_head = first_stage, roi_head
+        self.first_stage.requires_grad_(False)
+        self.first_stage.eval()
         self.bev_grid, self.class_names, self.grid = first_stage.bev_grid, first_stage.class_names, first_stage.grid
 
-    def losses(self, batch: VoxelBatch) -> Dict[str, torch.Tensor]:
-        """The first stage's losses plus the RoI head's (prefixed ``roi_``), summed under ``"loss"``."""
+    def train(self, mode: bool = True) -> "TwoStageDetector":
+        """Set the RoI head's mode; the first stage stays in eval mode (see the module doc)."""
+        super().train(mode)
+        self.first_stage.eval()
+        return self
+
+    @torch.no_grad()
+    def _propose(self, batch: VoxelBatch, training: bool):
         first = self.first_stage
-        require_ground_truth(batch)
         features = first.extract(batch)
-        dense = first.dense_head(features.bev)
-        out = first.dense_head.loss(dense, batch.gt_boxes, batch.gt_labels, self.bev_grid)
-        proposals = first.dense_head.decode({k: v.detach() for k, v in dense.items()}, self.bev_grid)
-        roi = self.roi_head.loss(self.roi_head(features, proposals, self.bev_grid), proposals,
-                                 batch.gt_boxes, batch.gt_labels)
-        total = out["loss"] + roi["loss"]
-        return {**out, **{f"roi_{k}": v for k, v in roi.items()}, "loss": total}
+        outputs = first.dense_head(features.bev)
+        return features, first.dense_head.proposals(outputs, self.bev_grid, self.roi_head.proposal_budget(training))
+
+    def losses(self, batch: VoxelBatch) -> Dict[str, torch.Tensor]:
+        """The RoI head's losses on RoIs sampled from the first stage's proposals (total under ``"loss"``).
+
+        A frame without a proposal takes its ground-truth boxes as RoIs, so that every frame
+        contributes (the head's BatchNorm needs rows)."""
+        require_ground_truth(batch)
+        features, proposals = self._propose(batch, training=True)
+        proposals = [p if p.boxes.shape[0] else Detections(g.to(p.boxes), torch.ones(g.shape[0], device=g.device),
+                                                          l.to(p.labels))
+                     for p, g, l in zip(proposals, batch.gt_boxes, batch.gt_labels)]
+        targets = self.roi_head.assign_targets(proposals, batch.gt_boxes, batch.gt_labels)
+        return self.roi_head.loss(self.roi_head(features.sparse, targets.rois), targets)
 
     def forward(self, batch: VoxelBatch):
         """Train mode: the loss dict (total under ``"loss"``). Eval mode: :meth:`predict`."""
@@ -56,10 +77,10 @@ class TwoStageDetector(nn.Module):
 
     @torch.no_grad()
     def predict(self, batch: VoxelBatch) -> List[Detections]:
-        """The refined proposals, one :class:`Detections` per frame (no voxel: the first stage's empty result)."""
-        first = self.first_stage
+        """The refined proposals, one :class:`Detections` per frame (no voxel or no proposal: none)."""
         if batch.coords.shape[0] == 0:
-            return first.predict(batch)
-        features = first.extract(batch)
-        proposals = first.dense_head.decode(first.dense_head(features.bev), self.bev_grid)
-        return self.roi_head.decode(self.roi_head(features, proposals, self.bev_grid), proposals)
+            return self.first_stage.predict(batch)
+        features, proposals = self._propose(batch, training=False)
+        if sum(p.boxes.shape[0] for p in proposals) == 0:
+            return proposals
+        return self.roi_head.decode(self.roi_head(features.sparse, [p.boxes for p in proposals]), proposals)

@@ -33,8 +33,14 @@ def _draw(candidates: torch.Tensor, count: int, generator: Optional[torch.Genera
 
 
 def sample_rois(max_iou: torch.Tensor, num: int, fg_fraction: float, fg_threshold: float, bg_threshold: float,
-                generator: Optional[torch.Generator] = None) -> SampledRois:
-    """Sample up to ``num`` of the proposals whose best ground-truth IoUs are ``max_iou`` ``(N,)``."""
+                generator: Optional[torch.Generator] = None, hard_bg_threshold: Optional[float] = None,
+                hard_fraction: float = 0.8) -> SampledRois:
+    """Sample up to ``num`` of the proposals whose best ground-truth IoUs are ``max_iou`` ``(N,)``.
+
+    With ``hard_bg_threshold``, ``round(hard_fraction * background count)`` of the background
+    come from the hard part (IoU at or above ``hard_bg_threshold``) and the rest from the easy
+    part, each topping up the other when it runs short (OpenPCDet's hard / easy split).
+    """
     if not 0.0 <= fg_fraction <= 1.0 or bg_threshold > fg_threshold:
         raise ValueError(f"need 0 <= fg_fraction ({fg_fraction}) <= 1 and bg_threshold ({bg_threshold}) "
                          f"<= fg_threshold ({fg_threshold})")
@@ -43,6 +49,14 @@ def sample_rois(max_iou: torch.Tensor, num: int, fg_fraction: float, fg_threshol
     n_fg = min(int(round(fg_fraction * num)), fg.numel())
     n_bg = min(num - n_fg, bg.numel())
     n_fg = min(num - n_bg, fg.numel())  # foreground tops up a short background
-    index = torch.cat([_draw(fg, n_fg, generator), _draw(bg, n_bg, generator)])
+    if hard_bg_threshold is None:
+        background = _draw(bg, n_bg, generator)
+    else:
+        hard, easy = bg[max_iou[bg] >= hard_bg_threshold], bg[max_iou[bg] < hard_bg_threshold]
+        n_hard = min(int(round(hard_fraction * n_bg)), hard.numel())
+        n_easy = min(n_bg - n_hard, easy.numel())
+        n_hard = n_bg - n_easy  # hard tops up a short easy part
+        background = torch.cat([_draw(hard, n_hard, generator), _draw(easy, n_easy, generator)])
+    index = torch.cat([_draw(fg, n_fg, generator), background])
     foreground = torch.arange(index.numel(), device=max_iou.device) < n_fg
     return SampledRois(index=index, foreground=foreground)

@@ -1,0 +1,1 @@
+"""RoI (second-stage) heads: EdgeHead and its parts."""
