@@ -18,7 +18,11 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
 SHAPES = DATA / "state_dict_shapes.json"
 DETECTIONS = DATA / "shipped_detections.npz"
-CHECKPOINTS = {name: ROOT / "checkpoints" / f"{name}_sim-waymo.pt" for name in ("centerpoint", "cornerpoint3d")}
+CHECKPOINTS = {name: ROOT / "checkpoints" / f"{name}_sim-waymo.pt"
+               for name in ("second", "second-edgehead", "centerpoint", "centerpoint-edgehead", "cornerpoint3d",
+                            "cornerpoint3d-edge")}
+#: the shipped checkpoints whose stored configs are in the schema before the head type (``head.anchor``)
+OLD_SCHEMA = ("centerpoint", "cornerpoint3d")
 #: real KITTI frames (N x 4 float32 .bin), read with the KITTI target integration
 FRAMES = [ROOT / "tests/data/real/mmdetection3d/demo/data/kitti/000008.bin",
           ROOT / "tests/data/real/kitti_object_vis/data/object/training/velodyne/000001.bin"]

@@ -234,3 +234,64 @@ def test_two_stage_learns_to_refine_shifted_proposals():
     before = (nearest_corner(torch.cat(rois)) - nearest_corner(gt)).norm(dim=1).mean()
     after = (nearest_corner(refined) - nearest_corner(gt)).norm(dim=1).mean()
     assert after < 0.6 * before, (before, after)
+
+
+def test_the_two_nearest_corners_may_be_different_physical_corners():
+    """The RoI's nearest corner (after turning it to the ground truth's yaw) and the ground truth's
+    are chosen independently: here the RoI lies further left, so its nearest corner is another one
+    of the box's four. The code still moves that corner onto the ground truth's."""
+    from cornerpoint3d.models.ops.corners import nearest_corner_index
+
+    gt = torch.tensor([[10.0, 0.5, 0.0, 4.0, 2.0, 1.5, 0.0]], dtype=torch.float64)
+    roi = torch.tensor([[10.2, -1.7, 0.0, 4.4, 1.9, 1.5, 0.1]], dtype=torch.float64)
+    turned = torch.cat([roi[:, :6], gt[:, 6:]], dim=1)
+    assert nearest_corner_index(gt).item() != nearest_corner_index(turned).item()
+    box = decode_edge_boxes(roi, encode_edge_targets(roi, gt))
+    moved = corners_bev(box.numpy())[0][nearest_corner_index(turned).item()]
+    np.testing.assert_allclose(moved, np_nearest_corner(gt.numpy())[0], atol=1e-12)
+
+
+@pytest.mark.slow  # about 40 s on one core
+def test_a_tiny_two_stage_model_overfits_a_few_frames():
+    """First stage trained on two frames, then EdgeHead on its proposals through the detector's
+    own loss: every car is found, scored confidently, and its nearest corner within 0.25 m."""
+    from cornerpoint3d.geometry.iou import bev_iou
+    from cornerpoint3d.models.batchnorm import recalibrate_batchnorm
+
+    torch.manual_seed(0)
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(1)
+    batch = make_batch([synthetic_frame(rng) for _ in range(2)])
+    model = build_detector(two_stage_config(), ["Car"], GRID)
+    first = model.first_stage
+    first.train()
+    opt = torch.optim.AdamW(first.parameters(), lr=3e-3, weight_decay=0.0)
+    for p in first.parameters():
+        p.requires_grad_(True)
+    for _ in range(150):
+        loss = first(batch)["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    recalibrate_batchnorm(first, [batch], lambda m, b: m.dense_head(m.extract(b).bev))
+    first.requires_grad_(False)
+    opt = torch.optim.AdamW(model.roi_head.parameters(), lr=3e-3, weight_decay=0.0)
+    model.train()
+    assert not model.first_stage.training
+    for _ in range(150):
+        loss = model(batch)["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    recalibrate_batchnorm(model.roi_head, [batch], lambda m, b: model.losses(b))
+    model.eval()
+    for det, gt in zip(model.predict(batch), batch.gt_boxes):
+        confident = det.boxes[det.scores > 0.5]
+        assert len(confident) == len(gt)
+        iou = bev_iou(gt[:, [0, 1, 3, 4, 6]].double().numpy(), confident[:, [0, 1, 3, 4, 6]].double().numpy(),
+                      frame="lidar")
+        assert (iou.max(axis=1) >= 0.7).all(), iou
+        match = iou.argmax(axis=1)
+        gap = np.linalg.norm(np_nearest_corner(confident[match].double().numpy())
+                             - np_nearest_corner(gt.double().numpy()), axis=1)
+        assert gap.max() < 0.25, gap

@@ -2,8 +2,8 @@
 
 - every config under configs/ builds a model with the same state-dict keys and shapes as
   before (``tests/data/state_dict_shapes.json``, taken before the reshape);
-- the shipped checkpoints, whose stored configs use the old head schema (``head.anchor``),
-  give bit-identical detections on two real KITTI frames (``tests/data/shipped_detections.npz``);
+- the shipped checkpoints (CenterPoint's and CornerPoint3D's stored configs use the old head
+  schema, ``head.anchor``) give bit-identical detections on two real KITTI frames (``tests/data/shipped_detections.npz``);
 - the migration of a stored config (``engine.config_migration``) on hand-made cases, and a
   resumed run started with the old schema.
 """
@@ -20,7 +20,7 @@ from cornerpoint3d.config_schema import to_dict
 from cornerpoint3d.engine.config import load_experiment, stored_experiment
 from cornerpoint3d.engine.config_migration import migrate_config
 from cornerpoint3d.errors import ConfigError
-from model_fixtures import CHECKPOINTS, DETECTIONS, ROOT, SHAPES, recipes, shipped_detections, state_dict_shapes
+from model_fixtures import CHECKPOINTS, DETECTIONS, OLD_SCHEMA, ROOT, SHAPES, recipes, shipped_detections, state_dict_shapes
 
 #: every config's resolved dict before the head type (the old schema), see test_config_compose.py
 RESOLVED = ROOT / "tests" / "data" / "resolved_configs.json"
@@ -35,7 +35,8 @@ def test_every_config_keeps_its_state_dict_keys_and_shapes():
 
 @pytest.mark.parametrize("name", sorted(CHECKPOINTS))
 def test_shipped_checkpoints_give_bit_identical_detections(name):
-    assert "anchor" in torch.load(CHECKPOINTS[name], weights_only=True)["config"]["model"]["head"]  # old schema
+    head = torch.load(CHECKPOINTS[name], weights_only=True)["config"]["model"]["head"]
+    assert ("anchor" in head) == (name in OLD_SCHEMA)  # the two trained before the head type: the old schema
     before = np.load(DETECTIONS)
     now = shipped_detections(name)
     assert sorted(now) == sorted(k.split("/", 1)[1] for k in before if k.startswith(name + "/"))

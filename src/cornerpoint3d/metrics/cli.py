@@ -5,13 +5,16 @@ Two forms::
     cornerpoint3d eval --gt LABEL_DIR --pred RESULT_DIR [--split FILE] [--protocol kitti|overall]
                        [--classes Car,...] [--metrics bev,3d,cs_bev,cs_abs]
                        [--cs-definition paper|released] [--alpha A] [--threshold [CLASS:]METRIC=V ...]
-                       [--json OUT] [--markdown OUT]
+                       [--bootstrap N [--seed S]] [--json OUT] [--markdown OUT]
     cornerpoint3d eval compare A B --gt LABEL_DIR [--split FILE] [--out PNG] [--hist PNG] [--json OUT]
                                [--name-a NAME] [--name-b NAME] [--bins N] [--interval LO,HI]
                                [--iou-gate V] [--min-score S] [--normalize interval|all]
+                               [--bootstrap N [--seed S]]
 
 ``compare`` draws the paper's G_cs proportion difference ``P_B - P_A`` of two
-result directories. Nothing here imports torch.
+result directories. ``--bootstrap N`` adds 95 % bootstrap intervals over the frames
+(``metrics.bootstrap``): of every AP, or (compare) of ``AP_B - AP_A`` on the same frames,
+marking a difference whose interval contains 0 as within the noise. Nothing here imports torch.
 """
 
 from __future__ import annotations
@@ -114,6 +117,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--name-b", metavar="NAME", default=None, help="(compare) name of B (as --name-a)")
     parser.add_argument("--normalize", choices=["interval", "all"], default="interval",
                         help="(compare) proportions of the pairs inside the interval (default) or of all")
+    parser.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                        help="95 %% bootstrap intervals over frames from N replicates (default 0: none); "
+                             "compare: of AP_B - AP_A, paired")
+    parser.add_argument("--seed", type=int, default=0, help="(--bootstrap) seed of the frame draws (default 0)")
     parser.set_defaults(_eval_parser=parser)
 
 
@@ -129,6 +136,8 @@ def run(args: argparse.Namespace) -> int:
         if args.pred:
             parser.error("compare takes the result directories as A B, not --pred")
         return _run_compare(args)
+    if args.bootstrap and args.bootstrap < 2:
+        parser.error("--bootstrap needs at least 2 replicates")
     if args.runs:
         parser.error(f"unexpected argument(s): {' '.join(args.runs)}")
     if not args.pred:
@@ -136,22 +145,58 @@ def run(args: argparse.Namespace) -> int:
     return _run_eval(args)
 
 
-def _run_eval(args: argparse.Namespace) -> int:
-    from cornerpoint3d.io_utils import atomic_write_json, atomic_write_text
+def _eval_config(args: argparse.Namespace):
     from cornerpoint3d.metrics.config import DEFAULT_CLASSES, EvalConfig, MatchThresholds
-    from cornerpoint3d.metrics.evaluate import evaluate_kitti
-    from cornerpoint3d.metrics.report import format_markdown, format_table
 
     thresholds = MatchThresholds()
     for metric, cls, value in args.threshold:
         thresholds.set(metric, value, cls)
-    config = EvalConfig(protocol=args.protocol, classes=tuple(args.classes or DEFAULT_CLASSES),
-                        metrics=tuple(dict.fromkeys(args.metrics)), cs_definition=args.cs_definition,
-                        alpha=args.alpha, thresholds=thresholds, cs_gate_3d_iou=args.cs_gate_3d_iou)
-    result = evaluate_kitti(args.gt, args.pred, config, split=args.split)
+    return EvalConfig(protocol=args.protocol, classes=tuple(args.classes or DEFAULT_CLASSES),
+                      metrics=tuple(dict.fromkeys(args.metrics)), cs_definition=args.cs_definition,
+                      alpha=args.alpha, thresholds=thresholds, cs_gate_3d_iou=args.cs_gate_3d_iou)
+
+
+def _print_intervals(table, title: str, differences: bool) -> None:
+    from cornerpoint3d.metrics.report import METRIC_LABELS
+
+    print(title)
+    for cls, by_metric in table.items():
+        for m, by_s in by_metric.items():
+            cells = []
+            for level, iv in by_s["R40"].items():
+                noise = " (within noise)" if differences and iv.contains_zero else ""
+                cells.append(f"{level} {iv.value:+.2f} [{iv.low:+.2f}, {iv.high:+.2f}]{noise}" if differences
+                             else f"{level} {iv.value:.2f} [{iv.low:.2f}, {iv.high:.2f}]")
+            print(f"  {cls} {METRIC_LABELS.get(m, m)}: " + "; ".join(cells))
+
+
+def _bootstrap_json(table, args: argparse.Namespace) -> dict:
+    from cornerpoint3d.metrics.bootstrap import interval_table_json
+
+    return {"replicates": args.bootstrap, "seed": args.seed, "confidence": 0.95, "unit": "frames",
+            "intervals": interval_table_json(table)}
+
+
+def _run_eval(args: argparse.Namespace) -> int:
+    from cornerpoint3d.io_utils import atomic_write_json, atomic_write_text
+    from cornerpoint3d.metrics.evaluate import evaluate_frameset
+    from cornerpoint3d.metrics.loading import load_frameset
+    from cornerpoint3d.metrics.report import format_markdown, format_table
+
+    config = _eval_config(args)
+    frames = load_frameset(args.gt, args.pred, args.split)
+    result = evaluate_frameset(frames, config)
     print(format_table(result), end="")
+    report = result.to_json()
+    if args.bootstrap:
+        from cornerpoint3d.metrics.bootstrap import bootstrap_ap
+
+        table = bootstrap_ap(frames, config, args.bootstrap, args.seed)
+        _print_intervals(table, f"\n95 % bootstrap intervals (R40) over {result.num_frames} frames, "
+                                f"{args.bootstrap} replicates:", differences=False)
+        report["bootstrap"] = _bootstrap_json(table, args)
     if args.json:
-        atomic_write_json(args.json, result.to_json())
+        atomic_write_json(args.json, report)
     if args.markdown:
         atomic_write_text(args.markdown, format_markdown(result))
     return 0
@@ -207,6 +252,14 @@ def _run_compare(args: argparse.Namespace) -> int:
 
         plot_gap_histograms(list(gaps_first), [f"A = {name_a}", f"B = {name_b}"], args.hist, args.bins,
                             args.interval, title=f"{first[0]}: G_cs ({args.cs_definition}) of matched pairs")
+    if args.bootstrap:
+        from cornerpoint3d.metrics.bootstrap import bootstrap_difference
+
+        config = _eval_config(argparse.Namespace(**{**vars(args), "classes": classes}))
+        table = bootstrap_difference(frames_a, frames_b, config, args.bootstrap, args.seed)
+        _print_intervals(table, f"\nAP_B - AP_A (R40, B = {name_b}, A = {name_a}) with 95 % paired bootstrap "
+                                f"intervals over {len(ids)} frames, {args.bootstrap} replicates:", differences=True)
+        report["ap_difference"] = _bootstrap_json(table, args)
     if args.json:
         atomic_write_json(args.json, report)
     return 0

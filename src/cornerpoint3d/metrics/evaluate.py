@@ -70,8 +70,37 @@ class EvalResult:
         }
 
 
-def evaluate_frameset(frames: FrameSet, config: EvalConfig) -> EvalResult:
-    """Evaluate a :class:`FrameSet` (flat arrays) under ``config``."""
+@dataclass
+class PreparedEvaluation:
+    """Everything AP needs of a :class:`FrameSet` under a config, before the precision curves:
+    the flat frame layout, the match candidates per (class, metric) and the protocol flags per
+    (class, level). :func:`evaluate_frameset` runs the curves over it; ``metrics.bootstrap``
+    runs them over resampled frames of it.
+
+    Attributes:
+        gt_start, det_start: ``(F + 1,)`` row offsets of each frame.
+        dontcare: ``(G,)`` which GT rows are DontCare areas.
+        score: ``(D,)`` detection scores.
+        candidates: ``candidates[(cls, metric)]`` = ``(cand_start, cand_det, cand_sim, dc_start, dc_det)``.
+        flags: ``flags[(cls, level)]`` = ``(ignored_gt (G,), ignored_det (D,))``.
+        levels, thresholds, gate: as in :class:`EvalResult`.
+    """
+
+    config: EvalConfig
+    gt_start: np.ndarray
+    det_start: np.ndarray
+    dontcare: np.ndarray
+    score: np.ndarray
+    candidates: Dict[tuple, tuple]
+    flags: Dict[tuple, tuple]
+    levels: List[str]
+    thresholds: Dict[str, Dict[str, float]]
+    gate: Optional[float]
+    frame_ids: List[str]
+
+
+def prepare_evaluation(frames: FrameSet, config: EvalConfig) -> PreparedEvaluation:
+    """Similarity tables -> match candidates and protocol flags of ``frames`` under ``config``."""
     gt, det = frames.gt, frames.det
     dontcare = is_dontcare(gt)
     cs_thresholds = [config.thresholds.get(m, c) for m in config.metrics if m in CS_METRICS
@@ -82,53 +111,68 @@ def evaluate_frameset(frames: FrameSet, config: EvalConfig) -> EvalResult:
     gate = config.gate()
     levels = ([lv.name for lv in KITTI_DIFFICULTIES] if config.protocol == "kitti"
               else [b.name for b in OVERALL_BANDS])
+    thresholds: Dict[str, Dict[str, float]] = {}
+    no_dc_start = np.zeros(len(gt) + 1, dtype=np.int64)
+    no_dc_det = np.zeros(0, dtype=np.int64)
+    cache: Dict[tuple, tuple] = {}  # (metric, threshold) -> candidate arrays (classes share thresholds)
+    candidates: Dict[tuple, tuple] = {}
+    flags: Dict[tuple, tuple] = {}
+    for cls in config.classes:
+        thresholds[cls] = {m: config.thresholds.get(m, cls) for m in config.metrics}
+        for m in config.metrics:
+            key = (m, thresholds[cls][m])
+            if key not in cache:
+                sim = tables.sim[m]
+                gated = m in CS_METRICS and gate is not None
+                cand = build_candidates(gt.start, det.start, tables.pair_start, sim,
+                                        tables.iou_3d if gated else sim, float(gate) if gated else -np.inf,
+                                        thresholds[cls][m])
+                if m in tables.dontcare:  # the devkit's DontCare rule (BEV and 3D only)
+                    dc = tables.dontcare[m]
+                    dc_start, dc_det, _ = build_candidates(gt.start, det.start, tables.pair_start, dc, dc,
+                                                           -np.inf, thresholds[cls][m])
+                else:
+                    dc_start, dc_det = no_dc_start, no_dc_det
+                cache[key] = cand + (dc_start, dc_det)
+            candidates[(cls, m)] = cache[key]
+        for i, level in enumerate(levels):
+            if config.protocol == "kitti":
+                flags[(cls, level)] = kitti_flags(gt, det, cls, KITTI_DIFFICULTIES[i])
+            else:
+                flags[(cls, level)] = overall_flags(gt, det, cls, OVERALL_BANDS[i])
+    return PreparedEvaluation(config=config, gt_start=gt.start, det_start=det.start, dontcare=dontcare,
+                              score=det.score, candidates=candidates, flags=flags, levels=levels,
+                              thresholds=thresholds, gate=gate, frame_ids=list(frames.frame_ids))
+
+
+def curve_of(prep: PreparedEvaluation, cls: str, metric: str, level: str) -> tuple:
+    """``(precision (41,), valid GT count)`` of one class, metric and level of ``prep``."""
+    ignored_gt, ignored_det = prep.flags[(cls, level)]
+    n_gt = int(np.count_nonzero(ignored_gt == 0))
+    prec, _ = precision_curve(prep.gt_start, prep.det_start, ignored_gt, prep.dontcare, ignored_det, prep.score,
+                              *prep.candidates[(cls, metric)], n_gt)
+    return prec, n_gt
+
+
+def evaluate_frameset(frames: FrameSet, config: EvalConfig) -> EvalResult:
+    """Evaluate a :class:`FrameSet` (flat arrays) under ``config``."""
+    prep = prepare_evaluation(frames, config)
     ap: Dict[str, Dict[str, Dict[str, Dict[str, float]]]] = {}
     curves: Dict[str, Dict[str, Dict[str, np.ndarray]]] = {}
     num_gt: Dict[str, Dict[str, int]] = {}
-    thresholds: Dict[str, Dict[str, float]] = {}
-    n_gt_rows = len(gt)
-    no_dc_start = np.zeros(n_gt_rows + 1, dtype=np.int64)
-    no_dc_det = np.zeros(0, dtype=np.int64)
-    cache: Dict[tuple, tuple] = {}  # (metric, threshold) -> candidate arrays (classes share thresholds)
     for cls in config.classes:
         ap[cls] = {m: {"R40": {}, "R11": {}} for m in config.metrics}
         curves[cls] = {m: {} for m in config.metrics}
         num_gt[cls] = {}
-        thresholds[cls] = {m: config.thresholds.get(m, cls) for m in config.metrics}
-        candidates = {}
-        for m in config.metrics:
-            key = (m, thresholds[cls][m])
-            if key in cache:
-                candidates[m] = cache[key]
-                continue
-            sim = tables.sim[m]
-            gated = m in CS_METRICS and gate is not None
-            cand = build_candidates(gt.start, det.start, tables.pair_start, sim,
-                                    tables.iou_3d if gated else sim, float(gate) if gated else -np.inf,
-                                    thresholds[cls][m])
-            if m in tables.dontcare:  # the devkit's DontCare rule (BEV and 3D only)
-                dc = tables.dontcare[m]
-                dc_start, dc_det, _ = build_candidates(gt.start, det.start, tables.pair_start, dc, dc, -np.inf,
-                                                       thresholds[cls][m])
-            else:
-                dc_start, dc_det = no_dc_start, no_dc_det
-            candidates[m] = cache[key] = cand + (dc_start, dc_det)
-        for i, level in enumerate(levels):
-            if config.protocol == "kitti":
-                ignored_gt, ignored_det = kitti_flags(gt, det, cls, KITTI_DIFFICULTIES[i])
-            else:
-                ignored_gt, ignored_det = overall_flags(gt, det, cls, OVERALL_BANDS[i])
-            n_gt = int(np.count_nonzero(ignored_gt == 0))
-            num_gt[cls][level] = n_gt
+        for level in prep.levels:
             for m in config.metrics:
-                prec, _ = precision_curve(gt.start, det.start, ignored_gt, dontcare, ignored_det, det.score,
-                                          *candidates[m], n_gt)
+                prec, num_gt[cls][level] = curve_of(prep, cls, m, level)
                 curves[cls][m][level] = prec
                 ap[cls][m]["R40"][level] = ap_r40(prec)
                 ap[cls][m]["R11"][level] = ap_r11(prec)
     return EvalResult(protocol=config.protocol, cs_definition=config.cs_definition, alpha=config.alpha,
-                      levels=levels, ap=ap, precision=curves, num_gt=num_gt, thresholds=thresholds,
-                      cs_gate_3d_iou=gate if any(m in CS_METRICS for m in config.metrics) else None,
+                      levels=prep.levels, ap=ap, precision=curves, num_gt=num_gt, thresholds=prep.thresholds,
+                      cs_gate_3d_iou=prep.gate if any(m in CS_METRICS for m in config.metrics) else None,
                       num_frames=frames.gt.num_frames, frame_ids=list(frames.frame_ids))
 
 

@@ -1,0 +1,159 @@
+"""Bootstrap intervals of AP over target frames, and of the AP difference of two result sets.
+
+The frames of a target set are the sampling unit: a replicate draws F frames with replacement
+and recomputes every AP on them (the whole KITTI / overall matching, thresholds and curves, not
+a resampling of matches). The similarity tables, match candidates and protocol flags are computed
+once (``metrics.evaluate.prepare_evaluation``); a replicate only re-indexes these flat per-frame
+arrays (:func:`resample`), so a thousand replicates of a 200-frame set take seconds.
+
+:func:`bootstrap_difference` draws the *same* frames for two result sets on the same ground
+truth (a paired bootstrap): the interval of ``AP_B - AP_A``; when it contains 0 the difference
+lies within the noise of the target set.
+
+Intervals are percentile intervals (``confidence`` 0.95: the 2.5th and 97.5th percentiles).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Dict, Optional, Tuple
+
+import numpy as np
+
+from cornerpoint3d.metrics.config import EvalConfig
+from cornerpoint3d.metrics.evaluate import PreparedEvaluation, curve_of, prepare_evaluation
+from cornerpoint3d.metrics.frameset import FrameSet
+from cornerpoint3d.metrics.matching import ap_r11, ap_r40
+
+#: ``[cls][metric][R40 | R11][level]`` -> value, the shape of ``EvalResult.ap``
+Table = Dict[str, Dict[str, Dict[str, Dict[str, "Interval"]]]]
+
+
+@dataclass(frozen=True)
+class Interval:
+    """An AP (or AP difference, percent) with its bootstrap interval.
+
+    Attributes:
+        value: on the whole target set.
+        low, high: the percentile interval; std: of the replicates.
+    """
+
+    value: float
+    low: float
+    high: float
+    std: float
+
+    @property
+    def contains_zero(self) -> bool:
+        """Whether 0 lies in the interval (for a difference: within the noise)."""
+        return self.low <= 0.0 <= self.high
+
+    def to_json(self) -> dict:
+        return {"value": self.value, "low": self.low, "high": self.high, "std": self.std}
+
+
+def _gather_rows(start: np.ndarray, frames: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """``(new start (K + 1,), old row of each new row)`` of the rows of ``frames`` (K indices), in order."""
+    counts = np.diff(start)[frames]
+    new_start = np.zeros(len(frames) + 1, dtype=np.int64)
+    np.cumsum(counts, out=new_start[1:])
+    rows = np.repeat(start[frames] - new_start[:-1], counts) + np.arange(new_start[-1], dtype=np.int64)
+    return new_start, rows
+
+
+def _gather_csr(cand_start: np.ndarray, rows: np.ndarray, shift: np.ndarray, *values: np.ndarray):
+    """The CSR lists of ``rows`` (new row i = old row ``rows[i]``), their detection indices moved by ``shift[i]``."""
+    counts = np.diff(cand_start)[rows]
+    new_start = np.zeros(len(rows) + 1, dtype=np.int64)
+    np.cumsum(counts, out=new_start[1:])
+    old = np.repeat(cand_start[rows] - new_start[:-1], counts) + np.arange(new_start[-1], dtype=np.int64)
+    moved = values[0][old] + np.repeat(shift, counts)
+    return (new_start, moved, *(v[old] for v in values[1:]))
+
+
+def resample(prep: PreparedEvaluation, frames: np.ndarray) -> PreparedEvaluation:
+    """``prep`` on the frames ``frames`` (indices, repeats allowed), in that order."""
+    gt_start, gt_rows = _gather_rows(prep.gt_start, frames)
+    det_start, det_rows = _gather_rows(prep.det_start, frames)
+    # a detection index d of frame f becomes d - old start of f + new start of its copy
+    det_shift = np.repeat(det_start[:-1] - prep.det_start[frames], np.diff(gt_start))
+    candidates = {}
+    for key, (cs, cd, cv, dcs, dcd) in prep.candidates.items():
+        new_cs, new_cd, new_cv = _gather_csr(cs, gt_rows, det_shift, cd, cv)
+        new_dcs, new_dcd = _gather_csr(dcs, gt_rows, det_shift, dcd)
+        candidates[key] = (new_cs, new_cd, new_cv, new_dcs, new_dcd)
+    flags = {key: (ig[gt_rows], idt[det_rows]) for key, (ig, idt) in prep.flags.items()}
+    return PreparedEvaluation(config=prep.config, gt_start=gt_start, det_start=det_start,
+                              dontcare=prep.dontcare[gt_rows], score=prep.score[det_rows], candidates=candidates,
+                              flags=flags, levels=prep.levels, thresholds=prep.thresholds, gate=prep.gate,
+                              frame_ids=[prep.frame_ids[i] for i in frames])
+
+
+def _all_ap(prep: PreparedEvaluation) -> Dict[tuple, float]:
+    """``{(cls, metric, sampling, level): AP}`` of ``prep``."""
+    out = {}
+    cfg = prep.config
+    for cls in cfg.classes:
+        for m in cfg.metrics:
+            for level in prep.levels:
+                prec, _ = curve_of(prep, cls, m, level)
+                out[(cls, m, "R40", level)] = ap_r40(prec)
+                out[(cls, m, "R11", level)] = ap_r11(prec)
+    return out
+
+
+def _table(point: Dict[tuple, float], reps: Dict[tuple, np.ndarray], confidence: float) -> Table:
+    lo, hi = 50.0 * (1.0 - confidence), 50.0 * (1.0 + confidence)
+    table: Table = {}
+    for (cls, m, s, level), value in point.items():
+        r = reps[(cls, m, s, level)]
+        table.setdefault(cls, {}).setdefault(m, {}).setdefault(s, {})[level] = Interval(
+            value=float(value), low=float(np.percentile(r, lo)), high=float(np.percentile(r, hi)),
+            std=float(np.std(r)))
+    return table
+
+
+def _draws(num_frames: int, replicates: int, seed: int) -> np.ndarray:
+    if num_frames < 1:
+        raise ValueError("the bootstrap needs at least one frame")
+    if replicates < 2:
+        raise ValueError(f"replicates must be >= 2, got {replicates}")
+    return np.random.default_rng(seed).integers(0, num_frames, size=(replicates, num_frames))
+
+
+def bootstrap_ap(frames: FrameSet, config: EvalConfig, replicates: int = 1000, seed: int = 0,
+                 confidence: float = 0.95) -> Table:
+    """Every AP of ``frames`` under ``config`` with its bootstrap interval over frames (module doc)."""
+    prep = prepare_evaluation(frames, config)
+    point = _all_ap(prep)
+    reps = {k: np.empty(replicates) for k in point}
+    for i, draw in enumerate(_draws(len(frames.frame_ids), replicates, seed)):
+        for k, v in _all_ap(resample(prep, draw)).items():
+            reps[k][i] = v
+    return _table(point, reps, confidence)
+
+
+def bootstrap_difference(frames_a: FrameSet, frames_b: FrameSet, config: EvalConfig, replicates: int = 1000,
+                         seed: int = 0, confidence: float = 0.95) -> Table:
+    """``AP_B - AP_A`` with its paired bootstrap interval: both result sets on the same frames
+    (same ids, in the same order) in every replicate (module doc)."""
+    if list(frames_a.frame_ids) != list(frames_b.frame_ids):
+        raise ValueError("the two result sets must cover the same frames, in the same order")
+    prep_a, prep_b = prepare_evaluation(frames_a, config), prepare_evaluation(frames_b, config)
+    a, b = _all_ap(prep_a), _all_ap(prep_b)
+    point = {k: b[k] - a[k] for k in a}
+    reps = {k: np.empty(replicates) for k in point}
+    for i, draw in enumerate(_draws(len(frames_a.frame_ids), replicates, seed)):
+        ra, rb = _all_ap(resample(prep_a, draw)), _all_ap(resample(prep_b, draw))
+        for k in point:
+            reps[k][i] = rb[k] - ra[k]
+    return _table(point, reps, confidence)
+
+
+def interval_table_json(table: Table) -> dict:
+    """``table`` as plain data (``{"value", "low", "high", "std"}`` leaves)."""
+    return {c: {m: {s: {lv: iv.to_json() for lv, iv in by_l.items()} for s, by_l in by_s.items()}
+                for m, by_s in by_m.items()} for c, by_m in table.items()}
+
+
+__all__ = ["Interval", "bootstrap_ap", "bootstrap_difference", "interval_table_json", "resample"]

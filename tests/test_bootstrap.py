@@ -1,0 +1,85 @@
+"""Bootstrap intervals over frames: a resampled evaluation equals evaluating the resampled frames."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cornerpoint3d.metrics.bootstrap import bootstrap_ap, bootstrap_difference, resample
+from cornerpoint3d.metrics.config import EvalConfig
+from cornerpoint3d.metrics.evaluate import evaluate_frames, prepare_evaluation
+from cornerpoint3d.metrics.frameset import FrameSet
+from cornerpoint3d.metrics.synthetic import random_set
+
+CONFIG = EvalConfig(protocol="kitti", classes=("Car", "Pedestrian"))
+
+
+@pytest.mark.parametrize("protocol", ["kitti", "overall"])
+def test_resampled_arrays_give_the_ap_of_the_resampled_frames(protocol):
+    """Every class, metric and level: re-indexing the prepared arrays by a draw with repeats gives
+    exactly the AP of evaluating those frames from scratch (DontCare, ignored GTs and all)."""
+    from cornerpoint3d.metrics.bootstrap import _all_ap
+
+    config = EvalConfig(protocol=protocol, classes=("Car", "Pedestrian"))
+    gts, dets = random_set(30, seed=4)
+    ids = [f"{i:06d}" for i in range(30)]
+    prep = prepare_evaluation(FrameSet.from_objects(ids, gts, dets), config)
+    draw = np.random.default_rng(1).integers(0, 30, 30)
+    assert len(set(draw.tolist())) < 30  # repeats
+    got = _all_ap(resample(prep, draw))
+    direct = evaluate_frames([gts[i] for i in draw], [dets[i] for i in draw], config)
+    for (cls, m, s, level), value in got.items():
+        assert value == pytest.approx(direct.ap[cls][m][s][level], abs=1e-12), (cls, m, s, level)
+    assert any(v > 0 for v in got.values())
+
+
+def test_intervals_bracket_the_value_and_shrink_with_more_frames():
+    gts, dets = random_set(60, seed=5)
+    ids = [str(i) for i in range(60)]
+    small = bootstrap_ap(FrameSet.from_objects(ids[:15], gts[:15], dets[:15]), CONFIG, replicates=200, seed=0)
+    large = bootstrap_ap(FrameSet.from_objects(ids, gts, dets), CONFIG, replicates=200, seed=0)
+    iv = large["Car"]["bev"]["R40"]["moderate"]
+    assert iv.low <= iv.value <= iv.high and iv.std > 0
+    assert large["Car"]["bev"]["R40"]["moderate"].std < small["Car"]["bev"]["R40"]["moderate"].std
+    again = bootstrap_ap(FrameSet.from_objects(ids, gts, dets), CONFIG, replicates=200, seed=0)
+    assert again == large  # seeded
+
+
+def test_paired_difference_of_a_set_with_itself_is_exactly_zero_and_a_worse_set_is_resolved():
+    gts, dets = random_set(60, seed=6)
+    ids = [str(i) for i in range(60)]
+    fs = FrameSet.from_objects(ids, gts, dets)
+    same = bootstrap_difference(fs, fs, CONFIG, replicates=100)
+    iv = same["Car"]["3d"]["R40"]["moderate"]
+    assert iv.value == iv.low == iv.high == 0.0 and iv.contains_zero
+    # B: every other frame loses all its detections -> recall and AP fall, beyond the noise
+    worse = [d if i % 2 else d.__class__(**{**d.__dict__, **{k: v[:0] for k, v in d.__dict__.items()
+                                                              if isinstance(v, np.ndarray)}})
+             for i, d in enumerate(dets)]
+    diff = bootstrap_difference(fs, FrameSet.from_objects(ids, gts, worse), CONFIG, replicates=200)
+    iv = diff["Car"]["bev"]["R40"]["moderate"]
+    assert iv.value < 0 and iv.high < 0 and not iv.contains_zero
+    with pytest.raises(ValueError, match="same frames"):
+        bootstrap_difference(fs, FrameSet.from_objects(ids[::-1], gts[::-1], dets[::-1]), CONFIG, replicates=10)
+
+
+def test_eval_and_compare_commands_write_the_intervals(tmp_path, capsys):
+    import json
+    from pathlib import Path
+
+    from cornerpoint3d.cli import main
+
+    ex = Path(__file__).resolve().parents[1] / "src/cornerpoint3d/examples/kitti_small"
+    common = ["--gt", str(ex / "label_2"), "--split", str(ex / "val.txt")]
+    assert main(["eval", "--pred", str(ex / "pred_a"), *common, "--classes", "Car", "--bootstrap", "50",
+                 "--json", str(tmp_path / "a.json")]) == 0
+    report = json.loads((tmp_path / "a.json").read_text())
+    iv = report["bootstrap"]["intervals"]["Car"]["bev"]["R40"]["moderate"]
+    assert iv["value"] == report["results"]["Car"]["bev"]["R40"]["moderate"] and iv["low"] <= iv["value"] <= iv["high"]
+    assert main(["eval", "compare", str(ex / "pred_a"), str(ex / "pred_b"), *common, "--bootstrap", "50",
+                 "--json", str(tmp_path / "c.json")]) == 0
+    diff = json.loads((tmp_path / "c.json").read_text())["ap_difference"]["intervals"]["Car"]["3d"]["R40"]
+    assert set(diff) == {"easy", "moderate", "hard"}
+    assert "paired bootstrap" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["eval", "--pred", str(ex / "pred_a"), *common, "--bootstrap", "1"])
