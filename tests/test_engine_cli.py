@@ -125,8 +125,15 @@ def test_train_test_predict_viz_commands(sim_data, tmp_path, capsys):
 
     out = tmp_path / "test"
     assert main(["test", "--ckpt", str(ckpt), "--data", str(sim_data["kitti"]), "--split", "val",
-                 "--out", str(out), "--device", "cpu"]) == 0
+                 "--out", str(out), "--device", "cpu", "--bootstrap", "20"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
+    # the labels as evaluated are written: `eval` on them and the predictions gives the same metrics
+    again = tmp_path / "again.json"
+    assert main(["eval", "--gt", str(out / "ground_truth"), "--pred", str(out / PREDICTIONS_DIR), "--classes", "Car",
+                 "--json", str(again)]) == 0
+    assert json.loads(again.read_text())["results"] == metrics["results"]
+    interval = metrics["bootstrap"]["intervals"]["Car"]["bev"]["R40"]["moderate"]
+    assert interval["low"] <= metrics["results"]["Car"]["bev"]["R40"]["moderate"] <= interval["high"]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["training_data"] == trained_on and summary["simulator_mismatch"] is None
     assert metrics["protocol"] == "kitti" and set(metrics["results"]["Car"]) >= {"bev", "3d", "cs_bev", "cs_abs"}

@@ -5,7 +5,8 @@ dataset's own data integration applies (its ``domain.json``, or ``--domain`` for
 real data without one): its z-shift is added to the points and taken off the
 predictions again, so ``OUT_DIR/predictions/NNNNNN.txt`` (KITTI result format, 16
 columns) are in the target's camera frame (or pseudo-camera frame) through each
-frame's calib. ``OUT_DIR/metrics.json`` is the evaluator's result
+frame's calib. ``OUT_DIR/ground_truth/`` holds the labels as evaluated, and
+``OUT_DIR/metrics.json`` is the evaluator's result
 (``cornerpoint3d.metrics``): the KITTI protocol for KITTI-like targets (predictions
 outside the image view are dropped first, as the reference does), the overall
 protocol otherwise.
@@ -51,6 +52,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cs-definition", choices=["paper", "released"], default=None,
                         help="closer-surface gap definition (default: the config's eval.cs_definition)")
     parser.add_argument("--no-eval", action="store_true", help="write predictions only")
+    parser.add_argument("--bootstrap", type=positive_int, default=None, metavar="N",
+                        help="add 95%% bootstrap intervals over frames (N replicates) to metrics.json")
     parser.add_argument("--eval-range", choices=["model", "all"], default="model",
                         help="model: evaluate the ground truth inside the model's BEV point range (default); "
                              "all: every ground-truth object")
@@ -98,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
     target = TargetRun(data_root=args.data, split=args.split or cfg.eval.split, preset=args.domain,
                        limit=args.limit, batch_size=args.batch_size or cfg.eval.batch_size,
                        num_workers=cfg.eval.num_workers, cs_definition=args.cs_definition or cfg.eval.cs_definition,
-                       evaluate=not args.no_eval, eval_range=args.eval_range, ego_radius=args.ego_radius)
+                       evaluate=not args.no_eval, eval_range=args.eval_range, ego_radius=args.ego_radius,
+                       bootstrap=args.bootstrap or 0)
     with replaced_directory(out) as staging:
         summary = evaluate_on_target(model, cfg, target, staging, device)
         result = summary.pop("metrics")

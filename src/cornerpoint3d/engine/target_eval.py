@@ -36,6 +36,8 @@ from cornerpoint3d.geometry.calib import KittiCalib
 from cornerpoint3d.engine.kitti_output import boxes_in_image, to_kitti_objects
 from cornerpoint3d.io_utils import atomic_write_json
 
+#: the labels as evaluated, one KITTI file per frame
+GROUND_TRUTH_DIR = "ground_truth"
 PREDICTIONS_DIR = "predictions"
 
 
@@ -53,6 +55,8 @@ class TargetRun:
         evaluate: also compute metrics (needs labels).
         eval_range: ``model`` (ground truth inside the model's BEV point range) or ``all``.
         ego_radius: ego / minimum-range removal in metres (``None``: the target's default).
+        bootstrap: replicates of the 95 % bootstrap intervals over frames written into
+            ``metrics.json`` (``metrics.bootstrap``; 0: none).
     """
 
     data_root: str
@@ -65,6 +69,7 @@ class TargetRun:
     evaluate: bool = True
     eval_range: str = "model"
     ego_radius: Optional[float] = None
+    bootstrap: int = 0
 
 
 def target_protocol(domain: Optional[DomainInfo], preset: Optional[str]) -> str:
@@ -118,7 +123,10 @@ def labels_in_range(labels: KittiObjects, calib: Optional[KittiCalib], point_ran
 
 def evaluate_on_target(model: nn.Module, cfg: ExperimentConfig, target: TargetRun, out_dir: Path,
                    device: torch.device) -> Dict[str, Any]:
-    """Write ``out_dir/predictions/*.txt`` and ``out_dir/metrics.json``; returns a summary."""
+    """Write ``out_dir/predictions/*.txt``, and with ``target.evaluate`` ``out_dir/ground_truth/*.txt``
+    (the labels exactly as evaluated: common names, inside the evaluation range; so that
+    ``cornerpoint3d eval`` and ``eval compare`` on two models' predictions reproduce these
+    metrics) and ``out_dir/metrics.json``; returns a summary."""
     samples, integration = evaluation_samples(cfg.data, cfg.grid, target.data_root, target.split, target.preset,
                                               target.limit, ego_radius=target.ego_radius)
     protocol = target_protocol(samples.dataset.domain, target.preset)
@@ -150,6 +158,18 @@ def evaluate_on_target(model: nn.Module, cfg: ExperimentConfig, target: TargetRu
         metrics_cfg = MetricsConfig(protocol=protocol, classes=tuple(cfg.data.class_names),
                                     cs_definition=target.cs_definition, alpha=cfg.eval.alpha)
         result = evaluate_frames(gts, dets, metrics_cfg, frame_ids)
-        atomic_write_json(Path(out_dir) / "metrics.json", result.to_json())
+        gt_dir = Path(out_dir) / GROUND_TRUTH_DIR
+        gt_dir.mkdir(parents=True, exist_ok=True)
+        for frame_id, gt in zip(frame_ids, gts):
+            write_kitti_file(gt_dir / f"{frame_id}.txt", gt if gt is not None else KittiObjects.empty())
+        report = result.to_json()
+        if target.bootstrap:
+            from cornerpoint3d.metrics.bootstrap import bootstrap_ap, interval_table_json
+            from cornerpoint3d.metrics.frameset import FrameSet
+
+            table = bootstrap_ap(FrameSet.from_objects(frame_ids, gts, dets), metrics_cfg, target.bootstrap)
+            report["bootstrap"] = {"replicates": target.bootstrap, "seed": 0, "confidence": 0.95, "unit": "frames",
+                                   "intervals": interval_table_json(table)}
+        atomic_write_json(Path(out_dir) / "metrics.json", report)
         summary["metrics"] = result
     return summary
