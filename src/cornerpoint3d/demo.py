@@ -141,11 +141,13 @@ def _cross_domain_part(out: Path, ckpts: Dict[str, Path], frames: int, seed: int
     for name, *ap in rows:
         print(f"{name:<22}" + "".join(f"{v:>11.2f}" for v in ap))
     if all(name in predictions for name in GCS_PAIR):
-        _gcs_pair_plot(out, target, [predictions[n] for n in GCS_PAIR])
+        _gcs_pair_plot(out, [predictions[n] for n in GCS_PAIR])
 
 
-def _gcs_pair_plot(out: Path, target: Path, runs: List[Path]) -> None:
-    """The paper's proportion-difference plot of G_cs, SECOND + EdgeHead against SECOND, on the target."""
+def _gcs_pair_plot(out: Path, runs: List[Path]) -> None:
+    """The paper's proportion-difference plot of G_cs, SECOND + EdgeHead against SECOND, on the
+    ground truth ``test`` evaluated (its ``ground_truth/`` folder)."""
+    from cornerpoint3d.engine.target_eval import GROUND_TRUTH_DIR
     from cornerpoint3d.metrics import cli as eval_cli
 
     png = out / "w2k_gcs_second_vs_second-edgehead.png"
@@ -153,8 +155,8 @@ def _gcs_pair_plot(out: Path, target: Path, runs: List[Path]) -> None:
     eval_cli.add_arguments(parser)
     print(f"\nG_cs proportion difference, {GCS_PAIR[1]} minus {GCS_PAIR[0]} (matched cars) -> {png}")
     eval_cli.run(parser.parse_args(["compare", str(runs[0]), str(runs[1]), "--gt",
-                                    str(target / "training" / "label_2"), "--split",
-                                    str(target / "ImageSets" / "val.txt"), "--classes", "Car", "--out", str(png),
+                                    str(runs[0].parent / GROUND_TRUTH_DIR), "--classes", "Car",
+                                    "--name-a", GCS_PAIR[0], "--name-b", GCS_PAIR[1], "--out", str(png),
                                     "--json", str(png.with_suffix(".json"))]))
 
 
