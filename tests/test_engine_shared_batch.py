@@ -6,7 +6,6 @@ The two "ranks" run in two threads of this process with a reducer that sums over
 
 from __future__ import annotations
 
-import argparse
 import threading
 from typing import Dict, List
 
@@ -14,7 +13,7 @@ import numpy as np
 import pytest
 import torch
 
-from cornerpoint3d.engine.cli_train import local_process_count
+from cornerpoint3d.engine.api import TrainRequest, local_process_count
 from cornerpoint3d.engine.local_launch import processes_for_batch
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.models.batch import VoxelBatch
@@ -116,9 +115,8 @@ def test_processes_split_the_batch_evenly(batch, cpus, expected):
     assert processes_for_batch(batch, cpus) == expected
 
 
-def _args(tmp_path, **kw) -> argparse.Namespace:
-    base = dict(out=str(tmp_path / "run"), device="cpu", processes="auto", resume="auto")
-    return argparse.Namespace(**{**base, **kw})
+def _args(tmp_path, **kw) -> TrainRequest:
+    return TrainRequest(**{"config": "unused.yaml", "out": str(tmp_path / "run"), "device": "cpu", **kw})
 
 
 def test_train_picks_its_process_count(tmp_path, monkeypatch):

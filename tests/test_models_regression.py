@@ -96,15 +96,15 @@ def test_a_run_started_with_the_old_schema_resumes(tmp_path):
     """``train`` on a run folder whose checkpoints store the old schema keeps that stored dict
     (so the trainer's resume comparison passes) when it migrates to the same experiment."""
     from cornerpoint3d.engine.checkpoint import CheckpointDirectory
-    from cornerpoint3d.engine.cli_train import _as_stored
+    from cornerpoint3d.engine.api import stored_config
     from cornerpoint3d.engine.trainer import CHECKPOINT_DIR
 
     old = json.loads(RESOLVED.read_text())["configs/cpu/cornerpoint3d_sim-waymo.yaml"]
     CheckpointDirectory(tmp_path / CHECKPOINT_DIR).save({"model": {}, "config": old, "iteration": 1}, 1)
     plain = to_dict(load_experiment(ROOT / "configs/cpu/cornerpoint3d_sim-waymo.yaml"))
-    assert _as_stored(plain, tmp_path) == old
+    assert stored_config(plain, tmp_path) == old
     other = to_dict(load_experiment(ROOT / "configs/cpu/centerpoint_sim-waymo.yaml"))
-    assert _as_stored(other, tmp_path) == other  # another experiment: left for the trainer to refuse
+    assert stored_config(other, tmp_path) == other  # another experiment: left for the trainer to refuse
 
 
 def test_a_yaml_file_in_the_old_schema_is_refused_with_the_new_name(tmp_path):

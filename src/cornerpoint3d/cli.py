@@ -26,6 +26,7 @@ COMMANDS = {
     "predict": ("cornerpoint3d.engine.cli_predict", "detect objects in one point cloud of your own"),
     "viz": ("cornerpoint3d.viz.cli", "BEV pictures of points, boxes and heatmaps"),
     "bench": ("cornerpoint3d.bench", "print speed figures of the evaluator, simulator and models"),
+    "study": ("cornerpoint3d.study.cli", "run an experiment spec (train, test) and report the paper's tables"),
     "demo": ("cornerpoint3d.demo", "the main job on the embedded default (what `make demo` runs)"),
 }
 

@@ -1,4 +1,5 @@
-"""``cornerpoint3d test --ckpt CKPT --data DATA_DIR --out OUT_DIR``: detect on a target, write results, evaluate.
+"""``cornerpoint3d test --ckpt CKPT --data DATA_DIR --out OUT_DIR``: detect on a target, write results, evaluate
+(a thin layer over :func:`cornerpoint3d.engine.api.test`).
 
 The checkpoint carries its config, so the model is rebuilt exactly. The *target*
 dataset's own data integration applies (its ``domain.json``, or ``--domain`` for
@@ -21,14 +22,8 @@ frame, Ctrl-C) leaves ``OUT_DIR`` as it was. A folder that was not written by
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
-from typing import Optional, Tuple
 
 from cornerpoint3d.cli_types import add_set_argument, non_negative_float, positive_int
-from cornerpoint3d.errors import InputError
-
-SUMMARY_FILE = "summary.json"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -63,57 +58,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "nms_*); keys that shape the weights are refused")
 
 
-def check_output_folder(out: Path) -> None:
-    """Refuse an ``--out`` that is a file, or a non-empty folder not written by ``test``."""
-    if out.exists() and not out.is_dir():
-        raise InputError("--out names a file, not a folder", out)
-    if out.is_dir() and any(out.iterdir()) and not (out / SUMMARY_FILE).is_file():
-        raise InputError(f"--out holds files that `test` did not write (no {SUMMARY_FILE}); "
-                         "it would replace them: choose another folder", out)
-
-
-def provenance_check(ckpt: Path, data_root: Path) -> Tuple[Optional[dict], Optional[str]]:
-    """The checkpoint's ``training_data`` and the simulator-version warning for this target (or ``None``)."""
-    from cornerpoint3d.data.domain import DOMAIN_FILE, DomainInfo
-    from cornerpoint3d.engine.checkpoint import load_checkpoint
-    from cornerpoint3d.engine.provenance import simulator_mismatch
-
-    training_data = load_checkpoint(ckpt).get("training_data")
-    domain_file = data_root / DOMAIN_FILE
-    target = DomainInfo.from_file(domain_file) if domain_file.is_file() else None
-    return training_data, simulator_mismatch(training_data, target)
-
-
 def run(args: argparse.Namespace) -> int:
-    from cornerpoint3d.config_compose import override_text
-    from cornerpoint3d.engine.distributed import resolve_device
-    from cornerpoint3d.engine.inference import load_trained_model
-    from cornerpoint3d.engine.target_eval import TargetRun, evaluate_on_target
-    from cornerpoint3d.io_utils import atomic_write_json, replaced_directory
+    from cornerpoint3d.engine.api import TestRequest, test
 
-    out = Path(args.out)
-    check_output_folder(out)
-    device = resolve_device(args.device)
-    model, cfg = load_trained_model(args.ckpt, device, args.set)
-    training_data, mismatch = provenance_check(Path(args.ckpt), Path(args.data))
-    if mismatch:
-        print(f"warning: {mismatch}", file=sys.stderr)
-    target = TargetRun(data_root=args.data, split=args.split or cfg.eval.split, preset=args.domain,
-                       limit=args.limit, batch_size=args.batch_size or cfg.eval.batch_size,
-                       num_workers=cfg.eval.num_workers, cs_definition=args.cs_definition or cfg.eval.cs_definition,
-                       evaluate=not args.no_eval, eval_range=args.eval_range, ego_radius=args.ego_radius,
-                       bootstrap=args.bootstrap or 0)
-    with replaced_directory(out) as staging:
-        summary = evaluate_on_target(model, cfg, target, staging, device)
-        result = summary.pop("metrics")
-        summary["checkpoint"] = str(args.ckpt)
-        summary["config_overrides"] = [override_text(o) for o in args.set]
-        summary["training_data"] = training_data
-        summary["simulator_mismatch"] = mismatch
-        atomic_write_json(staging / SUMMARY_FILE, summary)
-    if result is not None:
-        from cornerpoint3d.metrics.report import format_table
-
-        print(format_table(result))
-    print(f"test: {summary['frames']} frames, {summary['detections']} detections -> {out / 'predictions'}")
+    test(TestRequest(ckpt=args.ckpt, data=args.data, out=args.out, split=args.split, domain=args.domain,
+                     limit=args.limit, device=args.device, batch_size=args.batch_size, ego_radius=args.ego_radius,
+                     cs_definition=args.cs_definition, evaluate=not args.no_eval, bootstrap=args.bootstrap or 0,
+                     eval_range=args.eval_range, overrides=tuple(args.set)))
     return 0

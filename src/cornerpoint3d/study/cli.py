@@ -1,0 +1,80 @@
+"""``cornerpoint3d study run|list|report``: carry out an experiment spec and report it.
+
+::
+
+    cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train]
+    cornerpoint3d study list SPEC --out DIR      # one self-contained command per missing step
+    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC]
+
+``run`` generates missing simulated domains, trains the runs without a checkpoint (a finished
+run in DIR or a matching release checkpoint is reused; a killed run resumes with the same
+command) and tests every run the tables need. ``report`` writes ``report.md``, ``report.json``,
+a CSV per table, the G_cs pictures and ``index.html``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from cornerpoint3d.cli_types import positive_int
+from cornerpoint3d.engine.cli_train import processes_arg
+from cornerpoint3d.errors import InputError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="study_command", metavar="ACTION", required=True)
+    run = sub.add_parser("run", help="train what is missing, test every run of the tables")
+    run.add_argument("spec", help="study YAML (configs/studies/)")
+    run.add_argument("--out", required=True, help="study folder (runs/, tests/, study.json)")
+    run.add_argument("--no-train", action="store_true", help="refuse to train: every run needs a checkpoint")
+    run.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto", help="where training runs")
+    run.add_argument("--processes", type=processes_arg, default="auto",
+                     help="CPU training processes per run (as `train --processes`)")
+    run.add_argument("--threads", type=positive_int, default=None, help="torch CPU threads per process")
+    lst = sub.add_parser("list", help="print one command per missing step (for a cluster scheduler)")
+    lst.add_argument("spec")
+    lst.add_argument("--out", required=True, help="study folder the commands write into")
+    rep = sub.add_parser("report", help="tables (Markdown, CSV, JSON) and an HTML page of a study folder")
+    rep.add_argument("folder", help="study folder written by `study run`")
+    rep.add_argument("--out", required=True, help="report folder")
+    rep.add_argument("--spec", default=None, help="study YAML (default: the one `study run` used)")
+    for p in (run, lst, rep):
+        group = p.add_mutually_exclusive_group()
+        group.add_argument("--checkpoints", default="checkpoints",
+                           help="folder of release checkpoints to reuse when their config matches a run "
+                                "(default checkpoints)")
+        group.add_argument("--no-shipped", action="store_true", help="reuse no release checkpoint")
+
+
+def run(args: argparse.Namespace) -> int:
+    from cornerpoint3d.study.spec import load_study
+
+    shipped = None if args.no_shipped else Path(args.checkpoints)
+    if args.study_command == "list":
+        from cornerpoint3d.study.runner import commands
+
+        for line in commands(load_study(args.spec), Path(args.out), shipped):
+            print(line)
+        return 0
+    if args.study_command == "run":
+        from cornerpoint3d.study.runner import run_study
+
+        run_study(load_study(args.spec), Path(args.out), shipped, train=not args.no_train, device=args.device,
+                  processes=args.processes, threads=args.threads)
+        print(f"study: done -> {args.out} (report: cornerpoint3d study report {args.out} --out REPORT_DIR)")
+        return 0
+    from cornerpoint3d.study.report import summary_line, write_report
+    from cornerpoint3d.study.runner import STUDY_FILE
+
+    spec_path = args.spec
+    if spec_path is None:
+        record = Path(args.folder) / STUDY_FILE
+        if not record.is_file():
+            raise InputError(f"not a study folder (no {STUDY_FILE})", args.folder)
+        spec_path = json.loads(record.read_text())["spec"]
+    report = write_report(load_study(spec_path), Path(args.folder), Path(args.out), shipped)
+    print(summary_line(report))
+    print(f"study report: {args.out}/report.md, {args.out}/index.html")
+    return 0

@@ -1,0 +1,300 @@
+"""A study's report: its tables in the paper's layout, with bootstrap intervals and the paper beside.
+
+From a study folder (``study run``) and its spec, :func:`build_report` computes, for every
+table, each row's AP at the table's level (KITTI Moderate or overall, R40) with a 95 %
+bootstrap interval over the target frames, each row's paired difference to its baseline
+(same frames in every replicate; "within noise" when the interval contains 0), the paper's
+real-data value and relative improvement beside, and whether the direction of each of the
+paper's differences holds on the simulator. :func:`write_report` writes ``report.json``,
+``report.md``, one CSV per table, the G_cs proportion-difference picture of every compared
+pair and ``index.html`` (a static page with every table and picture).
+
+Metrics come from the predictions and the labels as evaluated (``test``'s ``predictions/``
+and ``ground_truth/``), so a table with another ``alpha`` needs no new inference.
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+from cornerpoint3d.errors import InputError
+from cornerpoint3d.study.runner import STUDY_FILE, PlannedRun, plan, test_folder
+from cornerpoint3d.study.spec import METRIC_NAMES, StudySpec, TableSpec
+
+#: outcome of one of the paper's comparisons on the simulator
+HOLDS, NOISE, OPPOSITE = "holds", "within noise", "opposite"
+
+
+@dataclass
+class _Loaded:
+    frames: Any  # metrics.frameset.FrameSet
+    protocol: str
+    cs_definition: str
+
+
+def _load(folder: Path, gt_folder: Optional[Path] = None) -> _Loaded:
+    from cornerpoint3d.metrics.loading import load_frameset
+
+    summary_file = folder / "summary.json"
+    if not summary_file.is_file():
+        raise InputError("no test output here (summary.json missing): run `cornerpoint3d study run` first", folder)
+    summary = json.loads(summary_file.read_text())
+    metrics = json.loads((folder / "metrics.json").read_text())
+    frames = load_frameset(gt_folder or folder / "ground_truth", folder / "predictions")
+    return _Loaded(frames, summary["protocol"], metrics.get("cs_definition", "paper"))
+
+
+def _eval_config(loaded: _Loaded, table: TableSpec):
+    from cornerpoint3d.metrics.config import EvalConfig
+
+    return EvalConfig(protocol=loaded.protocol, classes=("Car",), metrics=tuple(table.metrics),
+                      cs_definition=loaded.cs_definition, alpha=table.alpha)
+
+
+def _level(table: TableSpec, protocol: str) -> str:
+    return table.level or ("moderate" if protocol == "kitti" else "overall")
+
+
+def _cell(iv) -> Dict[str, float]:
+    return {"value": round(iv.value, 2), "low": round(iv.low, 2), "high": round(iv.high, 2)}
+
+
+def _direction(paper_delta: float, diff: Dict[str, float]) -> str:
+    """Whether the simulator's paired difference has the paper's sign beyond the noise."""
+    if diff["low"] <= 0.0 <= diff["high"]:
+        return NOISE
+    return HOLDS if (diff["value"] > 0) == (paper_delta > 0) else OPPOSITE
+
+
+def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str, PlannedRun],
+                 figures: Optional[Path] = None) -> Dict[str, Any]:
+    """One table as plain data (module doc); ``figures``: where to draw the G_cs pictures."""
+    from cornerpoint3d.metrics.bootstrap import bootstrap_ap, bootstrap_difference
+
+    loaded = {r: _load(test_folder(out, planned[r], table.target)) for r in table.rows}
+    first = loaded[table.rows[0]]
+    level = _level(table, first.protocol)
+    rows = []
+    for r in table.rows:
+        ld = loaded[r]
+        intervals = bootstrap_ap(ld.frames, _eval_config(ld, table), spec.bootstrap)["Car"]
+        row: Dict[str, Any] = {"run": r, "label": table.labels.get(r, r), "run_id": planned[r].run_id,
+                               "frames": len(ld.frames.frame_ids),
+                               "sim": {m: _cell(intervals[m]["R40"][level]) for m in table.metrics},
+                               "paper": table.paper.get(r, {})}
+        base = table.baselines.get(r)
+        if base is not None:
+            bl = loaded[base]
+            # the baseline's labels for both: the paired bootstrap needs the same frames and ground truth
+            mine = _load(test_folder(out, planned[r], table.target), test_folder(out, planned[base], table.target)
+                         / "ground_truth")
+            diff = bootstrap_difference(bl.frames, mine.frames, _eval_config(bl, table), spec.bootstrap)["Car"]
+            row["baseline"] = base
+            row["baseline_label"] = table.labels.get(base, base)
+            row["difference"] = {m: {**_cell(diff[m]["R40"][level]),
+                                     "within_noise": diff[m]["R40"][level].contains_zero} for m in table.metrics}
+            paper_base, paper_row = table.paper.get(base, {}), table.paper.get(r, {})
+            row["paper_improvement_percent"] = {
+                m: round(100.0 * (paper_row[m] - paper_base[m]) / paper_base[m], 1)
+                for m in table.metrics if m in paper_row and paper_base.get(m)}
+            row["sim_improvement_percent"] = {
+                m: round(100.0 * row["difference"][m]["value"] / rows_by(rows, base)["sim"][m]["value"], 1)
+                for m in table.metrics if rows_by(rows, base)["sim"][m]["value"] > 0}
+            row["claims"] = {m: _direction(paper_row[m] - paper_base[m], row["difference"][m])
+                             for m in table.metrics if m in paper_row and m in paper_base
+                             and paper_row[m] != paper_base[m]}
+            row["gcs"] = _gcs(bl.frames, mine.frames, first.cs_definition, figures, table, base, r)
+        rows.append(row)
+    return {"name": table.name, "title": table.title, "target": table.target, "protocol": first.protocol,
+            "level": level, "alpha": table.alpha, "metrics": list(table.metrics), "rows": rows,
+            "replicates": spec.bootstrap}
+
+
+def rows_by(rows: List[Dict[str, Any]], run: str) -> Dict[str, Any]:
+    for row in rows:
+        if row["run"] == run:
+            return row
+    raise KeyError(run)
+
+
+def _gcs(frames_a, frames_b, cs_definition: str, figures: Optional[Path], table: TableSpec, a: str, b: str) -> dict:
+    """Median G_cs of matched cars of both and the proportion-difference picture of B against A."""
+    import numpy as np
+
+    from cornerpoint3d.metrics.gcs_analysis import matched_gaps, proportion_difference
+
+    ga, gb = matched_gaps(frames_a, "Car", cs_definition), matched_gaps(frames_b, "Car", cs_definition)
+    out = {"median_a": round(float(np.median(ga.gap)), 4) if len(ga.gap) else None,
+           "median_b": round(float(np.median(gb.gap)), 4) if len(gb.gap) else None,
+           "pairs_a": int(len(ga.gap)), "pairs_b": int(len(gb.gap))}
+    if figures is not None and len(ga.gap) and len(gb.gap):
+        from cornerpoint3d.viz.gcs_plots import plot_proportion_difference
+
+        pd = proportion_difference(ga.gap, gb.gap)
+        png = figures / f"{table.name}__{b}_vs_{a}.png"
+        la, lb = table.labels.get(a, a), table.labels.get(b, b)
+        plot_proportion_difference(pd, png, label_a=la, label_b=lb,
+                                   title=f"{table.target}: P_B - P_A of G_cs; A = {la}, B = {lb}")
+        out["figure"] = f"figures/{png.name}"
+    return out
+
+
+def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
+                 shipped: Optional[Path] = Path("checkpoints")) -> Dict[str, Any]:
+    """Every table of ``spec`` from the study folder ``out`` and the claim summary."""
+    out = Path(out)
+    if not (out / STUDY_FILE).is_file():
+        raise InputError(f"not a study folder (no {STUDY_FILE}): run `cornerpoint3d study run` first", out)
+    planned = plan(spec, out, shipped)
+    tables = [table_result(spec, t, out, planned, figures) for t in spec.tables]
+    counts = {HOLDS: 0, NOISE: 0, OPPOSITE: 0}
+    for t in tables:
+        for row in t["rows"]:
+            for outcome in row.get("claims", {}).values():
+                counts[outcome] += 1
+    return {"study": spec.name, "spec": spec.path, "description": spec.description, "tables": tables,
+            "claims": counts}
+
+
+# --------------------------------------------------------------------------- formatting
+
+
+def _fmt(cell: Optional[Dict[str, float]], signed: bool = False) -> str:
+    if cell is None:
+        return ""
+    v = f"{cell['value']:+.1f}" if signed else f"{cell['value']:.1f}"
+    lo, hi = (f"{cell['low']:+.1f}", f"{cell['high']:+.1f}") if signed else (f"{cell['low']:.1f}", f"{cell['high']:.1f}")
+    return f"{v} [{lo}, {hi}]"
+
+
+def table_rows(table: Dict[str, Any]) -> List[List[str]]:
+    """Header + rows of one table as text cells (Markdown, CSV and HTML share them)."""
+    head = ["model"]
+    for m in table["metrics"]:
+        head += [f"{METRIC_NAMES[m]} sim", f"{METRIC_NAMES[m]} paper"]
+    head += ["vs baseline (sim, paired 95 %)", "paper / sim improvement %", "median G_cs (m) base -> model"]
+    lines = [head]
+    for row in table["rows"]:
+        cells = [row["label"]]
+        for m in table["metrics"]:
+            p = row["paper"].get(m)
+            cells += [_fmt(row["sim"][m]), "" if p is None else f"{p:.1f}"]
+        if "difference" in row:
+            parts = []
+            for m in table["metrics"]:
+                d = row["difference"][m]
+                mark = " (noise)" if d["within_noise"] else ""
+                parts.append(f"{METRIC_NAMES[m]} {_fmt(d, signed=True)}{mark}")
+            cells.append(f"vs {row['baseline_label']}: " + "; ".join(parts))
+            imp = [f"{METRIC_NAMES[m]} {row['paper_improvement_percent'].get(m, float('nan')):+.1f} / "
+                   f"{row['sim_improvement_percent'].get(m, float('nan')):+.1f}" for m in table["metrics"]]
+            cells.append("; ".join(imp))
+            g = row["gcs"]
+            cells.append(f"{g['median_a']} -> {g['median_b']}")
+        else:
+            cells += ["", "", ""]
+        lines.append(cells)
+    return lines
+
+
+def claim_lines(report: Dict[str, Any]) -> List[str]:
+    """One line per paper comparison: table, rows, metric, paper's sign, outcome."""
+    lines = []
+    for t in report["tables"]:
+        for row in t["rows"]:
+            for m, outcome in row.get("claims", {}).items():
+                paper = row["paper"][m] - rows_by(t["rows"], row["baseline"])["paper"][m]
+                d = row["difference"][m]
+                lines.append(f"{t['name']}: {row['label']} vs {row['baseline_label']}, {METRIC_NAMES[m]}: paper "
+                             f"{paper:+.1f}, sim {d['value']:+.1f} [{d['low']:+.1f}, {d['high']:+.1f}] -> {outcome}")
+    return lines
+
+
+def summary_line(report: Dict[str, Any]) -> str:
+    c = report["claims"]
+    total = sum(c.values())
+    return (f"The paper's comparisons on the simulator: {c[HOLDS]} of {total} hold (same sign, beyond the noise), "
+            f"{c[NOISE]} within the noise, {c[OPPOSITE]} the other way.")
+
+
+def to_markdown(report: Dict[str, Any]) -> str:
+    out = [f"# Study {report['study']}", "", report["description"], "", summary_line(report), ""]
+    for t in report["tables"]:
+        level = "Moderate" if t["level"] == "moderate" else t["level"]
+        out += [f"## {t['title']}", "",
+                f"Target {t['target']} ({t['protocol']} protocol, {level}, R40, Car, alpha {t['alpha']:g}); "
+                f"sim: AP [95 % bootstrap interval over {t['rows'][0]['frames']} frames, {t['replicates']} "
+                f"replicates]; paper: the paper's real-data AP.", ""]
+        rows = table_rows(t)
+        out.append("| " + " | ".join(rows[0]) + " |")
+        out.append("|" + "---|" * len(rows[0]))
+        out += ["| " + " | ".join(r) + " |" for r in rows[1:]]
+        figs = [row["gcs"]["figure"] for row in t["rows"] if row.get("gcs", {}).get("figure")]
+        out += [""] + [f"![G_cs proportion difference]({f})" for f in figs] + [""]
+    out += ["## The paper's comparisons on the simulator", ""] + [f"- {line}" for line in claim_lines(report)]
+    return "\n".join(out) + "\n"
+
+
+def to_csv(table: Dict[str, Any]) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    head = ["model", "run_id", "frames"]
+    for m in table["metrics"]:
+        head += [f"{m}_sim", f"{m}_low", f"{m}_high", f"{m}_paper", f"{m}_diff", f"{m}_diff_low", f"{m}_diff_high"]
+    writer.writerow(head)
+    for row in table["rows"]:
+        cells: List[Any] = [row["label"], row["run_id"], row["frames"]]
+        for m in table["metrics"]:
+            s, d = row["sim"][m], row.get("difference", {}).get(m)
+            cells += [s["value"], s["low"], s["high"], row["paper"].get(m, ""),
+                      *(("", "", "") if d is None else (d["value"], d["low"], d["high"]))]
+        writer.writerow(cells)
+    return buf.getvalue()
+
+
+def to_html(report: Dict[str, Any]) -> str:
+    esc = html.escape
+    parts = ["<!doctype html><html><head><meta charset='utf-8'>",
+             f"<title>cornerpoint3d study {esc(report['study'])}</title>",
+             "<style>body{font-family:sans-serif;margin:2em;max-width:90em}table{border-collapse:collapse;"
+             "margin:1em 0}td,th{border:1px solid #bbb;padding:.3em .6em;font-size:.9em}th{background:#eee}"
+             "img{max-width:40em;margin:.5em}</style></head><body>",
+             f"<h1>Study {esc(report['study'])}</h1><p>{esc(report['description'])}</p>",
+             f"<p id='summary'>{esc(summary_line(report))}</p>"]
+    for t in report["tables"]:
+        rows = table_rows(t)
+        parts.append(f"<h2>{esc(t['title'])}</h2><p>Target {esc(t['target'])}, {esc(t['protocol'])} protocol, "
+                     f"{esc(t['level'])}, R40, alpha {t['alpha']:g}.</p>")
+        parts.append(f"<table id='{esc(t['name'])}'><tr>" + "".join(f"<th>{esc(c)}</th>" for c in rows[0]) + "</tr>")
+        parts += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows[1:]]
+        parts.append("</table>")
+        for row in t["rows"]:
+            fig = row.get("gcs", {}).get("figure")
+            if fig:
+                parts.append(f"<img src='{esc(fig)}' alt='G_cs proportion difference {esc(row['label'])}'>")
+    parts.append("<h2>The paper's comparisons on the simulator</h2><ul>")
+    parts += [f"<li>{esc(line)}</li>" for line in claim_lines(report)]
+    parts.append("</ul></body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def write_report(spec: StudySpec, out: Path, report_dir: Path,
+                 shipped: Optional[Path] = Path("checkpoints")) -> Dict[str, Any]:
+    """Build the report and write it under ``report_dir`` (module doc); returns the report."""
+    from cornerpoint3d.io_utils import atomic_write_json, atomic_write_text
+
+    report_dir = Path(report_dir)
+    (report_dir / "figures").mkdir(parents=True, exist_ok=True)
+    report = build_report(spec, out, report_dir / "figures", shipped)
+    atomic_write_json(report_dir / "report.json", report)
+    atomic_write_text(report_dir / "report.md", to_markdown(report))
+    for t in report["tables"]:
+        atomic_write_text(report_dir / f"{t['name']}.csv", to_csv(t))
+    atomic_write_text(report_dir / "index.html", to_html(report))
+    return report

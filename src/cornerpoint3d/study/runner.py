@@ -1,0 +1,285 @@
+"""Plan and carry out a study: generate missing domains, train missing runs, test every run.
+
+Layout of a study folder ``OUT``::
+
+    OUT/study.json                      the spec's path and each run's id (written by ``study run``)
+    OUT/runs/<run id>/                  a training run (resumable), its release checkpoint model.pt
+    OUT/tests/<run id>__<target>/       ``test`` output: predictions/, ground_truth/, metrics.json
+
+A run's id is its name plus the hash of what determines its weights: the resolved config
+(base + augmentation + overrides + iterations, without the data root and the initial-weights
+path), the identity of its source data (simulated domain and simulator version, or the real
+data's root) and, for a second stage, its first stage's id. A finished run is reused, and so
+is a checkpoint under ``checkpoints/`` whose stored config and training data give the same id
+(:func:`shipped_run_ids`): ``study run`` trains only what is missing, resumes a killed run
+with the same command and skips every finished step.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shlex
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+from cornerpoint3d.config_compose import Override, override_text
+from cornerpoint3d.errors import InputError
+from cornerpoint3d.study.spec import DomainSpec, RunSpec, StudySpec
+
+RUNS_DIR, TESTS_DIR, STUDY_FILE, MODEL_FILE = "runs", "tests", "study.json", "model.pt"
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """A run of the study with its id and where its checkpoint is (or will be).
+
+    Attributes:
+        overrides: what ``train --set`` gets: the augmentation's, then the run's own.
+        shipped: a matching checkpoint under ``checkpoints/`` (used instead of training).
+    """
+
+    spec: RunSpec
+    run_id: str
+    overrides: Tuple[Override, ...]
+    folder: Path
+    shipped: Optional[Path]
+
+    @property
+    def checkpoint(self) -> Path:
+        return self.shipped if self.shipped is not None else self.folder / MODEL_FILE
+
+    @property
+    def trained(self) -> bool:
+        return self.checkpoint.is_file()
+
+
+def source_identity(domain: DomainSpec) -> Dict[str, Any]:
+    """What identifies a run's training data: a simulated domain's name and simulator version
+    (the frames follow from the preset, count and seed), or a real dataset's root."""
+    if domain.preset is None:
+        return {"root": domain.root}
+    from cornerpoint3d.sim.config import load_domain
+    from cornerpoint3d.sim.generate import SIMULATOR_VERSION
+
+    return {"domain": load_domain(domain.preset).name, "simulator_version": SIMULATOR_VERSION}
+
+
+def _identity_of_checkpoint_data(training_data: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
+    td = dict(training_data or {})
+    if td.get("simulator_version") is not None:
+        return {"domain": td.get("domain"), "simulator_version": td["simulator_version"]}
+    return {"root": td.get("root")}
+
+
+def _weights_config(plain: Mapping[str, Any]) -> Dict[str, Any]:
+    """The config without the keys that name files rather than shape the weights."""
+    out = json.loads(json.dumps(plain))
+    out.get("data", {}).pop("root", None)
+    out.get("train", {}).pop("init_from", None)
+    out.pop("description", None)
+    return out
+
+
+def _hash(name: str, config: Mapping[str, Any], source: Mapping[str, Any], first_stage: Optional[str]) -> str:
+    text = json.dumps({"config": _weights_config(config), "source": source, "first_stage": first_stage},
+                      sort_keys=True, default=str)
+    return f"{name}-{hashlib.sha256(text.encode()).hexdigest()[:10]}"
+
+
+def resolved_config(spec: StudySpec, run: RunSpec) -> Tuple[Dict[str, Any], Tuple[Override, ...]]:
+    """The run's effective config (plain data, as a checkpoint stores it) and its overrides."""
+    from cornerpoint3d.config_schema import to_dict
+    from cornerpoint3d.engine.config import load_experiment
+
+    overrides = tuple(spec.augmentations.get(run.augmentation, ())) + tuple(run.overrides)
+    try:
+        cfg = load_experiment(run.config, overrides)
+    except InputError as e:
+        raise InputError(f"run {run.name}: {e}", spec.path) from None
+    if run.iterations is not None:
+        cfg.train.iterations = run.iterations
+    cfg.data.root = spec.domains[run.source].root
+    return to_dict(cfg), overrides
+
+
+def shipped_run_ids(folder: Path) -> Dict[str, Path]:
+    """``run id -> checkpoint`` of the release checkpoints in ``folder`` (``*.pt``), each id
+    computed as :func:`plan` computes a run's (a two-stage checkpoint's first stage is the
+    checkpoint its ``train.init_from`` names, when that is in ``folder`` too)."""
+    from cornerpoint3d.config_schema import to_dict
+    from cornerpoint3d.engine.checkpoint import load_checkpoint
+    from cornerpoint3d.engine.config import stored_experiment
+
+    found: Dict[Path, Tuple[dict, dict]] = {}
+    for path in sorted(Path(folder).glob("*.pt")):
+        try:
+            ckpt = load_checkpoint(path)
+            found[path.resolve()] = (to_dict(stored_experiment(ckpt["config"])), ckpt.get("training_data") or {})
+        except (InputError, KeyError):
+            continue  # not a release checkpoint of this project: never reused
+    ids: Dict[Path, Optional[str]] = {}
+
+    def id_of(path: Path, depth: int = 0) -> Optional[str]:
+        if path in ids or depth > 8:
+            return ids.get(path)
+        config, data = found[path]
+        first = None
+        init = config.get("train", {}).get("init_from")
+        if config.get("model", {}).get("roi_head") is not None:
+            init_path = Path(init).resolve() if init else None
+            if init_path is None or init_path not in found:
+                ids[path] = None
+                return None
+            first = id_of(init_path, depth + 1)
+            if first is None:
+                ids[path] = None
+                return None
+        ids[path] = _hash(config["model"]["name"], config, _identity_of_checkpoint_data(data), first)
+        return ids[path]
+
+    out: Dict[str, Path] = {}
+    for path in found:
+        shown = _relative(path)
+        rid = id_of(path)
+        if rid is not None:
+            out.setdefault(rid, shown)
+    return out
+
+
+def _relative(path: Path) -> Path:
+    """``path`` relative to the working directory when it lies below it (shorter commands)."""
+    try:
+        return path.relative_to(Path.cwd())
+    except ValueError:
+        return path
+
+
+def plan(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints")) -> Dict[str, PlannedRun]:
+    """Every run of ``spec`` with its id, folder and checkpoint (``shipped``: the folder of
+    reusable release checkpoints; ``None``: train everything)."""
+    shipped_ids = shipped_run_ids(shipped) if shipped is not None and Path(shipped).is_dir() else {}
+    planned: Dict[str, PlannedRun] = {}
+    for name in spec.training_order():
+        run = spec.runs[name]
+        config, overrides = resolved_config(spec, run)
+        first = planned[run.first_stage].run_id if run.first_stage else None
+        if run.first_stage is None and config["model"].get("roi_head") is not None:
+            raise InputError(f"runs.{name}: a two-stage config needs first_stage (the run it starts from)", spec.path)
+        # the stored model name is the config's; the id is named after the run of the study
+        rid = _hash(config["model"]["name"], config, source_identity(spec.domains[run.source]), first)
+        planned[name] = PlannedRun(run, f"{name}-{rid.rsplit('-', 1)[1]}", overrides,
+                                   Path(out) / RUNS_DIR / f"{name}-{rid.rsplit('-', 1)[1]}", shipped_ids.get(rid))
+    return planned
+
+
+def test_folder(out: Path, run: PlannedRun, target: str) -> Path:
+    return Path(out) / TESTS_DIR / f"{run.run_id}__{target}"
+
+
+def train_request(run: PlannedRun, planned: Mapping[str, PlannedRun]):
+    from cornerpoint3d.engine.api import TrainRequest
+
+    init = str(planned[run.spec.first_stage].checkpoint) if run.spec.first_stage else None
+    return TrainRequest(config=run.spec.config, out=str(run.folder), overrides=run.overrides,
+                        iterations=run.spec.iterations, data=None, init=init,
+                        export=str(run.folder / MODEL_FILE))
+
+
+def train_command(spec: StudySpec, run: PlannedRun, planned: Mapping[str, PlannedRun]) -> str:
+    """The self-contained ``cornerpoint3d train`` command of one run (for a scheduler)."""
+    req = train_request(run, planned)
+    args = ["cornerpoint3d", "train", req.config, "--out", req.out, "--export", str(req.export)]
+    for o in req.overrides + ((("data", "root"), spec.domains[run.spec.source].root),):
+        args += ["--set", override_text(o)]
+    if req.iterations is not None:
+        args += ["--iterations", str(req.iterations)]
+    if req.init:
+        args += ["--init", req.init]
+    return shlex.join(args)
+
+
+def test_command(spec: StudySpec, out: Path, run: PlannedRun, target: str) -> str:
+    args = ["cornerpoint3d", "test", "--ckpt", str(run.checkpoint), "--data", spec.domains[target].root,
+            "--out", str(test_folder(out, run, target))]
+    return shlex.join(args)
+
+
+def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints")) -> List[str]:
+    """One command per missing step, in an order that works (first stages before second stages,
+    training before testing); each can run on its own machine once the ones it needs are done."""
+    planned = plan(spec, out, shipped)
+    lines = []
+    for name in spec.training_order():
+        run = planned[name]
+        if run.shipped is None and not run.trained:
+            lines.append(train_command(spec, run, planned))
+    for name, target in spec.evaluations():
+        run = planned[name]
+        if not (test_folder(out, run, target) / "metrics.json").is_file():
+            lines.append(test_command(spec, out, run, target))
+    return lines
+
+
+def ensure_domain(domain: DomainSpec, workers: int = 2) -> None:
+    """Generate a simulated domain that is missing or incomplete (resumes); check a real one exists."""
+    root = Path(domain.root)
+    if domain.preset is None:
+        if not root.is_dir():
+            raise InputError(f"domain {domain.name}: no dataset at {root}")
+        return
+    from cornerpoint3d.sim.generate import generate
+
+    generate(domain.preset, root, domain.frames, domain.seed, domain.val_fraction, workers, progress=False)
+
+
+def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints"), train: bool = True,
+              log=print, **train_options: Any) -> Dict[str, PlannedRun]:
+    """Carry out ``spec`` into ``out``: domains, then training (unless ``train`` is false, when a
+    missing checkpoint is an error), then every test the tables need. Every step that finished
+    before is skipped, so a killed study resumes with the same call.
+
+    ``train_options``: fields of :class:`~cornerpoint3d.engine.api.TrainRequest` for every
+    training run (``device``, ``processes``, ``threads``)."""
+    from cornerpoint3d.engine.api import TestRequest, test
+    from cornerpoint3d.engine.api import train as train_run
+    from cornerpoint3d.io_utils import atomic_write_json
+
+    out = Path(out)
+    planned = plan(spec, out, shipped)
+    needed = {name for name, _ in spec.evaluations()}
+    for name in list(needed):  # a second stage needs its first stage's checkpoint
+        first = spec.runs[name].first_stage
+        while first:
+            needed.add(first)
+            first = spec.runs[first].first_stage
+    used_domains = {spec.runs[n].source for n in needed if not planned[n].trained} | {t for _, t in spec.evaluations()}
+    for name in sorted(used_domains):
+        log(f"study: domain {name} ({spec.domains[name].root})")
+        ensure_domain(spec.domains[name])
+    atomic_write_json(out / STUDY_FILE, {"spec": spec.path, "name": spec.name,
+                                         "runs": {n: {"id": r.run_id, "checkpoint": str(r.checkpoint),
+                                                      "shipped": r.shipped is not None} for n, r in planned.items()}})
+    for name in spec.training_order():
+        run = planned[name]
+        if name not in needed or run.trained:
+            continue
+        if not train:
+            raise InputError(f"run {name} has no checkpoint ({run.checkpoint}) and training is off")
+        log(f"study: train {name} -> {run.folder}")
+        req = train_request(run, planned)
+        from dataclasses import replace
+
+        req = replace(req, overrides=req.overrides + ((("data", "root"), spec.domains[run.spec.source].root),),
+                      **train_options)
+        if train_run(req) != 0:
+            raise InputError(f"training run {name} failed ({run.folder})")
+    for name, target in spec.evaluations():
+        run = planned[name]
+        folder = test_folder(out, run, target)
+        if (folder / "metrics.json").is_file():
+            continue
+        log(f"study: test {name} on {target} -> {folder}")
+        test(TestRequest(ckpt=str(run.checkpoint), data=spec.domains[target].root, out=str(folder)), echo=False)
+    return planned

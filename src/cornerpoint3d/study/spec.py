@@ -1,0 +1,255 @@
+"""Study specs: the runs an experiment needs and the tables it reports, as one YAML file.
+
+A study (``configs/studies/*.yaml``) names
+
+- ``domains``: datasets by name, each a ``root`` folder (KITTI layout); a simulated one also
+  names its ``preset`` (``kitti``, ``nuscenes``, ``waymo`` or a domain YAML), ``frames`` and
+  ``seed``, so ``study run`` can generate it when it is missing;
+- ``augmentations``: named config diffs (``--set`` keys), e.g. ROS or SN with a task's settings;
+- ``runs``: each a base ``config`` plus a diff: the ``source`` domain it trains on, an optional
+  ``augmentation``, ``set`` overrides and ``first_stage`` (the run whose checkpoint a two-stage
+  config starts from);
+- ``tables``: what the report shows: rows of runs on one ``target`` domain, the metrics, the
+  CS penalty ratio ``alpha``, optional ``baseline`` rows (the paper's improvement columns and
+  the paired comparisons) and the paper's real-data numbers beside each row.
+
+Everything is checked when the file is read; an error names the file and the key.
+Paths in a spec are relative to the directory ``study`` runs from (the repository root).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+from cornerpoint3d.config_compose import Override, read_yaml_mapping
+from cornerpoint3d.errors import InputError
+
+METRICS = ("bev", "3d", "cs_bev", "cs_abs")
+METRIC_NAMES = {"bev": "AP_BEV", "3d": "AP_3D", "cs_bev": "AP_CS-BEV", "cs_abs": "AP_CS-ABS"}
+
+
+@dataclass(frozen=True)
+class DomainSpec:
+    """A dataset of the study. ``preset`` set: simulated, generated on demand."""
+
+    name: str
+    root: str
+    preset: Optional[str] = None
+    frames: int = 1200
+    seed: int = 0
+    val_fraction: float = 200 / 1200
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """A trained model: ``config`` + source domain + augmentation + overrides (+ first stage)."""
+
+    name: str
+    config: str
+    source: str
+    augmentation: Optional[str] = None
+    overrides: Tuple[Override, ...] = ()
+    first_stage: Optional[str] = None
+    iterations: Optional[int] = None
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """One table of the report: ``rows`` (run names) evaluated on ``target``.
+
+    Attributes:
+        level: the AP level shown: ``moderate`` (KITTI protocol) or ``overall``.
+        baselines: row -> the row it is compared with (improvement column, paired interval).
+        paper: row -> metric -> the paper's real-data AP (percent).
+        labels: row -> the label the table shows (default: the run name).
+    """
+
+    name: str
+    title: str
+    target: str
+    rows: Tuple[str, ...]
+    metrics: Tuple[str, ...] = METRICS
+    alpha: float = 1.0
+    level: Optional[str] = None
+    baselines: Dict[str, str] = field(default_factory=dict)
+    paper: Dict[str, Dict[str, float]] = field(default_factory=dict)
+    labels: Dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    name: str
+    path: str
+    description: str
+    domains: Dict[str, DomainSpec]
+    augmentations: Dict[str, Tuple[Override, ...]]
+    runs: Dict[str, RunSpec]
+    tables: Tuple[TableSpec, ...]
+    bootstrap: int = 500
+
+    def evaluations(self) -> List[Tuple[str, str]]:
+        """The (run, target) pairs the tables need, each once, in table order."""
+        seen: Dict[Tuple[str, str], None] = {}
+        for t in self.tables:
+            for r in t.rows:
+                seen.setdefault((r, t.target), None)
+        return list(seen)
+
+    def training_order(self) -> List[str]:
+        """Run names with every first stage before the runs that start from it."""
+        order: List[str] = []
+
+        def visit(name: str) -> None:
+            if name in order:
+                return
+            first = self.runs[name].first_stage
+            if first:
+                visit(first)
+            order.append(name)
+
+        for name in self.runs:
+            visit(name)
+        return order
+
+
+class _Reader:
+    """Typed access to one mapping of the spec, errors naming the file and the key."""
+
+    def __init__(self, path: Path, data: Mapping[str, Any], where: str):
+        self.path, self.data, self.where = path, data, where
+
+    def fail(self, key: str, message: str) -> InputError:
+        return InputError(f"{self.where}{key}: {message}", self.path)
+
+    def get(self, key: str, kind, default: Any = ..., required: bool = False) -> Any:
+        if key not in self.data:
+            if required or default is ...:
+                raise self.fail(key, "missing")
+            return default
+        value = self.data[key]
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+            names = kind.__name__ if isinstance(kind, type) else "/".join(k.__name__ for k in kind)
+            raise self.fail(key, f"must be {names}, got {type(value).__name__}")
+        return value
+
+    def mapping(self, key: str, default: Any = ...) -> Dict[str, Any]:
+        return dict(self.get(key, dict, {} if default is ... else default))
+
+    def check_keys(self, allowed: Tuple[str, ...]) -> None:
+        for k in self.data:
+            if k not in allowed:
+                raise self.fail(str(k), f"unknown key (known: {', '.join(allowed)})")
+
+
+def _overrides(reader: _Reader, key: str) -> Tuple[Override, ...]:
+    """``{dotted.key: value}`` -> overrides (as ``--set dotted.key=value``), in file order."""
+    out = []
+    for k, v in reader.mapping(key).items():
+        parts = tuple(str(k).split("."))
+        if not all(parts):
+            raise reader.fail(f"{key}.{k}", "needs a dotted key such as data.augmentation.ros_range")
+        out.append((parts, v))
+    return tuple(out)
+
+
+def load_study(path: str | Path) -> StudySpec:
+    """Read and check a study YAML (module doc). Raises :class:`InputError` naming file and key."""
+    path = Path(path)
+    top = _Reader(path, read_yaml_mapping(path), "")
+    top.check_keys(("name", "description", "bootstrap", "domains", "augmentations", "runs", "tables"))
+    domains: Dict[str, DomainSpec] = {}
+    for name, body in top.mapping("domains").items():
+        r = _Reader(path, body if isinstance(body, dict) else {}, f"domains.{name}.")
+        if not isinstance(body, dict):
+            raise r.fail("", "must be a mapping")
+        r.check_keys(("root", "preset", "frames", "seed", "val_fraction"))
+        domains[name] = DomainSpec(name, r.get("root", str, required=True), r.get("preset", str, None),
+                                   r.get("frames", int, 1200), r.get("seed", int, 0),
+                                   r.get("val_fraction", float, 200 / 1200))
+    augmentations = {}
+    aug_reader = _Reader(path, top.mapping("augmentations", {}), "augmentations.")
+    for name in aug_reader.data:
+        augmentations[name] = _overrides(aug_reader, name)
+    runs: Dict[str, RunSpec] = {}
+    for name, body in top.mapping("runs").items():
+        r = _Reader(path, body if isinstance(body, dict) else {}, f"runs.{name}.")
+        if not isinstance(body, dict):
+            raise r.fail("", "must be a mapping")
+        r.check_keys(("config", "source", "augmentation", "set", "first_stage", "iterations"))
+        run = RunSpec(name, r.get("config", str, required=True), r.get("source", str, required=True),
+                      r.get("augmentation", str, None), _overrides(r, "set"), r.get("first_stage", str, None),
+                      r.get("iterations", int, None))
+        if run.source not in domains:
+            raise r.fail("source", f"names no domain of the study ({', '.join(domains)})")
+        if run.augmentation is not None and run.augmentation not in augmentations:
+            raise r.fail("augmentation", f"names no augmentation of the study ({', '.join(augmentations)})")
+        if not Path(run.config).is_file():
+            raise r.fail("config", f"no such file: {run.config}")
+        runs[name] = run
+    for run in runs.values():
+        if run.first_stage is not None and run.first_stage not in runs:
+            raise InputError(f"runs.{run.name}.first_stage: names no run of the study", path)
+    _check_acyclic(runs, path)
+    tables = []
+    for i, body in enumerate(top.get("tables", list)):
+        r = _Reader(path, body if isinstance(body, dict) else {}, f"tables[{i}].")
+        if not isinstance(body, dict):
+            raise r.fail("", "must be a mapping")
+        r.check_keys(("name", "title", "target", "rows", "metrics", "alpha", "level", "baselines", "paper", "labels"))
+        rows = tuple(r.get("rows", list, required=True))
+        metrics = tuple(r.get("metrics", list, list(METRICS)))
+        table = TableSpec(r.get("name", str, required=True), r.get("title", str, required=True),
+                          r.get("target", str, required=True), rows, metrics, r.get("alpha", float, 1.0),
+                          r.get("level", str, None), r.mapping("baselines", {}), _paper(r, rows, metrics),
+                          r.mapping("labels", {}))
+        if table.target not in domains:
+            raise r.fail("target", f"names no domain of the study ({', '.join(domains)})")
+        for row in rows + tuple(table.baselines) + tuple(table.baselines.values()):
+            if row not in runs:
+                raise r.fail("rows", f"{row!r} names no run of the study")
+        for row, base in table.baselines.items():
+            if row not in rows or base not in rows or rows.index(base) >= rows.index(row):
+                raise r.fail("baselines", f"{row} -> {base}: both must be rows of the table, the baseline first")
+        for m in metrics:
+            if m not in METRICS:
+                raise r.fail("metrics", f"unknown metric {m!r} (known: {', '.join(METRICS)})")
+        if not table.alpha > 0:
+            raise r.fail("alpha", "must be > 0")
+        tables.append(table)
+    if len({t.name for t in tables}) != len(tables):
+        raise InputError("tables: two tables share a name", path)
+    bootstrap = top.get("bootstrap", int, 500)
+    if bootstrap < 2:
+        raise top.fail("bootstrap", "needs at least 2 replicates")
+    return StudySpec(top.get("name", str, required=True), str(path), top.get("description", str, ""), domains,
+                     augmentations, runs, tuple(tables), bootstrap)
+
+
+def _paper(reader: _Reader, rows: Tuple[str, ...], metrics: Tuple[str, ...]) -> Dict[str, Dict[str, float]]:
+    """``paper: {row: {metric: AP}}`` or ``{row: [AP per metric, in the table's metric order]}``."""
+    out: Dict[str, Dict[str, float]] = {}
+    for row, values in reader.mapping("paper", {}).items():
+        if row not in rows:
+            raise reader.fail(f"paper.{row}", "is not a row of the table")
+        if isinstance(values, list):
+            if len(values) != len(metrics):
+                raise reader.fail(f"paper.{row}", f"needs {len(metrics)} values, one per metric")
+            values = dict(zip(metrics, values))
+        if not isinstance(values, dict) or not all(isinstance(v, (int, float)) for v in values.values()):
+            raise reader.fail(f"paper.{row}", "must map metrics to numbers")
+        out[row] = {m: float(v) for m, v in values.items()}
+    return out
+
+
+def _check_acyclic(runs: Dict[str, RunSpec], path: Path) -> None:
+    for name in runs:
+        seen, cur = set(), name
+        while cur is not None:
+            if cur in seen:
+                raise InputError(f"runs.{name}.first_stage: the first stages form a cycle", path)
+            seen.add(cur)
+            cur = runs[cur].first_stage

@@ -1,0 +1,188 @@
+"""Studies: spec checking, run identities and reuse, commands, and a tiny study end to end."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from cornerpoint3d.cli import main
+from cornerpoint3d.errors import InputError
+from cornerpoint3d.study import runner
+from cornerpoint3d.study.report import HOLDS, NOISE, OPPOSITE, _direction, build_report
+from cornerpoint3d.study.spec import load_study
+
+from test_engine_cli import _tiny_config
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _spec(tmp_path: Path, config: Path, body: str = "", tables: str = "") -> Path:
+    text = f"""
+name: tiny
+bootstrap: 20
+domains:
+  src: {{root: {tmp_path / 'src'}, preset: waymo, frames: 6, seed: 4, val_fraction: 0.5}}
+  tgt: {{root: {tmp_path / 'tgt'}, preset: kitti, frames: 24, seed: 3, val_fraction: 0.5}}
+augmentations:
+  ros: {{data.augmentation.ros_range: [0.7, 0.95]}}
+runs:
+  base: {{config: {config}, source: src}}
+  ros: {{config: {config}, source: src, augmentation: ros}}
+{body}
+tables:
+  - name: t
+    title: tiny
+    target: tgt
+    rows: [base, ros]
+    baselines: {{ros: base}}
+    paper: {{base: [10, 5, 4, 3], ros: [20, 6, 5, 2]}}
+{tables}
+"""
+    path = tmp_path / "study.yaml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture
+def tiny_config(tmp_path) -> Path:
+    return _tiny_config(tmp_path, tmp_path / "src")
+
+
+def test_a_spec_reads_with_its_evaluations_and_training_order(tmp_path, tiny_config):
+    spec = load_study(_spec(tmp_path, tiny_config))
+    assert spec.evaluations() == [("base", "tgt"), ("ros", "tgt")]
+    assert spec.runs["ros"].overrides == ()
+    assert spec.augmentations["ros"] == ((("data", "augmentation", "ros_range"), [0.7, 0.95]),)
+    assert spec.tables[0].paper["ros"] == {"bev": 20.0, "3d": 6.0, "cs_bev": 5.0, "cs_abs": 2.0}
+
+
+@pytest.mark.parametrize("body, tables, message", [
+    ("  bad: {config: x.yaml, source: src}", "", r"runs\.bad\.config: no such file"),
+    ("  bad: {config: CFG, source: elsewhere}", "", r"runs\.bad\.source: names no domain"),
+    ("  bad: {config: CFG, source: src, augmentation: sn}", "", r"runs\.bad\.augmentation: names no augmentation"),
+    ("  bad: {config: CFG, source: src, first_stage: nope}", "", r"runs\.bad\.first_stage: names no run"),
+    ("  bad: {config: CFG, source: src, colour: red}", "", r"runs\.bad\.colour: unknown key"),
+    ("  bad: {config: CFG, source: src, iterations: many}", "", r"runs\.bad\.iterations: must be int"),
+    ("", "  - {name: u, title: u, target: tgt, rows: [base, ros], baselines: {base: ros}}",
+     r"tables\[1\]\.baselines: base -> ros: both must be rows of the table, the baseline first"),
+    ("", "  - {name: u, title: u, target: tgt, rows: [base], paper: {base: [1, 2]}}",
+     r"tables\[1\]\.paper\.base: needs 4 values"),
+    ("", "  - {name: u, title: u, target: tgt, rows: [base], metrics: [iou]}", r"tables\[1\]\.metrics: unknown metric"),
+    ("", "  - {name: t, title: u, target: tgt, rows: [base]}", r"two tables share a name"),
+])
+def test_a_bad_spec_names_the_file_and_the_key(tmp_path, tiny_config, body, tables, message):
+    path = _spec(tmp_path, tiny_config, body.replace("CFG", str(tiny_config)), tables)
+    with pytest.raises(InputError, match=message) as err:
+        load_study(path)
+    assert str(path) in str(err.value)
+
+
+def test_first_stages_that_form_a_cycle_are_refused(tmp_path, tiny_config):
+    body = (f"  a: {{config: {tiny_config}, source: src, first_stage: b}}\n"
+            f"  b: {{config: {tiny_config}, source: src, first_stage: a}}")
+    with pytest.raises(InputError, match="cycle"):
+        load_study(_spec(tmp_path, tiny_config, body))
+
+
+def test_a_run_id_follows_what_shapes_the_weights_only(tmp_path, tiny_config):
+    spec = load_study(_spec(tmp_path, tiny_config, f"  same: {{config: {tiny_config}, source: src, set: {{}}}}\n"
+                                                    f"  longer: {{config: {tiny_config}, source: src, iterations: 3}}"))
+    planned = runner.plan(spec, tmp_path / "out", shipped=None)
+    ids = {n: p.run_id.rsplit("-", 1)[1] for n, p in planned.items()}
+    assert ids["base"] == ids["same"]  # another name, same weights: the same hash
+    assert len({ids["base"], ids["ros"], ids["longer"]}) == 3
+    assert runner.plan(spec, tmp_path / "elsewhere", shipped=None)["ros"].run_id == planned["ros"].run_id
+
+
+def test_a_two_stage_run_needs_its_first_stage(tmp_path, tiny_config):
+    from test_engine_stage_two import _stage_two_config
+
+    edge = _stage_two_config(tmp_path, tiny_config)
+    spec = load_study(_spec(tmp_path, tiny_config, f"  edge: {{config: {edge}, source: src}}"))
+    with pytest.raises(InputError, match="runs.edge: a two-stage config needs first_stage"):
+        runner.plan(spec, tmp_path / "out", shipped=None)
+
+
+@pytest.mark.parametrize("paper, low, high, expected", [
+    (+2.0, 0.5, 3.0, HOLDS), (-2.0, -3.0, -0.5, HOLDS), (+2.0, -3.0, -0.5, OPPOSITE), (+2.0, -0.5, 3.0, NOISE)])
+def test_the_direction_of_a_claim(paper, low, high, expected):
+    assert _direction(paper, {"value": (low + high) / 2, "low": low, "high": high}) == expected
+
+
+def test_the_shipped_study_recognises_the_shipped_first_stages():
+    """The six-model study's first stages are the shipped checkpoints (no training to list)."""
+    spec = load_study(ROOT / "configs/studies/shipped.yaml")
+    import os
+
+    cwd = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        planned = runner.plan(spec, Path("runs/study"))
+    finally:
+        os.chdir(cwd)
+    for name in ("second", "centerpoint", "cornerpoint3d"):
+        assert planned[name].shipped == Path(f"checkpoints/{name}_sim-waymo.pt"), name
+
+
+@pytest.mark.slow
+def test_a_tiny_study_runs_resumes_reuses_and_reports(tmp_path, tiny_config, capsys):
+    from test_engine_stage_two import _stage_two_config
+
+    edge = _stage_two_config(tmp_path, tiny_config)
+    body = f"  edge: {{config: {edge}, source: src, first_stage: base}}"
+    tables = "  - {name: e, title: edge, target: src, rows: [base, edge], baselines: {edge: base}}"
+    spec_path = _spec(tmp_path, tiny_config, body, tables)
+    out = tmp_path / "study"
+    listed = runner.commands(load_study(spec_path), out, shipped=None)
+    assert [c.split()[1] for c in listed] == ["train"] * 3 + ["test"] * 4
+    assert "--init" in listed[1] or "--init" in listed[2]  # the second stage starts from base's checkpoint
+
+    args = ["study", "run", str(spec_path), "--out", str(out), "--no-shipped", "--device", "cpu",
+            "--processes", "1", "--threads", "1"]
+    assert main(args) == 0
+    assert (tmp_path / "src" / "domain.json").is_file() and (tmp_path / "tgt" / "domain.json").is_file()
+    assert runner.commands(load_study(spec_path), out, shipped=None) == []
+    record = json.loads((out / "study.json").read_text())
+    assert set(record["runs"]) == {"base", "ros", "edge"}
+    # a rerun trains and tests nothing: every step is found done
+    stamp = {p: p.stat().st_mtime_ns for p in out.rglob("metrics.json")}
+    capsys.readouterr()
+    assert main(args) == 0
+    assert "train" not in capsys.readouterr().out.replace("study: done", "")
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("metrics.json")} == stamp
+
+    report_dir = tmp_path / "report"
+    assert main(["study", "report", str(out), "--out", str(report_dir), "--no-shipped"]) == 0
+    report = json.loads((report_dir / "report.json").read_text())
+    rows = {r["run"]: r for r in report["tables"][0]["rows"]}
+    assert rows["ros"]["baseline"] == "base" and set(rows["ros"]["claims"]) == {"bev", "3d", "cs_bev", "cs_abs"}
+    for m, d in rows["ros"]["difference"].items():
+        assert d["low"] <= d["value"] <= d["high"]
+        assert d["within_noise"] == (d["low"] <= 0 <= d["high"])
+    assert sum(report["claims"].values()) == 4
+    md = (report_dir / "report.md").read_text()
+    assert "| base |" in md and "AP_CS-ABS paper" in md
+    page = (report_dir / "index.html").read_text()
+    assert "<table id='t'>" in page and "<table id='e'>" in page
+    assert (report_dir / "t.csv").read_text().splitlines()[0].startswith("model,run_id,frames,bev_sim")
+    # the same report from the metrics library: a row's AP equals `eval` on its test output
+    base_test = runner.test_folder(out, runner.plan(load_study(spec_path), out, None)["base"], "tgt")
+    from cornerpoint3d.metrics.config import EvalConfig
+    from cornerpoint3d.metrics.evaluate import evaluate_kitti
+
+    direct = evaluate_kitti(base_test / "ground_truth", base_test / "predictions", EvalConfig(classes=("Car",)))
+    assert rows["base"]["sim"]["bev"]["value"] == round(direct.ap["Car"]["bev"]["R40"]["moderate"], 2)
+
+    # a checkpoint of the run, shipped under another name, is reused instead of training
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    planned = runner.plan(load_study(spec_path), out, None)
+    shutil.copy(planned["base"].checkpoint, shipped / "tiny.pt")
+    again = runner.plan(load_study(spec_path), tmp_path / "fresh", shipped)
+    assert again["base"].shipped is not None and again["base"].shipped.name == "tiny.pt"
+    assert again["ros"].shipped is None  # another augmentation: other weights
+    with pytest.raises(InputError, match="not a study folder"):
+        build_report(load_study(spec_path), tmp_path / "nothing")
