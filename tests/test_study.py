@@ -164,7 +164,7 @@ def test_a_tiny_study_runs_resumes_reuses_and_reports(tmp_path, tiny_config, cap
         assert d["within_noise"] == (d["low"] <= 0 <= d["high"])
     assert sum(report["claims"].values()) == 4
     md = (report_dir / "report.md").read_text()
-    assert "| base |" in md and "AP_CS-ABS paper" in md
+    assert "| base | " in md and "(paper 10.0)" in md and "| diff vs base (paired) |" in md.replace("  diff", "diff")
     page = (report_dir / "index.html").read_text()
     assert "<table id='t'>" in page and "<table id='e'>" in page
     assert (report_dir / "t.csv").read_text().splitlines()[0].startswith("model,run_id,frames,bev_sim")

@@ -87,7 +87,7 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
         row: Dict[str, Any] = {"run": r, "label": table.labels.get(r, r), "run_id": planned[r].run_id,
                                "frames": len(ld.frames.frame_ids),
                                "sim": {m: _cell(intervals[m]["R40"][level]) for m in table.metrics},
-                               "paper": table.paper.get(r, {})}
+                               "paper": table.paper.get(r, {}), "gcs_median": _median_gap(ld)}
         base = table.baselines.get(r)
         if base is not None:
             bl = loaded[base]
@@ -114,6 +114,16 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
     return {"name": table.name, "title": table.title, "target": table.target, "protocol": first.protocol,
             "level": level, "alpha": table.alpha, "metrics": list(table.metrics), "rows": rows,
             "replicates": spec.bootstrap}
+
+
+def _median_gap(loaded: _Loaded) -> Optional[float]:
+    """Median G_cs (m) of the matched cars (best BEV IoU > 0.5, ``metrics.gcs_analysis``)."""
+    import numpy as np
+
+    from cornerpoint3d.metrics.gcs_analysis import matched_gaps
+
+    gaps = matched_gaps(loaded.frames, "Car", loaded.cs_definition).gap
+    return round(float(np.median(gaps)), 4) if len(gaps) else None
 
 
 def rows_by(rows: List[Dict[str, Any]], run: str) -> Dict[str, Any]:
@@ -174,33 +184,46 @@ def _fmt(cell: Optional[Dict[str, float]], signed: bool = False) -> str:
 
 
 def table_rows(table: Dict[str, Any]) -> List[List[str]]:
-    """Header + rows of one table as text cells (Markdown, CSV and HTML share them)."""
-    head = ["model"]
-    for m in table["metrics"]:
-        head += [f"{METRIC_NAMES[m]} sim", f"{METRIC_NAMES[m]} paper"]
-    head += ["vs baseline (sim, paired 95 %)", "paper / sim improvement %", "median G_cs (m) base -> model"]
-    lines = [head]
+    """Header + rows of one table as text cells (Markdown, CSV and HTML share them).
+
+    A row shows each AP with its interval and the paper's value; a compared row is followed
+    by its paired difference to the baseline (the paper's difference and relative
+    improvement beside) and the change of the median G_cs of matched cars.
+    """
+    lines = [["model"] + [METRIC_NAMES[m] for m in table["metrics"]] + ["median G_cs (m)"]]
     for row in table["rows"]:
         cells = [row["label"]]
         for m in table["metrics"]:
             p = row["paper"].get(m)
-            cells += [_fmt(row["sim"][m]), "" if p is None else f"{p:.1f}"]
+            cells.append(_fmt(row["sim"][m]) + ("" if p is None else f" (paper {p:.1f})"))
+        g = row.get("gcs", {})
+        cells.append("" if row["gcs_median"] is None else f"{row['gcs_median']:.3f}")
+        lines.append(cells)
         if "difference" in row:
-            parts = []
+            diff = [f"  diff vs {row['baseline_label']} (paired)"]
             for m in table["metrics"]:
                 d = row["difference"][m]
-                mark = " (noise)" if d["within_noise"] else ""
-                parts.append(f"{METRIC_NAMES[m]} {_fmt(d, signed=True)}{mark}")
-            cells.append(f"vs {row['baseline_label']}: " + "; ".join(parts))
-            imp = [f"{METRIC_NAMES[m]} {row['paper_improvement_percent'].get(m, float('nan')):+.1f} / "
-                   f"{row['sim_improvement_percent'].get(m, float('nan')):+.1f}" for m in table["metrics"]]
-            cells.append("; ".join(imp))
-            g = row["gcs"]
-            cells.append(f"{g['median_a']} -> {g['median_b']}")
-        else:
-            cells += ["", "", ""]
-        lines.append(cells)
+                cell = _fmt(d, signed=True) + (" noise" if d["within_noise"] else "")
+                paper_base = rows_by(table["rows"], row["baseline"])["paper"].get(m)
+                if m in row["paper"] and paper_base is not None:
+                    imp = row["paper_improvement_percent"].get(m)
+                    cell += f" (paper {row['paper'][m] - paper_base:+.1f}" + (
+                        f", {imp:+.0f} %)" if imp is not None else ")")
+                diff.append(cell)
+            if g.get("median_a") is not None and g.get("median_b") is not None:
+                diff.append(f"{g['median_a']:.3f} -> {g['median_b']:.3f}")
+            else:
+                diff.append("")
+            lines.append(diff)
     return lines
+
+
+def resolution(table: Dict[str, Any]) -> Optional[tuple]:
+    """(smallest, largest, median) half-width of the table's paired difference intervals, or ``None``."""
+    import statistics
+
+    half = [(d["high"] - d["low"]) / 2 for row in table["rows"] for d in row.get("difference", {}).values()]
+    return (min(half), max(half), statistics.median(half)) if half else None
 
 
 def claim_lines(report: Dict[str, Any]) -> List[str]:
@@ -235,6 +258,11 @@ def to_markdown(report: Dict[str, Any]) -> str:
         out.append("| " + " | ".join(rows[0]) + " |")
         out.append("|" + "---|" * len(rows[0]))
         out += ["| " + " | ".join(r) + " |" for r in rows[1:]]
+        res = resolution(t)
+        if res is not None:
+            out += ["", f"Resolution: the paired 95 % intervals of this table are +-{res[0]:.1f} to +-{res[1]:.1f} AP "
+                        f"wide (median +-{res[2]:.1f}); a smaller difference cannot be told from the noise of "
+                        f"{t['rows'][0]['frames']} target frames."]
         figs = [row["gcs"]["figure"] for row in t["rows"] if row.get("gcs", {}).get("figure")]
         out += [""] + [f"![G_cs proportion difference]({f})" for f in figs] + [""]
     out += ["## The paper's comparisons on the simulator", ""] + [f"- {line}" for line in claim_lines(report)]
