@@ -92,9 +92,21 @@ def test_a_run_id_follows_what_shapes_the_weights_only(tmp_path, tiny_config):
                                                     f"  longer: {{config: {tiny_config}, source: src, iterations: 3}}"))
     planned = runner.plan(spec, tmp_path / "out", shipped=None)
     ids = {n: p.run_id.rsplit("-", 1)[1] for n, p in planned.items()}
-    assert ids["base"] == ids["same"]  # another name, same weights: the same hash
+    assert ids["base"] == ids["same"]  # another name, same weights: the same hash, one training run
+    assert planned["same"].folder == planned["base"].folder
     assert len({ids["base"], ids["ros"], ids["longer"]}) == 3
     assert runner.plan(spec, tmp_path / "elsewhere", shipped=None)["ros"].run_id == planned["ros"].run_id
+
+
+def test_runs_that_differ_at_test_time_only_share_their_training(tmp_path, tiny_config):
+    body = f"  decoded: {{config: {tiny_config}, source: src, test_set: {{model.head.vote_radius: 0}}}}"
+    spec = load_study(_spec(tmp_path, tiny_config, body, "  - {name: u, title: u, target: tgt, rows: [decoded]}"))
+    planned = runner.plan(spec, tmp_path / "out", shipped=None)
+    assert planned["decoded"].folder == planned["base"].folder
+    assert runner.test_folder(tmp_path, planned["decoded"], "tgt") != runner.test_folder(tmp_path, planned["base"], "tgt")
+    listed = runner.commands(spec, tmp_path / "out", shipped=None)
+    assert sum(c.startswith("cornerpoint3d train") for c in listed) == 2  # base (= decoded) and ros
+    assert any("--set model.head.vote_radius=0" in c for c in listed if c.startswith("cornerpoint3d test"))
 
 
 def test_a_two_stage_run_needs_its_first_stage(tmp_path, tiny_config):
@@ -186,3 +198,25 @@ def test_a_tiny_study_runs_resumes_reuses_and_reports(tmp_path, tiny_config, cap
     assert again["ros"].shipped is None  # another augmentation: other weights
     with pytest.raises(InputError, match="not a study folder"):
         build_report(load_study(spec_path), tmp_path / "nothing")
+
+
+def test_the_paper_study_resolves_every_run_and_table():
+    """configs/studies/paper.yaml: every run's config resolves (bases, augmentations, overrides),
+    the decoding variants share the shipped CornerPoint3D's training, the shipped models are reused."""
+    import os
+
+    spec = load_study(ROOT / "configs/studies/paper.yaml")
+    cwd = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        planned = runner.plan(spec, Path("runs/study_paper"))
+    finally:
+        os.chdir(cwd)
+    assert len(spec.tables) == 20 and len(planned) == 57
+    for name in ("cornerpoint3d_w_no-vote", "cornerpoint3d_w_heading-from-size", "cornerpoint3d_w_nearest-only"):
+        assert planned[name].folder == planned["cornerpoint3d_w"].folder
+    assert planned["second_w"].shipped == Path("checkpoints/second_sim-waymo.pt")
+    assert planned["second_n"].weights_hash != planned["second_w"].weights_hash
+    for table in spec.tables:
+        if table.name != "additions_w2k":
+            assert set(table.paper) == set(table.rows), table.name  # the paper's number beside every row

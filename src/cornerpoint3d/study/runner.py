@@ -36,12 +36,15 @@ class PlannedRun:
     """A run of the study with its id and where its checkpoint is (or will be).
 
     Attributes:
+        run_id: ``<name>-<weights hash>``; runs of a study with the same weights share the
+            first one's id and folder (e.g. two decodings of one model).
         overrides: what ``train --set`` gets: the augmentation's, then the run's own.
         shipped: a matching checkpoint under ``checkpoints/`` (used instead of training).
     """
 
     spec: RunSpec
     run_id: str
+    weights_hash: str
     overrides: Tuple[Override, ...]
     folder: Path
     shipped: Optional[Path]
@@ -82,10 +85,15 @@ def _weights_config(plain: Mapping[str, Any]) -> Dict[str, Any]:
     return out
 
 
-def _hash(name: str, config: Mapping[str, Any], source: Mapping[str, Any], first_stage: Optional[str]) -> str:
+def _hash(config: Mapping[str, Any], source: Mapping[str, Any], first_stage: Optional[str]) -> str:
+    """The weights hash: of the config without file paths, the source data and the first stage's hash."""
     text = json.dumps({"config": _weights_config(config), "source": source, "first_stage": first_stage},
                       sort_keys=True, default=str)
-    return f"{name}-{hashlib.sha256(text.encode()).hexdigest()[:10]}"
+    return hashlib.sha256(text.encode()).hexdigest()[:10]
+
+
+def _short_hash(data: Any) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:8]
 
 
 def resolved_config(spec: StudySpec, run: RunSpec) -> Tuple[Dict[str, Any], Tuple[Override, ...]]:
@@ -105,8 +113,8 @@ def resolved_config(spec: StudySpec, run: RunSpec) -> Tuple[Dict[str, Any], Tupl
 
 
 def shipped_run_ids(folder: Path) -> Dict[str, Path]:
-    """``run id -> checkpoint`` of the release checkpoints in ``folder`` (``*.pt``), each id
-    computed as :func:`plan` computes a run's (a two-stage checkpoint's first stage is the
+    """``weights hash -> checkpoint`` of the release checkpoints in ``folder`` (``*.pt``), each
+    hash computed as :func:`plan` computes a run's (a two-stage checkpoint's first stage is the
     checkpoint its ``train.init_from`` names, when that is in ``folder`` too)."""
     from cornerpoint3d.config_schema import to_dict
     from cornerpoint3d.engine.checkpoint import load_checkpoint
@@ -136,7 +144,7 @@ def shipped_run_ids(folder: Path) -> Dict[str, Path]:
             if first is None:
                 ids[path] = None
                 return None
-        ids[path] = _hash(config["model"]["name"], config, _identity_of_checkpoint_data(data), first)
+        ids[path] = _hash(config, _identity_of_checkpoint_data(data), first)
         return ids[path]
 
     out: Dict[str, Path] = {}
@@ -161,21 +169,26 @@ def plan(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints
     reusable release checkpoints; ``None``: train everything)."""
     shipped_ids = shipped_run_ids(shipped) if shipped is not None and Path(shipped).is_dir() else {}
     planned: Dict[str, PlannedRun] = {}
+    by_hash: Dict[str, PlannedRun] = {}
     for name in spec.training_order():
         run = spec.runs[name]
         config, overrides = resolved_config(spec, run)
-        first = planned[run.first_stage].run_id if run.first_stage else None
+        first = planned[run.first_stage].weights_hash if run.first_stage else None
         if run.first_stage is None and config["model"].get("roi_head") is not None:
             raise InputError(f"runs.{name}: a two-stage config needs first_stage (the run it starts from)", spec.path)
-        # the stored model name is the config's; the id is named after the run of the study
-        rid = _hash(config["model"]["name"], config, source_identity(spec.domains[run.source]), first)
-        planned[name] = PlannedRun(run, f"{name}-{rid.rsplit('-', 1)[1]}", overrides,
-                                   Path(out) / RUNS_DIR / f"{name}-{rid.rsplit('-', 1)[1]}", shipped_ids.get(rid))
+        weights = _hash(config, source_identity(spec.domains[run.source]), first)
+        same = by_hash.get(weights)  # another run of the study with the same weights: trained once
+        run_id = same.run_id if same is not None else f"{name}-{weights}"
+        planned[name] = PlannedRun(run, run_id, weights, overrides, Path(out) / RUNS_DIR / run_id,
+                                   shipped_ids.get(weights))
+        by_hash.setdefault(weights, planned[name])
     return planned
 
 
 def test_folder(out: Path, run: PlannedRun, target: str) -> Path:
-    return Path(out) / TESTS_DIR / f"{run.run_id}__{target}"
+    """``OUT/tests/<run id>[+<test overrides hash>]__<target>``."""
+    suffix = f"+{_short_hash([list(o) for o in run.spec.test_overrides])}" if run.spec.test_overrides else ""
+    return Path(out) / TESTS_DIR / f"{run.run_id}{suffix}__{target}"
 
 
 def train_request(run: PlannedRun, planned: Mapping[str, PlannedRun]):
@@ -203,6 +216,8 @@ def train_command(spec: StudySpec, run: PlannedRun, planned: Mapping[str, Planne
 def test_command(spec: StudySpec, out: Path, run: PlannedRun, target: str) -> str:
     args = ["cornerpoint3d", "test", "--ckpt", str(run.checkpoint), "--data", spec.domains[target].root,
             "--out", str(test_folder(out, run, target))]
+    for o in run.spec.test_overrides:
+        args += ["--set", override_text(o)]
     return shlex.join(args)
 
 
@@ -210,10 +225,11 @@ def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpo
     """One command per missing step, in an order that works (first stages before second stages,
     training before testing); each can run on its own machine once the ones it needs are done."""
     planned = plan(spec, out, shipped)
-    lines = []
+    lines, listed = [], set()
     for name in spec.training_order():
         run = planned[name]
-        if run.shipped is None and not run.trained:
+        if run.shipped is None and not run.trained and run.folder not in listed:
+            listed.add(run.folder)
             lines.append(train_command(spec, run, planned))
     for name, target in spec.evaluations():
         run = planned[name]
@@ -259,7 +275,8 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
         log(f"study: domain {name} ({spec.domains[name].root})")
         ensure_domain(spec.domains[name])
     atomic_write_json(out / STUDY_FILE, {"spec": spec.path, "name": spec.name,
-                                         "runs": {n: {"id": r.run_id, "checkpoint": str(r.checkpoint),
+                                         "runs": {n: {"id": r.run_id, "weights": r.weights_hash,
+                                                      "checkpoint": str(r.checkpoint),
                                                       "shipped": r.shipped is not None} for n, r in planned.items()}})
     for name in spec.training_order():
         run = planned[name]
@@ -281,5 +298,6 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
         if (folder / "metrics.json").is_file():
             continue
         log(f"study: test {name} on {target} -> {folder}")
-        test(TestRequest(ckpt=str(run.checkpoint), data=spec.domains[target].root, out=str(folder)), echo=False)
+        test(TestRequest(ckpt=str(run.checkpoint), data=spec.domains[target].root, out=str(folder),
+                         overrides=run.spec.test_overrides), echo=False)
     return planned

@@ -7,8 +7,9 @@ A study (``configs/studies/*.yaml``) names
   ``seed``, so ``study run`` can generate it when it is missing;
 - ``augmentations``: named config diffs (``--set`` keys), e.g. ROS or SN with a task's settings;
 - ``runs``: each a base ``config`` plus a diff: the ``source`` domain it trains on, an optional
-  ``augmentation``, ``set`` overrides and ``first_stage`` (the run whose checkpoint a two-stage
-  config starts from);
+  ``augmentation``, ``set`` overrides, ``first_stage`` (the run whose checkpoint a two-stage
+  config starts from) and ``test_set`` (test-time overrides, e.g. another decoding: runs that
+  differ only there share one training run);
 - ``tables``: what the report shows: rows of runs on one ``target`` domain, the metrics, the
   CS penalty ratio ``alpha``, optional ``baseline`` rows (the paper's improvement columns and
   the paired comparisons) and the paper's real-data numbers beside each row.
@@ -53,6 +54,7 @@ class RunSpec:
     overrides: Tuple[Override, ...] = ()
     first_stage: Optional[str] = None
     iterations: Optional[int] = None
+    test_overrides: Tuple[Override, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -179,10 +181,10 @@ def load_study(path: str | Path) -> StudySpec:
         r = _Reader(path, body if isinstance(body, dict) else {}, f"runs.{name}.")
         if not isinstance(body, dict):
             raise r.fail("", "must be a mapping")
-        r.check_keys(("config", "source", "augmentation", "set", "first_stage", "iterations"))
+        r.check_keys(("config", "source", "augmentation", "set", "first_stage", "iterations", "test_set"))
         run = RunSpec(name, r.get("config", str, required=True), r.get("source", str, required=True),
                       r.get("augmentation", str, None), _overrides(r, "set"), r.get("first_stage", str, None),
-                      r.get("iterations", int, None))
+                      r.get("iterations", int, None), _overrides(r, "test_set"))
         if run.source not in domains:
             raise r.fail("source", f"names no domain of the study ({', '.join(domains)})")
         if run.augmentation is not None and run.augmentation not in augmentations:
