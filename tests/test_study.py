@@ -220,3 +220,45 @@ def test_the_paper_study_resolves_every_run_and_table():
     for table in spec.tables:
         if table.name != "additions_w2k":
             assert set(table.paper) == set(table.rows), table.name  # the paper's number beside every row
+
+
+def _synthetic_report(figures: Path) -> dict:
+    from cornerpoint3d.metrics.gcs_analysis import proportion_difference
+    from cornerpoint3d.viz.gcs_plots import plot_proportion_difference
+
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    plot_proportion_difference(proportion_difference(rng.uniform(0, 2, 300), rng.uniform(0, 1, 300)),
+                               figures / "t__b_vs_a.png", "A", "B")
+    cell = lambda v: {"value": v, "low": v - 1.5, "high": v + 1.5}  # noqa: E731
+    rows = [{"run": "a", "label": "Model A", "run_id": "a-1", "frames": 200, "gcs_median": 0.61,
+             "sim": {"bev": cell(41.25)}, "paper": {"bev": 49.2}},
+            {"run": "b", "label": "Model B", "run_id": "b-2", "frames": 200, "gcs_median": 0.48,
+             "sim": {"bev": cell(44.75)}, "paper": {"bev": 52.3}, "baseline": "a", "baseline_label": "Model A",
+             "difference": {"bev": {**cell(3.5), "within_noise": False}}, "paper_improvement_percent": {"bev": 6.3},
+             "sim_improvement_percent": {"bev": 8.5}, "claims": {"bev": HOLDS},
+             "gcs": {"median_a": 0.61, "median_b": 0.48, "figure": "figures/t__b_vs_a.png"}}]
+    table = {"name": "t", "title": "A table", "target": "sim-kitti", "protocol": "kitti", "level": "moderate",
+             "alpha": 1.0, "metrics": ["bev"], "rows": rows, "replicates": 500}
+    return {"study": "s", "spec": "s.yaml", "description": "d", "tables": [table],
+            "claims": {HOLDS: 1, NOISE: 0, OPPOSITE: 0}}
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="needs Debian's chromium (apt-get install chromium)")
+def test_the_html_report_renders_in_a_headless_browser(tmp_path):
+    """The page a user opens: Chromium loads it, every table and number is in the DOM, the picture loads."""
+    import subprocess
+
+    from cornerpoint3d.study.report import to_html
+
+    (tmp_path / "figures").mkdir()
+    page = tmp_path / "index.html"
+    page.write_text(to_html(_synthetic_report(tmp_path / "figures")))
+    dom = subprocess.run(["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=5000",
+                          "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=120).stdout
+    assert "<table id=\"t\">" in dom
+    assert "41.2 [39.8, 42.8] (paper 49.2)" in dom and "+3.5 [+2.0, +5.0] (paper +3.1, +6 %)" in dom
+    assert "0.610 -&gt; 0.480" in dom
+    assert "1 of 1 hold" in dom
+    assert 'data-loaded="true"' in dom and 'data-loaded="false"' not in dom

@@ -308,7 +308,9 @@ def to_html(report: Dict[str, Any]) -> str:
                 parts.append(f"<img src='{esc(fig)}' alt='G_cs proportion difference {esc(row['label'])}'>")
     parts.append("<h2>The paper's comparisons on the simulator</h2><ul>")
     parts += [f"<li>{esc(line)}</li>" for line in claim_lines(report)]
-    parts.append("</ul></body></html>")
+    # marks every picture that loaded (data-loaded), so a headless browser can check the page
+    parts.append("</ul><script>window.addEventListener('load', () => document.querySelectorAll('img').forEach("
+                 "i => { i.dataset.loaded = String(i.complete && i.naturalWidth > 0); }));</script></body></html>")
     return "\n".join(parts) + "\n"
 
 
