@@ -124,17 +124,10 @@ def test_the_direction_of_a_claim(paper, low, high, expected):
     assert _direction(paper, {"value": (low + high) / 2, "low": low, "high": high}) == expected
 
 
-def test_the_shipped_study_recognises_the_shipped_first_stages():
+def test_the_shipped_study_recognises_the_shipped_first_stages(monkeypatch):
     """The six-model study's first stages are the shipped checkpoints (no training to list)."""
-    spec = load_study(ROOT / "configs/studies/shipped.yaml")
-    import os
-
-    cwd = os.getcwd()
-    os.chdir(ROOT)
-    try:
-        planned = runner.plan(spec, Path("runs/study"))
-    finally:
-        os.chdir(cwd)
+    monkeypatch.chdir(ROOT)
+    planned = runner.plan(load_study("configs/studies/shipped.yaml"), Path("runs/study"))
     for name in ("second", "centerpoint", "cornerpoint3d"):
         assert planned[name].shipped == Path(f"checkpoints/{name}_sim-waymo.pt"), name
 
@@ -200,18 +193,12 @@ def test_a_tiny_study_runs_resumes_reuses_and_reports(tmp_path, tiny_config, cap
         build_report(load_study(spec_path), tmp_path / "nothing")
 
 
-def test_the_paper_study_resolves_every_run_and_table():
+def test_the_paper_study_resolves_every_run_and_table(monkeypatch):
     """configs/studies/paper.yaml: every run's config resolves (bases, augmentations, overrides),
     the decoding variants share the shipped CornerPoint3D's training, the shipped models are reused."""
-    import os
-
-    spec = load_study(ROOT / "configs/studies/paper.yaml")
-    cwd = os.getcwd()
-    os.chdir(ROOT)
-    try:
-        planned = runner.plan(spec, Path("runs/study_paper"))
-    finally:
-        os.chdir(cwd)
+    monkeypatch.chdir(ROOT)
+    spec = load_study("configs/studies/paper.yaml")
+    planned = runner.plan(spec, Path("runs/study_paper"))
     assert len(spec.tables) == 20 and len(planned) == 57
     for name in ("cornerpoint3d_w_no-vote", "cornerpoint3d_w_heading-from-size", "cornerpoint3d_w_nearest-only"):
         assert planned[name].folder == planned["cornerpoint3d_w"].folder
