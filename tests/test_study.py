@@ -71,7 +71,7 @@ def test_a_spec_reads_with_its_evaluations_and_training_order(tmp_path, tiny_con
     ("", "  - {name: u, title: u, target: tgt, rows: [base], paper: {base: [1, 2]}}",
      r"tables\[1\]\.paper\.base: needs 4 values"),
     ("", "  - {name: u, title: u, target: tgt, rows: [base], metrics: [iou]}", r"tables\[1\]\.metrics: unknown metric"),
-    ("", "  - {name: t, title: u, target: tgt, rows: [base]}", r"two tables share a name"),
+    ("", "  - {name: t, title: u, target: tgt, rows: [base]}", r"tables, sweeps: two share a name"),
 ])
 def test_a_bad_spec_names_the_file_and_the_key(tmp_path, tiny_config, body, tables, message):
     path = _spec(tmp_path, tiny_config, body.replace("CFG", str(tiny_config)), tables)
@@ -138,17 +138,27 @@ def test_a_tiny_study_runs_resumes_reuses_and_reports(tmp_path, tiny_config, cap
 
     edge = _stage_two_config(tmp_path, tiny_config)
     body = f"  edge: {{config: {edge}, source: src, first_stage: base}}"
-    tables = "  - {name: e, title: edge, target: src, rows: [base, edge], baselines: {edge: base}}"
+    tables = ("  - {name: e, title: edge, target: src, rows: [base, edge], baselines: {edge: base}}\n"
+              "sweeps:\n"
+              "  - {name: mount, title: mounting height, parameter: mounting height (m), runs: [base],\n"
+              "     targets: {tgt: 1.73, tgt_high: 2.4}, metrics: [bev, cs_abs]}")
     spec_path = _spec(tmp_path, tiny_config, body, tables)
+    text = spec_path.read_text().replace("augmentations:", f"""  tgt_high: {{root: {tmp_path / 'tgt_high'}, preset: kitti, frames: 24, seed: 3, val_fraction: 0.5,
+             set: {{sensor.mount_height: 2.4}}}}
+augmentations:""")
+    spec_path.write_text(text)
     out = tmp_path / "study"
     listed = runner.commands(load_study(spec_path), out, shipped=None)
-    assert [c.split()[1] for c in listed] == ["train"] * 3 + ["test"] * 4
+    assert [c.split()[1] for c in listed] == ["train"] * 3 + ["test"] * 5
     assert "--init" in listed[1] or "--init" in listed[2]  # the second stage starts from base's checkpoint
 
     args = ["study", "run", str(spec_path), "--out", str(out), "--no-shipped", "--device", "cpu",
             "--processes", "1", "--threads", "1"]
     assert main(args) == 0
     assert (tmp_path / "src" / "domain.json").is_file() and (tmp_path / "tgt" / "domain.json").is_file()
+    high = json.loads((tmp_path / "tgt_high" / "domain.json").read_text())
+    low = json.loads((tmp_path / "tgt" / "domain.json").read_text())
+    assert high["sensor"]["mount_height"] == 2.4 and low["sensor"]["mount_height"] == 1.73
     assert runner.commands(load_study(spec_path), out, shipped=None) == []
     record = json.loads((out / "study.json").read_text())
     assert set(record["runs"]) == {"base", "ros", "edge"}
@@ -173,6 +183,10 @@ def test_a_tiny_study_runs_resumes_reuses_and_reports(tmp_path, tiny_config, cap
     page = (report_dir / "index.html").read_text()
     assert "<table id='t'>" in page and "<table id='e'>" in page
     assert (report_dir / "t.csv").read_text().splitlines()[0].startswith("model,run_id,frames,bev_sim")
+    sweep = report["sweeps"][0]
+    assert [p["value"] for p in sweep["points"]] == [1.73, 2.4] and set(sweep["points"][0]["runs"]) == {"base"}
+    assert (report_dir / sweep["figure"]).is_file() and (report_dir / "mount.csv").is_file()
+    assert "<table id='mount'>" in page and "## mounting height" in md
     # the same report from the metrics library: a row's AP equals `eval` on its test output
     base_test = runner.test_folder(out, runner.plan(load_study(spec_path), out, None)["base"], "tgt")
     from cornerpoint3d.metrics.config import EvalConfig
@@ -249,3 +263,16 @@ def test_the_html_report_renders_in_a_headless_browser(tmp_path):
     assert "0.610 -&gt; 0.480" in dom
     assert "1 of 1 hold" in dom
     assert 'data-loaded="true"' in dom and 'data-loaded="false"' not in dom
+
+
+def test_the_sensor_whatif_study_plans_its_sweeps(monkeypatch):
+    """configs/studies/sensor_whatif.yaml: the shipped models only (nothing to train), targets that
+    differ from the KITTI preset only where the spec says."""
+    monkeypatch.chdir(ROOT)
+    spec = load_study("configs/studies/sensor_whatif.yaml")
+    assert [c.split()[1] for c in runner.commands(spec, Path("runs/study_whatif"))] == ["test"] * 12
+    base = runner.domain_config(spec.domains["kitti-64-beams"])
+    high = runner.domain_config(spec.domains["kitti-mount-2.5"])
+    few = runner.domain_config(spec.domains["kitti-32-beams"])
+    assert (high.sensor.mount_height, high.z_shift) == (2.5, 2.37) and high.scene == base.scene
+    assert sum(b[0] for b in few.sensor.elevation_blocks) == 32 and few.labels == base.labels

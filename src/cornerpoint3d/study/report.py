@@ -25,7 +25,7 @@ from typing import Any, Dict, List, Optional
 
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.study.runner import STUDY_FILE, PlannedRun, plan, test_folder
-from cornerpoint3d.study.spec import METRIC_NAMES, StudySpec, TableSpec
+from cornerpoint3d.study.spec import METRIC_NAMES, StudySpec, SweepSpec, TableSpec
 
 #: outcome of one of the paper's comparisons on the simulator
 HOLDS, NOISE, OPPOSITE = "holds", "within noise", "opposite"
@@ -155,6 +155,43 @@ def _gcs(frames_a, frames_b, cs_definition: str, figures: Optional[Path], table:
     return out
 
 
+def sweep_result(spec: StudySpec, sweep: SweepSpec, out: Path, planned: Dict[str, PlannedRun],
+                 figures: Optional[Path] = None) -> Dict[str, Any]:
+    """One sweep as plain data: for each target (by parameter value) each run's APs with
+    intervals; ``figures``: where to draw AP against the parameter."""
+    from cornerpoint3d.metrics.bootstrap import bootstrap_ap
+
+    points = []
+    for target, value in sorted(sweep.targets.items(), key=lambda kv: kv[1]):
+        cells: Dict[str, Any] = {}
+        protocol = None
+        for r in sweep.runs:
+            ld = _load(test_folder(out, planned[r], target))
+            protocol = ld.protocol
+            table = TableSpec(sweep.name, sweep.title, target, (r,), sweep.metrics, sweep.alpha)
+            level = _level(table, ld.protocol)
+            intervals = bootstrap_ap(ld.frames, _eval_config(ld, table), spec.bootstrap)["Car"]
+            cells[r] = {m: _cell(intervals[m]["R40"][level]) for m in sweep.metrics}
+        points.append({"target": target, "value": value, "protocol": protocol, "runs": cells})
+    result = {"name": sweep.name, "title": sweep.title, "parameter": sweep.parameter, "metrics": list(sweep.metrics),
+              "runs": [{"run": r, "label": sweep.labels.get(r, r)} for r in sweep.runs], "points": points,
+              "alpha": sweep.alpha, "replicates": spec.bootstrap}
+    if figures is not None:
+        result["figure"] = f"figures/{_plot_sweep(result, figures)}"
+    return result
+
+
+def _plot_sweep(sweep: Dict[str, Any], figures: Path) -> str:
+    from cornerpoint3d.viz.sweep_plots import plot_ap_sweep
+
+    series = {r["label"]: {m: [p["runs"][r["run"]][m] for p in sweep["points"]] for m in sweep["metrics"]}
+              for r in sweep["runs"]}
+    name = f"{sweep['name']}.png"
+    plot_ap_sweep([p["value"] for p in sweep["points"]], series, {m: METRIC_NAMES[m] for m in sweep["metrics"]},
+                  sweep["parameter"], sweep["title"], figures / name)
+    return name
+
+
 def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
                  shipped: Optional[Path] = Path("checkpoints")) -> Dict[str, Any]:
     """Every table of ``spec`` from the study folder ``out`` and the claim summary."""
@@ -168,8 +205,9 @@ def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
         for row in t["rows"]:
             for outcome in row.get("claims", {}).values():
                 counts[outcome] += 1
+    sweeps = [sweep_result(spec, sw, out, planned, figures) for sw in spec.sweeps]
     return {"study": spec.name, "spec": spec.path, "description": spec.description, "tables": tables,
-            "claims": counts}
+            "sweeps": sweeps, "claims": counts}
 
 
 # --------------------------------------------------------------------------- formatting
@@ -265,8 +303,29 @@ def to_markdown(report: Dict[str, Any]) -> str:
                         f"{t['rows'][0]['frames']} target frames."]
         figs = [row["gcs"]["figure"] for row in t["rows"] if row.get("gcs", {}).get("figure")]
         out += [""] + [f"![G_cs proportion difference]({f})" for f in figs] + [""]
-    out += ["## The paper's comparisons on the simulator", ""] + [f"- {line}" for line in claim_lines(report)]
+    for sw in report.get("sweeps", []):
+        rows = sweep_rows(sw)
+        out += [f"## {sw['title']}", "", f"AP (R40, Car, alpha {sw['alpha']:g}) [95 % bootstrap interval] against "
+                                          f"{sw['parameter']}.", "",
+                "| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
+        out += ["| " + " | ".join(r) + " |" for r in rows[1:]]
+        if sw.get("figure"):
+            out += ["", f"![{sw['title']}]({sw['figure']})"]
+        out.append("")
+    if any(t["rows"] for t in report["tables"]):
+        out += ["## The paper's comparisons on the simulator", ""] + [f"- {line}" for line in claim_lines(report)]
     return "\n".join(out) + "\n"
+
+
+def sweep_rows(sweep: Dict[str, Any]) -> List[List[str]]:
+    """Header + one row per parameter value: each run's APs."""
+    head = [sweep["parameter"], "target"] + [f"{r['label']} {METRIC_NAMES[m]}" for r in sweep["runs"]
+                                            for m in sweep["metrics"]]
+    lines = [head]
+    for p in sweep["points"]:
+        lines.append([f"{p['value']:g}", p["target"]] + [_fmt(p["runs"][r["run"]][m]) for r in sweep["runs"]
+                                                         for m in sweep["metrics"]])
+    return lines
 
 
 def to_csv(table: Dict[str, Any]) -> str:
@@ -306,6 +365,14 @@ def to_html(report: Dict[str, Any]) -> str:
             fig = row.get("gcs", {}).get("figure")
             if fig:
                 parts.append(f"<img src='{esc(fig)}' alt='G_cs proportion difference {esc(row['label'])}'>")
+    for sw in report.get("sweeps", []):
+        rows = sweep_rows(sw)
+        parts.append(f"<h2>{esc(sw['title'])}</h2>")
+        parts.append(f"<table id='{esc(sw['name'])}'><tr>" + "".join(f"<th>{esc(c)}</th>" for c in rows[0]) + "</tr>")
+        parts += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows[1:]]
+        parts.append("</table>")
+        if sw.get("figure"):
+            parts.append(f"<img src='{esc(sw['figure'])}' alt='{esc(sw['title'])}'>")
     parts.append("<h2>The paper's comparisons on the simulator</h2><ul>")
     parts += [f"<li>{esc(line)}</li>" for line in claim_lines(report)]
     # marks every picture that loaded (data-loaded), so a headless browser can check the page
@@ -326,5 +393,9 @@ def write_report(spec: StudySpec, out: Path, report_dir: Path,
     atomic_write_text(report_dir / "report.md", to_markdown(report))
     for t in report["tables"]:
         atomic_write_text(report_dir / f"{t['name']}.csv", to_csv(t))
+    for sw in report["sweeps"]:
+        buf = io.StringIO()
+        csv.writer(buf).writerows(sweep_rows(sw))
+        atomic_write_text(report_dir / f"{sw['name']}.csv", buf.getvalue())
     atomic_write_text(report_dir / "index.html", to_html(report))
     return report

@@ -63,10 +63,12 @@ def source_identity(domain: DomainSpec) -> Dict[str, Any]:
     (the frames follow from the preset, count and seed), or a real dataset's root."""
     if domain.preset is None:
         return {"root": domain.root}
-    from cornerpoint3d.sim.config import load_domain
     from cornerpoint3d.sim.generate import SIMULATOR_VERSION
 
-    return {"domain": load_domain(domain.preset).name, "simulator_version": SIMULATOR_VERSION}
+    identity = {"domain": domain_config(domain).name, "simulator_version": SIMULATOR_VERSION}
+    if domain.overrides:
+        identity["changes"] = [override_text(o) for o in domain.overrides]
+    return identity
 
 
 def _identity_of_checkpoint_data(training_data: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
@@ -247,7 +249,21 @@ def ensure_domain(domain: DomainSpec, workers: int = 2) -> None:
         return
     from cornerpoint3d.sim.generate import generate
 
-    generate(domain.preset, root, domain.frames, domain.seed, domain.val_fraction, workers, progress=False)
+    generate(domain_config(domain), root, domain.frames, domain.seed, domain.val_fraction, workers, progress=False)
+
+
+def domain_config(domain: DomainSpec):
+    """The simulator's :class:`~cornerpoint3d.sim.config.DomainConfig` of a simulated domain:
+    its preset (a name or a domain YAML) with the spec's changes."""
+    from cornerpoint3d.config_schema import load_yaml
+    from cornerpoint3d.sim.config import PRESET_NAMES, DomainConfig, load_domain, preset_path
+
+    if not domain.overrides:
+        return load_domain(domain.preset)
+    base = preset_path(domain.preset) if domain.preset in PRESET_NAMES else Path(domain.preset)
+    if not base.is_file():
+        raise InputError(f"domain {domain.name}: no preset or domain file {domain.preset!r}")
+    return load_yaml(DomainConfig, base, domain.overrides)
 
 
 def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints"), train: bool = True,

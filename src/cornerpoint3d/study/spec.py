@@ -10,6 +10,8 @@ A study (``configs/studies/*.yaml``) names
   ``augmentation``, ``set`` overrides, ``first_stage`` (the run whose checkpoint a two-stage
   config starts from) and ``test_set`` (test-time overrides, e.g. another decoding: runs that
   differ only there share one training run);
+- ``sweeps``: AP against a parameter of the target (e.g. the sensor's beam count): runs
+  tested on several targets, each with the parameter's value;
 - ``tables``: what the report shows: rows of runs on one ``target`` domain, the metrics, the
   CS penalty ratio ``alpha``, optional ``baseline`` rows (the paper's improvement columns and
   the paired comparisons) and the paper's real-data numbers beside each row.
@@ -41,6 +43,7 @@ class DomainSpec:
     frames: int = 1200
     seed: int = 0
     val_fraction: float = 200 / 1200
+    overrides: Tuple[Override, ...] = ()  # changes to the preset (``set``), e.g. its sensor
 
 
 @dataclass(frozen=True)
@@ -81,6 +84,24 @@ class TableSpec:
 
 
 @dataclass(frozen=True)
+class SweepSpec:
+    """AP against a parameter of the target: ``runs`` tested on ``targets`` (domain -> value).
+
+    E.g. one source model on sensors that differ only in the beam count (a what-if for a
+    change of LiDAR); the report plots each metric against ``parameter``.
+    """
+
+    name: str
+    title: str
+    parameter: str
+    runs: Tuple[str, ...]
+    targets: Dict[str, float]
+    metrics: Tuple[str, ...] = METRICS
+    alpha: float = 1.0
+    labels: Dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
 class StudySpec:
     name: str
     path: str
@@ -90,13 +111,18 @@ class StudySpec:
     runs: Dict[str, RunSpec]
     tables: Tuple[TableSpec, ...]
     bootstrap: int = 500
+    sweeps: Tuple[SweepSpec, ...] = ()
 
     def evaluations(self) -> List[Tuple[str, str]]:
-        """The (run, target) pairs the tables need, each once, in table order."""
+        """The (run, target) pairs the tables and sweeps need, each once, in spec order."""
         seen: Dict[Tuple[str, str], None] = {}
         for t in self.tables:
             for r in t.rows:
                 seen.setdefault((r, t.target), None)
+        for sw in self.sweeps:
+            for r in sw.runs:
+                for target in sw.targets:
+                    seen.setdefault((r, target), None)
         return list(seen)
 
     def training_order(self) -> List[str]:
@@ -162,16 +188,18 @@ def load_study(path: str | Path) -> StudySpec:
     """Read and check a study YAML (module doc). Raises :class:`InputError` naming file and key."""
     path = Path(path)
     top = _Reader(path, read_yaml_mapping(path), "")
-    top.check_keys(("name", "description", "bootstrap", "domains", "augmentations", "runs", "tables"))
+    top.check_keys(("name", "description", "bootstrap", "domains", "augmentations", "runs", "tables", "sweeps"))
     domains: Dict[str, DomainSpec] = {}
     for name, body in top.mapping("domains").items():
         r = _Reader(path, body if isinstance(body, dict) else {}, f"domains.{name}.")
         if not isinstance(body, dict):
             raise r.fail("", "must be a mapping")
-        r.check_keys(("root", "preset", "frames", "seed", "val_fraction"))
+        r.check_keys(("root", "preset", "frames", "seed", "val_fraction", "set"))
         domains[name] = DomainSpec(name, r.get("root", str, required=True), r.get("preset", str, None),
                                    r.get("frames", int, 1200), r.get("seed", int, 0),
-                                   r.get("val_fraction", float, 200 / 1200))
+                                   r.get("val_fraction", float, 200 / 1200), _overrides(r, "set"))
+        if domains[name].overrides and domains[name].preset is None:
+            raise r.fail("set", "changes a simulated domain's preset: name the preset")
     augmentations = {}
     aug_reader = _Reader(path, top.mapping("augmentations", {}), "augmentations.")
     for name in aug_reader.data:
@@ -197,7 +225,7 @@ def load_study(path: str | Path) -> StudySpec:
             raise InputError(f"runs.{run.name}.first_stage: names no run of the study", path)
     _check_acyclic(runs, path)
     tables = []
-    for i, body in enumerate(top.get("tables", list)):
+    for i, body in enumerate(top.get("tables", list, [])):
         r = _Reader(path, body if isinstance(body, dict) else {}, f"tables[{i}].")
         if not isinstance(body, dict):
             raise r.fail("", "must be a mapping")
@@ -222,13 +250,43 @@ def load_study(path: str | Path) -> StudySpec:
         if not table.alpha > 0:
             raise r.fail("alpha", "must be > 0")
         tables.append(table)
-    if len({t.name for t in tables}) != len(tables):
-        raise InputError("tables: two tables share a name", path)
+    sweeps = [_sweep(_Reader(path, body if isinstance(body, dict) else {}, f"sweeps[{i}]."), domains, runs)
+              for i, body in enumerate(top.get("sweeps", list, []))]
+    names = [t.name for t in tables] + [sw.name for sw in sweeps]
+    if len(set(names)) != len(names):
+        raise InputError("tables, sweeps: two share a name", path)
+    if not tables and not sweeps:
+        raise InputError("a study needs at least one table or sweep", path)
     bootstrap = top.get("bootstrap", int, 500)
     if bootstrap < 2:
         raise top.fail("bootstrap", "needs at least 2 replicates")
     return StudySpec(top.get("name", str, required=True), str(path), top.get("description", str, ""), domains,
-                     augmentations, runs, tuple(tables), bootstrap)
+                     augmentations, runs, tuple(tables), bootstrap, tuple(sweeps))
+
+
+def _sweep(r: _Reader, domains: Dict[str, DomainSpec], runs: Dict[str, RunSpec]) -> SweepSpec:
+    if not r.data:
+        raise r.fail("", "must be a non-empty mapping")
+    r.check_keys(("name", "title", "parameter", "runs", "targets", "metrics", "alpha", "labels"))
+    targets = {}
+    for dom, value in r.mapping("targets").items():
+        if dom not in domains:
+            raise r.fail("targets", f"{dom!r} names no domain of the study")
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise r.fail(f"targets.{dom}", "must be the parameter's value (a number)")
+        targets[dom] = float(value)
+    if len(targets) < 2:
+        raise r.fail("targets", "a sweep needs at least two targets")
+    sweep = SweepSpec(r.get("name", str, required=True), r.get("title", str, required=True),
+                      r.get("parameter", str, required=True), tuple(r.get("runs", list, required=True)), targets,
+                      tuple(r.get("metrics", list, list(METRICS))), r.get("alpha", float, 1.0), r.mapping("labels", {}))
+    for run in sweep.runs:
+        if run not in runs:
+            raise r.fail("runs", f"{run!r} names no run of the study")
+    for m in sweep.metrics:
+        if m not in METRICS:
+            raise r.fail("metrics", f"unknown metric {m!r} (known: {', '.join(METRICS)})")
+    return sweep
 
 
 def _paper(reader: _Reader, rows: Tuple[str, ...], metrics: Tuple[str, ...]) -> Dict[str, Dict[str, float]]:
