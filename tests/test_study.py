@@ -276,3 +276,20 @@ def test_the_sensor_whatif_study_plans_its_sweeps(monkeypatch):
     few = runner.domain_config(spec.domains["kitti-32-beams"])
     assert (high.sensor.mount_height, high.z_shift) == (2.5, 2.37) and high.scene == base.scene
     assert sum(b[0] for b in few.sensor.elevation_blocks) == 32 and few.labels == base.labels
+
+
+def test_the_checkpoint_manifest_describes_the_shipped_files():
+    """checkpoints/MANIFEST.json (``study manifest configs/studies/shipped.yaml``) lists every shipped
+    checkpoint with its current size and SHA-256: replacing a model without regenerating it fails here."""
+    from cornerpoint3d.study.manifest import file_sha256
+
+    manifest = json.loads((ROOT / "checkpoints" / "MANIFEST.json").read_text())
+    entries = {e["file"]: e for e in manifest["checkpoints"]}
+    assert set(entries) == {p.name for p in (ROOT / "checkpoints").glob("*.pt")}
+    for name, e in entries.items():
+        path = ROOT / "checkpoints" / name
+        assert e["bytes"] == path.stat().st_size and e["sha256"] == file_sha256(path), name
+        assert e["simulator_version"] == 2 and e["source"] == "sim-waymo"
+        assert (e["first_stage"] is None) == ("edge" not in e["model"]), name
+        assert e["within_domain_val"]["frames"] == 200
+    assert manifest["total_bytes"] == sum(e["bytes"] for e in entries.values()) < 200e6

@@ -266,9 +266,11 @@ def train_here(request: TrainRequest) -> int:
         print(f"train: {how}{result.iterations} iterations done; checkpoint {result.final_checkpoint}")
         if request.export:
             from cornerpoint3d.engine.checkpoint import export_model_checkpoint
+            from cornerpoint3d.engine.run_log import training_seconds
 
             dst = export_model_checkpoint(result.final_checkpoint, request.export,
-                                          note={"config_file": str(request.config)})
+                                          note={"config_file": str(request.config),
+                                                "training_seconds": training_seconds(out)})
             print(f"train: release checkpoint {dst} ({dst.stat().st_size / 1e6:.1f} MB)")
     return 0
 

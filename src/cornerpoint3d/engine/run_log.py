@@ -45,6 +45,24 @@ def _keep_rows_up_to(path: Path, iteration: int) -> Optional[List[str]]:
     return header
 
 
+def training_seconds(run_dir: Path) -> Optional[float]:
+    """Wall time of the training iterations a run logged (``train_log.csv``: each row's seconds per
+    iteration times the iterations since the row before), ``None`` without a log."""
+    path = Path(run_dir) / CSV_NAME
+    if not path.is_file():
+        return None
+    rows = list(csv.DictReader(io.StringIO(path.read_text(encoding="utf-8"))))
+    total, last = 0.0, 0
+    for row in rows:
+        try:
+            it, per_it = int(row["iteration"]), float(row["seconds_per_iteration"])
+        except (KeyError, TypeError, ValueError):
+            break  # a torn last line
+        total += per_it * (it - last)
+        last = it
+    return round(total, 1) if rows else None
+
+
 class RunLogger:
     """Logs scalars of iterations; a no-op on ranks other than 0."""
 

@@ -5,6 +5,7 @@
     cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train]
     cornerpoint3d study list SPEC --out DIR      # one self-contained command per missing step
     cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC]
+    cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR]   # DIR/MANIFEST.json
 
 ``run`` generates missing simulated domains, trains the runs without a checkpoint (a finished
 run in DIR or a matching release checkpoint is reused; a killed run resumes with the same
@@ -40,7 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rep.add_argument("folder", help="study folder written by `study run`")
     rep.add_argument("--out", required=True, help="report folder")
     rep.add_argument("--spec", default=None, help="study YAML (default: the one `study run` used)")
-    for p in (run, lst, rep):
+    man = sub.add_parser("manifest", help="write CHECKPOINTS/MANIFEST.json: the release checkpoints a spec's runs match")
+    man.add_argument("spec")
+    man.add_argument("--study", default=None, help="study folder with the runs' within-domain tests")
+    for p in (run, lst, rep, man):
         group = p.add_mutually_exclusive_group()
         group.add_argument("--checkpoints", default="checkpoints",
                            help="folder of release checkpoints to reuse when their config matches a run "
@@ -57,6 +61,14 @@ def run(args: argparse.Namespace) -> int:
 
         for line in commands(load_study(args.spec), Path(args.out), shipped):
             print(line)
+        return 0
+    if args.study_command == "manifest":
+        from cornerpoint3d.study.manifest import write_manifest
+
+        if shipped is None:
+            raise InputError("manifest describes a folder of release checkpoints: drop --no-shipped")
+        path = write_manifest(load_study(args.spec), Path(args.study) if args.study else None, shipped)
+        print(f"study manifest: {path}")
         return 0
     if args.study_command == "run":
         from cornerpoint3d.study.runner import run_study

@@ -1,0 +1,87 @@
+"""``checkpoints/MANIFEST.json``: what each shipped checkpoint is, matched to a study's runs.
+
+For every release checkpoint in the folder whose weights hash is a run of the spec
+(:func:`cornerpoint3d.study.runner.shipped_run_ids`): its file, size and SHA-256, the run,
+model, source domain, augmentation and first stage, the simulator version and iterations it
+was trained with, the training time its release note records, and, when the study folder
+holds the run's test on its own source domain, the within-domain val APs with their 95 %
+bootstrap intervals. ``tests/test_study.py`` checks the shipped manifest against the files.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any, Dict, Optional
+
+from cornerpoint3d.study.runner import plan, shipped_run_ids, test_folder
+from cornerpoint3d.study.spec import METRICS, StudySpec
+
+MANIFEST_FILE = "MANIFEST.json"
+
+
+def file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _within_domain(folder: Path) -> Optional[Dict[str, Any]]:
+    """The val APs of a study test output (its metrics.json), at Moderate or overall, R40."""
+    metrics_file = folder / "metrics.json"
+    if not metrics_file.is_file():
+        return None
+    metrics = json.loads(metrics_file.read_text())
+    level = "moderate" if metrics["protocol"] == "kitti" else "overall"
+    aps = metrics["results"]["Car"]
+    intervals = metrics.get("bootstrap", {}).get("intervals", {}).get("Car", {})
+    out: Dict[str, Any] = {"protocol": metrics["protocol"], "level": level, "frames": metrics["num_frames"]}
+    for m in METRICS:
+        cell: Dict[str, Any] = {"value": round(aps[m]["R40"][level], 2)}
+        iv = intervals.get(m, {}).get("R40", {}).get(level)
+        if iv:
+            cell.update(low=round(iv["low"], 2), high=round(iv["high"], 2))
+        out[m] = cell
+    return out
+
+
+def build_manifest(spec: StudySpec, study_dir: Optional[Path], checkpoints: Path) -> Dict[str, Any]:
+    """The manifest of ``checkpoints`` (module doc); ``study_dir``: where the within-domain tests are."""
+    from cornerpoint3d.engine.checkpoint import load_checkpoint
+
+    planned = plan(spec, study_dir or Path("."), checkpoints)
+    by_hash = shipped_run_ids(checkpoints)
+    file_of_hash = {h: Path(p).name for h, p in by_hash.items()}
+    entries = []
+    for name, run in planned.items():
+        if run.shipped is None or any(e["file"] == run.shipped.name for e in entries):
+            continue
+        ckpt = load_checkpoint(run.shipped)
+        config = ckpt["config"]
+        first = planned[run.spec.first_stage].weights_hash if run.spec.first_stage else None
+        within = None
+        if study_dir is not None:
+            within = _within_domain(test_folder(study_dir, run, run.spec.source))
+        release = ckpt.get("release") or {}
+        entries.append({
+            "file": run.shipped.name, "bytes": run.shipped.stat().st_size, "sha256": file_sha256(run.shipped),
+            "run": name, "model": config["model"]["name"], "source": run.spec.source,
+            "augmentation": run.spec.augmentation, "first_stage": file_of_hash.get(first) if first else None,
+            "weights_hash": run.weights_hash,
+            "simulator_version": (ckpt.get("training_data") or {}).get("simulator_version"),
+            "iterations": ckpt.get("iteration"), "training_seconds": release.get("training_seconds"),
+            "within_domain_val": within,
+        })
+    total = sum(e["bytes"] for e in entries)
+    return {"spec": spec.path, "checkpoints": entries, "total_bytes": total}
+
+
+def write_manifest(spec: StudySpec, study_dir: Optional[Path], checkpoints: Path) -> Path:
+    from cornerpoint3d.io_utils import atomic_write_json
+
+    path = Path(checkpoints) / MANIFEST_FILE
+    atomic_write_json(path, build_manifest(spec, study_dir, Path(checkpoints)))
+    return path
