@@ -29,8 +29,9 @@ FRAMES = [ROOT / "tests/data/real/mmdetection3d/demo/data/kitti/000008.bin",
 
 
 def recipes() -> List[Path]:
-    """Every config under configs/ that is not a base fragment."""
-    return sorted(p for p in (ROOT / "configs").rglob("*.yaml") if "_base" not in p.parts)
+    """Every experiment config under configs/: not a base fragment (``_base/``), not a study
+    spec (``studies/``)."""
+    return sorted(p for p in (ROOT / "configs").rglob("*.yaml") if not {"_base", "studies"} & set(p.parts))
 
 
 def state_dict_shapes(config: Path) -> Dict[str, List[int]]:

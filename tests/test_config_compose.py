@@ -14,6 +14,8 @@ from cornerpoint3d.config_schema import to_dict
 from cornerpoint3d.engine.config import check_test_time_overrides, load_experiment
 from cornerpoint3d.errors import ConfigError
 
+from model_fixtures import recipes
+
 ROOT = Path(__file__).resolve().parent.parent
 SNAPSHOT = Path(__file__).resolve().parent / "data" / "resolved_configs.json"
 #: recipes written after the snapshot was taken (no earlier form to keep)
@@ -27,9 +29,6 @@ ADDED_AFTER_THE_SNAPSHOT = {"configs/cpu/second_sim-waymo.yaml", "configs/paper/
                               for d in ("kitti", "nuscenes", "waymo"))}
 
 
-def recipes() -> list:
-    """Every config under configs/ that is not a base fragment (those live in ``_base/`` folders)."""
-    return sorted(p for p in (ROOT / "configs").rglob("*.yaml") if "_base" not in p.parts)
 
 
 def test_every_shipped_config_resolves_to_its_snapshot():

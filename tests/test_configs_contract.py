@@ -24,8 +24,10 @@ from cornerpoint3d.engine.inference import load_trained_model
 from cornerpoint3d.models.batch import VoxelBatch
 from cornerpoint3d.models.build import build_detector
 
+from model_fixtures import recipes
+
 ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = sorted(p for p in (ROOT / "configs").rglob("*.yaml") if "_base" not in p.parts)
+CONFIGS = recipes()
 SMALL_RANGE = 9.6
 
 

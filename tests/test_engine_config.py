@@ -9,10 +9,12 @@ import pytest
 from cornerpoint3d.cli import main
 from cornerpoint3d.config_schema import to_dict
 from cornerpoint3d.engine.config import experiment_from_dict, load_experiment
+
+from model_fixtures import recipes
 from cornerpoint3d.errors import ConfigError
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
-ALL_CONFIGS = sorted(p for p in CONFIGS.rglob("*.yaml") if "_base" not in p.parts)  # not the base fragments
+ALL_CONFIGS = recipes()
 
 
 def test_the_expected_configs_exist():

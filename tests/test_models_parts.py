@@ -123,6 +123,31 @@ def test_msgm_weights_per_sample_sum_to_one_and_differ():
     assert m.fc1.weight.grad.abs().sum() > 0 and all(c.weight.grad is not None for c in m.convs)
 
 
+@pytest.mark.parametrize("kernels, out_channels", [((1, 3, 5), None), ((3, 1), 6), ((1, 3, 5, 7), 4)])
+def test_msgm_mixed_kernel_training_path_equals_the_sum_of_convolutions(kernels, out_channels):
+    """Training runs one convolution with the per-sample mixed kernel; evaluation the separate
+    convolutions. Same output and same gradients (weights, gate, input) up to float rounding."""
+    torch.manual_seed(2)
+    x = torch.randn(3, 8, 9, 11)
+    x[1] *= 4.0
+    import copy
+
+    first = MSGM(8, MSGMConfig(kernel_sizes=list(kernels), out_channels=out_channels))
+    grads = {}
+    for training in (False, True):
+        m = copy.deepcopy(first).train(training)
+        xx = x.clone().requires_grad_(True)
+        out, w = m(xx, return_weights=True)
+        (out * torch.linspace(-1, 1, out.numel()).reshape(out.shape)).sum().backward()
+        grads[training] = (out.detach(), xx.grad, [p.grad for p in m.parameters()])
+    (out_eval, gx_eval, gp_eval), (out_train, gx_train, gp_train) = grads[False], grads[True]
+    assert out_train.shape == (3, out_channels or 8, 9, 11)
+    torch.testing.assert_close(out_train, out_eval, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(gx_train, gx_eval, rtol=1e-4, atol=1e-5)
+    for a, b in zip(gp_train, gp_eval):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+
+
 def test_msgm_single_sample_is_independent_of_the_batch():
     torch.manual_seed(1)
     m = MSGM(8, MSGMConfig(out_channels=4))
