@@ -3,7 +3,8 @@
 - every config under configs/ builds a model with the same state-dict keys and shapes as
   before (``tests/data/state_dict_shapes.json``, taken before the reshape);
 - the shipped checkpoints (CenterPoint's and CornerPoint3D's stored configs use the old head
-  schema, ``head.anchor``) give bit-identical detections on two real KITTI frames (``tests/data/shipped_detections.npz``);
+  schema, ``head.anchor``) reproduce their detections on two real KITTI frames
+  (``tests/data/shipped_detections.npz``; bit-identical on one machine, to 1e-4 m across CPUs);
 - the migration of a stored config (``engine.config_migration``) on hand-made cases, and a
   resumed run started with the old schema.
 """
@@ -34,7 +35,13 @@ def test_every_config_keeps_its_state_dict_keys_and_shapes():
 
 
 @pytest.mark.parametrize("name", sorted(CHECKPOINTS))
-def test_shipped_checkpoints_give_bit_identical_detections(name):
+def test_shipped_checkpoints_reproduce_their_detections(name):
+    """The shipped models' detections on two real KITTI frames, as recorded (tests/model_fixtures.py).
+
+    On one machine they are bit-identical run to run; another CPU's convolution kernels round
+    differently (seen here: 1e-6 m on boxes between two machines), so boxes must agree to
+    1e-4 m, scores to 1e-5 and labels and counts exactly: a change of model or decoding moves
+    them far more."""
     head = torch.load(CHECKPOINTS[name], weights_only=True)["config"]["model"]["head"]
     assert ("anchor" in head) == (name in OLD_SCHEMA)  # the two trained before the head type: the old schema
     before = np.load(DETECTIONS)
@@ -43,7 +50,11 @@ def test_shipped_checkpoints_give_bit_identical_detections(name):
     assert len(now["000008/boxes"]) > 0
     for key, value in now.items():
         old = before[f"{name}/{key}"]
-        assert value.dtype == old.dtype and np.array_equal(value, old), key
+        assert value.dtype == old.dtype and value.shape == old.shape, key
+        if key.endswith("labels"):
+            assert np.array_equal(value, old), key
+        else:
+            np.testing.assert_allclose(value, old, rtol=0, atol=1e-4 if key.endswith("boxes") else 1e-5, err_msg=key)
 
 
 def _old_model(name: str, head: dict) -> dict:
