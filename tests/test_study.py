@@ -265,12 +265,12 @@ def test_the_html_report_renders_in_a_headless_browser(tmp_path):
     assert 'data-loaded="true"' in dom and 'data-loaded="false"' not in dom
 
 
-def test_the_sensor_whatif_study_plans_its_sweeps(monkeypatch):
+def test_the_sensor_whatif_study_plans_its_sweeps(monkeypatch, tmp_path):
     """configs/studies/sensor_whatif.yaml: the shipped models only (nothing to train), targets that
     differ from the KITTI preset only where the spec says."""
     monkeypatch.chdir(ROOT)
     spec = load_study("configs/studies/sensor_whatif.yaml")
-    assert [c.split()[1] for c in runner.commands(spec, Path("runs/study_whatif"))] == ["test"] * 12
+    assert [c.split()[1] for c in runner.commands(spec, tmp_path / "study")] == ["test"] * 12
     base = runner.domain_config(spec.domains["kitti-64-beams"])
     high = runner.domain_config(spec.domains["kitti-mount-2.5"])
     few = runner.domain_config(spec.domains["kitti-32-beams"])

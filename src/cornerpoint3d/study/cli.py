@@ -87,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"not a study folder (no {STUDY_FILE})", args.folder)
         spec_path = json.loads(record.read_text())["spec"]
     report = write_report(load_study(spec_path), Path(args.folder), Path(args.out), shipped)
-    print(summary_line(report))
+    if sum(report["claims"].values()):
+        print(summary_line(report))
     print(f"study report: {args.out}/report.md, {args.out}/index.html")
     return 0

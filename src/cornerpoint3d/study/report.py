@@ -285,7 +285,9 @@ def summary_line(report: Dict[str, Any]) -> str:
 
 
 def to_markdown(report: Dict[str, Any]) -> str:
-    out = [f"# Study {report['study']}", "", report["description"], "", summary_line(report), ""]
+    out = [f"# Study {report['study']}", "", report["description"], ""]
+    if sum(report["claims"].values()):
+        out += [summary_line(report), ""]
     for t in report["tables"]:
         level = "Moderate" if t["level"] == "moderate" else t["level"]
         out += [f"## {t['title']}", "",
@@ -353,7 +355,7 @@ def to_html(report: Dict[str, Any]) -> str:
              "margin:1em 0}td,th{border:1px solid #bbb;padding:.3em .6em;font-size:.9em}th{background:#eee}"
              "img{max-width:40em;margin:.5em}</style></head><body>",
              f"<h1>Study {esc(report['study'])}</h1><p>{esc(report['description'])}</p>",
-             f"<p id='summary'>{esc(summary_line(report))}</p>"]
+             f"<p id='summary'>{esc(summary_line(report))}</p>" if sum(report["claims"].values()) else ""]
     for t in report["tables"]:
         rows = table_rows(t)
         parts.append(f"<h2>{esc(t['title'])}</h2><p>Target {esc(t['target'])}, {esc(t['protocol'])} protocol, "

@@ -23,7 +23,7 @@ def plot_ap_sweep(values: Sequence[float], series: Dict[str, Dict[str, Sequence[
     """
     plt = _pyplot()
     metrics = list(metric_names)
-    fig, axes = plt.subplots(1, len(metrics), figsize=(3.6 * len(metrics), 3.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.0 * len(metrics), 3.4), squeeze=False)
     for ax, m in zip(axes[0], metrics):
         for label, by_metric in series.items():
             cells = by_metric[m]
@@ -35,6 +35,7 @@ def plot_ap_sweep(values: Sequence[float], series: Dict[str, Dict[str, Sequence[
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
     plt.close(fig)
