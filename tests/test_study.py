@@ -124,11 +124,13 @@ def test_the_direction_of_a_claim(paper, low, high, expected):
     assert _direction(paper, {"value": (low + high) / 2, "low": low, "high": high}) == expected
 
 
-def test_the_shipped_study_recognises_the_shipped_first_stages(monkeypatch):
-    """The six-model study's first stages are the shipped checkpoints (no training to list)."""
+def test_the_shipped_study_recognises_the_shipped_checkpoints(monkeypatch):
+    """The six-model study's runs are the shipped checkpoints (no training to list), the EdgeHead
+    stages recognised through the first stage their stored config starts from."""
     monkeypatch.chdir(ROOT)
     planned = runner.plan(load_study("configs/studies/shipped.yaml"), Path("runs/study"))
-    for name in ("second", "centerpoint", "cornerpoint3d"):
+    for name in ("second", "centerpoint", "cornerpoint3d", "second-edgehead", "centerpoint-edgehead",
+                 "cornerpoint3d-edge"):
         assert planned[name].shipped == Path(f"checkpoints/{name}_sim-waymo.pt"), name
 
 
@@ -216,7 +218,10 @@ def test_the_paper_study_resolves_every_run_and_table(monkeypatch):
     assert len(spec.tables) == 20 and len(planned) == 57
     for name in ("cornerpoint3d_w_no-vote", "cornerpoint3d_w_heading-from-size", "cornerpoint3d_w_nearest-only"):
         assert planned[name].folder == planned["cornerpoint3d_w"].folder
-    assert planned["second_w"].shipped == Path("checkpoints/second_sim-waymo.pt")
+    for run, name in (("second_w", "second"), ("second_w-edge", "second-edgehead"), ("centerpoint_w", "centerpoint"),
+                      ("centerpoint_w-edge", "centerpoint-edgehead"), ("cornerpoint3d_w", "cornerpoint3d"),
+                      ("cornerpoint3d_w-edge", "cornerpoint3d-edge")):
+        assert planned[run].shipped == Path(f"checkpoints/{name}_sim-waymo.pt"), run
     assert planned["second_n"].weights_hash != planned["second_w"].weights_hash
     for table in spec.tables:
         if table.name != "additions_w2k":
