@@ -103,9 +103,10 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
             row["paper_improvement_percent"] = {
                 m: round(100.0 * (paper_row[m] - paper_base[m]) / paper_base[m], 1)
                 for m in table.metrics if m in paper_row and paper_base.get(m)}
+            base_sim = rows_by(rows, base)["sim"]
             row["sim_improvement_percent"] = {
-                m: round(100.0 * row["difference"][m]["value"] / rows_by(rows, base)["sim"][m]["value"], 1)
-                for m in table.metrics if rows_by(rows, base)["sim"][m]["value"] > 0}
+                m: round(100.0 * row["difference"][m]["value"] / base_sim[m]["value"], 1)
+                for m in table.metrics if base_sim[m]["value"] > 0}
             row["claims"] = {m: _direction(paper_row[m] - paper_base[m], row["difference"][m])
                              for m in table.metrics if m in paper_row and m in paper_base
                              and paper_row[m] != paper_base[m]}

@@ -193,20 +193,21 @@ def test_folder(out: Path, run: PlannedRun, target: str) -> Path:
     return Path(out) / TESTS_DIR / f"{run.run_id}{suffix}__{target}"
 
 
-def train_request(run: PlannedRun, planned: Mapping[str, PlannedRun]):
+def train_request(spec: StudySpec, run: PlannedRun, planned: Mapping[str, PlannedRun], **options: Any):
+    """The :class:`~cornerpoint3d.engine.api.TrainRequest` of one run (``options``: more of its fields)."""
     from cornerpoint3d.engine.api import TrainRequest
 
     init = str(planned[run.spec.first_stage].checkpoint) if run.spec.first_stage else None
     return TrainRequest(config=run.spec.config, out=str(run.folder), overrides=run.overrides,
-                        iterations=run.spec.iterations, data=None, init=init,
-                        export=str(run.folder / MODEL_FILE))
+                        iterations=run.spec.iterations, data=spec.domains[run.spec.source].root, init=init,
+                        export=str(run.folder / MODEL_FILE), **options)
 
 
 def train_command(spec: StudySpec, run: PlannedRun, planned: Mapping[str, PlannedRun]) -> str:
     """The self-contained ``cornerpoint3d train`` command of one run (for a scheduler)."""
-    req = train_request(run, planned)
-    args = ["cornerpoint3d", "train", req.config, "--out", req.out, "--export", str(req.export)]
-    for o in req.overrides + ((("data", "root"), spec.domains[run.spec.source].root),):
+    req = train_request(spec, run, planned)
+    args = ["cornerpoint3d", "train", req.config, "--out", req.out, "--export", str(req.export), "--data", req.data]
+    for o in req.overrides:
         args += ["--set", override_text(o)]
     if req.iterations is not None:
         args += ["--iterations", str(req.iterations)]
@@ -301,12 +302,7 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
         if not train:
             raise InputError(f"run {name} has no checkpoint ({run.checkpoint}) and training is off")
         log(f"study: train {name} -> {run.folder}")
-        req = train_request(run, planned)
-        from dataclasses import replace
-
-        req = replace(req, overrides=req.overrides + ((("data", "root"), spec.domains[run.spec.source].root),),
-                      **train_options)
-        if train_run(req) != 0:
+        if train_run(train_request(spec, run, planned, **train_options)) != 0:
             raise InputError(f"training run {name} failed ({run.folder})")
     for name, target in spec.evaluations():
         run = planned[name]
