@@ -71,6 +71,11 @@ def test_sigkill_of_the_launcher_then_rerun_is_bit_identical(tmp_path):
     assert first.returncode == -signal.SIGKILL, err.decode()[-2000:]
     assert _no_process_left(killed), "a training process outlived its killed parent"
     assert CheckpointDirectory(killed / CHECKPOINT_DIR).latest().name == "iter_00000006.pt"
+    # a job of another test running beside this one (pytest -n 2) may hold its own file for a
+    # while; a file the killed job left behind never goes away
+    deadline = time.monotonic() + 60
+    while _shared_files() - before and time.monotonic() < deadline:
+        time.sleep(0.5)
     assert not _shared_files() - before, "the killed job left its shared-memory file"
 
     for run in (straight, killed):  # uninterrupted; the same command again

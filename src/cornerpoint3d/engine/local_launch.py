@@ -70,7 +70,14 @@ def _entry(rank: int, world_size: int, port: int, parent: int, shared_file: str,
     if shared_file:
         os.environ[shm_sum.SHM_FILE_ENV] = shared_file
     torch.set_num_threads(1)
-    sys.exit(int(target(payload) or 0))
+    status = int(target(payload) or 0)
+    # The work is done (checkpoints are written atomically and the process group is shut down),
+    # so leave without the interpreter's teardown: a C++ worker thread still joinable there (the
+    # Gloo backend's) once aborted a finished rank ("terminate called without an active
+    # exception", exit 134), failing a run that had completed. An exception still exits 1 above.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
 
 
 def _stop(procs: List[multiprocessing.Process]) -> None:
