@@ -61,6 +61,7 @@ def test_sparse_conv_gradients_match_dense_conv3d(kind):
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="the failure only exists without CUDA")
 def test_without_the_patch_the_cpu_backward_fails(monkeypatch):
+    """spconv's own loop (the fused kernels never reach its stream lookup)."""
     spconv = spconv_compat.import_spconv()
     assert spconv_compat.stock_get_current_stream is not None
     monkeypatch.setattr(importlib.import_module("spconv.pytorch.ops"), "get_current_stream",
@@ -68,9 +69,10 @@ def test_without_the_patch_the_cpu_backward_fails(monkeypatch):
     coords, feats = _sparse_input()
     x = feats.float().requires_grad_(True)
     conv = spconv.SubMConv3d(3, 4, 3, padding=1, bias=False, indice_key="k")
-    out = conv(spconv.SparseConvTensor(x, coords, [6, 7, 8], 1))  # the forward is fine
-    with pytest.raises(AssertionError, match="CUDA"):
-        out.features.sum().backward()
+    with spconv_compat.sparse_conv_backend("spconv"):
+        out = conv(spconv.SparseConvTensor(x, coords, [6, 7, 8], 1))  # the forward is fine
+        with pytest.raises(AssertionError, match="CUDA"):
+            out.features.sum().backward()
 
 
 def test_patch_only_without_cuda(monkeypatch):
@@ -117,10 +119,11 @@ def test_cpu_sparse_conv_is_deterministic_with_several_threads():
         x = spconv.SparseConvTensor(torch.randn(len(indices), 16, generator=g), indices, [40, 40, 40], 1)
         torch.manual_seed(0)
         convs = [spconv.SubMConv3d(16, 32, 3, indice_key="k"), spconv.SparseConv3d(16, 32, 3, stride=2)]
-        for conv in convs:
-            with torch.no_grad():
-                outs = [conv(x).features for _ in range(4)]
-            for o in outs[1:]:
-                assert torch.equal(o, outs[0])
+        for backend in spconv_compat.SPARSE_CONV_BACKENDS:
+            for conv in convs:
+                with torch.no_grad(), spconv_compat.sparse_conv_backend(backend):
+                    outs = [conv(x).features for _ in range(4)]
+                for o in outs[1:]:
+                    assert torch.equal(o, outs[0]), backend
     finally:
         torch.set_num_threads(threads)

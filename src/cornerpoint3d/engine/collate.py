@@ -44,14 +44,25 @@ class CollatedBatch:
 
 
 def collate_voxel_samples(items: Sequence[VoxelizedSample]) -> CollatedBatch:
-    """Concatenate frames; ``coords`` gain the batch index as column 0 -> ``(b, z, y, x)``."""
+    """Concatenate frames; ``coords`` gain the batch index as column 0 -> ``(b, z, y, x)``.
+
+    Each frame's voxels are put in raster order (z, then y, then x): a voxel's neighbours
+    then sit close by in memory, which the sparse convolutions' gathers and scatters
+    reach much faster than the voxelizer's first-appearance order (random, where the
+    training pipeline shuffles the points). The detector's output does not depend on
+    the order: each output voxel's sum runs over the kernel offsets in a fixed order.
+    """
     if not items:
         raise ValueError("cannot collate an empty batch")
-    coords = [np.column_stack([np.full(len(s.coords), b, dtype=np.int32), s.coords.astype(np.int32)])
-              for b, s in enumerate(items)]
+    orders = [np.lexsort((s.coords[:, 2], s.coords[:, 1], s.coords[:, 0])) if len(s.coords) else
+              np.zeros(0, dtype=np.int64) for s in items]
+    coords = [np.column_stack([np.full(len(s.coords), b, dtype=np.int32), s.coords[o].astype(np.int32)])
+              for b, (s, o) in enumerate(zip(items, orders))]
     batch = VoxelBatch(
-        voxels=torch.from_numpy(np.concatenate([s.voxels for s in items]).astype(np.float32, copy=False)),
-        num_points=torch.from_numpy(np.concatenate([s.num_points for s in items]).astype(np.int32, copy=False)),
+        voxels=torch.from_numpy(np.concatenate([s.voxels[o] for s, o in zip(items, orders)]).astype(np.float32,
+                                                                                                   copy=False)),
+        num_points=torch.from_numpy(np.concatenate([s.num_points[o] for s, o in zip(items, orders)]).astype(
+            np.int32, copy=False)),
         coords=torch.from_numpy(np.concatenate(coords).reshape(-1, 4)),
         batch_size=len(items),
         gt_boxes=[torch.from_numpy(np.asarray(s.gt_boxes, dtype=np.float32).reshape(-1, 7)) for s in items],

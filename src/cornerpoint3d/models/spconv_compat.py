@@ -22,14 +22,23 @@ runs that one scatter single-threaded (it is memory-bound; the matrix products
 around it keep all threads) through a thin proxy in ``spconv.pytorch.ops``, the
 only spconv module that calls it. CUDA tensors never take that path.
 
+Third, a speed-up, on CPU tensors only: the rulebooks (which voxel feeds which at each
+kernel offset) and the convolutions up to C_in x C_out = 32 x 32 run in fused C++
+kernels (:mod:`cornerpoint3d.models.ops.fused_sparse_conv`) instead of spconv's hash
+and its loop over the 27 kernel offsets, with spconv's weights and rulebook format. The environment variable ``CORNERPOINT3D_SPARSE_CONV=spconv`` (or
+:func:`sparse_conv_backend`) brings back spconv's loop everywhere, e.g. to time or
+compare against it.
+
 Use :func:`import_spconv` instead of ``import spconv.pytorch``.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
+from contextlib import contextmanager
 from types import ModuleType
-from typing import Callable, List, Optional
+from typing import Callable, Iterator, List, Optional
 
 import torch
 
@@ -105,6 +114,82 @@ def _patch_cpu_scatter() -> None:
         ops.SpconvOps = _SerialCpuOps(ops.SpconvOps)
 
 
+#: CPU sparse convolutions: "fused" (this project's kernels where they pay) or "spconv" (its offset loop)
+SPARSE_CONV_BACKENDS = ("fused", "spconv")
+_backend = {"cpu": os.environ.get("CORNERPOINT3D_SPARSE_CONV", "fused")}
+
+
+def _check_backend(name: str) -> str:
+    if name not in SPARSE_CONV_BACKENDS:
+        raise ValueError(f"CORNERPOINT3D_SPARSE_CONV={name!r}: expected one of {', '.join(SPARSE_CONV_BACKENDS)}")
+    return name
+
+
+def cpu_sparse_conv_backend() -> str:
+    """The backend CPU sparse convolutions use now."""
+    return _check_backend(_backend["cpu"])
+
+
+@contextmanager
+def sparse_conv_backend(name: str) -> Iterator[None]:
+    """Run CPU sparse convolutions with ``name`` (one of :data:`SPARSE_CONV_BACKENDS`) inside the block."""
+    before = _backend["cpu"]
+    _backend["cpu"] = _check_backend(name)
+    try:
+        yield
+    finally:
+        _backend["cpu"] = before
+
+
+def _no_fused_epilogue(rest: tuple) -> bool:
+    """No bias or activation fused into the call (spconv fuses them for CUDA inference only)."""
+    bias = rest[2] if len(rest) > 2 else None
+    act_type = rest[5] if len(rest) > 5 else None
+    return bias is None and (act_type is None or getattr(act_type, "name", "None_") == "None_")
+
+
+def _dispatching(stock: Callable, subm: bool) -> Callable:
+    from cornerpoint3d.models.ops.fused_sparse_conv import fusable, fused_sparse_conv
+
+    def conv(features, filters, indice_pairs, indice_pair_num, num_activate_out, *rest):
+        if cpu_sparse_conv_backend() == "fused" and fusable(features, filters) and _no_fused_epilogue(rest):
+            return fused_sparse_conv(features, filters, indice_pairs, indice_pair_num, num_activate_out, subm)
+        return stock(features, filters, indice_pairs, indice_pair_num, num_activate_out, *rest)
+
+    conv.stock = stock  # type: ignore[attr-defined]
+    return conv
+
+
+def _rulebook_dispatching(stock: Callable) -> Callable:
+    from cornerpoint3d.models.ops.fused_sparse_conv import load_kernels, rulebook
+
+    def get_indice_pairs(indices, batch_size, spatial_shape, algo, ksize, stride, padding, dilation, out_padding,
+                         subm=False, transpose=False, *rest, **kwargs):
+        if (cpu_sparse_conv_backend() == "fused" and indices.device.type == "cpu" and indices.shape[1] == 4
+                and not transpose and getattr(algo, "name", "") == "Native" and not rest and not kwargs
+                and load_kernels() is not None):
+            return rulebook(indices, batch_size, spatial_shape, ksize, stride, padding, dilation, subm)
+        return stock(indices, batch_size, spatial_shape, algo, ksize, stride, padding, dilation, out_padding,
+                     subm, transpose, *rest, **kwargs)
+
+    get_indice_pairs.stock = stock  # type: ignore[attr-defined]
+    return get_indice_pairs
+
+
+def _patch_cpu_conv() -> None:
+    """Route ``spconv.pytorch.functional``'s submanifold and strided convolutions and
+    ``spconv.pytorch.ops.get_indice_pairs`` (called by name from ``spconv.pytorch.conv``
+    at every forward) through the dispatchers above."""
+    fsp = importlib.import_module("spconv.pytorch.functional")
+    for name, subm in (("indice_subm_conv", True), ("indice_conv", False)):
+        fn = getattr(fsp, name)
+        if not hasattr(fn, "stock"):
+            setattr(fsp, name, _dispatching(fn, subm))
+    ops = importlib.import_module("spconv.pytorch.ops")
+    if not hasattr(ops.get_indice_pairs, "stock"):
+        ops.get_indice_pairs = _rulebook_dispatching(ops.get_indice_pairs)
+
+
 def import_spconv(cuda_available: Callable[[], bool] = torch.cuda.is_available) -> ModuleType:
     """Return ``spconv.pytorch``, patched for CPU-only backward passes when CUDA is absent.
 
@@ -122,6 +207,8 @@ def import_spconv(cuda_available: Callable[[], bool] = torch.cuda.is_available) 
     if not cuda_available() and not _patched:
         _patched.extend(_patch_cpu_stream())
     _patch_cpu_scatter()
+    _patch_cpu_conv()
+    cpu_sparse_conv_backend()  # a bad CORNERPOINT3D_SPARSE_CONV fails here, at import
     return spconv
 
 

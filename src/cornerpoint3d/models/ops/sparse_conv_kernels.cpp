@@ -1,0 +1,379 @@
+// Fused gather-multiply-scatter kernels of a sparse convolution on the CPU (float32).
+//
+// Built and loaded by cornerpoint3d/models/ops/fused_sparse_conv.py (g++ -O3
+// -march=native, plain C ABI, called through ctypes); see that module for why.
+//
+// A convolution's rulebook is a list of pairs (input row, output row) grouped by
+// kernel offset: offset k's pairs are p in [start[k], start[k+1]). With A input and
+// B output channels:
+//   pair_product:  out[rows_b[p]] += a[rows_a[p]] @ w[k]      (w: K x A x B)
+//     - the forward pass: a = x, rows_a = input rows, rows_b = output rows;
+//     - the input gradient: a = dout, the rows swapped, w the transposed kernel;
+//   weight_grad:   dw[k] += x[rows_in[p]]^T dout[rows_out[p]]  (dw: K x A x B).
+// Each call runs on one thread, pairs in list order: the same result on every run.
+// The channel counts are template constants for the sizes the recipes use, so the
+// accumulators live in vector registers; other sizes take the generic loop.
+
+#include <cstdint>
+#include <cstring>
+#include <type_traits>
+#include <vector>
+
+namespace {
+
+// Explicit short vectors (GCC/Clang vector extensions): left alone, the compiler
+// vectorises across pairs with gathers, which is several times slower.
+typedef float v8 __attribute__((vector_size(32)));
+typedef float v4 __attribute__((vector_size(16)));
+
+template <typename V>
+inline V load(const float* p) {
+    V v;
+    std::memcpy(&v, p, sizeof(V));
+    return v;
+}
+
+template <typename V>
+inline void store(float* p, const V& v) {
+    std::memcpy(p, &v, sizeof(V));
+}
+
+template <typename V>
+inline V splat(float x) {
+    return V{} + x;
+}
+
+// B must be a multiple of the lanes of V (8 for v8, 4 for v4)
+template <int A, int B, typename V>
+void pair_product_fixed(const float* __restrict a, const float* __restrict w, const int32_t* __restrict rows_a,
+                        const int32_t* __restrict rows_b, const int64_t* __restrict start, int64_t kernel_volume,
+                        float* __restrict out) {
+    constexpr int LANES = sizeof(V) / sizeof(float);
+    constexpr int NV = B / LANES;
+    static_assert(B % LANES == 0, "a row must be whole vectors");
+    for (int64_t k = 0; k < kernel_volume; ++k) {
+        V wk[A][NV];  // offset k's kernel, held (in registers where it fits) across its pairs
+        for (int i = 0; i < A; ++i)
+            for (int n = 0; n < NV; ++n) wk[i][n] = load<V>(w + (k * A + i) * B + n * LANES);
+        int64_t p = start[k];
+        const int64_t end = start[k + 1];
+        if (NV >= 2) {  // wide rows: two pairs per load of the kernel (which is not in registers then)
+            for (; p + 2 <= end; p += 2) {
+                const float* __restrict a0 = a + static_cast<int64_t>(rows_a[p]) * A;
+                const float* __restrict a1 = a + static_cast<int64_t>(rows_a[p + 1]) * A;
+                float* __restrict o0 = out + static_cast<int64_t>(rows_b[p]) * B;
+                float* __restrict o1 = out + static_cast<int64_t>(rows_b[p + 1]) * B;
+                V acc0[NV], acc1[NV];
+                for (int n = 0; n < NV; ++n) {
+                    acc0[n] = load<V>(o0 + n * LANES);
+                    acc1[n] = load<V>(o1 + n * LANES);
+                }
+                for (int i = 0; i < A; ++i) {
+                    const V v0 = splat<V>(a0[i]), v1 = splat<V>(a1[i]);
+                    for (int n = 0; n < NV; ++n) {
+                        acc0[n] += v0 * wk[i][n];
+                        acc1[n] += v1 * wk[i][n];
+                    }
+                }
+                for (int n = 0; n < NV; ++n) {
+                    store<V>(o0 + n * LANES, acc0[n]);
+                    store<V>(o1 + n * LANES, acc1[n]);
+                }
+            }
+        }
+        for (; p < end; ++p) {
+            const float* __restrict ar = a + static_cast<int64_t>(rows_a[p]) * A;
+            float* __restrict orow = out + static_cast<int64_t>(rows_b[p]) * B;
+            V acc[NV];
+            for (int n = 0; n < NV; ++n) acc[n] = load<V>(orow + n * LANES);
+            for (int i = 0; i < A; ++i) {
+                const V v = splat<V>(ar[i]);
+                for (int n = 0; n < NV; ++n) acc[n] += v * wk[i][n];
+            }
+            for (int n = 0; n < NV; ++n) store<V>(orow + n * LANES, acc[n]);
+        }
+    }
+}
+
+void pair_product_any(int A, int B, const float* a, const float* w, const int32_t* rows_a, const int32_t* rows_b,
+                      const int64_t* start, int64_t kernel_volume, float* out) {
+    for (int64_t k = 0; k < kernel_volume; ++k) {
+        const float* wk = w + k * A * B;
+        for (int64_t p = start[k]; p < start[k + 1]; ++p) {
+            const float* ar = a + static_cast<int64_t>(rows_a[p]) * A;
+            float* orow = out + static_cast<int64_t>(rows_b[p]) * B;
+            for (int i = 0; i < A; ++i) {
+                const float v = ar[i];
+                for (int j = 0; j < B; ++j) orow[j] += v * wk[i * B + j];
+            }
+        }
+    }
+}
+
+// The most rows of dW_k whose accumulators (rows x nv vectors) fit in registers beside a
+// row of g (nv vectors) and a broadcast, that divide a: AVX2 has 16 vector registers.
+constexpr int rows_per_pass(int a, int nv) {
+    int best = 1;
+    for (int r = 1; r <= a; ++r)
+        if (a % r == 0 && r * nv + nv + 1 <= 15) best = r;
+    return best;
+}
+
+template <int A, int B, typename V>
+void weight_grad_fixed(const float* __restrict x, const float* __restrict g, const int32_t* __restrict rows_in,
+                       const int32_t* __restrict rows_out, const int64_t* __restrict start, int64_t kernel_volume,
+                       float* __restrict dw) {
+    constexpr int LANES = sizeof(V) / sizeof(float);
+    constexpr int NV = B / LANES;
+    static_assert(B % LANES == 0, "a row must be whole vectors");
+    // rows of dW_k per pass: as many as keep the accumulators and a row of g in registers
+    constexpr int IBF = rows_per_pass(A, NV);
+    if constexpr (IBF == A) {
+        // the whole dW_k in registers: one pass over the pairs
+        for (int64_t k = 0; k < kernel_volume; ++k) {
+            float* __restrict dwk = dw + k * A * B;
+            V acc[A][NV];
+            for (int i = 0; i < A; ++i)
+                for (int n = 0; n < NV; ++n) acc[i][n] = load<V>(dwk + i * B + n * LANES);
+            for (int64_t p = start[k]; p < start[k + 1]; ++p) {
+                const float* __restrict xr = x + static_cast<int64_t>(rows_in[p]) * A;
+                const float* __restrict gr = g + static_cast<int64_t>(rows_out[p]) * B;
+                V gv[NV];
+                for (int n = 0; n < NV; ++n) gv[n] = load<V>(gr + n * LANES);
+                for (int i = 0; i < A; ++i) {
+                    const V v = splat<V>(xr[i]);
+                    for (int n = 0; n < NV; ++n) acc[i][n] += v * gv[n];
+                }
+            }
+            for (int i = 0; i < A; ++i)
+                for (int n = 0; n < NV; ++n) store<V>(dwk + i * B + n * LANES, acc[i][n]);
+        }
+    } else {
+        // blocks of pairs copied into contiguous buffers (in L1), then IBF rows of dW_k per pass
+        constexpr int PB = 64;
+        alignas(32) float xb[PB * A];
+        alignas(32) float gb[PB * B];
+        for (int64_t k = 0; k < kernel_volume; ++k) {
+            float* __restrict dwk = dw + k * A * B;
+            for (int64_t p0 = start[k]; p0 < start[k + 1]; p0 += PB) {
+                const int np = static_cast<int>(start[k + 1] - p0 < PB ? start[k + 1] - p0 : PB);
+                for (int q = 0; q < np; ++q) {
+                    std::memcpy(xb + q * A, x + static_cast<int64_t>(rows_in[p0 + q]) * A, A * sizeof(float));
+                    std::memcpy(gb + q * B, g + static_cast<int64_t>(rows_out[p0 + q]) * B, B * sizeof(float));
+                }
+                for (int i0 = 0; i0 < A; i0 += IBF) {
+                    V acc[IBF][NV];
+                    for (int i = 0; i < IBF; ++i)
+                        for (int n = 0; n < NV; ++n) acc[i][n] = load<V>(dwk + (i0 + i) * B + n * LANES);
+                    for (int q = 0; q < np; ++q) {
+                        V gv[NV];
+                        for (int n = 0; n < NV; ++n) gv[n] = load<V>(gb + q * B + n * LANES);
+                        for (int i = 0; i < IBF; ++i) {
+                            const V v = splat<V>(xb[q * A + i0 + i]);
+                            for (int n = 0; n < NV; ++n) acc[i][n] += v * gv[n];
+                        }
+                    }
+                    for (int i = 0; i < IBF; ++i)
+                        for (int n = 0; n < NV; ++n) store<V>(dwk + (i0 + i) * B + n * LANES, acc[i][n]);
+                }
+            }
+        }
+    }
+}
+
+void weight_grad_any(int A, int B, const float* x, const float* g, const int32_t* rows_in, const int32_t* rows_out,
+                     const int64_t* start, int64_t kernel_volume, float* dw) {
+    for (int64_t k = 0; k < kernel_volume; ++k) {
+        float* dwk = dw + k * A * B;
+        for (int64_t p = start[k]; p < start[k + 1]; ++p) {
+            const float* xr = x + static_cast<int64_t>(rows_in[p]) * A;
+            const float* gr = g + static_cast<int64_t>(rows_out[p]) * B;
+            for (int i = 0; i < A; ++i) {
+                const float v = xr[i];
+                for (int j = 0; j < B; ++j) dwk[i * B + j] += v * gr[j];
+            }
+        }
+    }
+}
+
+}  // namespace
+
+// The (A, B) sizes with fixed-size kernels: every pair of {4, 8, 16, 32, 64} whose
+// ratio is at most 4, and 3 -> 8 / 16 (a first layer on x, y, z features): the CPU recipes' layers
+// and the paper scale's narrower ones.
+#define CP3D_SIZES(X)                                                                          \
+    X(3, 8) X(3, 16) X(4, 4) X(4, 8) X(4, 16) X(8, 4) X(8, 8) X(8, 16) X(8, 32) X(16, 4) X(16, 8) X(16, 16)   \
+    X(16, 32) X(16, 64) X(32, 8) X(32, 16) X(32, 32) X(32, 64) X(64, 16) X(64, 32) X(64, 64)
+
+// the vector type of a B-channel row: 8 lanes where B allows, else 4
+#define VEC(b_) std::conditional_t<(b_) % 8 == 0, v8, v4>
+
+extern "C" {
+
+// Returns 1 when a fixed-size kernel ran, 0 when the generic loop did.
+int cp3d_pair_product(int A, int B, const float* a, const float* w, const int32_t* rows_a, const int32_t* rows_b,
+                      const int64_t* start, int64_t kernel_volume, float* out) {
+#define CP3D_CASE(a_, b_)                                                                      \
+    if (A == a_ && B == b_) {                                                                  \
+        pair_product_fixed<a_, b_, VEC(b_)>(a, w, rows_a, rows_b, start, kernel_volume, out);           \
+        return 1;                                                                              \
+    }
+    CP3D_SIZES(CP3D_CASE)
+#undef CP3D_CASE
+    pair_product_any(A, B, a, w, rows_a, rows_b, start, kernel_volume, out);
+    return 0;
+}
+
+int cp3d_weight_grad(int A, int B, const float* x, const float* g, const int32_t* rows_in, const int32_t* rows_out,
+                     const int64_t* start, int64_t kernel_volume, float* dw) {
+#define CP3D_CASE(a_, b_)                                                                      \
+    if (A == a_ && B == b_) {                                                                  \
+        weight_grad_fixed<a_, b_, VEC(b_)>(x, g, rows_in, rows_out, start, kernel_volume, dw);          \
+        return 1;                                                                              \
+    }
+    CP3D_SIZES(CP3D_CASE)
+#undef CP3D_CASE
+    weight_grad_any(A, B, x, g, rows_in, rows_out, start, kernel_volume, dw);
+    return 0;
+}
+
+// The kernels' interface version, checked by the loader.
+int cp3d_kernels_version() { return 2; }
+
+}  // extern "C"
+
+// ----------------------------------------------------------------------------- rulebook
+//
+// The pairs of a (submanifold or strided) 3D convolution over voxels (b, z, y, x), in
+// spconv's native layout: pairs[0][k][p] input row, pairs[1][k][p] output row of
+// offset k's p-th pair (k = (kz * KY + ky) * KX + kx), counts[k] pairs each, -1 past
+// them. Input position i and output position o of offset k satisfy, per axis,
+// i = o * stride - pad + k * dilation. A strided convolution's outputs are numbered
+// in order of first appearance over (input row, offset); a submanifold one's outputs
+// are its inputs.
+
+namespace {
+
+// Open-addressing hash map from a linear voxel index to a row (capacity a power of two).
+class RowMap {
+  public:
+    explicit RowMap(int64_t n) {
+        int64_t cap = 16;
+        while (cap < 2 * n) cap <<= 1;
+        keys_.assign(cap, -1);
+        rows_.resize(cap);
+        mask_ = cap - 1;
+    }
+    // the row of `key`, or inserts `row` for it (returns `row` then) when absent
+    int32_t find_or_insert(int64_t key, int32_t row) {
+        int64_t slot = hash(key);
+        while (true) {
+            if (keys_[slot] == key) return rows_[slot];
+            if (keys_[slot] == -1) {
+                keys_[slot] = key;
+                rows_[slot] = row;
+                return row;
+            }
+            slot = (slot + 1) & mask_;
+        }
+    }
+    int32_t find(int64_t key) const {
+        int64_t slot = hash(key);
+        while (true) {
+            if (keys_[slot] == key) return rows_[slot];
+            if (keys_[slot] == -1) return -1;
+            slot = (slot + 1) & mask_;
+        }
+    }
+
+  private:
+    int64_t hash(int64_t key) const {
+        return static_cast<int64_t>((static_cast<uint64_t>(key) * 0x9E3779B97F4A7C15ull) >> 20) & mask_;
+    }
+    std::vector<int64_t> keys_;
+    std::vector<int32_t> rows_;
+    int64_t mask_;
+};
+
+}  // namespace
+
+extern "C" {
+
+// Returns the number of output rows, or -1 when more than out_capacity outputs arise.
+// indices: (n, 4) int32 (b, z, y, x); shapes (z, y, x); out_indices: (out_capacity, 4)
+// (unused for a submanifold convolution); pairs: (2, K, n) filled with -1 by the caller;
+// counts: (K,) zeroed by the caller.
+int64_t cp3d_rulebook(const int32_t* indices, int64_t n, const int32_t* in_shape, const int32_t* out_shape,
+                      const int32_t* ksize, const int32_t* stride, const int32_t* pad, const int32_t* dil, int subm,
+                      int64_t out_capacity, int32_t* out_indices, int32_t* pairs, int32_t* counts) {
+    const int64_t kvol = static_cast<int64_t>(ksize[0]) * ksize[1] * ksize[2];
+    int32_t* pair_in = pairs;
+    int32_t* pair_out = pairs + kvol * n;
+    const int64_t od = out_shape[0], oh = out_shape[1], ow = out_shape[2];
+    auto linear = [&](int64_t b, int64_t z, int64_t y, int64_t x) { return ((b * od + z) * oh + y) * ow + x; };
+    if (subm) {
+        RowMap map(n);
+        for (int64_t r = 0; r < n; ++r) {
+            const int32_t* v = indices + 4 * r;
+            map.find_or_insert(linear(v[0], v[1], v[2], v[3]), static_cast<int32_t>(r));
+        }
+        // output o = input position of row r; its input at offset k sits at o - pad + k * dil
+        for (int64_t r = 0; r < n; ++r) {
+            const int32_t* v = indices + 4 * r;
+            int64_t k = 0;
+            for (int kz = 0; kz < ksize[0]; ++kz) {
+                const int64_t z = v[1] - pad[0] + kz * dil[0];
+                for (int ky = 0; ky < ksize[1]; ++ky) {
+                    const int64_t y = v[2] - pad[1] + ky * dil[1];
+                    for (int kx = 0; kx < ksize[2]; ++kx, ++k) {
+                        const int64_t x = v[3] - pad[2] + kx * dil[2];
+                        if (z < 0 || z >= od || y < 0 || y >= oh || x < 0 || x >= ow) continue;
+                        const int32_t j = map.find(linear(v[0], z, y, x));
+                        if (j < 0) continue;
+                        const int64_t c = counts[k]++;
+                        pair_in[k * n + c] = j;
+                        pair_out[k * n + c] = static_cast<int32_t>(r);
+                    }
+                }
+            }
+        }
+        return n;
+    }
+    RowMap map(out_capacity);
+    int64_t n_out = 0;
+    for (int64_t r = 0; r < n; ++r) {
+        const int32_t* v = indices + 4 * r;
+        int64_t k = 0;
+        for (int kz = 0; kz < ksize[0]; ++kz) {
+            const int64_t tz = v[1] + pad[0] - kz * dil[0];
+            for (int ky = 0; ky < ksize[1]; ++ky) {
+                const int64_t ty = v[2] + pad[1] - ky * dil[1];
+                for (int kx = 0; kx < ksize[2]; ++kx, ++k) {
+                    const int64_t tx = v[3] + pad[2] - kx * dil[2];
+                    if (tz < 0 || ty < 0 || tx < 0 || tz % stride[0] || ty % stride[1] || tx % stride[2]) continue;
+                    const int64_t z = tz / stride[0], y = ty / stride[1], x = tx / stride[2];
+                    if (z >= od || y >= oh || x >= ow) continue;
+                    if (n_out >= out_capacity) {
+                        // may still be an existing output: look before giving up
+                        if (map.find(linear(v[0], z, y, x)) < 0) return -1;
+                    }
+                    const int32_t o = map.find_or_insert(linear(v[0], z, y, x), static_cast<int32_t>(n_out));
+                    if (o == n_out) {
+                        int32_t* w = out_indices + 4 * n_out;
+                        w[0] = v[0];
+                        w[1] = static_cast<int32_t>(z);
+                        w[2] = static_cast<int32_t>(y);
+                        w[3] = static_cast<int32_t>(x);
+                        ++n_out;
+                    }
+                    const int64_t c = counts[k]++;
+                    pair_in[k * n + c] = static_cast<int32_t>(r);
+                    pair_out[k * n + c] = o;
+                }
+            }
+        }
+    }
+    return n_out;
+}
+
+}  // extern "C"
