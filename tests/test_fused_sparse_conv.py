@@ -18,8 +18,9 @@ pytestmark = pytest.mark.skipif(fsc.load_kernels() is None, reason="no C++ compi
 SHAPE = [9, 24, 20]  # (z, y, x)
 
 
-def random_voxels(seed: int, n_per_frame: int = 300, batch: int = 2) -> torch.Tensor:
-    """``(N, 4)`` unique int32 ``(b, z, y, x)``, clustered (as LiDAR voxels are) and in random order."""
+def random_voxels(seed: int, n_per_frame: int = 300, batch: int = 2, raster: bool = False) -> torch.Tensor:
+    """``(N, 4)`` unique int32 ``(b, z, y, x)``, clustered (as LiDAR voxels are), in random order
+    or (``raster``) sorted by ``(b, z, y, x)`` as the collate function delivers them."""
     rng = np.random.default_rng(seed)
     rows = []
     for b in range(batch):
@@ -29,6 +30,8 @@ def random_voxels(seed: int, n_per_frame: int = 300, batch: int = 2) -> torch.Te
         pts = np.unique(pts, axis=0)[:n_per_frame]
         rows.append(np.concatenate([np.full((len(pts), 1), b), pts], axis=1))
     idx = np.concatenate(rows)
+    if raster:
+        return torch.from_numpy(idx[np.lexsort(idx.T[::-1])].astype(np.int32))
     return torch.from_numpy(idx[rng.permutation(len(idx))].astype(np.int32))
 
 
@@ -72,11 +75,12 @@ def by_coordinate(indices: torch.Tensor, rows: torch.Tensor) -> dict:
     return {tuple(c): r for c, r in zip(indices.tolist(), rows.tolist())}
 
 
+@pytest.mark.parametrize("raster", [False, True], ids=["random order", "raster order"])
 @pytest.mark.parametrize("name", list(CONVS))
-def test_rulebook_has_spconvs_pairs(name):
+def test_rulebook_has_spconvs_pairs(name, raster):
     spec = CONVS[name]
     conv = make_conv(spec, 4, 4)
-    idx = random_voxels(1)
+    idx = random_voxels(1, raster=raster)
     ks, st, pd, dl = (conv.kernel_size, conv.stride, conv.padding, conv.dilation)
     import spconv.pytorch.ops as spconv_ops
 
@@ -96,11 +100,12 @@ def test_rulebook_has_spconvs_pairs(name):
 
 
 @pytest.mark.parametrize("name", list(CONVS))
-@pytest.mark.parametrize("c_in,c_out", [(4, 8), (8, 8), (16, 32), (3, 5)])
-def test_fused_convolution_equals_spconv(name, c_in, c_out, monkeypatch):
+@pytest.mark.parametrize("c_in,c_out,raster", [(4, 8, False), (8, 8, True), (16, 32, False), (32, 32, True),
+                                               (3, 5, False)])
+def test_fused_convolution_equals_spconv(name, c_in, c_out, raster, monkeypatch):
     monkeypatch.setattr(fsc, "MAX_FUSED_PRODUCT", 10**6)  # the fused path for every width here
     conv = make_conv(CONVS[name], c_in, c_out)
-    idx = random_voxels(2)
+    idx = random_voxels(2, raster=raster)
     feats = torch.randn(idx.shape[0], c_in, generator=torch.Generator().manual_seed(3))
     ref_i, ref_f, ref_gx, ref_gw = run(conv, idx, feats, "spconv")
     got_i, got_f, got_gx, got_gw = run(conv, idx, feats, "fused")
@@ -215,3 +220,10 @@ def test_a_rulebook_naming_rows_outside_the_tensors_is_refused():
         fsc.build_pair_lists(pairs, bad, idx.shape[0], False, 10**6)
     with pytest.raises(ValueError, match="outside"):
         fsc.build_pair_lists(pairs, num, idx.shape[0], False, 3)  # outputs past row 3
+
+
+def test_strided_outputs_come_in_raster_order():
+    idx = random_voxels(12)
+    out, _, _ = fsc.rulebook(idx, 2, SHAPE, [3, 3, 3], [2, 2, 2], [1, 1, 1], [1, 1, 1], False)
+    key = ((out[:, 0].long() * 100 + out[:, 1]) * 100 + out[:, 2]) * 100 + out[:, 3]
+    assert bool((key[1:] > key[:-1]).all())

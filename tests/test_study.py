@@ -71,7 +71,9 @@ def test_a_spec_reads_with_its_evaluations_and_training_order(tmp_path, tiny_con
     ("", "  - {name: u, title: u, target: tgt, rows: [base], paper: {base: [1, 2]}}",
      r"tables\[1\]\.paper\.base: needs 4 values"),
     ("", "  - {name: u, title: u, target: tgt, rows: [base], metrics: [iou]}", r"tables\[1\]\.metrics: unknown metric"),
-    ("", "  - {name: t, title: u, target: tgt, rows: [base]}", r"tables, sweeps: two share a name"),
+    ("", "  - {name: t, title: u, target: tgt, rows: [base]}", r"tables, sweeps, heatmaps: two share a name"),
+    ("", "heatmaps:\n  - {name: h, title: h, target: tgt, runs: [nope]}", r"heatmaps\[0\]\.runs: 'nope' names no run"),
+    ("", "heatmaps:\n  - {name: h, title: h, target: tgt, runs: [base], frames: 0}", r"heatmaps\[0\]\.frames: must be 1"),
 ])
 def test_a_bad_spec_names_the_file_and_the_key(tmp_path, tiny_config, body, tables, message):
     path = _spec(tmp_path, tiny_config, body.replace("CFG", str(tiny_config)), tables)
@@ -143,7 +145,10 @@ def test_a_tiny_study_runs_resumes_reuses_and_reports(tmp_path, tiny_config, cap
     tables = ("  - {name: e, title: edge, target: src, rows: [base, edge], baselines: {edge: base}}\n"
               "sweeps:\n"
               "  - {name: mount, title: mounting height, parameter: mounting height (m), runs: [base],\n"
-              "     targets: {tgt: 1.73, tgt_high: 2.4}, metrics: [bev, cs_abs]}")
+              "     targets: {tgt: 1.73, tgt_high: 2.4}, metrics: [bev, cs_abs]}\n"
+              "heatmaps:\n"
+              "  - {name: heat, title: corner heatmaps, target: tgt, runs: [base, ros], frames: 2,\n"
+              "     labels: {ros: with ROS}}")
     spec_path = _spec(tmp_path, tiny_config, body, tables)
     text = spec_path.read_text().replace("augmentations:", f"""  tgt_high: {{root: {tmp_path / 'tgt_high'}, preset: kitti, frames: 24, seed: 3, val_fraction: 0.5,
              set: {{sensor.mount_height: 2.4}}}}
@@ -196,6 +201,20 @@ augmentations:""")
 
     direct = evaluate_kitti(base_test / "ground_truth", base_test / "predictions", EvalConfig(classes=("Car",)))
     assert rows["base"]["sim"]["bev"]["value"] == round(direct.ap["Car"]["bev"]["R40"]["moderate"], 2)
+    # the precision-recall curves: the evaluator's, whose R40 mean is the row's AP, drawn per table
+    for r in rows.values():
+        for m, curve in r["precision"].items():
+            assert len(curve) == 41 and all(a >= b - 1e-9 for a, b in zip(curve, curve[1:]))  # interpolated
+            assert abs(sum(curve[1:]) / 40 * 100 - r["sim"][m]["value"]) < 0.01, (r["run"], m)
+    pr = report["tables"][0]["pr_figure"]
+    assert (report_dir / pr).is_file() and pr in md and pr in page
+    heat = report["heatmaps"][0]
+    val = (tmp_path / "tgt" / "ImageSets" / "val.txt").read_text().split()
+    assert heat["frames"] == val[:2] and [r["label"] for r in heat["runs"]] == ["base", "with ROS"]
+    for r in heat["runs"]:
+        assert len(r["pictures"]) == 2 and all((report_dir / p).is_file() for p in r["pictures"])
+        assert all(p in page and p in md for p in r["pictures"])
+    assert "<table id='heat'>" in page
 
     # a checkpoint of the run, shipped under another name, is reused instead of training
     shipped = tmp_path / "shipped"
@@ -245,8 +264,14 @@ def _synthetic_report(figures: Path) -> dict:
              "difference": {"bev": {**cell(3.5), "within_noise": False}}, "paper_improvement_percent": {"bev": 6.3},
              "sim_improvement_percent": {"bev": 8.5}, "claims": {"bev": HOLDS},
              "gcs": {"median_a": 0.61, "median_b": 0.48, "figure": "figures/t__b_vs_a.png"}}]
+    from cornerpoint3d.viz.pr_curves import plot_precision_recall
+
+    curve = [1.0] * 10 + [0.8] * 20 + [0.0] * 11
+    plot_precision_recall({"Model A": {"bev": curve}, "Model B": {"bev": curve[::-1]}}, {"bev": "AP_BEV"}, "pr",
+                          figures / "t__precision_recall.png")
     table = {"name": "t", "title": "A table", "target": "sim-kitti", "protocol": "kitti", "level": "moderate",
-             "alpha": 1.0, "metrics": ["bev"], "rows": rows, "replicates": 500}
+             "alpha": 1.0, "metrics": ["bev"], "rows": rows, "replicates": 500,
+             "pr_figure": "figures/t__precision_recall.png"}
     return {"study": "s", "spec": "s.yaml", "description": "d", "tables": [table],
             "claims": {HOLDS: 1, NOISE: 0, OPPOSITE: 0}}
 
@@ -267,7 +292,7 @@ def test_the_html_report_renders_in_a_headless_browser(tmp_path):
     assert "41.2 [39.8, 42.8] (paper 49.2)" in dom and "+3.5 [+2.0, +5.0] (paper +3.1, +6 %)" in dom
     assert "0.610 -&gt; 0.480" in dom
     assert "1 of 1 hold" in dom
-    assert 'data-loaded="true"' in dom and 'data-loaded="false"' not in dom
+    assert dom.count('data-loaded="true"') == 2 and 'data-loaded="false"' not in dom  # G_cs and PR pictures
 
 
 def test_the_sensor_whatif_study_plans_its_sweeps(monkeypatch, tmp_path):

@@ -405,3 +405,11 @@ tables:
     paper:
       cornerpoint3d_w_paper: [47.5, 8.4, 20.0, 11.6]
       centerpoint_w_paper: [51.3, 13.1, 18.2, 9.5]
+heatmaps:
+  # the paper's heatmap figure: what each head marks, on the same target frames
+  - name: heatmaps_w2k
+    title: "W->K: CenterPoint's centre heatmap against CornerPoint3D's nearest-corner heatmap"
+    target: sim-kitti
+    runs: [centerpoint_w, cornerpoint3d_w]
+    frames: 3
+    labels: {centerpoint_w: CenterPoint (centre), cornerpoint3d_w: CornerPoint3D (nearest corner)}

@@ -70,3 +70,11 @@ tables:
       centerpoint-edgehead: [65.4, 53.8, 56.0, 46.7]
       cornerpoint3d: [63.2, 46.5, 49.0, 37.9]
       cornerpoint3d-edge: [67.4, 53.1, 56.5, 47.2]
+heatmaps:
+  # the paper's heatmap figure: what each head marks, on the same target frames
+  - name: heatmaps_w2k
+    title: "W->K: CenterPoint's centre heatmap against CornerPoint3D's nearest-corner heatmap"
+    target: sim-kitti
+    runs: [centerpoint, cornerpoint3d]
+    frames: 3
+    labels: {centerpoint: CenterPoint (centre), cornerpoint3d: CornerPoint3D (nearest corner)}

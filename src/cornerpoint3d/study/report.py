@@ -7,7 +7,9 @@ bootstrap interval over the target frames, each row's paired difference to its b
 real-data value and relative improvement beside, and whether the direction of each of the
 paper's differences holds on the simulator. :func:`write_report` writes ``report.json``,
 ``report.md``, one CSV per table, the G_cs proportion-difference picture of every compared
-pair and ``index.html`` (a static page with every table and picture).
+pair, each table's precision-recall curves (the evaluator's 41-point interpolated precision
+at the table's level; their R40 mean is the table's AP) and ``index.html`` (a static page
+with every table and picture).
 
 Metrics come from the predictions and the labels as evaluated (``test``'s ``predictions/``
 and ``ground_truth/``), so a table with another ``alpha`` needs no new inference.
@@ -25,7 +27,7 @@ from typing import Any, Dict, List, Optional
 
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.study.runner import STUDY_FILE, PlannedRun, plan, test_folder
-from cornerpoint3d.study.spec import METRIC_NAMES, StudySpec, SweepSpec, TableSpec
+from cornerpoint3d.study.spec import METRIC_NAMES, HeatmapSpec, StudySpec, SweepSpec, TableSpec
 
 #: outcome of one of the paper's comparisons on the simulator
 HOLDS, NOISE, OPPOSITE = "holds", "within noise", "opposite"
@@ -76,6 +78,7 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
                  figures: Optional[Path] = None) -> Dict[str, Any]:
     """One table as plain data (module doc); ``figures``: where to draw the G_cs pictures."""
     from cornerpoint3d.metrics.bootstrap import bootstrap_ap, bootstrap_difference
+    from cornerpoint3d.metrics.evaluate import evaluate_frameset
 
     loaded = {r: _load(test_folder(out, planned[r], table.target)) for r in table.rows}
     first = loaded[table.rows[0]]
@@ -88,6 +91,8 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
                                "frames": len(ld.frames.frame_ids),
                                "sim": {m: _cell(intervals[m]["R40"][level]) for m in table.metrics},
                                "paper": table.paper.get(r, {}), "gcs_median": _median_gap(ld)}
+        curves = evaluate_frameset(ld.frames, _eval_config(ld, table)).precision["Car"]
+        row["precision"] = {m: [round(float(p), 5) for p in curves[m][level]] for m in table.metrics}
         base = table.baselines.get(r)
         if base is not None:
             bl = loaded[base]
@@ -112,9 +117,18 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
                              and paper_row[m] != paper_base[m]}
             row["gcs"] = _gcs(bl.frames, mine.frames, first.cs_definition, figures, table, base, r)
         rows.append(row)
-    return {"name": table.name, "title": table.title, "target": table.target, "protocol": first.protocol,
-            "level": level, "alpha": table.alpha, "metrics": list(table.metrics), "rows": rows,
-            "replicates": spec.bootstrap}
+    result = {"name": table.name, "title": table.title, "target": table.target, "protocol": first.protocol,
+              "level": level, "alpha": table.alpha, "metrics": list(table.metrics), "rows": rows,
+              "replicates": spec.bootstrap}
+    if figures is not None:
+        from cornerpoint3d.viz.pr_curves import plot_precision_recall
+
+        png = figures / f"{table.name}__precision_recall.png"
+        plot_precision_recall({row["label"]: row["precision"] for row in rows},
+                              {m: METRIC_NAMES[m] for m in table.metrics},
+                              f"{table.target}, {level}: precision-recall", png)
+        result["pr_figure"] = f"figures/{png.name}"
+    return result
 
 
 def _median_gap(loaded: _Loaded) -> Optional[float]:
@@ -207,8 +221,32 @@ def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
             for outcome in row.get("claims", {}).values():
                 counts[outcome] += 1
     sweeps = [sweep_result(spec, sw, out, planned, figures) for sw in spec.sweeps]
+    heatmaps = [heatmap_result(spec, h, planned, figures) for h in spec.heatmaps] if figures is not None else []
     return {"study": spec.name, "spec": spec.path, "description": spec.description, "tables": tables,
-            "sweeps": sweeps, "claims": counts}
+            "sweeps": sweeps, "heatmaps": heatmaps, "claims": counts}
+
+
+def heatmap_result(spec: StudySpec, heat: HeatmapSpec, planned: Dict[str, PlannedRun], figures: Path) -> Dict[str, Any]:
+    """Each run's heatmap on the first ``heat.frames`` frames of the target's val split (pictures in ``figures``)."""
+    from cornerpoint3d.data.splits import read_frame_list
+    from cornerpoint3d.viz.heatmaps import heatmap_pictures
+
+    root = Path(spec.domains[heat.target].root)
+    split = root / "ImageSets" / "val.txt"
+    if not split.is_file():
+        raise InputError(f"heatmaps {heat.name}: the target has no val split (run `cornerpoint3d study run` first)",
+                         split)
+    frames = read_frame_list(split)[:heat.frames]
+    runs = []
+    for r in heat.runs:
+        if not planned[r].trained:
+            raise InputError(f"heatmaps {heat.name}: run {r} is not trained yet (`cornerpoint3d study run`)",
+                             planned[r].checkpoint)
+        label = heat.labels.get(r, r)
+        pictures = heatmap_pictures(planned[r].checkpoint, root, frames, figures, f"{heat.name}__{r}",
+                                    f"{label} on {heat.target}")
+        runs.append({"run": r, "label": label, "pictures": [f"figures/{p.name}" for p in pictures]})
+    return {"name": heat.name, "title": heat.title, "target": heat.target, "frames": frames, "runs": runs}
 
 
 # --------------------------------------------------------------------------- formatting
@@ -306,6 +344,8 @@ def to_markdown(report: Dict[str, Any]) -> str:
                         f"{t['rows'][0]['frames']} target frames."]
         figs = [row["gcs"]["figure"] for row in t["rows"] if row.get("gcs", {}).get("figure")]
         out += [""] + [f"![G_cs proportion difference]({f})" for f in figs] + [""]
+        if t.get("pr_figure"):
+            out += [f"![precision-recall]({t['pr_figure']})", ""]
     for sw in report.get("sweeps", []):
         rows = sweep_rows(sw)
         out += [f"## {sw['title']}", "", f"AP (R40, Car, alpha {sw['alpha']:g}) [95 % bootstrap interval] against "
@@ -314,6 +354,13 @@ def to_markdown(report: Dict[str, Any]) -> str:
         out += ["| " + " | ".join(r) + " |" for r in rows[1:]]
         if sw.get("figure"):
             out += ["", f"![{sw['title']}]({sw['figure']})"]
+        out.append("")
+    for h in report.get("heatmaps", []):
+        out += [f"## {h['title']}", "", f"Target {h['target']}, frames {', '.join(h['frames'])}: one column per model.",
+                "", "| frame | " + " | ".join(r["label"] for r in h["runs"]) + " |",
+                "|" + "---|" * (1 + len(h["runs"]))]
+        out += [f"| {fid} | " + " | ".join(f"![{r['label']}]({r['pictures'][i]})" for r in h["runs"]) + " |"
+                for i, fid in enumerate(h["frames"])]
         out.append("")
     if any(t["rows"] for t in report["tables"]):
         out += ["## The paper's comparisons on the simulator", ""] + [f"- {line}" for line in claim_lines(report)]
@@ -368,6 +415,8 @@ def to_html(report: Dict[str, Any]) -> str:
             fig = row.get("gcs", {}).get("figure")
             if fig:
                 parts.append(f"<img src='{esc(fig)}' alt='G_cs proportion difference {esc(row['label'])}'>")
+        if t.get("pr_figure"):
+            parts.append(f"<img src='{esc(t['pr_figure'])}' alt='precision-recall {esc(t['title'])}'>")
     for sw in report.get("sweeps", []):
         rows = sweep_rows(sw)
         parts.append(f"<h2>{esc(sw['title'])}</h2>")
@@ -376,6 +425,15 @@ def to_html(report: Dict[str, Any]) -> str:
         parts.append("</table>")
         if sw.get("figure"):
             parts.append(f"<img src='{esc(sw['figure'])}' alt='{esc(sw['title'])}'>")
+    for h in report.get("heatmaps", []):
+        parts.append(f"<h2>{esc(h['title'])}</h2><p>Target {esc(h['target'])}: one column per model.</p>")
+        parts.append(f"<table id='{esc(h['name'])}'><tr><th>frame</th>"
+                     + "".join(f"<th>{esc(r['label'])}</th>" for r in h["runs"]) + "</tr>")
+        for i, fid in enumerate(h["frames"]):
+            parts.append(f"<tr><td>{esc(fid)}</td>" + "".join(
+                f"<td><img src='{esc(r['pictures'][i])}' alt='{esc(r['label'])} heatmap {esc(fid)}'></td>"
+                for r in h["runs"]) + "</tr>")
+        parts.append("</table>")
     parts.append("<h2>The paper's comparisons on the simulator</h2><ul>")
     parts += [f"<li>{esc(line)}</li>" for line in claim_lines(report)]
     # marks every picture that loaded (data-loaded), so a headless browser can check the page

@@ -102,6 +102,19 @@ class SweepSpec:
 
 
 @dataclass(frozen=True)
+class HeatmapSpec:
+    """The heatmaps of ``runs`` (heatmap detectors, e.g. a centre and a nearest-corner one) on
+    the same ``frames`` first frames of ``target``'s val split, side by side."""
+
+    name: str
+    title: str
+    target: str
+    runs: Tuple[str, ...]
+    frames: int = 2
+    labels: Dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
 class StudySpec:
     name: str
     path: str
@@ -112,6 +125,7 @@ class StudySpec:
     tables: Tuple[TableSpec, ...]
     bootstrap: int = 500
     sweeps: Tuple[SweepSpec, ...] = ()
+    heatmaps: Tuple[HeatmapSpec, ...] = ()
 
     def evaluations(self) -> List[Tuple[str, str]]:
         """The (run, target) pairs the tables and sweeps need, each once, in spec order."""
@@ -188,7 +202,8 @@ def load_study(path: str | Path) -> StudySpec:
     """Read and check a study YAML (module doc). Raises :class:`InputError` naming file and key."""
     path = Path(path)
     top = _Reader(path, read_yaml_mapping(path), "")
-    top.check_keys(("name", "description", "bootstrap", "domains", "augmentations", "runs", "tables", "sweeps"))
+    top.check_keys(("name", "description", "bootstrap", "domains", "augmentations", "runs", "tables", "sweeps",
+                    "heatmaps"))
     domains: Dict[str, DomainSpec] = {}
     for name, body in top.mapping("domains").items():
         r = _Reader(path, body if isinstance(body, dict) else {}, f"domains.{name}.")
@@ -252,16 +267,35 @@ def load_study(path: str | Path) -> StudySpec:
         tables.append(table)
     sweeps = [_sweep(_Reader(path, body if isinstance(body, dict) else {}, f"sweeps[{i}]."), domains, runs)
               for i, body in enumerate(top.get("sweeps", list, []))]
-    names = [t.name for t in tables] + [sw.name for sw in sweeps]
+    heatmaps = [_heatmaps(_Reader(path, body if isinstance(body, dict) else {}, f"heatmaps[{i}]."), domains, runs)
+                for i, body in enumerate(top.get("heatmaps", list, []))]
+    names = [t.name for t in tables] + [sw.name for sw in sweeps] + [h.name for h in heatmaps]
     if len(set(names)) != len(names):
-        raise InputError("tables, sweeps: two share a name", path)
+        raise InputError("tables, sweeps, heatmaps: two share a name", path)
     if not tables and not sweeps:
         raise InputError("a study needs at least one table or sweep", path)
     bootstrap = top.get("bootstrap", int, 500)
     if bootstrap < 2:
         raise top.fail("bootstrap", "needs at least 2 replicates")
     return StudySpec(top.get("name", str, required=True), str(path), top.get("description", str, ""), domains,
-                     augmentations, runs, tuple(tables), bootstrap, tuple(sweeps))
+                     augmentations, runs, tuple(tables), bootstrap, tuple(sweeps), tuple(heatmaps))
+
+
+def _heatmaps(r: _Reader, domains: Dict[str, DomainSpec], runs: Dict[str, RunSpec]) -> HeatmapSpec:
+    if not r.data:
+        raise r.fail("", "must be a non-empty mapping")
+    r.check_keys(("name", "title", "target", "runs", "frames", "labels"))
+    spec = HeatmapSpec(r.get("name", str, required=True), r.get("title", str, required=True),
+                       r.get("target", str, required=True), tuple(r.get("runs", list, required=True)),
+                       r.get("frames", int, 2), r.mapping("labels", {}))
+    if spec.target not in domains:
+        raise r.fail("target", f"names no domain of the study ({', '.join(domains)})")
+    for run in spec.runs:
+        if run not in runs:
+            raise r.fail("runs", f"{run!r} names no run of the study")
+    if not 1 <= spec.frames <= 20:
+        raise r.fail("frames", "must be 1 to 20")
+    return spec
 
 
 def _sweep(r: _Reader, domains: Dict[str, DomainSpec], runs: Dict[str, RunSpec]) -> SweepSpec:

@@ -96,23 +96,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _model_outputs(args: argparse.Namespace, ids: List[str]):
     """Per frame id: ``(boxes in the points frame, scores, heatmap layer)`` of the checkpoint's model."""
-    from cornerpoint3d.data.transforms import z_shift_of
-    from cornerpoint3d.engine.collate import collate_voxel_samples
-    from cornerpoint3d.engine.data_setup import evaluation_samples
-    from cornerpoint3d.engine.distributed import resolve_device
-    from cornerpoint3d.engine.inference import load_trained_model
-    from cornerpoint3d.viz.heatmaps import model_heatmaps
+    from cornerpoint3d.viz.heatmaps import model_outputs
 
-    device = resolve_device(args.device)
-    model, cfg = load_trained_model(args.ckpt, device)
-    samples, _ = evaluation_samples(cfg.data, cfg.grid, args.data, None, args.domain, frames=ids)
-    results = {}
-    for i in range(len(samples)):
-        item = samples[i]
-        batch = collate_voxel_samples([item]).batch.to(device)
-        det = model.predict(batch)[0]
-        boxes = det.boxes.double().cpu().numpy().reshape(-1, 7).copy()
-        boxes[:, 2] -= z_shift_of(item.sample)
-        heat = model_heatmaps(model, batch)[0] if args.heatmap else None
-        results[item.frame_id] = (boxes, det.scores.double().cpu().numpy(), heat)
-    return results, cfg.grid.point_range
+    return model_outputs(args.ckpt, args.data, ids, args.domain, args.device, heatmap=args.heatmap)

@@ -14,6 +14,7 @@
 // The channel counts are template constants for the sizes the recipes use, so the
 // accumulators live in vector registers; other sizes take the generic loop.
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <type_traits>
@@ -238,7 +239,7 @@ int cp3d_weight_grad(int A, int B, const float* x, const float* g, const int32_t
 }
 
 // The kernels' interface version, checked by the loader.
-int cp3d_kernels_version() { return 2; }
+int cp3d_kernels_version() { return 3; }
 
 }  // extern "C"
 
@@ -248,34 +249,33 @@ int cp3d_kernels_version() { return 2; }
 // spconv's native layout: pairs[0][k][p] input row, pairs[1][k][p] output row of
 // offset k's p-th pair (k = (kz * KY + ky) * KX + kx), counts[k] pairs each, -1 past
 // them. Input position i and output position o of offset k satisfy, per axis,
-// i = o * stride - pad + k * dilation. A strided convolution's outputs are numbered
-// in order of first appearance over (input row, offset); a submanifold one's outputs
-// are its inputs.
+// i = o * stride - pad + k * dilation. A submanifold convolution's outputs are its
+// inputs; a strided one's are numbered in raster order (b, z, y, x), so that the
+// next layers see rows in raster order too.
 
 namespace {
 
-// Open-addressing hash map from a linear voxel index to a row (capacity a power of two).
+// Open-addressing hash map from a linear voxel index to a row; doubles its capacity
+// (a power of two) to stay at most half full.
 class RowMap {
   public:
-    explicit RowMap(int64_t n) {
-        int64_t cap = 16;
-        while (cap < 2 * n) cap <<= 1;
-        keys_.assign(cap, -1);
-        rows_.resize(cap);
-        mask_ = cap - 1;
-    }
+    explicit RowMap(int64_t n) { resize(n); }
     // the row of `key`, or inserts `row` for it (returns `row` then) when absent
     int32_t find_or_insert(int64_t key, int32_t row) {
         int64_t slot = hash(key);
         while (true) {
             if (keys_[slot] == key) return rows_[slot];
-            if (keys_[slot] == -1) {
-                keys_[slot] = key;
-                rows_[slot] = row;
-                return row;
-            }
+            if (keys_[slot] == -1) break;
             slot = (slot + 1) & mask_;
         }
+        if (2 * (size_ + 1) > static_cast<int64_t>(keys_.size())) {
+            grow();
+            return find_or_insert(key, row);
+        }
+        keys_[slot] = key;
+        rows_[slot] = row;
+        ++size_;
+        return row;
     }
     int32_t find(int64_t key) const {
         int64_t slot = hash(key);
@@ -287,60 +287,130 @@ class RowMap {
     }
 
   private:
+    void resize(int64_t n) {
+        int64_t cap = 16;
+        while (cap < 2 * n) cap <<= 1;
+        keys_.assign(cap, -1);
+        rows_.assign(cap, 0);
+        mask_ = cap - 1;
+        size_ = 0;
+    }
+    void grow() {
+        std::vector<int64_t> keys = std::move(keys_);
+        std::vector<int32_t> rows = std::move(rows_);
+        resize(static_cast<int64_t>(keys.size()));  // twice the entries' room
+        for (size_t s = 0; s < keys.size(); ++s)
+            if (keys[s] != -1) find_or_insert(keys[s], rows[s]);
+    }
     int64_t hash(int64_t key) const {
         return static_cast<int64_t>((static_cast<uint64_t>(key) * 0x9E3779B97F4A7C15ull) >> 20) & mask_;
     }
     std::vector<int64_t> keys_;
     std::vector<int32_t> rows_;
-    int64_t mask_;
+    int64_t mask_ = 0;
+    int64_t size_ = 0;
 };
+
+struct Grid {
+    int64_t d, h, w;
+    int64_t key(int64_t b, int64_t z, int64_t y, int64_t x) const { return ((b * d + z) * h + y) * w + x; }
+};
+
+// Submanifold pairs by merging: with rows sorted by key, the rows at a fixed (dz, dy)
+// offset from row r form a key range that only moves forward as r does, so one pointer
+// per (kz, ky) walks the rows once. No hashing; memory is read in order.
+void subm_pairs_sorted(const int32_t* indices, const int64_t* keys, int64_t n, const Grid& g, const int32_t* ksize,
+                       const int32_t* pad, const int32_t* dil, int32_t* pair_in, int32_t* pair_out, int32_t* counts) {
+    const int kzy = ksize[0] * ksize[1];
+    std::vector<int64_t> ptr(kzy, 0);
+    for (int64_t r = 0; r < n; ++r) {
+        const int32_t* v = indices + 4 * r;
+        int c = 0;
+        for (int kz = 0; kz < ksize[0]; ++kz) {
+            const int64_t z = v[1] - pad[0] + kz * dil[0];
+            for (int ky = 0; ky < ksize[1]; ++ky, ++c) {
+                const int64_t y = v[2] - pad[1] + ky * dil[1];
+                if (z < 0 || z >= g.d || y < 0 || y >= g.h) continue;
+                const int64_t x_lo = v[3] - pad[2], x_hi = v[3] - pad[2] + (ksize[2] - 1) * dil[2];
+                const int64_t lo = g.key(v[0], z, y, x_lo < 0 ? 0 : x_lo);
+                const int64_t hi = g.key(v[0], z, y, x_hi >= g.w ? g.w - 1 : x_hi);
+                int64_t j = ptr[c];
+                while (j < n && keys[j] < lo) ++j;
+                ptr[c] = j;
+                for (; j < n && keys[j] <= hi; ++j) {
+                    const int64_t dx = indices[4 * j + 3] - x_lo;
+                    if (dx % dil[2]) continue;
+                    const int64_t k = static_cast<int64_t>(c) * ksize[2] + dx / dil[2];
+                    const int64_t cnt = counts[k]++;
+                    pair_in[k * n + cnt] = static_cast<int32_t>(j);
+                    pair_out[k * n + cnt] = static_cast<int32_t>(r);
+                }
+            }
+        }
+    }
+}
+
+void subm_pairs_hashed(const int32_t* indices, int64_t n, const Grid& g, const int32_t* ksize, const int32_t* pad,
+                       const int32_t* dil, int32_t* pair_in, int32_t* pair_out, int32_t* counts) {
+    RowMap map(n);
+    for (int64_t r = 0; r < n; ++r) {
+        const int32_t* v = indices + 4 * r;
+        map.find_or_insert(g.key(v[0], v[1], v[2], v[3]), static_cast<int32_t>(r));
+    }
+    for (int64_t r = 0; r < n; ++r) {
+        const int32_t* v = indices + 4 * r;
+        int64_t k = 0;
+        for (int kz = 0; kz < ksize[0]; ++kz) {
+            const int64_t z = v[1] - pad[0] + kz * dil[0];
+            for (int ky = 0; ky < ksize[1]; ++ky) {
+                const int64_t y = v[2] - pad[1] + ky * dil[1];
+                for (int kx = 0; kx < ksize[2]; ++kx, ++k) {
+                    const int64_t x = v[3] - pad[2] + kx * dil[2];
+                    if (z < 0 || z >= g.d || y < 0 || y >= g.h || x < 0 || x >= g.w) continue;
+                    const int32_t j = map.find(g.key(v[0], z, y, x));
+                    if (j < 0) continue;
+                    const int64_t c = counts[k]++;
+                    pair_in[k * n + c] = j;
+                    pair_out[k * n + c] = static_cast<int32_t>(r);
+                }
+            }
+        }
+    }
+}
 
 }  // namespace
 
 extern "C" {
 
 // Returns the number of output rows, or -1 when more than out_capacity outputs arise.
-// indices: (n, 4) int32 (b, z, y, x); shapes (z, y, x); out_indices: (out_capacity, 4)
-// (unused for a submanifold convolution); pairs: (2, K, n) filled with -1 by the caller;
-// counts: (K,) zeroed by the caller.
+// indices: (n, 4) int32 (b, z, y, x), unique; shapes (z, y, x); out_indices:
+// (out_capacity, 4) (unused for a submanifold convolution); pairs: (2, K, n) filled
+// with -1 by the caller; counts: (K,) zeroed by the caller.
 int64_t cp3d_rulebook(const int32_t* indices, int64_t n, const int32_t* in_shape, const int32_t* out_shape,
                       const int32_t* ksize, const int32_t* stride, const int32_t* pad, const int32_t* dil, int subm,
                       int64_t out_capacity, int32_t* out_indices, int32_t* pairs, int32_t* counts) {
     const int64_t kvol = static_cast<int64_t>(ksize[0]) * ksize[1] * ksize[2];
     int32_t* pair_in = pairs;
     int32_t* pair_out = pairs + kvol * n;
-    const int64_t od = out_shape[0], oh = out_shape[1], ow = out_shape[2];
-    auto linear = [&](int64_t b, int64_t z, int64_t y, int64_t x) { return ((b * od + z) * oh + y) * ow + x; };
+    const Grid g{out_shape[0], out_shape[1], out_shape[2]};
     if (subm) {
-        RowMap map(n);
+        std::vector<int64_t> keys(n);
+        bool sorted = true;
         for (int64_t r = 0; r < n; ++r) {
             const int32_t* v = indices + 4 * r;
-            map.find_or_insert(linear(v[0], v[1], v[2], v[3]), static_cast<int32_t>(r));
+            keys[r] = g.key(v[0], v[1], v[2], v[3]);
+            if (r > 0 && keys[r] <= keys[r - 1]) sorted = false;
         }
-        // output o = input position of row r; its input at offset k sits at o - pad + k * dil
-        for (int64_t r = 0; r < n; ++r) {
-            const int32_t* v = indices + 4 * r;
-            int64_t k = 0;
-            for (int kz = 0; kz < ksize[0]; ++kz) {
-                const int64_t z = v[1] - pad[0] + kz * dil[0];
-                for (int ky = 0; ky < ksize[1]; ++ky) {
-                    const int64_t y = v[2] - pad[1] + ky * dil[1];
-                    for (int kx = 0; kx < ksize[2]; ++kx, ++k) {
-                        const int64_t x = v[3] - pad[2] + kx * dil[2];
-                        if (z < 0 || z >= od || y < 0 || y >= oh || x < 0 || x >= ow) continue;
-                        const int32_t j = map.find(linear(v[0], z, y, x));
-                        if (j < 0) continue;
-                        const int64_t c = counts[k]++;
-                        pair_in[k * n + c] = j;
-                        pair_out[k * n + c] = static_cast<int32_t>(r);
-                    }
-                }
-            }
-        }
+        if (sorted)
+            subm_pairs_sorted(indices, keys.data(), n, g, ksize, pad, dil, pair_in, pair_out, counts);
+        else
+            subm_pairs_hashed(indices, n, g, ksize, pad, dil, pair_in, pair_out, counts);
         return n;
     }
-    RowMap map(out_capacity);
-    int64_t n_out = 0;
+    // strided: outputs numbered by first appearance while pairing, then renumbered in raster order
+    RowMap map(n);  // grows as outputs appear
+    std::vector<int64_t> out_keys;
+    out_keys.reserve(n * 2);
     for (int64_t r = 0; r < n; ++r) {
         const int32_t* v = indices + 4 * r;
         int64_t k = 0;
@@ -352,20 +422,12 @@ int64_t cp3d_rulebook(const int32_t* indices, int64_t n, const int32_t* in_shape
                     const int64_t tx = v[3] + pad[2] - kx * dil[2];
                     if (tz < 0 || ty < 0 || tx < 0 || tz % stride[0] || ty % stride[1] || tx % stride[2]) continue;
                     const int64_t z = tz / stride[0], y = ty / stride[1], x = tx / stride[2];
-                    if (z >= od || y >= oh || x >= ow) continue;
-                    if (n_out >= out_capacity) {
-                        // may still be an existing output: look before giving up
-                        if (map.find(linear(v[0], z, y, x)) < 0) return -1;
-                    }
-                    const int32_t o = map.find_or_insert(linear(v[0], z, y, x), static_cast<int32_t>(n_out));
-                    if (o == n_out) {
-                        int32_t* w = out_indices + 4 * n_out;
-                        w[0] = v[0];
-                        w[1] = static_cast<int32_t>(z);
-                        w[2] = static_cast<int32_t>(y);
-                        w[3] = static_cast<int32_t>(x);
-                        ++n_out;
-                    }
+                    if (z >= g.d || y >= g.h || x >= g.w) continue;
+                    const int64_t key = g.key(v[0], z, y, x);
+                    const int64_t n_out = static_cast<int64_t>(out_keys.size());
+                    if (n_out >= out_capacity && map.find(key) < 0) return -1;
+                    const int32_t o = map.find_or_insert(key, static_cast<int32_t>(n_out));
+                    if (o == n_out) out_keys.push_back(key);
                     const int64_t c = counts[k]++;
                     pair_in[k * n + c] = static_cast<int32_t>(r);
                     pair_out[k * n + c] = o;
@@ -373,6 +435,24 @@ int64_t cp3d_rulebook(const int32_t* indices, int64_t n, const int32_t* in_shape
             }
         }
     }
+    const int64_t n_out = static_cast<int64_t>(out_keys.size());
+    std::vector<int32_t> order(n_out);
+    for (int64_t o = 0; o < n_out; ++o) order[o] = static_cast<int32_t>(o);
+    std::sort(order.begin(), order.end(), [&](int32_t a, int32_t b) { return out_keys[a] < out_keys[b]; });
+    std::vector<int32_t> rank(n_out);
+    for (int64_t q = 0; q < n_out; ++q) {
+        rank[order[q]] = static_cast<int32_t>(q);
+        int64_t key = out_keys[order[q]];
+        int32_t* w = out_indices + 4 * q;
+        w[3] = static_cast<int32_t>(key % g.w);
+        key /= g.w;
+        w[2] = static_cast<int32_t>(key % g.h);
+        key /= g.h;
+        w[1] = static_cast<int32_t>(key % g.d);
+        w[0] = static_cast<int32_t>(key / g.d);
+    }
+    for (int64_t k = 0; k < kvol; ++k)
+        for (int64_t c = 0; c < counts[k]; ++c) pair_out[k * n + c] = rank[pair_out[k * n + c]];
     return n_out;
 }
 
