@@ -19,6 +19,8 @@ data given by ``--data`` (e.g. ``data/speed/waymo`` from
 
     .venv/bin/python benchmarks/train_speed.py --data data/speed/waymo --breakdown
     .venv/bin/python benchmarks/train_speed.py --data data/speed/waymo --baseline ef7a3a9 --baseline-args=--threads=1
+    .venv/bin/python benchmarks/train_speed.py --data data/speed/waymo --recipes configs/cpu/second_sim-waymo.yaml \
+        --baseline HEAD --baseline-env CORNERPOINT3D_SPARSE_CONV=spconv
 """
 
 from __future__ import annotations
@@ -58,6 +60,9 @@ def timing_config(src: Path, recipe: Path, data: str, dst: Path) -> Path:
     cfg = yaml.safe_load(text)
     cfg["data"]["root"] = str(Path(data).resolve())
     cfg["train"].update(log_every=1, checkpoint_every=10**6, tensorboard=False)
+    init = cfg["train"].get("init_from")
+    if init and not Path(init).is_absolute():  # a stage-two recipe's first stage, relative to its checkout
+        cfg["train"]["init_from"] = str(recipe.parents[2] / init)
     dst.write_text(yaml.safe_dump(cfg, sort_keys=False), encoding="utf-8")
     return dst
 
@@ -68,9 +73,10 @@ def logged_seconds(run_dir: Path) -> List[float]:
         return [float(row["seconds_per_iteration"]) for row in csv.DictReader(f)]
 
 
-def time_train_command(src: Path, config: Path, iterations: int, warmup: int, extra: Sequence[str]) -> List[float]:
+def time_train_command(src: Path, config: Path, iterations: int, warmup: int, extra: Sequence[str],
+                       env_extra: Optional[Dict[str, str]] = None) -> List[float]:
     """Seconds of each iteration after ``warmup`` of ``cornerpoint3d train`` from the package in ``src``."""
-    env = dict(os.environ, PYTHONPATH=str(src))
+    env = dict(os.environ, PYTHONPATH=str(src), **(env_extra or {}))
     with tempfile.TemporaryDirectory(prefix="train_speed_") as tmp:
         run_dir = Path(tmp) / "run"
         cmd = [sys.executable, "-m", "cornerpoint3d", "train", str(config), "--out", str(run_dir),
@@ -236,11 +242,13 @@ def print_side_by_side(recipe: Path, a: argparse.Namespace) -> None:
         for _ in range(a.rounds):
             new += time_train_command(Path(a.src), config, total, a.warmup, a.args.split())
             if tree is not None:
-                old += time_train_command(tree / "src", old_config, total, a.warmup, a.baseline_args.split())
+                old += time_train_command(tree / "src", old_config, total, a.warmup, a.baseline_args.split(),
+                                          dict(v.split("=", 1) for v in a.baseline_env))
     line = f"{recipe.name}: {statistics.median(new):.3f} s/it ({a.args or 'defaults'})"
     if old:
         ratio = statistics.median(old) / statistics.median(new)
-        line += (f"; {a.baseline}: {statistics.median(old):.3f} s/it ({a.baseline_args or 'defaults'}); "
+        how = " ".join([a.baseline_args] + a.baseline_env).strip() or "defaults"
+        line += (f"; {a.baseline}: {statistics.median(old):.3f} s/it ({how}); "
                  f"speed-up {ratio:.2f}x (medians of {len(new)} and {len(old)} iterations, {a.rounds} rounds)")
     print(line, flush=True)
 
@@ -261,6 +269,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--args", default="", help="extra arguments for the timed train command")
     p.add_argument("--baseline", default=None, metavar="REV", help="also time git revision REV, side by side")
     p.add_argument("--baseline-args", default="", help="extra arguments for the baseline train command")
+    p.add_argument("--baseline-env", action="append", default=[], metavar="KEY=VALUE",
+                   help="environment for the baseline train command (e.g. CORNERPOINT3D_SPARSE_CONV=spconv "
+                        "with --baseline HEAD: this code with spconv's loop)")
     p.add_argument("--rounds", type=int, default=2, help="alternating runs of each side (default 2)")
     a = p.parse_args(argv)
     for recipe in map(Path, a.recipes):

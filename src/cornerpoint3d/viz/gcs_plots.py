@@ -23,9 +23,9 @@ def _pyplot():
     return plt
 
 
-def _save(fig, path: PathLike) -> None:
+def _save(fig, path: PathLike, dpi: int = 120) -> None:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     atomic_write_bytes(path, buf.getvalue())
 
 

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Dict, Sequence, Union
 
 import numpy as np
 
-from cornerpoint3d.io_utils import atomic_write_bytes
-from cornerpoint3d.viz.gcs_plots import _pyplot
+from cornerpoint3d.viz.gcs_plots import _pyplot, _save
 
 PathLike = Union[str, Path]
 
@@ -41,7 +39,5 @@ def plot_precision_recall(curves: Dict[str, Dict[str, Sequence[float]]], metric_
     axes[0][0].set_ylabel("precision (interpolated)")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    _save(fig, path, dpi=110)
     plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())

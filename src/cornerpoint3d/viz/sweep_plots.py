@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Dict, Sequence, Union
 
-from cornerpoint3d.io_utils import atomic_write_bytes
-from cornerpoint3d.viz.gcs_plots import _pyplot
+from cornerpoint3d.viz.gcs_plots import _pyplot, _save
 
 PathLike = Union[str, Path]
 
@@ -36,7 +34,5 @@ def plot_ap_sweep(values: Sequence[float], series: Dict[str, Dict[str, Sequence[
     axes[0][0].legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    _save(fig, path, dpi=110)
     plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())

@@ -44,14 +44,19 @@ inline V splat(float x) {
     return V{} + x;
 }
 
-// B must be a multiple of the lanes of V (8 for v8, 4 for v4)
+// A row of B floats as vectors V: B must be a multiple of the lanes (8 for v8, 4 for v4).
+template <int B, typename V>
+struct Row {
+    static constexpr int lanes = sizeof(V) / sizeof(float);
+    static constexpr int vectors = B / lanes;
+    static_assert(B % lanes == 0, "a row must be whole vectors");
+};
+
 template <int A, int B, typename V>
 void pair_product_fixed(const float* __restrict a, const float* __restrict w, const int32_t* __restrict rows_a,
                         const int32_t* __restrict rows_b, const int64_t* __restrict start, int64_t kernel_volume,
                         float* __restrict out) {
-    constexpr int LANES = sizeof(V) / sizeof(float);
-    constexpr int NV = B / LANES;
-    static_assert(B % LANES == 0, "a row must be whole vectors");
+    constexpr int LANES = Row<B, V>::lanes, NV = Row<B, V>::vectors;
     for (int64_t k = 0; k < kernel_volume; ++k) {
         V wk[A][NV];  // offset k's kernel, held (in registers where it fits) across its pairs
         for (int i = 0; i < A; ++i)
@@ -124,9 +129,7 @@ template <int A, int B, typename V>
 void weight_grad_fixed(const float* __restrict x, const float* __restrict g, const int32_t* __restrict rows_in,
                        const int32_t* __restrict rows_out, const int64_t* __restrict start, int64_t kernel_volume,
                        float* __restrict dw) {
-    constexpr int LANES = sizeof(V) / sizeof(float);
-    constexpr int NV = B / LANES;
-    static_assert(B % LANES == 0, "a row must be whole vectors");
+    constexpr int LANES = Row<B, V>::lanes, NV = Row<B, V>::vectors;
     // rows of dW_k per pass: as many as keep the accumulators and a row of g in registers
     constexpr int IBF = rows_per_pass(A, NV);
     if constexpr (IBF == A) {
@@ -209,31 +212,42 @@ void weight_grad_any(int A, int B, const float* x, const float* g, const int32_t
 // the vector type of a B-channel row: 8 lanes where B allows, else 4
 #define VEC(b_) std::conditional_t<(b_) % 8 == 0, v8, v4>
 
-extern "C" {
-
-// Returns 1 when a fixed-size kernel ran, 0 when the generic loop did.
-int cp3d_pair_product(int A, int B, const float* a, const float* w, const int32_t* rows_a, const int32_t* rows_b,
-                      const int64_t* start, int64_t kernel_volume, float* out) {
+// Runs Kernel::run<A, B> when (A, B) is a listed size; false otherwise.
+template <typename Kernel, typename... Args>
+bool run_fixed(int A, int B, Args... args) {
 #define CP3D_CASE(a_, b_)                                                                      \
     if (A == a_ && B == b_) {                                                                  \
-        pair_product_fixed<a_, b_, VEC(b_)>(a, w, rows_a, rows_b, start, kernel_volume, out);           \
-        return 1;                                                                              \
+        Kernel::template run<a_, b_>(args...);                                                 \
+        return true;                                                                           \
     }
     CP3D_SIZES(CP3D_CASE)
 #undef CP3D_CASE
+    return false;
+}
+
+struct PairProduct {
+    template <int A, int B, typename... Args>
+    static void run(Args... args) { pair_product_fixed<A, B, VEC(B)>(args...); }
+};
+
+struct WeightGrad {
+    template <int A, int B, typename... Args>
+    static void run(Args... args) { weight_grad_fixed<A, B, VEC(B)>(args...); }
+};
+
+extern "C" {
+
+// Each returns 1 when a fixed-size kernel ran, 0 when the generic loop did.
+int cp3d_pair_product(int A, int B, const float* a, const float* w, const int32_t* rows_a, const int32_t* rows_b,
+                      const int64_t* start, int64_t kernel_volume, float* out) {
+    if (run_fixed<PairProduct>(A, B, a, w, rows_a, rows_b, start, kernel_volume, out)) return 1;
     pair_product_any(A, B, a, w, rows_a, rows_b, start, kernel_volume, out);
     return 0;
 }
 
 int cp3d_weight_grad(int A, int B, const float* x, const float* g, const int32_t* rows_in, const int32_t* rows_out,
                      const int64_t* start, int64_t kernel_volume, float* dw) {
-#define CP3D_CASE(a_, b_)                                                                      \
-    if (A == a_ && B == b_) {                                                                  \
-        weight_grad_fixed<a_, b_, VEC(b_)>(x, g, rows_in, rows_out, start, kernel_volume, dw);          \
-        return 1;                                                                              \
-    }
-    CP3D_SIZES(CP3D_CASE)
-#undef CP3D_CASE
+    if (run_fixed<WeightGrad>(A, B, x, g, rows_in, rows_out, start, kernel_volume, dw)) return 1;
     weight_grad_any(A, B, x, g, rows_in, rows_out, start, kernel_volume, dw);
     return 0;
 }
