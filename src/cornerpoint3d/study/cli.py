@@ -4,7 +4,7 @@
 
     cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train]
     cornerpoint3d study list SPEC --out DIR      # one self-contained command per missing step
-    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC]
+    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE]
     cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR]   # DIR/MANIFEST.json
 
 ``run`` generates missing simulated domains, trains the runs without a checkpoint (a finished
@@ -41,6 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rep.add_argument("folder", help="study folder written by `study run`")
     rep.add_argument("--out", required=True, help="report folder")
     rep.add_argument("--spec", default=None, help="study YAML (default: the one `study run` used)")
+    rep.add_argument("--readme", default=None, metavar="FILE",
+                     help="also rewrite the tables between this study's two marker lines in FILE (e.g. README.md)")
     man = sub.add_parser("manifest", help="write CHECKPOINTS/MANIFEST.json: the release checkpoints a spec's runs match")
     man.add_argument("spec")
     man.add_argument("--study", default=None, help="study folder with the runs' within-domain tests")
@@ -77,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
                   processes=args.processes, threads=args.threads)
         print(f"study: done -> {args.out} (report: cornerpoint3d study report {args.out} --out REPORT_DIR)")
         return 0
-    from cornerpoint3d.study.report import summary_line, write_report
+    from cornerpoint3d.study.report import summary_line, update_readme, write_report
     from cornerpoint3d.study.runner import STUDY_FILE
 
     spec_path = args.spec
@@ -86,7 +88,12 @@ def run(args: argparse.Namespace) -> int:
         if not record.is_file():
             raise InputError(f"not a study folder (no {STUDY_FILE})", args.folder)
         spec_path = json.loads(record.read_text())["spec"]
+    if args.readme is not None and not Path(args.readme).is_file():
+        raise InputError("no such file", args.readme)
     report = write_report(load_study(spec_path), Path(args.folder), Path(args.out), shipped)
+    if args.readme is not None:
+        update_readme(Path(args.readme), report)
+        print(f"study report: tables written into {args.readme}")
     if sum(report["claims"].values()):
         print(summary_line(report))
     print(f"study report: {args.out}/report.md, {args.out}/index.html")

@@ -323,38 +323,49 @@ def summary_line(report: Dict[str, Any]) -> str:
             f"{c[NOISE]} within the noise, {c[OPPOSITE]} the other way.")
 
 
+def _table_markdown(t: Dict[str, Any], heading: str, figures: bool) -> List[str]:
+    level = "Moderate" if t["level"] == "moderate" else t["level"]
+    out = [f"{heading} {t['title']}", "",
+           f"Target {t['target']} ({t['protocol']} protocol, {level}, R40, Car, alpha {t['alpha']:g}); "
+           f"sim: AP [95 % bootstrap interval over {t['rows'][0]['frames']} frames, {t['replicates']} "
+           f"replicates]; paper: the paper's real-data AP.", ""]
+    rows = table_rows(t)
+    out.append("| " + " | ".join(rows[0]) + " |")
+    out.append("|" + "---|" * len(rows[0]))
+    out += ["| " + " | ".join(r) + " |" for r in rows[1:]]
+    res = resolution(t)
+    if res is not None:
+        out += ["", f"Resolution: the paired 95 % intervals of this table are +-{res[0]:.1f} to +-{res[1]:.1f} AP "
+                    f"wide (median +-{res[2]:.1f}); a smaller difference cannot be told from the noise of "
+                    f"{t['rows'][0]['frames']} target frames."]
+    out.append("")
+    if figures:
+        figs = [row["gcs"]["figure"] for row in t["rows"] if row.get("gcs", {}).get("figure")]
+        out += [f"![G_cs proportion difference]({f})" for f in figs] + [""]
+        if t.get("pr_figure"):
+            out += [f"![precision-recall]({t['pr_figure']})", ""]
+    return out
+
+
+def _sweep_markdown(sw: Dict[str, Any], heading: str, figures: bool) -> List[str]:
+    rows = sweep_rows(sw)
+    out = [f"{heading} {sw['title']}", "", f"AP (R40, Car, alpha {sw['alpha']:g}) [95 % bootstrap interval] against "
+                                           f"{sw['parameter']}.", "",
+           "| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
+    out += ["| " + " | ".join(r) + " |" for r in rows[1:]]
+    if figures and sw.get("figure"):
+        out += ["", f"![{sw['title']}]({sw['figure']})"]
+    return out + [""]
+
+
 def to_markdown(report: Dict[str, Any]) -> str:
     out = [f"# Study {report['study']}", "", report["description"], ""]
     if sum(report["claims"].values()):
         out += [summary_line(report), ""]
     for t in report["tables"]:
-        level = "Moderate" if t["level"] == "moderate" else t["level"]
-        out += [f"## {t['title']}", "",
-                f"Target {t['target']} ({t['protocol']} protocol, {level}, R40, Car, alpha {t['alpha']:g}); "
-                f"sim: AP [95 % bootstrap interval over {t['rows'][0]['frames']} frames, {t['replicates']} "
-                f"replicates]; paper: the paper's real-data AP.", ""]
-        rows = table_rows(t)
-        out.append("| " + " | ".join(rows[0]) + " |")
-        out.append("|" + "---|" * len(rows[0]))
-        out += ["| " + " | ".join(r) + " |" for r in rows[1:]]
-        res = resolution(t)
-        if res is not None:
-            out += ["", f"Resolution: the paired 95 % intervals of this table are +-{res[0]:.1f} to +-{res[1]:.1f} AP "
-                        f"wide (median +-{res[2]:.1f}); a smaller difference cannot be told from the noise of "
-                        f"{t['rows'][0]['frames']} target frames."]
-        figs = [row["gcs"]["figure"] for row in t["rows"] if row.get("gcs", {}).get("figure")]
-        out += [""] + [f"![G_cs proportion difference]({f})" for f in figs] + [""]
-        if t.get("pr_figure"):
-            out += [f"![precision-recall]({t['pr_figure']})", ""]
+        out += _table_markdown(t, "##", figures=True)
     for sw in report.get("sweeps", []):
-        rows = sweep_rows(sw)
-        out += [f"## {sw['title']}", "", f"AP (R40, Car, alpha {sw['alpha']:g}) [95 % bootstrap interval] against "
-                                          f"{sw['parameter']}.", "",
-                "| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
-        out += ["| " + " | ".join(r) + " |" for r in rows[1:]]
-        if sw.get("figure"):
-            out += ["", f"![{sw['title']}]({sw['figure']})"]
-        out.append("")
+        out += _sweep_markdown(sw, "##", figures=True)
     for h in report.get("heatmaps", []):
         out += [f"## {h['title']}", "", f"Target {h['target']}, frames {', '.join(h['frames'])}: one column per model.",
                 "", "| frame | " + " | ".join(r["label"] for r in h["runs"]) + " |",
@@ -365,6 +376,43 @@ def to_markdown(report: Dict[str, Any]) -> str:
     if any(t["rows"] for t in report["tables"]):
         out += ["## The paper's comparisons on the simulator", ""] + [f"- {line}" for line in claim_lines(report)]
     return "\n".join(out) + "\n"
+
+
+def readme_section(report: Dict[str, Any]) -> str:
+    """The report's tables, sweeps and claim list for a README (``####`` headings, no pictures:
+    those stay in the report folder's ``index.html``)."""
+    out = []
+    if sum(report["claims"].values()):
+        out += [summary_line(report), ""]
+    for t in report["tables"]:
+        out += _table_markdown(t, "####", figures=False)
+    for sw in report.get("sweeps", []):
+        out += _sweep_markdown(sw, "####", figures=False)
+    if any(t["rows"] for t in report["tables"]):
+        out += ["The paper's comparisons on the simulator:", ""] + [f"- {line}" for line in claim_lines(report)]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def _markers(study: str) -> tuple:
+    return f"<!-- study report {study}: generated by `cornerpoint3d study report --readme`, do not edit -->", \
+        f"<!-- end of study report {study} -->"
+
+
+def update_readme(path: Path, report: Dict[str, Any]) -> None:
+    """Replace the block between the report's two markers in ``path`` by :func:`readme_section`.
+
+    Raises:
+        InputError: the file lacks the markers (add the two lines where the tables belong).
+    """
+    from cornerpoint3d.io_utils import atomic_write_text
+
+    text = Path(path).read_text(encoding="utf-8")
+    begin, end = _markers(report["study"])
+    if text.count(begin) != 1 or text.count(end) != 1 or text.index(begin) > text.index(end):
+        raise InputError(f"needs one pair of marker lines for this study's tables:\n{begin}\n{end}", path)
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    atomic_write_text(path, f"{head}{begin}\n{readme_section(report)}{end}{tail}")
 
 
 def sweep_rows(sweep: Dict[str, Any]) -> List[List[str]]:
