@@ -142,3 +142,18 @@ def test_build_pipeline_order():
     names = [type(t).__name__ for t in build_pipeline(integ, AugmentationConfig().build(), shuffle_points=True).transforms]
     assert names == ["EgoFilter", "FovFilter", "MapClasses", "ShiftZ", "RandomFlip", "RandomRotation", "RandomScaling",
                      "ShufflePoints", "RangeFilter", "KeepClasses", "SelectFeatures"]
+
+
+def test_range_filter_mask_equals_numpys():
+    """RangeFilter's compiled mask against the numpy expression it replaced: boundaries, NaN, strided views."""
+    from cornerpoint3d.data.transforms import _in_range
+
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-80, 80, (50000, 4)).astype(np.float32)
+    pts[::7, 2] = np.nan
+    pts[::11, 0] = 38.4  # on the open upper bound
+    pts[::13, 1] = -38.4  # on the closed lower bound
+    lo = np.asarray([-38.4, -38.4, -2.0], np.float32)
+    hi = np.asarray([38.4, 38.4, 4.0], np.float32)
+    xyz = pts[:, :3]
+    np.testing.assert_array_equal(_in_range(xyz, lo, hi), np.all((xyz >= lo) & (xyz < hi), axis=1))

@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 
 from cornerpoint3d.geometry.boxes import (
     as_boxes, corners_3d, corners_bev, from_local, nearest_corner, nearest_corner_index,
-    points_in_boxes, to_local, wrap_angle,
+    count_points_in_boxes, points_in_boxes, to_local, wrap_angle,
 )
 
 
@@ -77,6 +77,40 @@ def test_points_in_boxes_and_local_frame_round_trip():
     assert points_in_boxes(pts, box).all()
     outside = from_local(local + [4.0, 0, 0], box)
     assert not points_in_boxes(outside, box).any()
+
+
+def _points_in_boxes_by_broadcast(points, boxes, margin=0.0):
+    """The definition, box by box over every point in numpy float64."""
+    p = np.asarray(points, dtype=np.float64)[:, :3]
+    out = np.zeros((len(p), len(boxes)), bool)
+    for j, (x, y, z, length, width, height, yaw) in enumerate(np.asarray(boxes, dtype=np.float64)):
+        c, s = np.cos(yaw), np.sin(yaw)
+        dx, dy, dz = p[:, 0] - x, p[:, 1] - y, p[:, 2] - z
+        out[:, j] = ((np.abs(dz) <= height / 2 + margin) & (np.abs(dx * c + dy * s) <= length / 2 + margin)
+                     & (np.abs(-dx * s + dy * c) <= width / 2 + margin))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_points_in_boxes_equals_the_full_scan(seed):
+    """The binned kernel tests only points near each box: the mask must be the full scan's,
+    points on the faces, far boxes, long boxes, NaN points and a NaN box included."""
+    rng = np.random.default_rng(seed)
+    n_boxes = int(rng.integers(1, 40))
+    boxes = np.column_stack([rng.uniform(-70, 70, (n_boxes, 2)), rng.uniform(-1, 1, n_boxes),
+                             rng.uniform(0.5, 20, n_boxes), rng.uniform(0.5, 4, n_boxes), rng.uniform(1, 3, n_boxes),
+                             rng.uniform(-4, 4, n_boxes)])
+    near = boxes[rng.integers(0, n_boxes, 2000)]
+    local = rng.uniform(-0.5, 0.5, (2000, 3)) * near[:, 3:6] * rng.choice([0.9, 1.0, 1.1], (2000, 1))
+    on_faces = np.concatenate([from_local(local[i:i + 1], near[i]) for i in range(2000)])
+    points = np.concatenate([rng.uniform(-80, 80, (int(rng.integers(0, 30000)), 3)), on_faces]).astype(np.float32)
+    if seed % 2:
+        points[::53, rng.integers(0, 3)] = np.nan
+        boxes[0, 0] = np.nan
+    margin = float(rng.choice([0.0, 0.25]))
+    expected = _points_in_boxes_by_broadcast(points, boxes, margin)
+    np.testing.assert_array_equal(points_in_boxes(points, boxes, margin), expected)
+    np.testing.assert_array_equal(count_points_in_boxes(points, boxes, margin), expected.sum(0))
 
 
 def test_as_boxes_rejects_bad_shapes_and_wrap_angle():

@@ -116,41 +116,100 @@ def nearest_corner(boxes: np.ndarray, origin: np.ndarray = (0.0, 0.0)) -> np.nda
 
 
 @numba.njit(cache=True)
-def _points_in_boxes_kernel(p: np.ndarray, b: np.ndarray, margin: float) -> np.ndarray:
-    """``(P, B)`` mask of :func:`points_in_boxes`, one pass, same float64 arithmetic as numpy's."""
+def _inside(p: np.ndarray, i: int, b: np.ndarray, j: int, c: float, s: float, half_l: float, half_w: float,
+            half_h: float) -> bool:
+    """Whether point i lies in box j (the one test every path uses, float64 as numpy's)."""
+    dz = p[i, 2] - b[j, Z]
+    if not np.abs(dz) <= half_h:  # (written so that a NaN height is outside too)
+        return False
+    dx, dy = p[i, 0] - b[j, X], p[i, 1] - b[j, Y]
+    along = dx * c + dy * s
+    left = -dx * s + dy * c
+    return np.abs(along) <= half_l and np.abs(left) <= half_w
+
+
+@numba.njit(cache=True)
+def _points_in_boxes_kernel(p: np.ndarray, b: np.ndarray, margin: float, want_mask: bool):
+    """``(P, B)`` mask of :func:`points_in_boxes` (``(0, B)`` unless ``want_mask``) and the ``(B,)`` counts.
+
+    The points are first binned along x (1 m bins, a counting sort): each box then tests
+    only the points of the bins its footprint can reach (its half-diagonal plus one bin on
+    each side, so float rounding cannot hide a point), with the same per-point test as a
+    full scan: the same mask, at a fraction of the work for a frame of 100k+ points.
+    """
     n_points, n_boxes = p.shape[0], b.shape[0]
-    out = np.zeros((n_points, n_boxes), dtype=np.bool_)
+    out = np.zeros((n_points if want_mask else 0, n_boxes), dtype=np.bool_)
+    inside_count = np.zeros(n_boxes, dtype=np.int64)
+    x_min, x_max = np.inf, -np.inf
+    for i in range(n_points):
+        x = p[i, 0]
+        if np.isfinite(x):
+            x_min, x_max = min(x_min, x), max(x_max, x)
+    if not x_min <= x_max:
+        return out, inside_count  # no finite point: none is inside anything
+    width = max(1.0, (x_max - x_min) / 65536.0)
+    n_bins = int((x_max - x_min) / width) + 1
+    counts = np.zeros(n_bins + 1, dtype=np.int64)
+    for i in range(n_points):
+        if np.isfinite(p[i, 0]):
+            counts[int((p[i, 0] - x_min) / width) + 1] += 1
+    for k in range(n_bins):
+        counts[k + 1] += counts[k]  # counts[k]: the first slot of bin k
+    order = np.empty(counts[n_bins], dtype=np.int64)
+    fill = counts[:n_bins].copy()
+    for i in range(n_points):
+        if np.isfinite(p[i, 0]):
+            k = int((p[i, 0] - x_min) / width)
+            order[fill[k]] = i
+            fill[k] += 1
     for j in range(n_boxes):
         c, s = np.cos(b[j, YAW]), np.sin(b[j, YAW])
         half_l, half_w, half_h = b[j, L] / 2 + margin, b[j, W] / 2 + margin, b[j, H] / 2 + margin
-        for i in range(n_points):
-            dz = p[i, 2] - b[j, Z]
-            if np.abs(dz) > half_h:
-                continue
-            dx, dy = p[i, 0] - b[j, X], p[i, 1] - b[j, Y]
-            along = dx * c + dy * s
-            left = -dx * s + dy * c
-            out[i, j] = np.abs(along) <= half_l and np.abs(left) <= half_w
-    return out
+        reach = np.sqrt(half_l * half_l + half_w * half_w)
+        if not np.isfinite(reach + b[j, X]):
+            continue  # a box with NaN geometry holds no point (every comparison is False)
+        lo = max(int(np.floor((b[j, X] - reach - x_min) / width)) - 1, 0)
+        hi = min(int(np.floor((b[j, X] + reach - x_min) / width)) + 1, n_bins - 1)
+        for k in range(lo, hi + 1):
+            for q in range(counts[k], counts[k + 1]):
+                i = order[q]
+                if _inside(p, i, b, j, c, s, half_l, half_w, half_h):
+                    inside_count[j] += 1
+                    if want_mask:
+                        out[i, j] = True
+    return out, inside_count
+
+
+def _point_box_arrays(points: np.ndarray, boxes: np.ndarray):
+    b = as_boxes(boxes)
+    return np.ascontiguousarray(np.asarray(points)[:, :3], dtype=np.float64), np.ascontiguousarray(b)
 
 
 def points_in_boxes(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0) -> np.ndarray:
     """Boolean mask ``(N_points, N_boxes)``: which points lie inside which boxes.
 
     A point is inside when ``|along| <= l/2 + margin``, ``|left| <= w/2 + margin`` and
-    ``|dz| <= h/2 + margin`` in the box's frame, computed in float64 (a compiled loop: no
-    ``(P, B, 3)`` temporaries, about 20x faster than the broadcast it replaced).
+    ``|dz| <= h/2 + margin`` in the box's frame, computed in float64 (a compiled loop over
+    the points near each box: no ``(P, B, 3)`` temporaries).
 
     Args:
         points: ``(P, >=3)`` points; only xyz is used.
         boxes: ``(B, 7)`` boxes in the same frame.
         margin: grow every box by this much on each side (metres).
     """
-    b = as_boxes(boxes)
-    p = np.ascontiguousarray(np.asarray(points)[:, :3], dtype=np.float64)
+    p, b = _point_box_arrays(points, boxes)
     if len(b) == 0 or len(p) == 0:
         return np.zeros((len(p), len(b)), dtype=bool)
-    return _points_in_boxes_kernel(p, np.ascontiguousarray(b), float(margin))
+    return _points_in_boxes_kernel(p, b, float(margin), True)[0]
+
+
+def count_points_in_boxes(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """``(N_boxes,)`` int64: how many points lie inside each box, as ``points_in_boxes(...).sum(0)``
+    without building the mask."""
+    p, b = _point_box_arrays(points, boxes)
+    if len(b) == 0 or len(p) == 0:
+        return np.zeros(len(b), dtype=np.int64)
+    return _points_in_boxes_kernel(p, b, float(margin), False)[1]
 
 
 def to_local(points: np.ndarray, box: np.ndarray) -> np.ndarray:
