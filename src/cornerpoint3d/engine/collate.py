@@ -49,8 +49,9 @@ def collate_voxel_samples(items: Sequence[VoxelizedSample]) -> CollatedBatch:
     Each frame's voxels are put in raster order (z, then y, then x): a voxel's neighbours
     then sit close by in memory, which the sparse convolutions' gathers and scatters
     reach much faster than the voxelizer's first-appearance order (random, where the
-    training pipeline shuffles the points). The detector's output does not depend on
-    the order: each output voxel's sum runs over the kernel offsets in a fixed order.
+    training pipeline shuffles the points). The sparse convolutions' outputs do not depend
+    on the order (each output voxel sums over the kernel offsets in a fixed order); sums
+    over voxels elsewhere (BatchNorm's batch statistics, RoI pooling) only up to rounding.
     """
     if not items:
         raise ValueError("cannot collate an empty batch")
