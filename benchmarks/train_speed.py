@@ -164,8 +164,8 @@ def breakdown(recipe: Path, data: str, iterations: int, warmup: int) -> Dict[str
     _time_module(timer, model.backbone_3d, "sparse backbone fwd")
     _time_module(timer, model.height_compression, "bev backbone fwd")
     _time_module(timer, model.bev_backbone, "bev backbone fwd")
-    if model.msgm is not None:
-        _time_module(timer, model.msgm, "bev backbone fwd")
+    for name in model.neck_names:  # the MSGM, the sensor-direction channels
+        _time_module(timer, getattr(model, name), "bev backbone fwd")
     _time_module(timer, model.dense_head, "head fwd")
     voxelizer = samples.voxelizer
 

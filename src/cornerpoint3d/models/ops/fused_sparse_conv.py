@@ -174,7 +174,7 @@ def pair_lists(indice_pairs: torch.Tensor, indice_pair_num: torch.Tensor, n_rows
 
 #: the C++ source of the kernels, next to this module
 KERNEL_SOURCE = Path(__file__).with_name("sparse_conv_kernels.cpp")
-_KERNELS_VERSION = 3
+_KERNELS_VERSION = 3  # bump with cp3d_kernels_version() when the C interface changes
 _COMPILE_FLAGS = ("-O3", "-march=native", "-shared", "-fPIC", "-std=c++17")
 _lib: Dict[str, object] = {}
 log = logging.getLogger(__name__)

@@ -352,9 +352,12 @@ void subm_pairs_sorted(const int32_t* indices, const int64_t* keys, int64_t n, c
                 while (j < n && keys[j] < lo) ++j;
                 ptr[c] = j;
                 for (; j < n && keys[j] <= hi; ++j) {
-                    const int64_t dx = indices[4 * j + 3] - x_lo;
-                    if (dx % dil[2]) continue;
-                    const int64_t k = static_cast<int64_t>(c) * ksize[2] + dx / dil[2];
+                    int64_t dx = indices[4 * j + 3] - x_lo;
+                    if (dil[2] != 1) {  // (the division only where the kernel is dilated)
+                        if (dx % dil[2]) continue;
+                        dx /= dil[2];
+                    }
+                    const int64_t k = static_cast<int64_t>(c) * ksize[2] + dx;
                     const int64_t cnt = counts[k]++;
                     pair_in[k * n + cnt] = static_cast<int32_t>(j);
                     pair_out[k * n + cnt] = static_cast<int32_t>(r);
@@ -392,6 +395,119 @@ void subm_pairs_hashed(const int32_t* indices, int64_t n, const Grid& g, const i
     }
 }
 
+// Calls f(r, k, key) for every input row r and kernel offset k that reach an output
+// of a strided convolution (key: the output's linear index), rows in order, then offsets.
+// The offsets along one axis by which input coordinate v reaches an output: ks[i] the
+// offset, os[i] the output coordinate (at most ksize of them); returns how many.
+inline int axis_outputs(int64_t v, int ksize, int stride, int pad, int dil, int64_t size, int* ks, int64_t* os) {
+    int m = 0;
+    for (int k = 0; k < ksize; ++k) {
+        const int64_t t = v + pad - static_cast<int64_t>(k) * dil;
+        if (t < 0 || t % stride) continue;
+        const int64_t o = t / stride;
+        if (o >= size) continue;
+        ks[m] = k;
+        os[m] = o;
+        ++m;
+    }
+    return m;
+}
+
+// Calls f(r, k, key) for every input row r and kernel offset k that reach an output
+// of a strided convolution (key: the output's linear index), rows in order, then offsets.
+// The three axes are solved apart: a stride-2 kernel of 3 leaves at most 2 x 2 x 2 of
+// the 27 offsets, found with 9 divisions instead of 81.
+template <typename F>
+void for_each_strided_output(const int32_t* indices, int64_t n, const Grid& g, const int32_t* ksize,
+                             const int32_t* stride, const int32_t* pad, const int32_t* dil, F f) {
+    std::vector<int> kz(ksize[0]), ky(ksize[1]), kx(ksize[2]);
+    std::vector<int64_t> oz(ksize[0]), oy(ksize[1]), ox(ksize[2]);
+    for (int64_t r = 0; r < n; ++r) {
+        const int32_t* v = indices + 4 * r;
+        const int nz = axis_outputs(v[1], ksize[0], stride[0], pad[0], dil[0], g.d, kz.data(), oz.data());
+        const int ny = axis_outputs(v[2], ksize[1], stride[1], pad[1], dil[1], g.h, ky.data(), oy.data());
+        const int nx = axis_outputs(v[3], ksize[2], stride[2], pad[2], dil[2], g.w, kx.data(), ox.data());
+        for (int a = 0; a < nz; ++a)
+            for (int b = 0; b < ny; ++b)
+                for (int c = 0; c < nx; ++c)
+                    f(r, (static_cast<int64_t>(kz[a]) * ksize[1] + ky[b]) * ksize[2] + kx[c],
+                      g.key(v[0], oz[a], oy[b], ox[c]));
+    }
+}
+
+void write_output_index(const Grid& g, int64_t key, int32_t* w) {
+    w[3] = static_cast<int32_t>(key % g.w);
+    key /= g.w;
+    w[2] = static_cast<int32_t>(key % g.h);
+    key /= g.h;
+    w[1] = static_cast<int32_t>(key % g.d);
+    w[0] = static_cast<int32_t>(key / g.d);
+}
+
+// Output grids up to this many cells (x batch) number their outputs through a dense table
+// (a CPU recipe's first down-sampling: 2 x 11 x 160 x 160); larger ones through a hash map.
+constexpr int64_t kDenseCells = int64_t(1) << 23;
+
+// Dense table: mark the outputs, number them by one scan in raster order, then pair.
+int64_t strided_pairs_dense(const int32_t* indices, int64_t n, const Grid& g, int64_t n_batch, const int32_t* ksize,
+                            const int32_t* stride, const int32_t* pad, const int32_t* dil, int64_t out_capacity,
+                            int32_t* out_indices, int32_t* pair_in, int32_t* pair_out, int32_t* counts) {
+    std::vector<int32_t> table(n_batch * g.d * g.h * g.w, -1);
+    for_each_strided_output(indices, n, g, ksize, stride, pad, dil,
+                            [&](int64_t, int64_t, int64_t key) { table[key] = 0; });
+    int64_t n_out = 0;
+    for (int64_t key = 0; key < static_cast<int64_t>(table.size()); ++key) {
+        if (table[key] != 0) continue;
+        if (n_out >= out_capacity) return -1;
+        table[key] = static_cast<int32_t>(n_out);
+        write_output_index(g, key, out_indices + 4 * n_out);
+        ++n_out;
+    }
+    for_each_strided_output(indices, n, g, ksize, stride, pad, dil, [&](int64_t r, int64_t k, int64_t key) {
+        const int64_t c = counts[k]++;
+        pair_in[k * n + c] = static_cast<int32_t>(r);
+        pair_out[k * n + c] = table[key];
+    });
+    return n_out;
+}
+
+// Hash map: number the outputs by first appearance while pairing, then renumber in raster order.
+int64_t strided_pairs_hashed(const int32_t* indices, int64_t n, const Grid& g, const int32_t* ksize,
+                             const int32_t* stride, const int32_t* pad, const int32_t* dil, int64_t out_capacity,
+                             int32_t* out_indices, int32_t* pair_in, int32_t* pair_out, int32_t* counts) {
+    RowMap map(n);  // grows as outputs appear
+    std::vector<int64_t> out_keys;
+    out_keys.reserve(n * 2);
+    bool full = false;
+    for_each_strided_output(indices, n, g, ksize, stride, pad, dil, [&](int64_t r, int64_t k, int64_t key) {
+        if (full) return;
+        const int64_t n_out = static_cast<int64_t>(out_keys.size());
+        if (n_out >= out_capacity && map.find(key) < 0) {
+            full = true;
+            return;
+        }
+        const int32_t o = map.find_or_insert(key, static_cast<int32_t>(n_out));
+        if (o == n_out) out_keys.push_back(key);
+        const int64_t c = counts[k]++;
+        pair_in[k * n + c] = static_cast<int32_t>(r);
+        pair_out[k * n + c] = o;
+    });
+    if (full) return -1;
+    const int64_t n_out = static_cast<int64_t>(out_keys.size());
+    std::vector<int32_t> order(n_out);
+    for (int64_t o = 0; o < n_out; ++o) order[o] = static_cast<int32_t>(o);
+    std::sort(order.begin(), order.end(), [&](int32_t a, int32_t b) { return out_keys[a] < out_keys[b]; });
+    std::vector<int32_t> rank(n_out);
+    for (int64_t q = 0; q < n_out; ++q) {
+        rank[order[q]] = static_cast<int32_t>(q);
+        write_output_index(g, out_keys[order[q]], out_indices + 4 * q);
+    }
+    const int64_t kvol = static_cast<int64_t>(ksize[0]) * ksize[1] * ksize[2];
+    for (int64_t k = 0; k < kvol; ++k)
+        for (int64_t c = 0; c < counts[k]; ++c) pair_out[k * n + c] = rank[pair_out[k * n + c]];
+    return n_out;
+}
+
 }  // namespace
 
 extern "C" {
@@ -421,53 +537,13 @@ int64_t cp3d_rulebook(const int32_t* indices, int64_t n, const int32_t* in_shape
             subm_pairs_hashed(indices, n, g, ksize, pad, dil, pair_in, pair_out, counts);
         return n;
     }
-    // strided: outputs numbered by first appearance while pairing, then renumbered in raster order
-    RowMap map(n);  // grows as outputs appear
-    std::vector<int64_t> out_keys;
-    out_keys.reserve(n * 2);
-    for (int64_t r = 0; r < n; ++r) {
-        const int32_t* v = indices + 4 * r;
-        int64_t k = 0;
-        for (int kz = 0; kz < ksize[0]; ++kz) {
-            const int64_t tz = v[1] + pad[0] - kz * dil[0];
-            for (int ky = 0; ky < ksize[1]; ++ky) {
-                const int64_t ty = v[2] + pad[1] - ky * dil[1];
-                for (int kx = 0; kx < ksize[2]; ++kx, ++k) {
-                    const int64_t tx = v[3] + pad[2] - kx * dil[2];
-                    if (tz < 0 || ty < 0 || tx < 0 || tz % stride[0] || ty % stride[1] || tx % stride[2]) continue;
-                    const int64_t z = tz / stride[0], y = ty / stride[1], x = tx / stride[2];
-                    if (z >= g.d || y >= g.h || x >= g.w) continue;
-                    const int64_t key = g.key(v[0], z, y, x);
-                    const int64_t n_out = static_cast<int64_t>(out_keys.size());
-                    if (n_out >= out_capacity && map.find(key) < 0) return -1;
-                    const int32_t o = map.find_or_insert(key, static_cast<int32_t>(n_out));
-                    if (o == n_out) out_keys.push_back(key);
-                    const int64_t c = counts[k]++;
-                    pair_in[k * n + c] = static_cast<int32_t>(r);
-                    pair_out[k * n + c] = o;
-                }
-            }
-        }
-    }
-    const int64_t n_out = static_cast<int64_t>(out_keys.size());
-    std::vector<int32_t> order(n_out);
-    for (int64_t o = 0; o < n_out; ++o) order[o] = static_cast<int32_t>(o);
-    std::sort(order.begin(), order.end(), [&](int32_t a, int32_t b) { return out_keys[a] < out_keys[b]; });
-    std::vector<int32_t> rank(n_out);
-    for (int64_t q = 0; q < n_out; ++q) {
-        rank[order[q]] = static_cast<int32_t>(q);
-        int64_t key = out_keys[order[q]];
-        int32_t* w = out_indices + 4 * q;
-        w[3] = static_cast<int32_t>(key % g.w);
-        key /= g.w;
-        w[2] = static_cast<int32_t>(key % g.h);
-        key /= g.h;
-        w[1] = static_cast<int32_t>(key % g.d);
-        w[0] = static_cast<int32_t>(key / g.d);
-    }
-    for (int64_t k = 0; k < kvol; ++k)
-        for (int64_t c = 0; c < counts[k]; ++c) pair_out[k * n + c] = rank[pair_out[k * n + c]];
-    return n_out;
+    int64_t n_batch = 0;
+    for (int64_t r = 0; r < n; ++r) n_batch = std::max<int64_t>(n_batch, indices[4 * r] + 1);
+    if (n_batch * g.d * g.h * g.w <= kDenseCells)
+        return strided_pairs_dense(indices, n, g, n_batch, ksize, stride, pad, dil, out_capacity, out_indices,
+                                   pair_in, pair_out, counts);
+    return strided_pairs_hashed(indices, n, g, ksize, stride, pad, dil, out_capacity, out_indices, pair_in, pair_out,
+                                counts);
 }
 
 }  // extern "C"
