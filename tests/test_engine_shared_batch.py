@@ -19,6 +19,7 @@ from cornerpoint3d.errors import InputError
 from cornerpoint3d.models.batch import VoxelBatch
 from cornerpoint3d.models.build import build_detector
 from cornerpoint3d.models.shared_batch import SharedBatchNorm, convert_to_shared_batchnorm, shared_batch
+from cornerpoint3d.models.spconv_compat import sparse_conv_backend
 
 from test_models_detector import GRID, make_batch, synthetic_frame, tiny_config
 
@@ -50,6 +51,19 @@ def _gradients(model: torch.nn.Module, batch: VoxelBatch, scale: float) -> Dict[
 
 @pytest.mark.parametrize("name,msgm", [("centerpoint", False), ("cornerpoint3d", True)])
 def test_two_ranks_sharing_a_batch_give_the_single_process_gradient(name, msgm):
+    """The shared BatchNorm and loss normalisation make two half batches one batch.
+
+    Both sides run spconv's CPU loop: with the fused kernels (whose own agreement with spconv
+    is tested in test_fused_sparse_conv.py) the whole and the split batch round differently,
+    and a few gradient entries of CornerPoint3D's head then move by about 1 % while the loss
+    agrees to 2e-7 (the L1 regression loss and the clamped sigmoid are not smooth: an input
+    within rounding of a kink changes its gradient), more than this test's 1e-3 tolerance
+    for what it checks."""
+    with sparse_conv_backend("spconv"):
+        _check_shared_batch_gradient(name, msgm)
+
+
+def _check_shared_batch_gradient(name: str, msgm: bool) -> None:
     torch.set_num_threads(1)
     rng = np.random.default_rng(3)
     frames = [synthetic_frame(rng, 3), synthetic_frame(rng, 2)]
