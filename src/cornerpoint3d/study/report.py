@@ -449,7 +449,7 @@ def to_html(report: Dict[str, Any]) -> str:
              f"<title>cornerpoint3d study {esc(report['study'])}</title>",
              "<style>body{font-family:sans-serif;margin:2em;max-width:90em}table{border-collapse:collapse;"
              "margin:1em 0}td,th{border:1px solid #bbb;padding:.3em .6em;font-size:.9em}th{background:#eee}"
-             "img{max-width:40em;margin:.5em}</style></head><body>",
+             "img{max-width:40em;margin:.5em}img.wide{max-width:85em}</style></head><body>",
              f"<h1>Study {esc(report['study'])}</h1><p>{esc(report['description'])}</p>",
              f"<p id='summary'>{esc(summary_line(report))}</p>" if sum(report["claims"].values()) else ""]
     for t in report["tables"]:
@@ -464,7 +464,7 @@ def to_html(report: Dict[str, Any]) -> str:
             if fig:
                 parts.append(f"<img src='{esc(fig)}' alt='G_cs proportion difference {esc(row['label'])}'>")
         if t.get("pr_figure"):
-            parts.append(f"<img src='{esc(t['pr_figure'])}' alt='precision-recall {esc(t['title'])}'>")
+            parts.append(f"<img class='wide' src='{esc(t['pr_figure'])}' alt='precision-recall {esc(t['title'])}'>")
     for sw in report.get("sweeps", []):
         rows = sweep_rows(sw)
         parts.append(f"<h2>{esc(sw['title'])}</h2>")
