@@ -44,8 +44,9 @@ def state_dict_shapes(config: Path) -> Dict[str, List[int]]:
     return {k: list(v.shape) for k, v in model.state_dict().items()}
 
 
-def shipped_detections(name: str) -> Dict[str, np.ndarray]:
-    """``{"FRAME/boxes|scores|labels": array}`` of a shipped checkpoint on :data:`FRAMES` (one thread, CPU)."""
+def shipped_detections(name: str, checkpoint=None) -> Dict[str, np.ndarray]:
+    """``{"FRAME/boxes|scores|labels": array}`` of a shipped checkpoint (or ``checkpoint``, a
+    file of the same model) on :data:`FRAMES` (one thread, CPU)."""
     import torch
 
     from cornerpoint3d.data.pipeline import evaluation_pipeline
@@ -57,7 +58,7 @@ def shipped_detections(name: str) -> Dict[str, np.ndarray]:
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        model, cfg = load_trained_model(CHECKPOINTS[name], torch.device("cpu"))
+        model, cfg = load_trained_model(checkpoint or CHECKPOINTS[name], torch.device("cpu"))
         out = {}
         for path in FRAMES:
             points = np.fromfile(path, dtype=np.float32).reshape(-1, 4)

@@ -18,5 +18,33 @@ def test_export_keeps_weights_and_config(tmp_path):
     assert set(out) == {"format", "version", "model", "config", "iteration", "epoch", "training_data", "release"}
     assert torch.equal(out["model"]["layer.weight"], weights["layer.weight"])
     assert out["config"] == {"a": 1} and out["iteration"] == 10
-    assert out["release"] == {"trained_by": "test", "source": "iter_00000010.pt"}
+    assert out["release"] == {"trained_by": "test", "source": "iter_00000010.pt", "storage": "float32"}
     assert dst.stat().st_size < src.stat().st_size
+
+
+def test_a_float16_release_is_half_the_size_and_detects_the_same_cars(tmp_path):
+    """``--export-storage float16`` on a shipped model: floats stored as float16, loaded back as
+    float32, and the confident detections on the real KITTI frames stay where they were."""
+    import numpy as np
+
+    from model_fixtures import CHECKPOINTS, shipped_detections
+
+    src = CHECKPOINTS["centerpoint"]
+    half = export_model_checkpoint(src, tmp_path / "half.pt", storage="float16")
+    stored = load_checkpoint(half)
+    assert stored["release"]["storage"] == "float16"
+    assert all(v.dtype == torch.float16 for v in stored["model"].values() if v.is_floating_point())
+    assert half.stat().st_size < 0.6 * src.stat().st_size
+    full, low = shipped_detections("centerpoint"), shipped_detections("centerpoint", half)
+    for frame in {k.split("/")[0] for k in full}:
+        boxes, scores = full[f"{frame}/boxes"], full[f"{frame}/scores"]
+        confident = scores >= 0.3
+        assert confident.any()
+        for box, score in zip(boxes[confident], scores[confident]):
+            d = np.linalg.norm(low[f"{frame}/boxes"][:, :2] - box[:2], axis=1)
+            j = int(np.argmin(d))
+            assert d[j] < 0.05 and abs(low[f"{frame}/scores"][j] - score) < 0.01, (frame, box, score)
+    import pytest
+
+    with pytest.raises(ValueError, match="storage"):
+        export_model_checkpoint(src, tmp_path / "bad.pt", storage="int8")

@@ -53,6 +53,7 @@ class TrainRequest:
         processes: CPU training processes sharing the batch, ``auto`` or a count as text.
         threads: torch CPU threads per process (default: 1 with several processes).
         export: when training is complete, also write a release checkpoint here.
+        export_storage: its weights' dtype, ``float32`` or ``float16`` (half the size).
     """
 
     config: str
@@ -66,6 +67,7 @@ class TrainRequest:
     processes: str = "auto"
     threads: Optional[int] = None
     export: Optional[str] = None
+    export_storage: str = "float32"
 
 
 @dataclass(frozen=True)
@@ -270,7 +272,8 @@ def train_here(request: TrainRequest) -> int:
 
             dst = export_model_checkpoint(result.final_checkpoint, request.export,
                                           note={"config_file": str(request.config),
-                                                "training_seconds": training_seconds(out)})
+                                                "training_seconds": training_seconds(out)},
+                                          storage=request.export_storage)
             print(f"train: release checkpoint {dst} ({dst.stat().st_size / 1e6:.1f} MB)")
     return 0
 

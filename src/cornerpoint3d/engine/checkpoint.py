@@ -170,24 +170,38 @@ class CheckpointDirectory:
         return files[-1] if files else None
 
 
-def export_model_checkpoint(src: PathLike, dst: PathLike, note: Optional[Dict[str, Any]] = None) -> Path:
+#: how a release checkpoint may store its floating-point weights
+STORAGE_DTYPES = {"float32": torch.float32, "float16": torch.float16}
+
+
+def export_model_checkpoint(src: PathLike, dst: PathLike, note: Optional[Dict[str, Any]] = None,
+                            storage: str = "float32") -> Path:
     """Write a release checkpoint: the model weights, the config and provenance only.
 
     Drops the optimiser, schedule, AMP scaler, RNG and data-order state, which only
     a resumed training run needs, so a shipped model stays small. The result is
     still a checkpoint that :func:`load_checkpoint` (and so ``test``/``predict``/
     ``viz``) reads. ``note`` (plain data) is stored under ``release``.
+
+    ``storage="float16"`` halves the file: every floating-point tensor is stored in half
+    precision (integer buffers as they are) and widened back to the model's float32 when
+    loaded (``load_state_dict`` copies across dtypes). Check that the APs stay put before
+    shipping one (``cornerpoint3d eval compare`` of both checkpoints' predictions).
     """
+    if storage not in STORAGE_DTYPES:
+        raise ValueError(f"storage {storage!r}: expected one of {', '.join(STORAGE_DTYPES)}")
+    dtype = STORAGE_DTYPES[storage]
     ckpt = load_checkpoint(src)
     release = {
         "format": CHECKPOINT_FORMAT,
         "version": CHECKPOINT_VERSION,
-        "model": {k: v.detach().clone() for k, v in ckpt["model"].items()},
+        "model": {k: (v.detach().to(dtype) if v.is_floating_point() else v.detach()).clone()
+                  for k, v in ckpt["model"].items()},
         "config": ckpt["config"],
         "iteration": ckpt["iteration"],
         "epoch": ckpt.get("epoch", 0),
         "training_data": ckpt.get("training_data"),
-        "release": dict(note or {}, source=str(Path(src).name)),
+        "release": dict(note or {}, source=str(Path(src).name), storage=storage),
     }
     dst = Path(dst)
     atomic_save_with(dst, lambda f: torch.save(release, f))

@@ -58,6 +58,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--export", default=None, metavar="PATH",
                         help="when training is complete, also write a release checkpoint (weights + "
                              "config, no optimiser state) to PATH, e.g. checkpoints/NAME.pt")
+    parser.add_argument("--export-storage", choices=["float32", "float16"], default="float32",
+                        help="the release checkpoint's weights: float32 (default) or float16 (half the file; "
+                             "loaded back as float32)")
     add_set_argument(parser, "the config (the overridden config is the run's: a resumed run needs the same --set)")
 
 
@@ -67,7 +70,8 @@ def request_from_args(args: argparse.Namespace) -> "TrainRequest":
 
     return TrainRequest(config=args.config, out=args.out, overrides=tuple(args.set), resume=args.resume,
                         iterations=args.iterations, data=args.data, init=args.init, device=args.device,
-                        processes=args.processes, threads=args.threads, export=args.export)
+                        processes=args.processes, threads=args.threads, export=args.export,
+                        export_storage=args.export_storage)
 
 
 def run(args: argparse.Namespace) -> int:
