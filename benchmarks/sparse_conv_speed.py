@@ -1,4 +1,4 @@
-"""The sparse backbone on CPU: spconv's offset loop against the gather-GEMM path, side by side.
+"""The sparse backbone on CPU: spconv's offset loop against the fused kernels, side by side.
 
 For a recipe's sparse backbone (``configs/cpu/*.yaml``) on real training batches of the
 simulated data given by ``--data``, prints the median milliseconds of the backbone's
@@ -31,7 +31,7 @@ RECIPES = ("configs/cpu/centerpoint_sim-waymo.yaml",)
 
 def _backbone_pass(model, batch, backward: bool):
     features = model.vfe(batch.voxels, batch.num_points)
-    features = features.detach().requires_grad_(False)
+    features = features.detach()  # the timing covers the sparse backbone only
     out = model.backbone_3d(features, batch.coords, batch.batch_size)
     if backward:
         model.zero_grad(set_to_none=True)

@@ -46,17 +46,16 @@ class CollatedBatch:
 def collate_voxel_samples(items: Sequence[VoxelizedSample]) -> CollatedBatch:
     """Concatenate frames; ``coords`` gain the batch index as column 0 -> ``(b, z, y, x)``.
 
-    Each frame's voxels are put in raster order (z, then y, then x): a voxel's neighbours
-    then sit close by in memory, which the sparse convolutions' gathers and scatters
-    reach much faster than the voxelizer's first-appearance order (random, where the
-    training pipeline shuffles the points). The sparse convolutions' outputs do not depend
+    Each frame's voxels are put in raster order (z, then y, then x) instead of the
+    voxelizer's first-appearance order (random where the training pipeline shuffles the
+    points): the CPU rulebook then finds each voxel's neighbours by merging sorted rows
+    instead of hashing (``models/ops/fused_sparse_conv.py``). The sparse convolutions' outputs do not depend
     on the order (each output voxel sums over the kernel offsets in a fixed order); sums
     over voxels elsewhere (BatchNorm's batch statistics, RoI pooling) only up to rounding.
     """
     if not items:
         raise ValueError("cannot collate an empty batch")
-    orders = [np.lexsort((s.coords[:, 2], s.coords[:, 1], s.coords[:, 0])) if len(s.coords) else
-              np.zeros(0, dtype=np.int64) for s in items]
+    orders = [np.lexsort((s.coords[:, 2], s.coords[:, 1], s.coords[:, 0])) for s in items]
     coords = [np.column_stack([np.full(len(s.coords), b, dtype=np.int32), s.coords[o].astype(np.int32)])
               for b, (s, o) in enumerate(zip(items, orders))]
     batch = VoxelBatch(

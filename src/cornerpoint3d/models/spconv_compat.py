@@ -25,9 +25,9 @@ only spconv module that calls it. CUDA tensors never take that path.
 Third, a speed-up, on CPU tensors only: the rulebooks (which voxel feeds which at each
 kernel offset) and the convolutions up to C_in x C_out = 32 x 32 run in fused C++
 kernels (:mod:`cornerpoint3d.models.ops.fused_sparse_conv`) instead of spconv's hash
-and its loop over the 27 kernel offsets, with spconv's weights and rulebook format. The environment variable ``CORNERPOINT3D_SPARSE_CONV=spconv`` (or
-:func:`sparse_conv_backend`) brings back spconv's loop everywhere, e.g. to time or
-compare against it.
+and its loop over the 27 kernel offsets, with spconv's weights and rulebook format.
+The environment variable ``CORNERPOINT3D_SPARSE_CONV=spconv`` (or :func:`sparse_conv_backend`)
+brings back spconv's loop everywhere, e.g. to time or compare against it.
 
 Use :func:`import_spconv` instead of ``import spconv.pytorch``.
 """

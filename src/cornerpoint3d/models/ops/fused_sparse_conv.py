@@ -17,6 +17,10 @@ materialised in between:
 - input gradient: the same kernel, ``dx[i] += dout[o] @ W_k^T``;
 - weight gradient: ``dW_k += x[i]^T dout[o]``.
 
+The rulebook itself comes from ``cp3d_rulebook`` in the same file (:func:`rulebook`, which
+``get_indice_pairs`` dispatches to): sorted rows merged for submanifold layers, a dense
+table for strided ones, a hash map where the input is unsorted or the grid too large.
+
 The channel counts are template constants for the common sizes, so a row's
 accumulators and (for narrow layers) the offset's kernel stay in vector registers.
 The kernels run on one thread in a fixed order, so the result is the same on every
