@@ -181,3 +181,40 @@ def test_sn_delta_from_domain_stats_and_st3d_table():
     # ST3D's W->K and N->K car deltas imply Waymo and nuScenes means 0.16/0.15/0.06 apart (W->N).
     wk, nk = np.array(ST3D_SN_DELTAS["waymo->kitti"]["Car"]), np.array(ST3D_SN_DELTAS["nuscenes->kitti"]["Car"])
     np.testing.assert_allclose(wk - nk, ST3D_SN_DELTAS["waymo->nuscenes"]["Car"], atol=1e-9)
+
+
+def _resize_over_whole_frame(points, box, factors, remove_covered_background):
+    """The definition of resize_object, tested over every point of the frame (the reference)."""
+    from cornerpoint3d.geometry.boxes import from_local
+
+    inside = points_in_boxes(points, box[None])[:, 0]
+    new_box = box.astype(np.float64).copy()
+    new_box[3:6] = box[3:6] * factors
+    new_box[2] = box[2] + (new_box[5] - box[5]) / 2
+    out = points.copy()
+    out[inside, :3] = from_local(to_local(points[inside], box) * factors, new_box).astype(np.float32)
+    if remove_covered_background:
+        out = out[~(points_in_boxes(out, new_box[None])[:, 0] & ~inside)]
+    return out, new_box
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_resizing_tests_only_nearby_points_yet_equals_the_whole_frame_test(seed):
+    """resize_object runs the exact point test on a window around the box only: the same points
+    move and go as with the test over the whole frame, also for long boxes, overlapping boxes
+    (SN may enlarge a box into its neighbour) and points on the window's edge."""
+    from cornerpoint3d.data.object_resize import resize_object
+
+    rng = np.random.default_rng(seed)
+    s = scene(seed, n_bg=20000)
+    boxes = np.concatenate([s.gt_boxes, [[10.5, 4.0, 0.8, 12.0, 2.5, 3.0, 1.2]]])  # a bus over the first car
+    points = s.points
+    ref = points.copy()
+    for i, box in enumerate(boxes):
+        factors = rng.uniform(0.6, 1.5, 3)
+        grow = bool(factors.max() > 1)
+        points, got_box = resize_object(points, box, factors, grow, in_place=i > 0)
+        ref, ref_box = _resize_over_whole_frame(ref, box, factors, grow)
+        np.testing.assert_array_equal(points, ref)
+        np.testing.assert_array_equal(got_box, ref_box)
+    assert not np.shares_memory(points, s.points)  # the caller's frame is never changed

@@ -335,3 +335,99 @@ def test_the_checkpoint_manifest_describes_the_shipped_files():
         assert (e["first_stage"] is None) == ("edge" not in e["model"]), name
         assert e["within_domain_val"]["frames"] == 200
     assert manifest["total_bytes"] == sum(e["bytes"] for e in entries.values()) < 200e6
+
+
+# ---------------------------------------------------------------- steps side by side (--jobs)
+
+
+def _write_step(payload) -> int:
+    """A job for run_jobs: append its name to a file (after a pause when asked); fail on request."""
+    import time as _time
+
+    path, name, pause, fail = payload
+    _time.sleep(pause)
+    with open(path, "a") as f:
+        f.write(name + "\n")
+    print(f"step {name} output")
+    if fail:
+        raise InputError(f"step {name} was told to fail")
+    return 0
+
+
+def test_parallel_jobs_wait_for_what_they_need_and_skip_after_a_failure(tmp_path):
+    from cornerpoint3d.study.parallel import SKIPPED, Job, run_jobs
+
+    order = tmp_path / "order.txt"
+
+    def job(name, needs=(), pause=0.0, fail=False):
+        return Job(name, _write_step, (str(order), name, pause, fail), tmp_path / "logs" / f"{name}.log", needs)
+
+    lines = []
+    status = run_jobs([job("a", pause=1.0), job("b"), job("c", needs=("a",)), job("bad", fail=True),
+                       job("after_bad", needs=("bad",)), job("d", needs=("b", "elsewhere"))], 2, lines.append)
+    assert status == {"a": 0, "b": 0, "c": 0, "bad": 1, "after_bad": SKIPPED, "d": 0}
+    done = order.read_text().split()
+    assert sorted(done) == ["a", "b", "bad", "c", "d"] and done.index("c") > done.index("a")
+    assert done[0] == "b"  # two at a time: b finished while a slept
+    assert "step c output" in (tmp_path / "logs" / "c.log").read_text()
+    assert "told to fail" in (tmp_path / "logs" / "bad.log").read_text()
+    assert any("FAILED" in line and "bad" in line for line in lines)
+    assert any(line == "study: skip after_bad (a step it needs failed)" for line in lines)
+    with pytest.raises(InputError, match="same name"):
+        run_jobs([job("a"), job("a")], 2)
+
+
+@pytest.mark.slow
+def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, tiny_config):
+    """--jobs 2: runs train in their own processes (one each), the second stage after its first,
+    the tests after their runs; the weights and metrics equal those of the one-by-one study."""
+    import torch
+
+    from test_engine_stage_two import _stage_two_config
+
+    edge = _stage_two_config(tmp_path, tiny_config)
+    spec_path = _spec(tmp_path, tiny_config, f"  edge: {{config: {edge}, source: src, first_stage: base}}",
+                      "  - {name: e, title: edge, target: tgt, rows: [base, edge], baselines: {edge: base}}")
+    common = ["study", "run", str(spec_path), "--no-shipped", "--device", "cpu"]
+    assert main(common + ["--out", str(tmp_path / "one"), "--processes", "1", "--threads", "1"]) == 0
+    assert main(common + ["--out", str(tmp_path / "two"), "--jobs", "2"]) == 0
+    spec = load_study(spec_path)
+    one, two = runner.plan(spec, tmp_path / "one", None), runner.plan(spec, tmp_path / "two", None)
+    for name in ("base", "ros", "edge"):
+        a = torch.load(one[name].checkpoint, weights_only=True)["model"]
+        b = torch.load(two[name].checkpoint, weights_only=True)["model"]
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), name
+        log = tmp_path / "two" / "logs" / f"{two[name].run_id}.log"
+        assert "iterations done" in log.read_text()
+    for name, target in spec.evaluations():
+        m1 = json.loads((runner.test_folder(tmp_path / "one", one[name], target) / "metrics.json").read_text())
+        m2 = json.loads((runner.test_folder(tmp_path / "two", two[name], target) / "metrics.json").read_text())
+        assert m1 == m2, (name, target)
+    assert runner.commands(spec, tmp_path / "two", shipped=None) == []
+
+    # publish: the tables' runs into a release folder, float16 only within the tolerance
+    from cornerpoint3d.study.publish import publish, tables_matching
+
+    assert tables_matching(spec, ["*"]) == ["t", "e"]
+    with pytest.raises(InputError, match="no table"):
+        tables_matching(spec, ["main_*"])
+    half = publish(spec, tmp_path / "two", tmp_path / "half", ["t", "e"], tolerance=1e9, jobs=2, log=lambda _: None)
+    assert [p.run for p in half] == ["base", "ros", "edge"] and {p.storage for p in half} == {"float16"}
+    assert all(p.tests[0] == "src" and "tgt" in p.tests for p in half)
+    full = publish(spec, tmp_path / "two", tmp_path / "full", ["t", "e"], tolerance=-1, log=lambda _: None)
+    assert {p.storage for p in full} == {"float32"}  # every change exceeds a negative tolerance
+    for p, q in zip(half, full):
+        assert p.largest_change == q.largest_change and p.file.stat().st_size < q.file.stat().st_size
+    for folder in ("half", "full"):
+        shipped = runner.plan(spec, tmp_path / "fresh", tmp_path / folder)
+        assert all(shipped[n].shipped == tmp_path / folder / f"{n}.pt" for n in ("base", "ros", "edge"))
+        manifest = json.loads((tmp_path / folder / "MANIFEST.json").read_text())
+        entries = {e["run"]: e for e in manifest["checkpoints"]}
+        assert set(entries) == {"base", "ros", "edge"} and entries["edge"]["first_stage"] == "base.pt"
+        assert entries["ros"]["within_domain_val"]["frames"] > 0  # its test on its own source, run by publish
+    # the float32 copy predicts as the run's own checkpoint did (the study's metrics)
+    again = tmp_path / "again"
+    main(["test", "--ckpt", str(tmp_path / "full" / "edge.pt"), "--data", str(tmp_path / "tgt"), "--out", str(again)])
+    edge_test = runner.test_folder(tmp_path / "two", two["edge"], "tgt")
+    assert json.loads((again / "metrics.json").read_text())["results"] == \
+        json.loads((edge_test / "metrics.json").read_text())["results"]

@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Dict, Mapping, Optional, Tuple
 
+import numba
 import numpy as np
 
 from cornerpoint3d.data.bev_overlap import bev_overlap_matrix
@@ -34,6 +35,9 @@ from cornerpoint3d.data.transforms import record
 from cornerpoint3d.geometry.boxes import from_local, points_in_boxes, to_local
 
 Size3 = Tuple[float, float, float]
+
+#: Metres added to a box's reach before the cheap window test (float32 points, float64 boxes).
+WINDOW_PAD = 0.05
 
 #: ST3D's ROS ranges per task (source->target), car. (W->K: data config; the model config says 0.7-0.95.)
 ST3D_ROS_RANGES: Dict[str, Tuple[float, float]] = {
@@ -52,8 +56,31 @@ ST3D_SN_DELTAS: Dict[str, Dict[str, Size3]] = {
 }
 
 
+def _bev_reach(box: np.ndarray) -> float:
+    """Half the BEV diagonal of ``box`` ``(7,)``: no point of its footprint is farther from its centre."""
+    return float(np.hypot(box[3] / 2, box[4] / 2))
+
+
+@numba.njit(cache=True)
+def _window(points: np.ndarray, cx: float, cy: float, reach: float) -> np.ndarray:
+    """Indices (ascending) of the points with ``|x - cx| <= reach`` and ``|y - cy| <= reach``."""
+    found = np.empty(points.shape[0], dtype=np.int64)
+    n = 0
+    for i in range(points.shape[0]):
+        if abs(points[i, 0] - cx) <= reach and abs(points[i, 1] - cy) <= reach:
+            found[n] = i
+            n += 1
+    return found[:n].copy()
+
+
+def _near(points: np.ndarray, centre: np.ndarray, reach: float) -> np.ndarray:
+    """Indices of the points whose x and y lie within ``reach`` of ``centre`` (a square window):
+    every point a box of that reach holds is among them (the exact test runs on these only)."""
+    return _window(points, float(centre[0]), float(centre[1]), float(reach) + WINDOW_PAD)
+
+
 def resize_object(points: np.ndarray, box: np.ndarray, factors: np.ndarray,
-                  remove_covered_background: bool) -> Tuple[np.ndarray, np.ndarray]:
+                  remove_covered_background: bool, in_place: bool = False) -> Tuple[np.ndarray, np.ndarray]:
     """Resize one box by per-axis ``factors`` ``(3,)`` (l, w, h) with its points, bottom kept.
 
     Args:
@@ -61,20 +88,26 @@ def resize_object(points: np.ndarray, box: np.ndarray, factors: np.ndarray,
         box: ``(7,)`` the box.
         factors: ``(3,)`` new size / old size.
         remove_covered_background: drop points outside the old box that the new box covers.
+        in_place: move the points in ``points`` itself (a frame's loop over its boxes copies once).
 
     Returns:
         The new points ``(P', F)`` (order kept) and the new box ``(7,)``.
     """
-    inside = points_in_boxes(points, box[None])[:, 0]
     new_box = box.astype(np.float64).copy()
     new_box[3:6] = box[3:6] * factors
     new_box[2] = box[2] + (new_box[5] - box[5]) / 2  # keep the bottom face where it was
-    out = points.copy()
+    # Only points near the box can be in the old or the new box: the exact test runs on those
+    # (the same per-point test as over the whole frame, at a fraction of the cost per box).
+    near = _near(points, box, max(_bev_reach(box), _bev_reach(new_box)))
+    inside = near[points_in_boxes(points[near], box[None])[:, 0]]
+    out = points if in_place else points.copy()
     local = to_local(points[inside], box) * factors
     out[inside, :3] = from_local(local, new_box).astype(np.float32)
     if remove_covered_background:
-        covered = points_in_boxes(out, new_box[None])[:, 0] & ~inside
-        out = out[~covered]
+        was_inside = np.zeros(len(points), dtype=bool)
+        was_inside[inside] = True
+        covered = near[points_in_boxes(out[near], new_box[None])[:, 0] & ~was_inside[near]]
+        out = np.delete(out, covered, axis=0)
     return out, new_box
 
 
@@ -109,11 +142,15 @@ class RandomObjectScaling:
             candidates[:, 3:6] *= factors[:, None]
             candidates[:, 2] += (factors - 1) * boxes[i, 5] / 2
             others = np.delete(boxes, i, axis=0)
+            # only boxes whose footprint can reach the largest candidate's can overlap it
+            reach = np.hypot(others[:, 3] / 2, others[:, 4] / 2) + _bev_reach(candidates[np.argmax(factors)])
+            others = others[np.hypot(others[:, 0] - boxes[i, 0], others[:, 1] - boxes[i, 1]) <= reach + WINDOW_PAD]
             free = ~bev_overlap_matrix(candidates, others).any(axis=1)
             if not free.any():
                 continue
             s = float(factors[np.argmax(free)])  # the first collision-free candidate
-            points, boxes[i] = resize_object(points, boxes[i], np.full(3, s), remove_covered_background=s > 1)
+            points, boxes[i] = resize_object(points, boxes[i], np.full(3, s), remove_covered_background=s > 1,
+                                             in_place=points is not sample.points)
         return record(sample, "random_object_scaling", points=points, gt_boxes=boxes)
 
 
@@ -137,7 +174,8 @@ class StatisticalNormalization:
                 keep[i] = False
                 continue
             points, boxes[i] = resize_object(points, boxes[i], new_size / boxes[i, 3:6],
-                                             remove_covered_background=bool(np.any(delta > 0)))
+                                             remove_covered_background=bool(np.any(delta > 0)),
+                                             in_place=points is not sample.points)
         return record(sample, "statistical_normalization", points=points, gt_boxes=boxes[keep],
                       gt_names=sample.gt_names[keep])
 

@@ -208,9 +208,10 @@ def _stored_process_count(out: Path, batch_size: int) -> Optional[int]:
     return world if world > 1 and world * per_rank == batch_size else 1
 
 
-def local_process_count(request: TrainRequest, batch_size: int) -> int:
+def local_process_count(request: TrainRequest, batch_size: int, cpus: Optional[int] = None) -> int:
     """Processes :func:`train` starts itself: 1 under torchrun or on a GPU, else
-    ``request.processes`` (auto: the resumed run's count, or :func:`processes_for_batch` of the cores)."""
+    ``request.processes`` (auto: the resumed run's count, or :func:`processes_for_batch` of
+    ``cpus``, default the cores this process may use)."""
     import torch
 
     from cornerpoint3d.engine.local_launch import processes_for_batch, usable_cpus
@@ -224,7 +225,7 @@ def local_process_count(request: TrainRequest, batch_size: int) -> int:
             raise InputError(f"--processes {n} cannot share the batch of {batch_size} frames evenly")
         return n
     stored = _stored_process_count(Path(request.out), batch_size) if request.resume == "auto" else None
-    return stored if stored is not None else processes_for_batch(batch_size, usable_cpus())
+    return stored if stored is not None else processes_for_batch(batch_size, cpus or usable_cpus())
 
 
 def train_here(request: TrainRequest) -> int:

@@ -48,7 +48,7 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _die_with_parent(parent: int) -> None:
+def die_with_parent(parent: int) -> None:
     """Have the kernel SIGKILL this process when its parent dies (Linux); exit if it already has."""
     try:
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
@@ -61,7 +61,7 @@ def _die_with_parent(parent: int) -> None:
 def _entry(rank: int, world_size: int, port: int, parent: int, shared_file: str,
            target: Callable[[Any], int], payload: Any) -> None:
     """Body of launched process ``rank``: join the job as a torchrun rank and run ``target``."""
-    _die_with_parent(parent)
+    die_with_parent(parent)
     import torch
 
     os.environ.update(RANK=str(rank), LOCAL_RANK=str(rank), WORLD_SIZE=str(world_size),

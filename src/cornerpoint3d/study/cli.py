@@ -2,10 +2,11 @@
 
 ::
 
-    cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train]
+    cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train] [--jobs N]
     cornerpoint3d study list SPEC --out DIR      # one self-contained command per missing step
     cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE]
     cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR]   # DIR/MANIFEST.json
+    cornerpoint3d study publish SPEC --study DIR --tables PATTERN... [--checkpoints DIR] [--tolerance AP] [--jobs N]
 
 ``run`` generates missing simulated domains, trains the runs without a checkpoint (a finished
 run in DIR or a matching release checkpoint is reused; a killed run resumes with the same
@@ -34,6 +35,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--processes", type=processes_arg, default="auto",
                      help="CPU training processes per run (as `train --processes`)")
     run.add_argument("--threads", type=positive_int, default=None, help="torch CPU threads per process")
+    run.add_argument("--jobs", type=positive_int, default=1,
+                     help="steps (trainings, tests) run side by side, each in its own process with its "
+                          "share of the cores and its output in DIR/logs/ (default 1: one after the other, "
+                          "here; on a CPU, 2 jobs of one process each train sooner than 1 job of 2)")
     lst = sub.add_parser("list", help="print one command per missing step (for a cluster scheduler)")
     lst.add_argument("spec")
     lst.add_argument("--out", required=True, help="study folder the commands write into")
@@ -46,6 +51,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     man = sub.add_parser("manifest", help="write CHECKPOINTS/MANIFEST.json: the release checkpoints a spec's runs match")
     man.add_argument("spec")
     man.add_argument("--study", default=None, help="study folder with the runs' within-domain tests")
+    pub = sub.add_parser("publish", help="copy a study's finished runs of some tables into the release folder "
+                                         "(float16 where the APs stay put) and write its MANIFEST.json")
+    pub.add_argument("spec")
+    pub.add_argument("--study", required=True, help="study folder with the finished runs")
+    pub.add_argument("--tables", nargs="+", required=True, metavar="PATTERN",
+                     help="the tables whose runs to publish (shell patterns, e.g. 'main_*' 'cornerpoint3d_*')")
+    pub.add_argument("--checkpoints", default="checkpoints", help="the release folder (default checkpoints)")
+    pub.add_argument("--tolerance", type=float, default=0.1,
+                     help="largest AP change (points) float16 storage may cause (default 0.1)")
+    pub.add_argument("--jobs", type=positive_int, default=1, help="tests run side by side")
     for p in (run, lst, rep, man):
         group = p.add_mutually_exclusive_group()
         group.add_argument("--checkpoints", default="checkpoints",
@@ -57,6 +72,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from cornerpoint3d.study.spec import load_study
 
+    if args.study_command == "publish":
+        from cornerpoint3d.study.publish import publish, tables_matching
+
+        spec = load_study(args.spec)
+        publish(spec, Path(args.study), Path(args.checkpoints), tables_matching(spec, args.tables),
+                tolerance=args.tolerance, jobs=args.jobs)
+        return 0
     shipped = None if args.no_shipped else Path(args.checkpoints)
     if args.study_command == "list":
         from cornerpoint3d.study.runner import commands
@@ -75,8 +97,8 @@ def run(args: argparse.Namespace) -> int:
     if args.study_command == "run":
         from cornerpoint3d.study.runner import run_study
 
-        run_study(load_study(args.spec), Path(args.out), shipped, train=not args.no_train, device=args.device,
-                  processes=args.processes, threads=args.threads)
+        run_study(load_study(args.spec), Path(args.out), shipped, train=not args.no_train, jobs=args.jobs,
+                  device=args.device, processes=args.processes, threads=args.threads)
         print(f"study: done -> {args.out} (report: cornerpoint3d study report {args.out} --out REPORT_DIR)")
         return 0
     from cornerpoint3d.study.report import summary_line, update_readme, write_report

@@ -5,6 +5,7 @@ Layout of a study folder ``OUT``::
     OUT/study.json                      the spec's path and each run's id (written by ``study run``)
     OUT/runs/<run id>/                  a training run (resumable), its release checkpoint model.pt
     OUT/tests/<run id>__<target>/       ``test`` output: predictions/, ground_truth/, metrics.json
+    OUT/logs/                           each step's output when steps run side by side (``jobs``)
 
 A run's id is its name plus the hash of what determines its weights: the resolved config
 (base + augmentation + overrides + iterations, without the data root and the initial-weights
@@ -22,13 +23,13 @@ import json
 import shlex
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from cornerpoint3d.config_compose import Override, override_text
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.study.spec import DomainSpec, RunSpec, StudySpec
 
-RUNS_DIR, TESTS_DIR, STUDY_FILE, MODEL_FILE = "runs", "tests", "study.json", "model.pt"
+RUNS_DIR, TESTS_DIR, LOGS_DIR, STUDY_FILE, MODEL_FILE = "runs", "tests", "logs", "study.json", "model.pt"
 
 
 @dataclass(frozen=True)
@@ -268,15 +269,17 @@ def domain_config(domain: DomainSpec):
 
 
 def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints"), train: bool = True,
-              log=print, **train_options: Any) -> Dict[str, PlannedRun]:
+              log=print, jobs: int = 1, **train_options: Any) -> Dict[str, PlannedRun]:
     """Carry out ``spec`` into ``out``: domains, then training (unless ``train`` is false, when a
     missing checkpoint is an error), then every test the tables need. Every step that finished
     before is skipped, so a killed study resumes with the same call.
 
-    ``train_options``: fields of :class:`~cornerpoint3d.engine.api.TrainRequest` for every
-    training run (``device``, ``processes``, ``threads``)."""
-    from cornerpoint3d.engine.api import TestRequest, test
-    from cornerpoint3d.engine.api import train as train_run
+    ``jobs``: steps run side by side (:mod:`cornerpoint3d.study.parallel`; each in its own
+    process, output in ``OUT/logs/``); the machine's cores are shared among them, so a new CPU
+    run gets ``cores // jobs`` processes unless ``processes`` says otherwise (a resumed run
+    keeps its count). ``train_options``: fields of :class:`~cornerpoint3d.engine.api.TrainRequest`
+    for every training run (``device``, ``processes``, ``threads``)."""
+    from cornerpoint3d.engine.api import TestRequest
     from cornerpoint3d.io_utils import atomic_write_json
 
     out = Path(out)
@@ -295,21 +298,112 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
                                          "runs": {n: {"id": r.run_id, "weights": r.weights_hash,
                                                       "checkpoint": str(r.checkpoint),
                                                       "shipped": r.shipped is not None} for n, r in planned.items()}})
+    to_train: List[str] = []
     for name in spec.training_order():
         run = planned[name]
-        if name not in needed or run.trained:
+        if name not in needed or run.trained or any(planned[n].folder == run.folder for n in to_train):
             continue
         if not train:
             raise InputError(f"run {name} has no checkpoint ({run.checkpoint}) and training is off")
-        log(f"study: train {name} -> {run.folder}")
-        if train_run(train_request(spec, run, planned, **train_options)) != 0:
-            raise InputError(f"training run {name} failed ({run.folder})")
+        to_train.append(name)
+    to_test: List[Tuple[str, str, Path]] = []
     for name, target in spec.evaluations():
+        folder = test_folder(out, planned[name], target)
+        if not (folder / "metrics.json").is_file() and all(folder != f for _, _, f in to_test):
+            to_test.append((name, target, folder))
+
+    def test_request(name: str, target: str, folder: Path) -> TestRequest:
         run = planned[name]
-        folder = test_folder(out, run, target)
-        if (folder / "metrics.json").is_file():
-            continue
-        log(f"study: test {name} on {target} -> {folder}")
-        test(TestRequest(ckpt=str(run.checkpoint), data=spec.domains[target].root, out=str(folder),
-                         overrides=run.spec.test_overrides), echo=False)
+        return TestRequest(ckpt=str(run.checkpoint), data=spec.domains[target].root, out=str(folder),
+                           overrides=run.spec.test_overrides)
+
+    if jobs <= 1:
+        from cornerpoint3d.engine.api import train as train_run
+
+        for name in to_train:
+            log(f"study: train {name} -> {planned[name].folder}")
+            if train_run(train_request(spec, planned[name], planned, **train_options)) != 0:
+                raise InputError(f"training run {name} failed ({planned[name].folder})")
+        run_tests([(f"test {n} on {t}", test_request(n, t, f)) for n, t, f in to_test], 1, out / LOGS_DIR, log)
+        return planned
+
+    from cornerpoint3d.engine.local_launch import usable_cpus
+    from cornerpoint3d.study import parallel
+
+    share = max(1, usable_cpus() // jobs)  # the cores each side-by-side step may use
+    logs = out / LOGS_DIR
+    steps: List[parallel.Job] = []
+    folder_job = {planned[n].folder: f"train {n}" for n in to_train}
+    for name in to_train:
+        request = _sharing_cores(train_request(spec, planned[name], planned, **train_options), share)
+        first = spec.runs[name].first_stage
+        needs = (folder_job[planned[first].folder],) if first and planned[first].folder in folder_job else ()
+        steps.append(parallel.Job(f"train {name}", _train_step, request, logs / f"{planned[name].run_id}.log",
+                                  needs, threads=request.threads))
+    for name, target, folder in to_test:
+        needs = tuple(folder_job[planned[n].folder] for n in _stages(spec, name) if planned[n].folder in folder_job)
+        steps.append(parallel.Job(f"test {name} on {target}", _test_step, test_request(name, target, folder),
+                                  logs / f"{folder.name}.log", needs, threads=share))
+    status = parallel.run_jobs(steps, jobs, log)
+    failed = [name for name, code in status.items() if code != 0]
+    if failed:
+        raise InputError(f"{len(failed)} study steps did not complete: {', '.join(failed)} (logs in {logs})")
     return planned
+
+
+def _stages(spec: StudySpec, name: str) -> List[str]:
+    """The run and its first stages, down to the first."""
+    chain = [name]
+    while spec.runs[chain[-1]].first_stage:
+        chain.append(spec.runs[chain[-1]].first_stage)
+    return chain
+
+
+def _sharing_cores(request, cores: int):
+    """``request`` for a run that shares the machine: ``processes`` resolved against ``cores``
+    (a resumed run keeps its count) and one thread per process unless set."""
+    import dataclasses
+
+    from cornerpoint3d.engine.api import local_process_count
+    from cornerpoint3d.engine.config import load_experiment
+
+    batch = load_experiment(request.config, request.overrides).train.batch_size_per_gpu
+    processes = local_process_count(request, batch, cpus=cores)
+    threads = request.threads if request.threads is not None else max(1, cores // processes)
+    return dataclasses.replace(request, processes=str(processes), threads=threads)
+
+
+def _train_step(request) -> int:
+    """A training step of a parallel study (module level: it runs in a spawned process)."""
+    from cornerpoint3d.engine.api import train
+
+    return train(request)
+
+
+def _test_step(request) -> int:
+    """A test step of a parallel study."""
+    from cornerpoint3d.engine.api import test
+
+    test(request, echo=False)
+    return 0
+
+
+def run_tests(tests: Sequence[Tuple[str, Any]], jobs: int, logs: Path, log=print) -> None:
+    """Run ``(label, TestRequest)`` pairs, ``jobs`` at a time (``jobs`` 1: here, one after the
+    other); an :class:`InputError` names the ones that failed (their output in ``logs``)."""
+    if jobs <= 1:
+        from cornerpoint3d.engine.api import test
+
+        for label, request in tests:
+            log(f"study: {label} -> {request.out}")
+            test(request, echo=False)
+        return
+    from cornerpoint3d.engine.local_launch import usable_cpus
+    from cornerpoint3d.study import parallel
+
+    share = max(1, usable_cpus() // jobs)
+    steps = [parallel.Job(label, _test_step, request, Path(logs) / f"{Path(request.out).name}.log", threads=share)
+             for label, request in tests]
+    failed = [name for name, code in parallel.run_jobs(steps, jobs, log).items() if code != 0]
+    if failed:
+        raise InputError(f"{len(failed)} tests did not complete: {', '.join(failed)} (logs in {logs})")
