@@ -3,8 +3,8 @@
 On a CPU two trainings of one process each finish sooner than the same two trained one after
 the other with two processes each: a run whose processes split one batch waits at every shared
 BatchNorm layer for the slower half, and the DDP gradient sum is one more meeting point; two
-separate runs never wait for each other (README "Studies": 1.30x more iterations per hour for
-CenterPoint, 1.23x for its EdgeHead stage on this 2-core machine).
+separate runs never wait for each other (README "Studies": 1.23x-1.33x more iterations per
+hour on a 2-core machine, ``benchmarks/study_jobs_speed.py``).
 
 A job is a module-level function and its (picklable) argument, run in a spawned process whose
 output goes to the job's log file; a job starts once the jobs it needs ended with 0 and is
