@@ -239,6 +239,20 @@ augmentations:""")
     with pytest.raises(InputError, match="not a study folder"):
         build_report(load_study(spec_path), tmp_path / "nothing")
 
+    # a study still under way: --partial reports the rows that are tested, and says what is not
+    ros_test = runner.test_folder(out, planned["ros"], "tgt")
+    shutil.move(str(ros_test), str(tmp_path / "ros_test_aside"))
+    with pytest.raises(InputError, match="no test output"):
+        build_report(load_study(spec_path), out, shipped=None)
+    assert main(["study", "report", str(out), "--out", str(tmp_path / "partial"), "--no-shipped", "--partial"]) == 0
+    part = json.loads((tmp_path / "partial" / "report.json").read_text())
+    assert {"where": "t", "run": "ros"} in part["left_out"] and {"where": "mount", "run": "ros"} not in part["left_out"]
+    t = next(t for t in part["tables"] if t["name"] == "t")
+    assert [r["run"] for r in t["rows"]] == ["base"] and "difference" not in t["rows"][0]
+    assert sum(part["claims"].values()) == 0  # the only comparison of the study needs the missing row
+    assert (tmp_path / "partial" / "report.md").read_text().count("Partial report: 1 table rows") == 1
+    assert "id='partial'" in (tmp_path / "partial" / "index.html").read_text()
+
 
 def test_the_paper_study_resolves_every_run_and_table(monkeypatch):
     """configs/studies/paper.yaml: every run's config resolves (bases, augmentations, overrides),

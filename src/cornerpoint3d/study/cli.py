@@ -4,7 +4,7 @@
 
     cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train] [--jobs N]
     cornerpoint3d study list SPEC --out DIR      # one self-contained command per missing step
-    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE]
+    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE] [--partial]
     cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR]   # DIR/MANIFEST.json
     cornerpoint3d study publish SPEC --study DIR --tables PATTERN... [--checkpoints DIR] [--tolerance AP] [--jobs N]
 
@@ -46,6 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rep.add_argument("folder", help="study folder written by `study run`")
     rep.add_argument("--out", required=True, help="report folder")
     rep.add_argument("--spec", default=None, help="study YAML (default: the one `study run` used)")
+    rep.add_argument("--partial", action="store_true",
+                     help="report what is done of a study still under way (the rows whose runs are tested)")
     rep.add_argument("--readme", default=None, metavar="FILE",
                      help="also rewrite the tables between this study's two marker lines in FILE (e.g. README.md)")
     man = sub.add_parser("manifest", help="write CHECKPOINTS/MANIFEST.json: the release checkpoints a spec's runs match")
@@ -112,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
         spec_path = json.loads(record.read_text())["spec"]
     if args.readme is not None and not Path(args.readme).is_file():
         raise InputError("no such file", args.readme)
-    report = write_report(load_study(spec_path), Path(args.folder), Path(args.out), shipped)
+    report = write_report(load_study(spec_path), Path(args.folder), Path(args.out), shipped, partial=args.partial)
     if args.readme is not None:
         update_readme(Path(args.readme), report)
         print(f"study report: tables written into {args.readme}")

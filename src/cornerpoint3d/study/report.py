@@ -18,6 +18,7 @@ and ``ground_truth/``), so a table with another ``alpha`` needs no new inference
 from __future__ import annotations
 
 import csv
+import dataclasses
 import html
 import io
 import json
@@ -207,13 +208,51 @@ def _plot_sweep(sweep: Dict[str, Any], figures: Path) -> str:
     return name
 
 
+def _tested(out: Path, run: PlannedRun, target: str) -> bool:
+    folder = test_folder(out, run, target)
+    return (folder / "summary.json").is_file() and (folder / "metrics.json").is_file()
+
+
+def _what_is_done(spec: StudySpec, out: Path, planned: Dict[str, PlannedRun]):
+    """The spec cut down to the rows, sweep runs and heatmap runs that have their outputs
+    (a study still training), and ``(where, run)`` for each left out."""
+    left_out: List[tuple] = []
+    tables = []
+    for t in spec.tables:
+        rows = tuple(r for r in t.rows if _tested(out, planned[r], t.target))
+        left_out += [(t.name, r) for r in t.rows if r not in rows]
+        if rows:
+            tables.append(dataclasses.replace(t, rows=rows, baselines={
+                k: v for k, v in t.baselines.items() if k in rows and v in rows}))
+    sweeps = []
+    for sw in spec.sweeps:
+        runs = tuple(r for r in sw.runs if all(_tested(out, planned[r], target) for target in sw.targets))
+        left_out += [(sw.name, r) for r in sw.runs if r not in runs]
+        if runs:
+            sweeps.append(dataclasses.replace(sw, runs=runs))
+    heatmaps = []
+    for h in spec.heatmaps:
+        runs = tuple(r for r in h.runs if planned[r].trained)
+        left_out += [(h.name, r) for r in h.runs if r not in runs]
+        if runs:
+            heatmaps.append(dataclasses.replace(h, runs=runs))
+    return dataclasses.replace(spec, tables=tuple(tables), sweeps=tuple(sweeps), heatmaps=tuple(heatmaps)), left_out
+
+
 def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
-                 shipped: Optional[Path] = Path("checkpoints")) -> Dict[str, Any]:
-    """Every table of ``spec`` from the study folder ``out`` and the claim summary."""
+                 shipped: Optional[Path] = Path("checkpoints"), partial: bool = False) -> Dict[str, Any]:
+    """Every table of ``spec`` from the study folder ``out`` and the claim summary.
+
+    ``partial``: report what is done of a study still under way (the rows whose runs are
+    tested; a comparison only where both rows are), listing the rest under ``left_out``;
+    otherwise a missing test output is an error."""
     out = Path(out)
     if not (out / STUDY_FILE).is_file():
         raise InputError(f"not a study folder (no {STUDY_FILE}): run `cornerpoint3d study run` first", out)
     planned = plan(spec, out, shipped)
+    left_out: List[tuple] = []
+    if partial:
+        spec, left_out = _what_is_done(spec, out, planned)
     tables = [table_result(spec, t, out, planned, figures) for t in spec.tables]
     counts = {HOLDS: 0, NOISE: 0, OPPOSITE: 0}
     for t in tables:
@@ -222,8 +261,21 @@ def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
                 counts[outcome] += 1
     sweeps = [sweep_result(spec, sw, out, planned, figures) for sw in spec.sweeps]
     heatmaps = [heatmap_result(spec, h, planned, figures) for h in spec.heatmaps] if figures is not None else []
-    return {"study": spec.name, "spec": spec.path, "description": spec.description, "tables": tables,
-            "sweeps": sweeps, "heatmaps": heatmaps, "claims": counts}
+    report = {"study": spec.name, "spec": spec.path, "description": spec.description, "tables": tables,
+              "sweeps": sweeps, "heatmaps": heatmaps, "claims": counts}
+    if partial:
+        report["left_out"] = [{"where": where, "run": run} for where, run in left_out]
+    return report
+
+
+def partial_line(report: Dict[str, Any]) -> Optional[str]:
+    """The sentence a partial report opens with (``None`` for a complete one)."""
+    left = report.get("left_out")
+    if not left:
+        return None
+    runs = sorted({e["run"] for e in left})
+    return (f"Partial report: {len(left)} table rows are not here yet ({len(runs)} runs not trained or tested: "
+            f"{', '.join(runs)}); the comparison counts cover the rows that are.")
 
 
 def heatmap_result(spec: StudySpec, heat: HeatmapSpec, planned: Dict[str, PlannedRun], figures: Path) -> Dict[str, Any]:
@@ -360,6 +412,8 @@ def _sweep_markdown(sw: Dict[str, Any], heading: str, figures: bool) -> List[str
 
 def to_markdown(report: Dict[str, Any]) -> str:
     out = [f"# Study {report['study']}", "", report["description"], ""]
+    if partial_line(report):
+        out += [partial_line(report), ""]
     if sum(report["claims"].values()):
         out += [summary_line(report), ""]
     for t in report["tables"]:
@@ -381,7 +435,7 @@ def to_markdown(report: Dict[str, Any]) -> str:
 def readme_section(report: Dict[str, Any]) -> str:
     """The report's tables, sweeps and claim list for a README (``####`` headings, no pictures:
     those stay in the report folder's ``index.html``)."""
-    out = []
+    out = [partial_line(report), ""] if partial_line(report) else []
     if sum(report["claims"].values()):
         out += [summary_line(report), ""]
     for t in report["tables"]:
@@ -451,6 +505,7 @@ def to_html(report: Dict[str, Any]) -> str:
              "margin:1em 0}td,th{border:1px solid #bbb;padding:.3em .6em;font-size:.9em}th{background:#eee}"
              "img{max-width:40em;margin:.5em}img.wide{max-width:85em}</style></head><body>",
              f"<h1>Study {esc(report['study'])}</h1><p>{esc(report['description'])}</p>",
+             f"<p id='partial'>{esc(partial_line(report))}</p>" if partial_line(report) else "",
              f"<p id='summary'>{esc(summary_line(report))}</p>" if sum(report["claims"].values()) else ""]
     for t in report["tables"]:
         rows = table_rows(t)
@@ -491,13 +546,13 @@ def to_html(report: Dict[str, Any]) -> str:
 
 
 def write_report(spec: StudySpec, out: Path, report_dir: Path,
-                 shipped: Optional[Path] = Path("checkpoints")) -> Dict[str, Any]:
+                 shipped: Optional[Path] = Path("checkpoints"), partial: bool = False) -> Dict[str, Any]:
     """Build the report and write it under ``report_dir`` (module doc); returns the report."""
     from cornerpoint3d.io_utils import atomic_write_json, atomic_write_text
 
     report_dir = Path(report_dir)
     (report_dir / "figures").mkdir(parents=True, exist_ok=True)
-    report = build_report(spec, out, report_dir / "figures", shipped)
+    report = build_report(spec, out, report_dir / "figures", shipped, partial)
     atomic_write_json(report_dir / "report.json", report)
     atomic_write_text(report_dir / "report.md", to_markdown(report))
     for t in report["tables"]:

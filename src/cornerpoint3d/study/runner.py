@@ -332,18 +332,22 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
 
     share = max(1, usable_cpus() // jobs)  # the cores each side-by-side step may use
     logs = out / LOGS_DIR
-    steps: List[parallel.Job] = []
     folder_job = {planned[n].folder: f"train {n}" for n in to_train}
+    tests: Dict[str, List[parallel.Job]] = {}  # by the last training each needs ("" for none)
+    for name, target, folder in to_test:
+        needs = tuple(folder_job[planned[n].folder] for n in _stages(spec, name) if planned[n].folder in folder_job)
+        tests.setdefault(needs[0] if needs else "", []).append(
+            parallel.Job(f"test {name} on {target}", _test_step, test_request(name, target, folder),
+                         logs / f"{folder.name}.log", needs, threads=share))
+    # each test right after its run's training in the queue: results come in while the study trains
+    steps: List[parallel.Job] = list(tests.get("", []))
     for name in to_train:
         request = _sharing_cores(train_request(spec, planned[name], planned, **train_options), share)
         first = spec.runs[name].first_stage
         needs = (folder_job[planned[first].folder],) if first and planned[first].folder in folder_job else ()
         steps.append(parallel.Job(f"train {name}", _train_step, request, logs / f"{planned[name].run_id}.log",
                                   needs, threads=request.threads))
-    for name, target, folder in to_test:
-        needs = tuple(folder_job[planned[n].folder] for n in _stages(spec, name) if planned[n].folder in folder_job)
-        steps.append(parallel.Job(f"test {name} on {target}", _test_step, test_request(name, target, folder),
-                                  logs / f"{folder.name}.log", needs, threads=share))
+        steps += tests.get(f"train {name}", [])
     status = parallel.run_jobs(steps, jobs, log)
     failed = [name for name, code in status.items() if code != 0]
     if failed:
