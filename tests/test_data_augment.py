@@ -218,3 +218,20 @@ def test_resizing_tests_only_nearby_points_yet_equals_the_whole_frame_test(seed)
         np.testing.assert_array_equal(points, ref)
         np.testing.assert_array_equal(got_box, ref_box)
     assert not np.shares_memory(points, s.points)  # the caller's frame is never changed
+
+
+@pytest.mark.parametrize("angle", [0.7, -3.0, 1e-3])
+def test_rotation_and_scaling_give_numpys_numbers(angle):
+    """The compiled rotation and scaling compute each point as numpy's float64 expression stored
+    in float32 would (the training data's numbers do not depend on the implementation)."""
+    s = scene(3, n_bg=5000)
+    got = rotate_frame(s, angle).points
+    xy = s.points[:, :2].astype(np.float64)
+    want = s.points.copy()
+    want[:, 0] = xy[:, 0] * np.cos(angle) - xy[:, 1] * np.sin(angle)
+    want[:, 1] = xy[:, 0] * np.sin(angle) + xy[:, 1] * np.cos(angle)
+    np.testing.assert_array_equal(got, want)
+    factor = 1.0 + angle / 10
+    want = s.points.copy()
+    want[:, :3] *= np.float32(factor)
+    np.testing.assert_array_equal(scale_frame(s, factor).points, want)

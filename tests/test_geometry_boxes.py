@@ -111,6 +111,11 @@ def test_points_in_boxes_equals_the_full_scan(seed):
     expected = _points_in_boxes_by_broadcast(points, boxes, margin)
     np.testing.assert_array_equal(points_in_boxes(points, boxes, margin), expected)
     np.testing.assert_array_equal(count_points_in_boxes(points, boxes, margin), expected.sum(0))
+    # counting up to a threshold only: the same answer to "at least k points?"
+    k = int(rng.integers(1, 6))
+    capped = count_points_in_boxes(points, boxes, margin, at_most=k)
+    np.testing.assert_array_equal(np.minimum(capped, k), np.minimum(expected.sum(0), k))
+    np.testing.assert_array_equal(points_in_boxes(points.astype(np.float64), boxes, margin), expected)
 
 
 def test_as_boxes_rejects_bad_shapes_and_wrap_angle():

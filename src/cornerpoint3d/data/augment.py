@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Tuple
 
+import numba
 import numpy as np
 
 from cornerpoint3d.data.sample import FrameSample
@@ -40,13 +41,33 @@ def flip_frame(sample: FrameSample, axis: str) -> FrameSample:
     return record(sample, f"flip_{axis}", points=points, gt_boxes=boxes)
 
 
+@numba.njit(cache=True)
+def _rotated_points(points: np.ndarray, c: float, s: float) -> np.ndarray:
+    """A copy of ``points`` with x, y rotated: computed in float64, stored in the points' dtype
+    (one pass; the same numbers as numpy's float64 expression assigned into the array)."""
+    out = points.copy()
+    for i in range(points.shape[0]):
+        x, y = np.float64(points[i, 0]), np.float64(points[i, 1])
+        out[i, 0] = x * c - y * s
+        out[i, 1] = x * s + y * c
+    return out
+
+
+@numba.njit(cache=True)
+def _scaled_points(points: np.ndarray, factor) -> np.ndarray:
+    """A copy of ``points`` with xyz multiplied by ``factor`` (of the points' dtype), in one pass."""
+    out = points.copy()
+    for i in range(points.shape[0]):
+        for k in range(3):
+            out[i, k] = points[i, k] * factor
+    return out
+
+
 def rotate_frame(sample: FrameSample, angle: float) -> FrameSample:
     """Rotate points and boxes by ``angle`` radians counter-clockwise about +z."""
-    points, boxes = sample.points.copy(), _boxes(sample)
+    boxes = _boxes(sample)
     c, s = np.cos(angle), np.sin(angle)
-    xy = points[:, :2].astype(np.float64)
-    points[:, 0] = xy[:, 0] * c - xy[:, 1] * s
-    points[:, 1] = xy[:, 0] * s + xy[:, 1] * c
+    points = _rotated_points(np.ascontiguousarray(sample.points), float(c), float(s))
     bx, by = boxes[:, 0].copy(), boxes[:, 1].copy()
     boxes[:, 0], boxes[:, 1] = bx * c - by * s, bx * s + by * c
     boxes[:, 6] = wrap_angle(boxes[:, 6] + angle)
@@ -55,8 +76,9 @@ def rotate_frame(sample: FrameSample, angle: float) -> FrameSample:
 
 def scale_frame(sample: FrameSample, factor: float) -> FrameSample:
     """Scale point xyz and box centres and sizes by ``factor`` about the origin."""
-    points, boxes = sample.points.copy(), _boxes(sample)
-    points[:, :3] *= np.float32(factor)
+    boxes = _boxes(sample)
+    points = np.ascontiguousarray(sample.points)
+    points = _scaled_points(points, points.dtype.type(np.float32(factor)))
     boxes[:, :6] *= factor
     return record(sample, f"scale({factor:.4f})", points=points, gt_boxes=boxes)
 

@@ -176,7 +176,7 @@ class MinPointsInBox:
     min_points: int
 
     def __call__(self, sample: FrameSample, rng: np.random.Generator) -> FrameSample:
-        counts = count_points_in_boxes(sample.points, sample.gt_boxes)
+        counts = count_points_in_boxes(sample.points, sample.gt_boxes, at_most=self.min_points)
         return select_boxes(sample, counts >= self.min_points, f"min_points_in_box({self.min_points})")
 
 

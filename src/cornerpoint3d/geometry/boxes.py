@@ -39,6 +39,8 @@ All functions here are numpy-only (no torch) and vectorised over boxes.
 
 from __future__ import annotations
 
+from typing import Optional
+
 import numba
 import numpy as np
 
@@ -129,8 +131,9 @@ def _inside(p: np.ndarray, i: int, b: np.ndarray, j: int, c: float, s: float, ha
 
 
 @numba.njit(cache=True)
-def _points_in_boxes_kernel(p: np.ndarray, b: np.ndarray, margin: float, want_mask: bool):
-    """``(P, B)`` mask of :func:`points_in_boxes` (``(0, B)`` unless ``want_mask``) and the ``(B,)`` counts.
+def _points_in_boxes_kernel(p: np.ndarray, b: np.ndarray, margin: float, want_mask: bool, stop_at: int):
+    """``(P, B)`` mask of :func:`points_in_boxes` (``(0, B)`` unless ``want_mask``) and the ``(B,)``
+    counts (without the mask, a box's count stops growing at ``stop_at`` when that is positive).
 
     The points are first binned along x (1 m bins, a counting sort): each box then tests
     only the points of the bins its footprint can reach (its half-diagonal plus one bin on
@@ -177,12 +180,18 @@ def _points_in_boxes_kernel(p: np.ndarray, b: np.ndarray, margin: float, want_ma
                     inside_count[j] += 1
                     if want_mask:
                         out[i, j] = True
+            if not want_mask and 0 < stop_at <= inside_count[j]:
+                break
     return out, inside_count
 
 
 def _point_box_arrays(points: np.ndarray, boxes: np.ndarray):
-    b = as_boxes(boxes)
-    return np.ascontiguousarray(np.asarray(points)[:, :3], dtype=np.float64), np.ascontiguousarray(b)
+    """The kernel's inputs: xyz as they are when float32 or float64 (the kernel widens each value
+    to float64 exactly, so no copy of the frame is needed), else as float64; the boxes contiguous."""
+    p = np.asarray(points)
+    if p.dtype not in (np.float32, np.float64):
+        p = p.astype(np.float64)
+    return p[:, :3], np.ascontiguousarray(as_boxes(boxes))
 
 
 def points_in_boxes(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0) -> np.ndarray:
@@ -200,16 +209,18 @@ def points_in_boxes(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0) 
     p, b = _point_box_arrays(points, boxes)
     if len(b) == 0 or len(p) == 0:
         return np.zeros((len(p), len(b)), dtype=bool)
-    return _points_in_boxes_kernel(p, b, float(margin), True)[0]
+    return _points_in_boxes_kernel(p, b, float(margin), True, 0)[0]
 
 
-def count_points_in_boxes(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0) -> np.ndarray:
+def count_points_in_boxes(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0,
+                          at_most: Optional[int] = None) -> np.ndarray:
     """``(N_boxes,)`` int64: how many points lie inside each box, as ``points_in_boxes(...).sum(0)``
-    without building the mask."""
+    without building the mask. ``at_most``: stop counting a box there (enough to compare a count
+    with a threshold; the count returned is then ``>= at_most`` or exact)."""
     p, b = _point_box_arrays(points, boxes)
     if len(b) == 0 or len(p) == 0:
         return np.zeros(len(b), dtype=np.int64)
-    return _points_in_boxes_kernel(p, b, float(margin), False)[1]
+    return _points_in_boxes_kernel(p, b, float(margin), False, int(at_most or 0))[1]
 
 
 def to_local(points: np.ndarray, box: np.ndarray) -> np.ndarray:
