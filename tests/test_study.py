@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -445,3 +446,53 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
     edge_test = runner.test_folder(tmp_path / "two", two["edge"], "tgt")
     assert json.loads((again / "metrics.json").read_text())["results"] == \
         json.loads((edge_test / "metrics.json").read_text())["results"]
+
+
+def _step_with_a_child(payload) -> int:
+    """A job that starts a child process (as a DataLoader does), notes both pids, and waits."""
+    import subprocess as _subprocess
+    import sys as _sys
+    import time as _time
+
+    child = _subprocess.Popen([_sys.executable, "-c", "import time; time.sleep(600)"])
+    Path(payload).write_text(f"{os.getpid()} {child.pid}")
+    _time.sleep(600)
+    return 0
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"  # a zombie has ended
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGKILL"])
+def test_stopping_a_side_by_side_study_stops_its_jobs_and_their_children(tmp_path, how):
+    """SIGTERM or SIGKILL to `study run --jobs N` ends every running job and the processes the
+    jobs started (a job's data workers would otherwise outlive it)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    pids = tmp_path / "pids.txt"
+    code = ("import sys; from pathlib import Path; from cornerpoint3d.study.parallel import Job, run_jobs; "
+            "import test_study; "
+            f"run_jobs([Job('a', test_study._step_with_a_child, {str(pids)!r}, Path({str(tmp_path / 'a.log')!r}))], 1)")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "tests"), str(ROOT / "src")]))
+    runner_proc = subprocess.Popen([sys.executable, "-c", code], env=env, cwd=tmp_path)
+    deadline = time.monotonic() + 120
+    while not (pids.is_file() and len(pids.read_text().split()) == 2):
+        assert time.monotonic() < deadline and runner_proc.poll() is None, "the job did not start"
+        time.sleep(0.2)
+    job, child = (int(p) for p in pids.read_text().split())
+    assert _alive(job) and _alive(child)
+    runner_proc.send_signal(getattr(signal, how))
+    runner_proc.wait(60)
+    deadline = time.monotonic() + 30
+    while (_alive(job) or _alive(child)) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not _alive(job) and not _alive(child)

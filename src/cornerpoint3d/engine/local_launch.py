@@ -48,10 +48,11 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def die_with_parent(parent: int) -> None:
-    """Have the kernel SIGKILL this process when its parent dies (Linux); exit if it already has."""
+def die_with_parent(parent: int, sig: int = signal.SIGKILL) -> None:
+    """Have the kernel send ``sig`` (SIGKILL) to this process when its parent dies (Linux); exit
+    if it already has."""
     try:
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(sig))
     except (AttributeError, OSError):  # no prctl: the parent's own cleanup still stops us
         pass
     if os.getppid() != parent:

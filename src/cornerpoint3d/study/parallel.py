@@ -8,8 +8,10 @@ hour on a 2-core machine, ``benchmarks/study_jobs_speed.py``).
 
 A job is a module-level function and its (picklable) argument, run in a spawned process whose
 output goes to the job's log file; a job starts once the jobs it needs ended with 0 and is
-skipped when one of them failed. The processes die with their parent, so a killed study stops
-them all, and every job resumes (training from its last checkpoint) when the study is run again.
+skipped when one of them failed. Each job runs in its own process group, which ends with the
+study however the study ends (Ctrl-C, SIGTERM, even SIGKILL: the kernel then sends the job a
+SIGTERM), data workers and training ranks included; every job resumes (training from its last
+checkpoint) when the study is run again.
 """
 
 from __future__ import annotations
@@ -17,7 +19,9 @@ from __future__ import annotations
 import multiprocessing
 import multiprocessing.connection
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from dataclasses import dataclass
@@ -54,7 +58,11 @@ def _job_entry(target: Callable[[Any], int], payload: Any, log: str, threads: Op
     """Body of a job's process: output to ``log``, then ``target(payload)``; exit with its status."""
     from cornerpoint3d.engine.local_launch import die_with_parent
 
-    die_with_parent(parent)
+    # The job and the processes it starts (data workers, training ranks) form one group, and a
+    # SIGTERM, which the kernel also sends when the study dies however it dies, ends all of it.
+    os.setpgid(0, 0)
+    signal.signal(signal.SIGTERM, _end_group)
+    die_with_parent(parent, signal.SIGTERM)
     Path(log).parent.mkdir(parents=True, exist_ok=True)
     fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
     sys.stdout.flush()
@@ -101,6 +109,9 @@ def run_jobs(jobs: Sequence[Job], slots: int, log: Callable[[str], None] = print
     status: Dict[str, int] = {}
     pending: List[Job] = list(jobs)
     running: Dict[int, Tuple[Job, Any, float]] = {}
+    # a SIGTERM (a scheduler's or `kill`'s) unwinds through ``finally`` so the jobs stop with us
+    previous = signal.signal(signal.SIGTERM, _interrupted) if threading.current_thread() is threading.main_thread() \
+        else None
     try:
         while pending or running:
             for job in list(pending):
@@ -129,12 +140,33 @@ def run_jobs(jobs: Sequence[Job], slots: int, log: Callable[[str], None] = print
                 outcome = "done" if code == 0 else f"FAILED (status {code}, see {job.log})"
                 log(f"study: {outcome}: {job.name} in {minutes:.1f} min")
     finally:
-        for _, proc, _ in running.values():
-            if proc.is_alive():
-                proc.terminate()
-        for _, proc, _ in running.values():
-            proc.join(10)
-            if proc.is_alive():
-                proc.kill()
-                proc.join()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+        _stop([proc for _, proc, _ in running.values()])
     return status
+
+
+def _end_group(signum, frame) -> None:
+    os.killpg(0, signal.SIGKILL)  # this process too: checkpoints and test outputs are written whole
+
+
+def _interrupted(signum, frame) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _stop(procs: Sequence[Any]) -> None:
+    """End running jobs with the processes they started: SIGTERM to each job's process group,
+    SIGKILL to what is left after 10 s (a data worker killed in the middle of handing over a
+    batch can otherwise wait for its reader forever)."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        for proc in procs:
+            for kill, target in ((os.killpg, proc.pid), (os.kill, proc.pid)):  # the job itself too,
+                try:  # should it not have made its group yet
+                    kill(target, sig)
+                except (ProcessLookupError, PermissionError):
+                    pass
+        deadline = time.monotonic() + 10
+        for proc in procs:
+            proc.join(max(0.0, deadline - time.monotonic()))
+        if sig == signal.SIGTERM:
+            time.sleep(0.5)  # the group's other members (data workers) get their moment too
