@@ -107,7 +107,7 @@ def nms_case(rng: np.random.Generator, n: int):
 
 
 @pytest.mark.parametrize("seed", range(6))
-@pytest.mark.parametrize("threshold", [0.0, 0.1, 0.5, 0.7])
+@pytest.mark.parametrize("threshold", [0.0, 0.1, 0.5, 0.7, 0.8, 0.95])
 def test_fast_nms_keeps_exactly_what_the_dense_nms_keeps(seed, threshold):
     rng = np.random.default_rng(seed)
     boxes, scores = nms_case(rng, int(rng.integers(50, 800)))

@@ -4,8 +4,9 @@ Greedy NMS by decreasing score: a box is suppressed when its BEV IoU with a kept
 higher-scored box is above the threshold. :func:`rotated_nms` computes the IoU only where
 it is needed, in one numba loop (CPU, float64): only for a kept box against the
 not-yet-suppressed, lower-scored boxes whose centres lie within reach along x (a sweep over
-the boxes sorted by x; a pair farther apart than the two bounding-circle radii cannot
-overlap). The pairwise area is ``geometry.iou.rect_intersection_area``, the kernel of the
+the boxes sorted by x) whose bounding circles meet (a pair farther apart than the two radii
+cannot overlap: its IoU is 0) and whose areas are close enough for the IoU to pass the
+threshold (it is at most the smaller area over the larger). The pairwise area is ``geometry.iou.rect_intersection_area``, the kernel of the
 dense matrix, and the IoU the same float64 expression as ``geometry.iou.iou_from_intersection``,
 so the kept indices are exactly those of :func:`rotated_nms_dense` (the N x N matrix NMS it
 replaces, kept as the reference): ``tests/test_models_ops.py`` checks it, and
@@ -24,6 +25,8 @@ from cornerpoint3d.geometry.kernel_cache import kernel
 
 #: Extra reach of the x sweep (relative and absolute), so that rounding never hides a candidate pair.
 _REACH_SLACK = 1e-9
+#: Relative margin of the area-ratio bound on the IoU (far above float64 rounding).
+_AREA_SLACK = 1e-9
 
 
 @kernel
@@ -46,9 +49,14 @@ def greedy_nms_kernel(bev: np.ndarray, iou_threshold: float, post_max: int) -> n
     finite = np.all(np.isfinite(bev))
     reach = radius.max() if n > 0 else 0.0
     order_x = np.argsort(x, kind="mergesort")
+    if not finite:  # every pair, in index order (the sorted copies then follow that order)
+        order_x = np.arange(n)
     sorted_x = x[order_x]
+    sorted_y = bev[order_x, 1].copy()
+    sorted_radius = radius[order_x]
     area = np.abs(bev[:, 2] * bev[:, 3])
     suppressed = np.zeros(n, dtype=np.bool_)
+    disjoint_ok = iou_threshold >= 0.0  # an IoU of 0 suppresses nothing
     keep = np.empty(n, dtype=np.int64)
     ca = np.empty((4, 2))
     cb = np.empty((4, 2))
@@ -64,8 +72,18 @@ def greedy_nms_kernel(bev: np.ndarray, iou_threshold: float, post_max: int) -> n
         if finite:
             lo, hi = _sweep_window(sorted_x, x[i], radius[i] + reach)
         for t in range(lo, hi):
-            j = order_x[t] if finite else t
+            if disjoint_ok:  # bounding circles apart: no overlap, IoU 0, never suppressed
+                # (read from the x-sorted copies: a sequential scan, the rows only for the few left)
+                dx, dy = sorted_x[t] - x[i], sorted_y[t] - bev[i, 1]
+                gap = (radius[i] + sorted_radius[t]) * (1.0 + _REACH_SLACK) + _REACH_SLACK
+                if dx * dx + dy * dy > gap * gap:
+                    continue
+            j = order_x[t]
             if j <= i or suppressed[j]:
+                continue
+            # IoU <= min(area) / max(area) (the intersection is at most the smaller box, the union
+            # at least the larger): boxes too different in size cannot pass the threshold
+            if disjoint_ok and min(area[i], area[j]) < iou_threshold * (1.0 - _AREA_SLACK) * max(area[i], area[j]):
                 continue
             inter = rect_intersection_area(bev[i, 0], bev[i, 1], bev[i, 2], bev[i, 3], bev[i, 4],
                                            bev[j, 0], bev[j, 1], bev[j, 2], bev[j, 3], bev[j, 4], ca, cb)
