@@ -191,6 +191,17 @@ augmentations:""")
     page = (report_dir / "index.html").read_text()
     assert "<table id='t'>" in page and "<table id='e'>" in page
     assert (report_dir / "t.csv").read_text().splitlines()[0].startswith("model,run_id,frames,bev_sim")
+    # each row's matched cars and their errors: in the JSON, the CSV, the page and the Markdown
+    from cornerpoint3d.study.report import _load, has_opposite_claim
+    from cornerpoint3d.metrics.gcs_analysis import matched_gaps
+
+    base_matched = matched_gaps(_load(runner.test_folder(out, runner.plan(load_study(spec_path), out, None)["base"],
+                                                         "tgt")).frames, "Car")
+    # (the tiny model may match no car; the figures themselves are tested in test_pair_errors.py)
+    assert rows["base"]["errors"]["pairs"] == len(base_matched.gap) and base_matched.num_gt > 0
+    assert rows["base"]["errors"]["matched_share"] == round(len(base_matched.gap) / base_matched.num_gt, 4)
+    assert "matched_pairs" in (report_dir / "t.csv").read_text().splitlines()[0]
+    assert "<table id='t__errors'>" in page and md.count("Where the boxes differ") == len(report["tables"])
     sweep = report["sweeps"][0]
     assert [p["value"] for p in sweep["points"]] == [1.73, 2.4] and set(sweep["points"][0]["runs"]) == {"base"}
     assert (report_dir / sweep["figure"]).is_file() and (report_dir / "mount.csv").is_file()
@@ -217,6 +228,7 @@ augmentations:""")
     text = readme.read_text()
     assert text.startswith(f"intro\n{begin}\n") and text.endswith("<!-- end of study report tiny -->\noutro\n")
     assert "stale" not in text and "#### tiny" in text and "| base | " in text and "![" not in text
+    assert ("Where the boxes differ" in text) == any(has_opposite_claim(t) for t in report["tables"])
     readme.write_text("no markers\n")
     capsys.readouterr()
     assert main(["study", "report", str(out), "--out", str(report_dir), "--no-shipped", "--readme", str(readme)]) != 0
@@ -284,10 +296,13 @@ def _synthetic_report(figures: Path) -> dict:
     plot_proportion_difference(proportion_difference(rng.uniform(0, 2, 300), rng.uniform(0, 1, 300)),
                                figures / "t__b_vs_a.png", "A", "B")
     cell = lambda v: {"value": v, "low": v - 1.5, "high": v + 1.5}  # noqa: E731
+    errors = lambda p90: {"pairs": 180, "matched_share": 0.9, "centre_median": 0.15, "heading_median_deg": 2.5,  # noqa
+                          "heading_p90_deg": p90, "flipped_share": 0.05, "length_mean": -0.04, "width_mean": 0.1}
     rows = [{"run": "a", "label": "Model A", "run_id": "a-1", "frames": 200, "gcs_median": 0.61,
-             "sim": {"bev": cell(41.25)}, "paper": {"bev": 49.2}},
+             "sim": {"bev": cell(41.25)}, "paper": {"bev": 49.2}, "errors": errors(17.25)},
             {"run": "b", "label": "Model B", "run_id": "b-2", "frames": 200, "gcs_median": 0.48,
-             "sim": {"bev": cell(44.75)}, "paper": {"bev": 52.3}, "baseline": "a", "baseline_label": "Model A",
+             "sim": {"bev": cell(44.75)}, "paper": {"bev": 52.3}, "errors": errors(6.5),
+             "baseline": "a", "baseline_label": "Model A",
              "difference": {"bev": {**cell(3.5), "within_noise": False}}, "paper_improvement_percent": {"bev": 6.3},
              "sim_improvement_percent": {"bev": 8.5}, "claims": {"bev": HOLDS},
              "gcs": {"median_a": 0.61, "median_b": 0.48, "figure": "figures/t__b_vs_a.png"}}]
@@ -301,6 +316,17 @@ def _synthetic_report(figures: Path) -> dict:
              "pr_figure": "figures/t__precision_recall.png"}
     return {"study": "s", "spec": "s.yaml", "description": "d", "tables": [table],
             "claims": {HOLDS: 1, NOISE: 0, OPPOSITE: 0}}
+
+
+def test_the_readme_block_shows_the_error_breakdown_where_a_claim_fails(tmp_path):
+    from cornerpoint3d.study.report import readme_section, to_markdown
+
+    report = _synthetic_report(tmp_path)
+    assert "Where the boxes differ" not in readme_section(report)  # the comparison holds
+    assert "| Model B | 180 | 90 % | 0.150 | 2.5 | 6.5 | 5.0 % | -0.040 | +0.100 |" in to_markdown(report)
+    report["tables"][0]["rows"][1]["claims"] = {"bev": OPPOSITE}
+    block = readme_section(report)
+    assert "Where the boxes differ" in block and "| Model A | 180 | 90 % | 0.150 | 2.5 | 17.2 |" in block
 
 
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="needs Debian's chromium (apt-get install chromium)")
@@ -320,6 +346,7 @@ def test_the_html_report_renders_in_a_headless_browser(tmp_path):
     assert "0.610 -&gt; 0.480" in dom
     assert "1 of 1 hold" in dom
     assert dom.count('data-loaded="true"') == 2 and 'data-loaded="false"' not in dom  # G_cs and PR pictures
+    assert "<table id=\"t__errors\">" in dom and "<td>17.2</td>" in dom and "<td>6.5</td>" in dom
 
 
 def test_the_sensor_whatif_study_plans_its_sweeps(monkeypatch, tmp_path):

@@ -37,12 +37,16 @@ class MatchedGaps:
         iou_bev: (K,) BEV IoU of the pair.
         gt_range: (K,) BEV range of the GT from the origin (metres).
         num_gt: GT objects of the class considered.
+        gt_index, det_index: (K,) int64 rows of the pair in ``frames.gt`` / ``frames.det``
+            (``metrics.pair_errors`` reads the boxes there).
     """
 
     gap: np.ndarray
     iou_bev: np.ndarray
     gt_range: np.ndarray
     num_gt: int
+    gt_index: np.ndarray
+    det_index: np.ndarray
 
 
 def matched_gaps(frames: FrameSet, cls: str = "Car", cs_definition: str = "paper", iou_gate: float = 0.5,
@@ -56,6 +60,8 @@ def matched_gaps(frames: FrameSet, cls: str = "Car", cs_definition: str = "paper
     gaps: List[float] = []
     ious: List[float] = []
     ranges: List[float] = []
+    gt_rows: List[int] = []
+    det_rows: List[int] = []
     iou = tables.sim["bev"]
     for f in range(gt.num_frames):
         g0, g1 = gt.start[f], gt.start[f + 1]
@@ -72,8 +78,11 @@ def matched_gaps(frames: FrameSet, cls: str = "Car", cs_definition: str = "paper
                 gaps.append(gblock[d, j])
                 ious.append(block[d, j])
                 ranges.append(float(np.hypot(gt.boxes[g0 + j, 0], gt.boxes[g0 + j, 2])))
+                gt_rows.append(g0 + j)
+                det_rows.append(d0 + d)
     return MatchedGaps(np.asarray(gaps, dtype=np.float64), np.asarray(ious, dtype=np.float64),
-                       np.asarray(ranges, dtype=np.float64), int(np.count_nonzero(gt_ok)))
+                       np.asarray(ranges, dtype=np.float64), int(np.count_nonzero(gt_ok)),
+                       np.asarray(gt_rows, dtype=np.int64), np.asarray(det_rows, dtype=np.int64))
 
 
 @dataclass

@@ -5,7 +5,9 @@ table, each row's AP at the table's level (KITTI Moderate or overall, R40) with 
 bootstrap interval over the target frames, each row's paired difference to its baseline
 (same frames in every replicate; "within noise" when the interval contains 0), the paper's
 real-data value and relative improvement beside, and whether the direction of each of the
-paper's differences holds on the simulator. :func:`write_report` writes ``report.json``,
+paper's differences holds on the simulator; beside them, the errors of each row's matched
+cars (centre, heading, size: ``metrics.pair_errors``), which say where an AP difference
+comes from. :func:`write_report` writes ``report.json``,
 ``report.md``, one CSV per table, the G_cs proportion-difference picture of every compared
 pair, each table's precision-recall curves (the evaluator's 41-point interpolated precision
 at the table's level; their R40 mean is the table's AP) and ``index.html`` (a static page
@@ -88,10 +90,11 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
     for r in table.rows:
         ld = loaded[r]
         intervals = bootstrap_ap(ld.frames, _eval_config(ld, table), spec.bootstrap)["Car"]
+        gcs_median, errors = _matched(ld)
         row: Dict[str, Any] = {"run": r, "label": table.labels.get(r, r), "run_id": planned[r].run_id,
                                "frames": len(ld.frames.frame_ids),
                                "sim": {m: _cell(intervals[m]["R40"][level]) for m in table.metrics},
-                               "paper": table.paper.get(r, {}), "gcs_median": _median_gap(ld)}
+                               "paper": table.paper.get(r, {}), "gcs_median": gcs_median, "errors": errors}
         curves = evaluate_frameset(ld.frames, _eval_config(ld, table)).precision["Car"]
         row["precision"] = {m: [round(float(p), 5) for p in curves[m][level]] for m in table.metrics}
         base = table.baselines.get(r)
@@ -132,14 +135,17 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
     return result
 
 
-def _median_gap(loaded: _Loaded) -> Optional[float]:
-    """Median G_cs (m) of the matched cars (best BEV IoU > 0.5, ``metrics.gcs_analysis``)."""
+def _matched(loaded: _Loaded) -> tuple:
+    """Median G_cs (m) of the matched cars (best BEV IoU > 0.5, ``metrics.gcs_analysis``) and
+    their centre, heading and size errors (``metrics.pair_errors.error_summary``)."""
     import numpy as np
 
     from cornerpoint3d.metrics.gcs_analysis import matched_gaps
+    from cornerpoint3d.metrics.pair_errors import error_summary, pair_errors
 
-    gaps = matched_gaps(loaded.frames, "Car", loaded.cs_definition).gap
-    return round(float(np.median(gaps)), 4) if len(gaps) else None
+    matched = matched_gaps(loaded.frames, "Car", loaded.cs_definition)
+    median = round(float(np.median(matched.gap)), 4) if len(matched.gap) else None
+    return median, error_summary(pair_errors(loaded.frames, matched), matched.num_gt)
 
 
 def rows_by(rows: List[Dict[str, Any]], run: str) -> Dict[str, Any]:
@@ -347,6 +353,34 @@ def table_rows(table: Dict[str, Any]) -> List[List[str]]:
     return lines
 
 
+#: the matched cars' error columns: key of ``row["errors"]`` (``metrics.pair_errors.error_summary``), header, format
+_ERROR_COLUMNS = (("matched_share", "share of labels", lambda v: f"{100 * v:.0f} %"),
+                  ("centre_median", "centre error median (m)", "{:.3f}".format),
+                  ("heading_median_deg", "heading error median (deg)", "{:.1f}".format),
+                  ("heading_p90_deg", "heading error p90 (deg)", "{:.1f}".format),
+                  ("flipped_share", "facing backwards", lambda v: f"{100 * v:.1f} %"),
+                  ("length_mean", "length error mean (m)", "{:+.3f}".format),
+                  ("width_mean", "width error mean (m)", "{:+.3f}".format))
+
+
+def error_rows(table: Dict[str, Any]) -> Optional[List[List[str]]]:
+    """Header + one row per model: the errors of its matched cars (best BEV IoU > 0.5), or
+    ``None`` when the table's rows carry none."""
+    rows = [row for row in table["rows"] if row.get("errors")]
+    if not rows:
+        return None
+    lines = [["model", "matched cars"] + [head for _, head, _ in _ERROR_COLUMNS]]
+    for row in rows:
+        e = row["errors"]
+        lines.append([row["label"], str(e["pairs"])]
+                     + ["" if e.get(key) is None else fmt(e[key]) for key, _, fmt in _ERROR_COLUMNS])
+    return lines
+
+
+def has_opposite_claim(table: Dict[str, Any]) -> bool:
+    return any(outcome == OPPOSITE for row in table["rows"] for outcome in row.get("claims", {}).values())
+
+
 def resolution(table: Dict[str, Any]) -> Optional[tuple]:
     """(smallest, largest, median) half-width of the table's paired difference intervals, or ``None``."""
     import statistics
@@ -375,21 +409,27 @@ def summary_line(report: Dict[str, Any]) -> str:
             f"{c[NOISE]} within the noise, {c[OPPOSITE]} the other way.")
 
 
-def _table_markdown(t: Dict[str, Any], heading: str, figures: bool) -> List[str]:
+def _markdown_table(rows: List[List[str]]) -> List[str]:
+    return ["| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])] + ["| " + " | ".join(r) + " |"
+                                                                           for r in rows[1:]]
+
+
+def _table_markdown(t: Dict[str, Any], heading: str, figures: bool, errors: bool = True) -> List[str]:
     level = "Moderate" if t["level"] == "moderate" else t["level"]
     out = [f"{heading} {t['title']}", "",
            f"Target {t['target']} ({t['protocol']} protocol, {level}, R40, Car, alpha {t['alpha']:g}); "
            f"sim: AP [95 % bootstrap interval over {t['rows'][0]['frames']} frames, {t['replicates']} "
            f"replicates]; paper: the paper's real-data AP.", ""]
-    rows = table_rows(t)
-    out.append("| " + " | ".join(rows[0]) + " |")
-    out.append("|" + "---|" * len(rows[0]))
-    out += ["| " + " | ".join(r) + " |" for r in rows[1:]]
+    out += _markdown_table(table_rows(t))
     res = resolution(t)
     if res is not None:
         out += ["", f"Resolution: the paired 95 % intervals of this table are +-{res[0]:.1f} to +-{res[1]:.1f} AP "
                     f"wide (median +-{res[2]:.1f}); a smaller difference cannot be told from the noise of "
                     f"{t['rows'][0]['frames']} target frames."]
+    err = error_rows(t) if errors else None
+    if err is not None:
+        out += ["", "Where the boxes differ: the cars each model matches (best BEV IoU > 0.5 with a label) and "
+                    "their errors (heading folded to [0, 90] deg, as BEV IoU sees it):", ""] + _markdown_table(err)
     out.append("")
     if figures:
         figs = [row["gcs"]["figure"] for row in t["rows"] if row.get("gcs", {}).get("figure")]
@@ -402,9 +442,7 @@ def _table_markdown(t: Dict[str, Any], heading: str, figures: bool) -> List[str]
 def _sweep_markdown(sw: Dict[str, Any], heading: str, figures: bool) -> List[str]:
     rows = sweep_rows(sw)
     out = [f"{heading} {sw['title']}", "", f"AP (R40, Car, alpha {sw['alpha']:g}) [95 % bootstrap interval] against "
-                                           f"{sw['parameter']}.", "",
-           "| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
-    out += ["| " + " | ".join(r) + " |" for r in rows[1:]]
+                                           f"{sw['parameter']}.", ""] + _markdown_table(rows)
     if figures and sw.get("figure"):
         out += ["", f"![{sw['title']}]({sw['figure']})"]
     return out + [""]
@@ -434,12 +472,14 @@ def to_markdown(report: Dict[str, Any]) -> str:
 
 def readme_section(report: Dict[str, Any]) -> str:
     """The report's tables, sweeps and claim list for a README (``####`` headings, no pictures:
-    those stay in the report folder's ``index.html``)."""
+    those stay in the report folder's ``index.html``; the matched cars' errors only under a table
+    with a comparison that goes the other way)."""
     out = [partial_line(report), ""] if partial_line(report) else []
     if sum(report["claims"].values()):
         out += [summary_line(report), ""]
     for t in report["tables"]:
-        out += _table_markdown(t, "####", figures=False)
+        # the error breakdown where it explains something: a table whose comparison goes the other way
+        out += _table_markdown(t, "####", figures=False, errors=has_opposite_claim(t))
     for sw in report.get("sweeps", []):
         out += _sweep_markdown(sw, "####", figures=False)
     if any(t["rows"] for t in report["tables"]):
@@ -486,15 +526,24 @@ def to_csv(table: Dict[str, Any]) -> str:
     head = ["model", "run_id", "frames"]
     for m in table["metrics"]:
         head += [f"{m}_sim", f"{m}_low", f"{m}_high", f"{m}_paper", f"{m}_diff", f"{m}_diff_low", f"{m}_diff_high"]
-    writer.writerow(head)
+    error_keys = ["pairs"] + [key for key, _, _ in _ERROR_COLUMNS]
+    writer.writerow(head + ["gcs_median"] + [f"matched_{key}" for key in error_keys])
     for row in table["rows"]:
         cells: List[Any] = [row["label"], row["run_id"], row["frames"]]
         for m in table["metrics"]:
             s, d = row["sim"][m], row.get("difference", {}).get(m)
             cells += [s["value"], s["low"], s["high"], row["paper"].get(m, ""),
                       *(("", "", "") if d is None else (d["value"], d["low"], d["high"]))]
+        errors = row.get("errors") or {}
+        cells += [row.get("gcs_median", "")] + ["" if errors.get(key) is None else errors[key] for key in error_keys]
         writer.writerow(cells)
     return buf.getvalue()
+
+
+def _html_table(table_id: str, rows: List[List[str]]) -> str:
+    esc = html.escape
+    return "\n".join([f"<table id='{esc(table_id)}'><tr>" + "".join(f"<th>{esc(c)}</th>" for c in rows[0]) + "</tr>"]
+                     + ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows[1:]] + ["</table>"])
 
 
 def to_html(report: Dict[str, Any]) -> str:
@@ -511,9 +560,12 @@ def to_html(report: Dict[str, Any]) -> str:
         rows = table_rows(t)
         parts.append(f"<h2>{esc(t['title'])}</h2><p>Target {esc(t['target'])}, {esc(t['protocol'])} protocol, "
                      f"{esc(t['level'])}, R40, alpha {t['alpha']:g}.</p>")
-        parts.append(f"<table id='{esc(t['name'])}'><tr>" + "".join(f"<th>{esc(c)}</th>" for c in rows[0]) + "</tr>")
-        parts += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows[1:]]
-        parts.append("</table>")
+        parts.append(_html_table(t["name"], rows))
+        err = error_rows(t)
+        if err is not None:
+            parts.append("<p>Where the boxes differ: the cars each model matches (best BEV IoU &gt; 0.5 with a label) "
+                         "and their errors (heading folded to [0, 90] deg, as BEV IoU sees it).</p>")
+            parts.append(_html_table(f"{t['name']}__errors", err))
         for row in t["rows"]:
             fig = row.get("gcs", {}).get("figure")
             if fig:
@@ -523,9 +575,7 @@ def to_html(report: Dict[str, Any]) -> str:
     for sw in report.get("sweeps", []):
         rows = sweep_rows(sw)
         parts.append(f"<h2>{esc(sw['title'])}</h2>")
-        parts.append(f"<table id='{esc(sw['name'])}'><tr>" + "".join(f"<th>{esc(c)}</th>" for c in rows[0]) + "</tr>")
-        parts += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows[1:]]
-        parts.append("</table>")
+        parts.append(_html_table(sw["name"], rows))
         if sw.get("figure"):
             parts.append(f"<img src='{esc(sw['figure'])}' alt='{esc(sw['title'])}'>")
     for h in report.get("heatmaps", []):

@@ -41,7 +41,7 @@ def plot_proportion_difference(pd: ProportionDifference, path: PathLike, label_a
     ax.axhline(0.0, color="black", linewidth=0.8)
     ax.set_xlim(pd.edges[0], pd.edges[-1])
     ax.set_xlabel("closer-surface gap $G_{cs}$ (m)")
-    ax.set_ylabel(f"$P_B - P_A$ (%)")
+    ax.set_ylabel("$P_B - P_A$ (%)")
     ax.set_title(title or f"B = {label_b} vs A = {label_a}  (pairs: {pd.n_b} / {pd.n_a})", fontsize=9)
     try:
         _save(fig, path)
