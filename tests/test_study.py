@@ -192,7 +192,8 @@ augmentations:""")
     assert "<table id='t'>" in page and "<table id='e'>" in page
     assert (report_dir / "t.csv").read_text().splitlines()[0].startswith("model,run_id,frames,bev_sim")
     # each row's matched cars and their errors: in the JSON, the CSV, the page and the Markdown
-    from cornerpoint3d.study.report import _load, has_opposite_claim
+    from cornerpoint3d.study.render import has_opposite_claim
+    from cornerpoint3d.study.report import _load
     from cornerpoint3d.metrics.gcs_analysis import matched_gaps
 
     base_matched = matched_gaps(_load(runner.test_folder(out, runner.plan(load_study(spec_path), out, None)["base"],
@@ -319,7 +320,7 @@ def _synthetic_report(figures: Path) -> dict:
 
 
 def test_the_readme_block_shows_the_error_breakdown_where_a_claim_fails(tmp_path):
-    from cornerpoint3d.study.report import readme_section, to_markdown
+    from cornerpoint3d.study.render import readme_section, to_markdown
 
     report = _synthetic_report(tmp_path)
     assert "Where the boxes differ" not in readme_section(report)  # the comparison holds
@@ -334,7 +335,7 @@ def test_the_html_report_renders_in_a_headless_browser(tmp_path):
     """The page a user opens: Chromium loads it, every table and number is in the DOM, the picture loads."""
     import subprocess
 
-    from cornerpoint3d.study.report import to_html
+    from cornerpoint3d.study.render import to_html
 
     (tmp_path / "figures").mkdir()
     page = tmp_path / "index.html"

@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
                   device=args.device, processes=args.processes, threads=args.threads)
         print(f"study: done -> {args.out} (report: cornerpoint3d study report {args.out} --out REPORT_DIR)")
         return 0
-    from cornerpoint3d.study.report import summary_line, update_readme, write_report
+    from cornerpoint3d.study.render import summary_line, update_readme, write_report
     from cornerpoint3d.study.runner import STUDY_FILE
 
     spec_path = args.spec

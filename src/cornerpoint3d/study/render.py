@@ -1,0 +1,335 @@
+"""A study report as text: Markdown, CSV, HTML and the README block, from :func:`report.build_report`'s data.
+
+The report is plain data (``report.json``); everything here only formats it. Tables share
+their text cells (:func:`table_rows`, :func:`error_rows`, :func:`sweep_rows`) across
+Markdown, CSV and HTML, so the formats cannot disagree. :func:`write_report` builds the
+report and writes the whole folder.
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import io
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+from cornerpoint3d.errors import InputError
+from cornerpoint3d.study.report import HOLDS, NOISE, OPPOSITE, build_report, rows_by
+from cornerpoint3d.study.spec import METRIC_NAMES, StudySpec
+
+
+def partial_line(report: Dict[str, Any]) -> Optional[str]:
+    """The sentence a partial report opens with (``None`` for a complete one)."""
+    left = report.get("left_out")
+    if not left:
+        return None
+    runs = sorted({e["run"] for e in left})
+    return (f"Partial report: {len(left)} table rows are not here yet ({len(runs)} runs not trained or tested: "
+            f"{', '.join(runs)}); the comparison counts cover the rows that are.")
+
+
+
+def _fmt(cell: Optional[Dict[str, float]], signed: bool = False) -> str:
+    if cell is None:
+        return ""
+    v = f"{cell['value']:+.1f}" if signed else f"{cell['value']:.1f}"
+    lo, hi = (f"{cell['low']:+.1f}", f"{cell['high']:+.1f}") if signed else (f"{cell['low']:.1f}", f"{cell['high']:.1f}")
+    return f"{v} [{lo}, {hi}]"
+
+
+def table_rows(table: Dict[str, Any]) -> List[List[str]]:
+    """Header + rows of one table as text cells (Markdown, CSV and HTML share them).
+
+    A row shows each AP with its interval and the paper's value; a compared row is followed
+    by its paired difference to the baseline (the paper's difference and relative
+    improvement beside) and the change of the median G_cs of matched cars.
+    """
+    lines = [["model"] + [METRIC_NAMES[m] for m in table["metrics"]] + ["median G_cs (m)"]]
+    for row in table["rows"]:
+        cells = [row["label"]]
+        for m in table["metrics"]:
+            p = row["paper"].get(m)
+            cells.append(_fmt(row["sim"][m]) + ("" if p is None else f" (paper {p:.1f})"))
+        g = row.get("gcs", {})
+        cells.append("" if row["gcs_median"] is None else f"{row['gcs_median']:.3f}")
+        lines.append(cells)
+        if "difference" in row:
+            diff = [f"  diff vs {row['baseline_label']} (paired)"]
+            for m in table["metrics"]:
+                d = row["difference"][m]
+                cell = _fmt(d, signed=True) + (" noise" if d["within_noise"] else "")
+                paper_base = rows_by(table["rows"], row["baseline"])["paper"].get(m)
+                if m in row["paper"] and paper_base is not None:
+                    imp = row["paper_improvement_percent"].get(m)
+                    cell += f" (paper {row['paper'][m] - paper_base:+.1f}" + (
+                        f", {imp:+.0f} %)" if imp is not None else ")")
+                diff.append(cell)
+            if g.get("median_a") is not None and g.get("median_b") is not None:
+                diff.append(f"{g['median_a']:.3f} -> {g['median_b']:.3f}")
+            else:
+                diff.append("")
+            lines.append(diff)
+    return lines
+
+
+#: the matched cars' error columns: key of ``row["errors"]`` (``metrics.pair_errors.error_summary``), header, format
+_ERROR_COLUMNS = (("matched_share", "share of labels", lambda v: f"{100 * v:.0f} %"),
+                  ("centre_median", "centre error median (m)", "{:.3f}".format),
+                  ("heading_median_deg", "heading error median (deg)", "{:.1f}".format),
+                  ("heading_p90_deg", "heading error p90 (deg)", "{:.1f}".format),
+                  ("flipped_share", "facing backwards", lambda v: f"{100 * v:.1f} %"),
+                  ("length_mean", "length error mean (m)", "{:+.3f}".format),
+                  ("width_mean", "width error mean (m)", "{:+.3f}".format))
+
+
+def error_rows(table: Dict[str, Any]) -> Optional[List[List[str]]]:
+    """Header + one row per model: the errors of its matched cars (best BEV IoU > 0.5), or
+    ``None`` when the table's rows carry none."""
+    rows = [row for row in table["rows"] if row.get("errors")]
+    if not rows:
+        return None
+    lines = [["model", "matched cars"] + [head for _, head, _ in _ERROR_COLUMNS]]
+    for row in rows:
+        e = row["errors"]
+        lines.append([row["label"], str(e["pairs"])]
+                     + ["" if e.get(key) is None else fmt(e[key]) for key, _, fmt in _ERROR_COLUMNS])
+    return lines
+
+
+def has_opposite_claim(table: Dict[str, Any]) -> bool:
+    return any(outcome == OPPOSITE for row in table["rows"] for outcome in row.get("claims", {}).values())
+
+
+def resolution(table: Dict[str, Any]) -> Optional[tuple]:
+    """(smallest, largest, median) half-width of the table's paired difference intervals, or ``None``."""
+    import statistics
+
+    half = [(d["high"] - d["low"]) / 2 for row in table["rows"] for d in row.get("difference", {}).values()]
+    return (min(half), max(half), statistics.median(half)) if half else None
+
+
+def claim_lines(report: Dict[str, Any]) -> List[str]:
+    """One line per paper comparison: table, rows, metric, paper's sign, outcome."""
+    lines = []
+    for t in report["tables"]:
+        for row in t["rows"]:
+            for m, outcome in row.get("claims", {}).items():
+                paper = row["paper"][m] - rows_by(t["rows"], row["baseline"])["paper"][m]
+                d = row["difference"][m]
+                lines.append(f"{t['name']}: {row['label']} vs {row['baseline_label']}, {METRIC_NAMES[m]}: paper "
+                             f"{paper:+.1f}, sim {d['value']:+.1f} [{d['low']:+.1f}, {d['high']:+.1f}] -> {outcome}")
+    return lines
+
+
+def summary_line(report: Dict[str, Any]) -> str:
+    c = report["claims"]
+    total = sum(c.values())
+    return (f"The paper's comparisons on the simulator: {c[HOLDS]} of {total} hold (same sign, beyond the noise), "
+            f"{c[NOISE]} within the noise, {c[OPPOSITE]} the other way.")
+
+
+def _markdown_table(rows: List[List[str]]) -> List[str]:
+    return ["| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])] + ["| " + " | ".join(r) + " |"
+                                                                           for r in rows[1:]]
+
+
+def _table_markdown(t: Dict[str, Any], heading: str, figures: bool, errors: bool = True) -> List[str]:
+    level = "Moderate" if t["level"] == "moderate" else t["level"]
+    out = [f"{heading} {t['title']}", "",
+           f"Target {t['target']} ({t['protocol']} protocol, {level}, R40, Car, alpha {t['alpha']:g}); "
+           f"sim: AP [95 % bootstrap interval over {t['rows'][0]['frames']} frames, {t['replicates']} "
+           f"replicates]; paper: the paper's real-data AP.", ""]
+    out += _markdown_table(table_rows(t))
+    res = resolution(t)
+    if res is not None:
+        out += ["", f"Resolution: the paired 95 % intervals of this table are +-{res[0]:.1f} to +-{res[1]:.1f} AP "
+                    f"wide (median +-{res[2]:.1f}); a smaller difference cannot be told from the noise of "
+                    f"{t['rows'][0]['frames']} target frames."]
+    err = error_rows(t) if errors else None
+    if err is not None:
+        out += ["", "Where the boxes differ: the cars each model matches (best BEV IoU > 0.5 with a label) and "
+                    "their errors (heading folded to [0, 90] deg, as BEV IoU sees it):", ""] + _markdown_table(err)
+    out.append("")
+    if figures:
+        figs = [row["gcs"]["figure"] for row in t["rows"] if row.get("gcs", {}).get("figure")]
+        out += [f"![G_cs proportion difference]({f})" for f in figs] + [""]
+        if t.get("pr_figure"):
+            out += [f"![precision-recall]({t['pr_figure']})", ""]
+    return out
+
+
+def _sweep_markdown(sw: Dict[str, Any], heading: str, figures: bool) -> List[str]:
+    rows = sweep_rows(sw)
+    out = [f"{heading} {sw['title']}", "", f"AP (R40, Car, alpha {sw['alpha']:g}) [95 % bootstrap interval] against "
+                                           f"{sw['parameter']}.", ""] + _markdown_table(rows)
+    if figures and sw.get("figure"):
+        out += ["", f"![{sw['title']}]({sw['figure']})"]
+    return out + [""]
+
+
+def to_markdown(report: Dict[str, Any]) -> str:
+    out = [f"# Study {report['study']}", "", report["description"], ""]
+    if partial_line(report):
+        out += [partial_line(report), ""]
+    if sum(report["claims"].values()):
+        out += [summary_line(report), ""]
+    for t in report["tables"]:
+        out += _table_markdown(t, "##", figures=True)
+    for sw in report.get("sweeps", []):
+        out += _sweep_markdown(sw, "##", figures=True)
+    for h in report.get("heatmaps", []):
+        out += [f"## {h['title']}", "", f"Target {h['target']}, frames {', '.join(h['frames'])}: one column per model.",
+                "", "| frame | " + " | ".join(r["label"] for r in h["runs"]) + " |",
+                "|" + "---|" * (1 + len(h["runs"]))]
+        out += [f"| {fid} | " + " | ".join(f"![{r['label']}]({r['pictures'][i]})" for r in h["runs"]) + " |"
+                for i, fid in enumerate(h["frames"])]
+        out.append("")
+    if any(t["rows"] for t in report["tables"]):
+        out += ["## The paper's comparisons on the simulator", ""] + [f"- {line}" for line in claim_lines(report)]
+    return "\n".join(out) + "\n"
+
+
+def readme_section(report: Dict[str, Any]) -> str:
+    """The report's tables, sweeps and claim list for a README (``####`` headings, no pictures:
+    those stay in the report folder's ``index.html``; the matched cars' errors only under a table
+    with a comparison that goes the other way)."""
+    out = [partial_line(report), ""] if partial_line(report) else []
+    if sum(report["claims"].values()):
+        out += [summary_line(report), ""]
+    for t in report["tables"]:
+        # the error breakdown where it explains something: a table whose comparison goes the other way
+        out += _table_markdown(t, "####", figures=False, errors=has_opposite_claim(t))
+    for sw in report.get("sweeps", []):
+        out += _sweep_markdown(sw, "####", figures=False)
+    if any(t["rows"] for t in report["tables"]):
+        out += ["The paper's comparisons on the simulator:", ""] + [f"- {line}" for line in claim_lines(report)]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def _markers(study: str) -> tuple:
+    return f"<!-- study report {study}: generated by `cornerpoint3d study report --readme`, do not edit -->", \
+        f"<!-- end of study report {study} -->"
+
+
+def update_readme(path: Path, report: Dict[str, Any]) -> None:
+    """Replace the block between the report's two markers in ``path`` by :func:`readme_section`.
+
+    Raises:
+        InputError: the file lacks the markers (add the two lines where the tables belong).
+    """
+    from cornerpoint3d.io_utils import atomic_write_text
+
+    text = Path(path).read_text(encoding="utf-8")
+    begin, end = _markers(report["study"])
+    if text.count(begin) != 1 or text.count(end) != 1 or text.index(begin) > text.index(end):
+        raise InputError(f"needs one pair of marker lines for this study's tables:\n{begin}\n{end}", path)
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    atomic_write_text(path, f"{head}{begin}\n{readme_section(report)}{end}{tail}")
+
+
+def sweep_rows(sweep: Dict[str, Any]) -> List[List[str]]:
+    """Header + one row per parameter value: each run's APs."""
+    head = [sweep["parameter"], "target"] + [f"{r['label']} {METRIC_NAMES[m]}" for r in sweep["runs"]
+                                            for m in sweep["metrics"]]
+    lines = [head]
+    for p in sweep["points"]:
+        lines.append([f"{p['value']:g}", p["target"]] + [_fmt(p["runs"][r["run"]][m]) for r in sweep["runs"]
+                                                         for m in sweep["metrics"]])
+    return lines
+
+
+def to_csv(table: Dict[str, Any]) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    head = ["model", "run_id", "frames"]
+    for m in table["metrics"]:
+        head += [f"{m}_sim", f"{m}_low", f"{m}_high", f"{m}_paper", f"{m}_diff", f"{m}_diff_low", f"{m}_diff_high"]
+    error_keys = ["pairs"] + [key for key, _, _ in _ERROR_COLUMNS]
+    writer.writerow(head + ["gcs_median"] + [f"matched_{key}" for key in error_keys])
+    for row in table["rows"]:
+        cells: List[Any] = [row["label"], row["run_id"], row["frames"]]
+        for m in table["metrics"]:
+            s, d = row["sim"][m], row.get("difference", {}).get(m)
+            cells += [s["value"], s["low"], s["high"], row["paper"].get(m, ""),
+                      *(("", "", "") if d is None else (d["value"], d["low"], d["high"]))]
+        errors = row.get("errors") or {}
+        cells += [row.get("gcs_median", "")] + ["" if errors.get(key) is None else errors[key] for key in error_keys]
+        writer.writerow(cells)
+    return buf.getvalue()
+
+
+def _html_table(table_id: str, rows: List[List[str]]) -> str:
+    esc = html.escape
+    return "\n".join([f"<table id='{esc(table_id)}'><tr>" + "".join(f"<th>{esc(c)}</th>" for c in rows[0]) + "</tr>"]
+                     + ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows[1:]] + ["</table>"])
+
+
+def to_html(report: Dict[str, Any]) -> str:
+    esc = html.escape
+    parts = ["<!doctype html><html><head><meta charset='utf-8'>",
+             f"<title>cornerpoint3d study {esc(report['study'])}</title>",
+             "<style>body{font-family:sans-serif;margin:2em;max-width:90em}table{border-collapse:collapse;"
+             "margin:1em 0}td,th{border:1px solid #bbb;padding:.3em .6em;font-size:.9em}th{background:#eee}"
+             "img{max-width:40em;margin:.5em}img.wide{max-width:85em}</style></head><body>",
+             f"<h1>Study {esc(report['study'])}</h1><p>{esc(report['description'])}</p>",
+             f"<p id='partial'>{esc(partial_line(report))}</p>" if partial_line(report) else "",
+             f"<p id='summary'>{esc(summary_line(report))}</p>" if sum(report["claims"].values()) else ""]
+    for t in report["tables"]:
+        rows = table_rows(t)
+        parts.append(f"<h2>{esc(t['title'])}</h2><p>Target {esc(t['target'])}, {esc(t['protocol'])} protocol, "
+                     f"{esc(t['level'])}, R40, alpha {t['alpha']:g}.</p>")
+        parts.append(_html_table(t["name"], rows))
+        err = error_rows(t)
+        if err is not None:
+            parts.append("<p>Where the boxes differ: the cars each model matches (best BEV IoU &gt; 0.5 with a label) "
+                         "and their errors (heading folded to [0, 90] deg, as BEV IoU sees it).</p>")
+            parts.append(_html_table(f"{t['name']}__errors", err))
+        for row in t["rows"]:
+            fig = row.get("gcs", {}).get("figure")
+            if fig:
+                parts.append(f"<img src='{esc(fig)}' alt='G_cs proportion difference {esc(row['label'])}'>")
+        if t.get("pr_figure"):
+            parts.append(f"<img class='wide' src='{esc(t['pr_figure'])}' alt='precision-recall {esc(t['title'])}'>")
+    for sw in report.get("sweeps", []):
+        rows = sweep_rows(sw)
+        parts.append(f"<h2>{esc(sw['title'])}</h2>")
+        parts.append(_html_table(sw["name"], rows))
+        if sw.get("figure"):
+            parts.append(f"<img src='{esc(sw['figure'])}' alt='{esc(sw['title'])}'>")
+    for h in report.get("heatmaps", []):
+        parts.append(f"<h2>{esc(h['title'])}</h2><p>Target {esc(h['target'])}: one column per model.</p>")
+        parts.append(f"<table id='{esc(h['name'])}'><tr><th>frame</th>"
+                     + "".join(f"<th>{esc(r['label'])}</th>" for r in h["runs"]) + "</tr>")
+        for i, fid in enumerate(h["frames"]):
+            parts.append(f"<tr><td>{esc(fid)}</td>" + "".join(
+                f"<td><img src='{esc(r['pictures'][i])}' alt='{esc(r['label'])} heatmap {esc(fid)}'></td>"
+                for r in h["runs"]) + "</tr>")
+        parts.append("</table>")
+    parts.append("<h2>The paper's comparisons on the simulator</h2><ul>")
+    parts += [f"<li>{esc(line)}</li>" for line in claim_lines(report)]
+    # marks every picture that loaded (data-loaded), so a headless browser can check the page
+    parts.append("</ul><script>window.addEventListener('load', () => document.querySelectorAll('img').forEach("
+                 "i => { i.dataset.loaded = String(i.complete && i.naturalWidth > 0); }));</script></body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def write_report(spec: StudySpec, out: Path, report_dir: Path,
+                 shipped: Optional[Path] = Path("checkpoints"), partial: bool = False) -> Dict[str, Any]:
+    """Build the report and write it under ``report_dir`` (module doc); returns the report."""
+    from cornerpoint3d.io_utils import atomic_write_json, atomic_write_text
+
+    report_dir = Path(report_dir)
+    (report_dir / "figures").mkdir(parents=True, exist_ok=True)
+    report = build_report(spec, out, report_dir / "figures", shipped, partial)
+    atomic_write_json(report_dir / "report.json", report)
+    atomic_write_text(report_dir / "report.md", to_markdown(report))
+    for t in report["tables"]:
+        atomic_write_text(report_dir / f"{t['name']}.csv", to_csv(t))
+    for sw in report["sweeps"]:
+        buf = io.StringIO()
+        csv.writer(buf).writerows(sweep_rows(sw))
+        atomic_write_text(report_dir / f"{sw['name']}.csv", buf.getvalue())
+    atomic_write_text(report_dir / "index.html", to_html(report))
+    return report
