@@ -61,3 +61,23 @@ def test_better_detector_shifts_distribution_left(tmp_path):
     hist = tmp_path / "h.png"
     plot_gap_histograms([ga.gap, gb.gap], ["A", "B"], hist)
     assert hist.stat().st_size > 1000
+
+
+def test_proportion_difference_panels_and_json_round_trip(tmp_path):
+    from cornerpoint3d.metrics.gcs_analysis import ProportionDifference
+    from cornerpoint3d.viz.gcs_plots import plot_proportion_difference_panels
+
+    rng = np.random.default_rng(1)
+    pd = proportion_difference(rng.uniform(0, 2, 200), rng.uniform(0, 1, 150))
+    back = ProportionDifference.from_json(pd.to_json())
+    np.testing.assert_array_equal(back.diff, pd.diff)
+    np.testing.assert_array_equal(back.edges, pd.edges)
+    assert (back.n_a, back.n_b, back.normalize) == (200, 150, "interval")
+    png = tmp_path / "panels.png"
+    plot_proportion_difference_panels([(pd, "one"), (back, "two"), (pd, "three"), (pd, "four")], png, columns=3,
+                                      title="four panels on a 2 x 3 grid")
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    with pytest.raises(ValueError, match="no panels"):
+        plot_proportion_difference_panels([], png)
+    with pytest.raises(ValueError, match="columns"):
+        plot_proportion_difference_panels([(pd, "one")], png, columns=0)

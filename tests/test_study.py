@@ -72,7 +72,13 @@ def test_a_spec_reads_with_its_evaluations_and_training_order(tmp_path, tiny_con
     ("", "  - {name: u, title: u, target: tgt, rows: [base], paper: {base: [1, 2]}}",
      r"tables\[1\]\.paper\.base: needs 4 values"),
     ("", "  - {name: u, title: u, target: tgt, rows: [base], metrics: [iou]}", r"tables\[1\]\.metrics: unknown metric"),
-    ("", "  - {name: t, title: u, target: tgt, rows: [base]}", r"tables, sweeps, heatmaps: two share a name"),
+    ("", "  - {name: t, title: u, target: tgt, rows: [base]}", r"tables, sweeps, heatmaps, gcs_panels: two share"),
+    ("", "gcs_panels:\n  - {name: g, title: g, panels: [[u, ros]]}", r"gcs_panels\[0\]\.panels\[0\]: 'u' names no table"),
+    ("", "gcs_panels:\n  - {name: g, title: g, panels: [[t, base]]}",
+     r"gcs_panels\[0\]\.panels\[0\]: 'base' is not a compared row of table t"),
+    ("", "gcs_panels:\n  - {name: g, title: g, panels: [t, ros]}", r"gcs_panels\[0\]\.panels\[0\]: must be \[table, row\]"),
+    ("", "gcs_panels:\n  - {name: g, title: g, panels: [[t, ros]], labels: {t/base: x}}",
+     r"gcs_panels\[0\]\.labels\.t/base: names no panel"),
     ("", "heatmaps:\n  - {name: h, title: h, target: tgt, runs: [nope]}", r"heatmaps\[0\]\.runs: 'nope' names no run"),
     ("", "heatmaps:\n  - {name: h, title: h, target: tgt, runs: [base], frames: 0}", r"heatmaps\[0\]\.frames: must be 1"),
 ])
@@ -149,7 +155,9 @@ def test_a_tiny_study_runs_resumes_reuses_and_reports(tmp_path, tiny_config, cap
               "     targets: {tgt: 1.73, tgt_high: 2.4}, metrics: [bev, cs_abs]}\n"
               "heatmaps:\n"
               "  - {name: heat, title: corner heatmaps, target: tgt, runs: [base, ros], frames: 2,\n"
-              "     labels: {ros: with ROS}}")
+              "     labels: {ros: with ROS}}\n"
+              "gcs_panels:\n"
+              "  - {name: gcs, title: G_cs panels, panels: [[t, ros], [e, edge]], columns: 2, labels: {e/edge: E}}")
     spec_path = _spec(tmp_path, tiny_config, body, tables)
     text = spec_path.read_text().replace("augmentations:", f"""  tgt_high: {{root: {tmp_path / 'tgt_high'}, preset: kitti, frames: 24, seed: 3, val_fraction: 0.5,
              set: {{sensor.mount_height: 2.4}}}}
@@ -241,6 +249,17 @@ augmentations:""")
         assert len(r["pictures"]) == 2 and all((report_dir / p).is_file() for p in r["pictures"])
         assert all(p in page and p in md for p in r["pictures"])
     assert "<table id='heat'>" in page
+    # the G_cs panels: each compared row drawn from its table's proportion difference (or listed as missing)
+    gcs = report["gcs_panels"][0]
+    drawn = {(p["table"], p["run"]) for p in gcs["panels"]}
+    assert drawn | {tuple(m.split("/")) for m in gcs["missing"]} == {("t", "ros"), ("e", "edge")}
+    for table in report["tables"]:
+        for row in table["rows"]:
+            if "baseline" in row:
+                assert ((table["name"], row["run"]) in drawn) == ("proportion_difference" in row["gcs"])
+    if drawn:
+        assert (report_dir / gcs["figure"]).read_bytes()[:4] == b"\x89PNG" and gcs["figure"] in page
+    assert "## G_cs panels" in md and ("(b) E" in md) == (("e", "edge") in drawn and len(drawn) == 2)
 
     # a checkpoint of the run, shipped under another name, is reused instead of training
     shipped = tmp_path / "shipped"
@@ -275,6 +294,7 @@ def test_the_paper_study_resolves_every_run_and_table(monkeypatch):
     spec = load_study("configs/studies/paper.yaml")
     planned = runner.plan(spec, Path("runs/study_paper"))
     assert len(spec.tables) == 20 and len(planned) == 57
+    assert [len(g.panels) for g in spec.gcs_panels] == [9]  # the paper's figure of nine G_cs panels
     for name in ("cornerpoint3d_w_no-vote", "cornerpoint3d_w_heading-from-size", "cornerpoint3d_w_nearest-only"):
         assert planned[name].folder == planned["cornerpoint3d_w"].folder
     for run, name in (("second_w", "second"), ("second_w-edge", "second-edgehead"), ("centerpoint_w", "centerpoint"),
@@ -317,6 +337,29 @@ def _synthetic_report(figures: Path) -> dict:
              "pr_figure": "figures/t__precision_recall.png"}
     return {"study": "s", "spec": "s.yaml", "description": "d", "tables": [table],
             "claims": {HOLDS: 1, NOISE: 0, OPPOSITE: 0}}
+
+
+def test_gcs_panels_draw_the_compared_rows_and_list_the_missing(tmp_path):
+    import numpy as np
+
+    from cornerpoint3d.metrics.gcs_analysis import proportion_difference
+    from cornerpoint3d.study.render import panels_caption
+    from cornerpoint3d.study.report import gcs_panels_result
+    from cornerpoint3d.study.spec import GcsPanelsSpec
+
+    rng = np.random.default_rng(2)
+    pd = proportion_difference(rng.uniform(0, 2, 100), rng.uniform(0, 1, 100)).to_json()
+    tables = [{"name": "t", "target": "sim-kitti", "rows": [
+        {"run": "a", "label": "A"},
+        {"run": "b", "label": "B", "baseline": "a", "baseline_label": "A", "gcs": {"proportion_difference": pd}},
+        {"run": "c", "label": "C", "baseline": "a", "baseline_label": "A", "gcs": {"pairs_a": 3, "pairs_b": 0}}]}]
+    spec = GcsPanelsSpec("g", "two panels", (("t", "b"), ("t", "c"), ("u", "x")), columns=2, labels={"t/b": "bee"})
+    result = gcs_panels_result(spec, tables, tmp_path)
+    assert result["panels"] == [{"table": "t", "run": "b", "title": "bee"}]
+    assert result["missing"] == ["t/c", "u/x"]  # no matched pairs; a table the (partial) report lacks
+    assert (tmp_path / "g.png").read_bytes()[:4] == b"\x89PNG" and result["figure"] == "figures/g.png"
+    assert panels_caption(result).endswith("(a) bee. Not drawn (row not tested, or no matched pairs): t/c, u/x.")
+    assert "figure" not in gcs_panels_result(GcsPanelsSpec("h", "none", (("t", "c"),)), tables, tmp_path)
 
 
 def test_the_readme_block_shows_the_error_breakdown_where_a_claim_fails(tmp_path):

@@ -413,3 +413,30 @@ heatmaps:
     runs: [centerpoint_w, cornerpoint3d_w]
     frames: 3
     labels: {centerpoint_w: CenterPoint (centre), cornerpoint3d_w: CornerPoint3D (nearest corner)}
+gcs_panels:
+  # the paper's Figure "Gcs": rows SECOND W->K, CenterPoint W->N, SECOND N->K (the paper's
+  # third row is its point-based EdgeHead variant; here the voxel EdgeHead), columns without
+  # augmentation, with ROS, with SN; each panel EdgeHead (B) against its first stage (A)
+  - name: gcs_edgehead
+    title: "G_cs proportion difference before and after EdgeHead (paper: Figure Gcs)"
+    columns: 3
+    panels:
+      - [main_w2k_second, second_w-edge]
+      - [main_w2k_second, second_w_ros-w2k-edge]
+      - [main_w2k_second, second_w_sn-w2k-edge]
+      - [main_w2n_centerpoint, centerpoint_w-edge]
+      - [main_w2n_centerpoint, centerpoint_w_ros-w2n-edge]
+      - [main_w2n_centerpoint, centerpoint_w_sn-w2n-edge]
+      - [main_n2k_second, second_n-edge]
+      - [main_n2k_second, second_n_ros-n2k-edge]
+      - [main_n2k_second, second_n_sn-n2k-edge]
+    labels:
+      main_w2k_second/second_w-edge: "SECOND W->K"
+      main_w2k_second/second_w_ros-w2k-edge: "SECOND W->K, ROS"
+      main_w2k_second/second_w_sn-w2k-edge: "SECOND W->K, SN"
+      main_w2n_centerpoint/centerpoint_w-edge: "CenterPoint W->N"
+      main_w2n_centerpoint/centerpoint_w_ros-w2n-edge: "CenterPoint W->N, ROS"
+      main_w2n_centerpoint/centerpoint_w_sn-w2n-edge: "CenterPoint W->N, SN"
+      main_n2k_second/second_n-edge: "SECOND N->K"
+      main_n2k_second/second_n_ros-n2k-edge: "SECOND N->K, ROS"
+      main_n2k_second/second_n_sn-n2k-edge: "SECOND N->K, SN"

@@ -111,6 +111,13 @@ class ProportionDifference:
                 "diff": self.diff.tolist(), "n_a": self.n_a, "n_b": self.n_b,
                 "outside_a": self.outside_a, "outside_b": self.outside_b, "normalize": self.normalize}
 
+    @classmethod
+    def from_json(cls, data: dict) -> "ProportionDifference":
+        """The inverse of :meth:`to_json` (e.g. from a study's ``report.json``)."""
+        arrays = {k: np.asarray(data[k], dtype=np.float64) for k in ("edges", "p_a", "p_b", "diff")}
+        return cls(**arrays, n_a=int(data["n_a"]), n_b=int(data["n_b"]), outside_a=int(data["outside_a"]),
+                   outside_b=int(data["outside_b"]), normalize=str(data["normalize"]))
+
 
 def _proportions(gaps: np.ndarray, edges: np.ndarray, normalize: str) -> Tuple[np.ndarray, int]:
     counts, _ = np.histogram(gaps, bins=edges)

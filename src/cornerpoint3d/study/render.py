@@ -185,9 +185,23 @@ def to_markdown(report: Dict[str, Any]) -> str:
         out += [f"| {fid} | " + " | ".join(f"![{r['label']}]({r['pictures'][i]})" for r in h["runs"]) + " |"
                 for i, fid in enumerate(h["frames"])]
         out.append("")
+    for g in report.get("gcs_panels", []):
+        out += [f"## {g['title']}", "", panels_caption(g), ""]
+        if g.get("figure"):
+            out += [f"![{g['title']}]({g['figure']})", ""]
     if any(t["rows"] for t in report["tables"]):
         out += ["## The paper's comparisons on the simulator", ""] + [f"- {line}" for line in claim_lines(report)]
     return "\n".join(out) + "\n"
+
+
+def panels_caption(panels: Dict[str, Any]) -> str:
+    """What each panel of a G_cs figure compares, and the panels left out."""
+    text = "P_B - P_A of the matched cars' G_cs over [0, 2] m (positive on the left: B's closer surfaces are " \
+           "nearer their labels): " + "; ".join(f"({chr(ord('a') + k)}) {p['title']}"
+                                                for k, p in enumerate(panels["panels"])) + "."
+    if panels["missing"]:
+        text += f" Not drawn (row not tested, or no matched pairs): {', '.join(panels['missing'])}."
+    return text
 
 
 def readme_section(report: Dict[str, Any]) -> str:
@@ -307,6 +321,10 @@ def to_html(report: Dict[str, Any]) -> str:
                 f"<td><img src='{esc(r['pictures'][i])}' alt='{esc(r['label'])} heatmap {esc(fid)}'></td>"
                 for r in h["runs"]) + "</tr>")
         parts.append("</table>")
+    for g in report.get("gcs_panels", []):
+        parts.append(f"<h2>{esc(g['title'])}</h2><p>{esc(panels_caption(g))}</p>")
+        if g.get("figure"):
+            parts.append(f"<img class='wide' src='{esc(g['figure'])}' alt='{esc(g['title'])}'>")
     parts.append("<h2>The paper's comparisons on the simulator</h2><ul>")
     parts += [f"<li>{esc(line)}</li>" for line in claim_lines(report)]
     # marks every picture that loaded (data-loaded), so a headless browser can check the page

@@ -27,7 +27,7 @@ from typing import Any, Dict, List, Optional
 
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.study.runner import STUDY_FILE, PlannedRun, plan, test_folder
-from cornerpoint3d.study.spec import METRIC_NAMES, HeatmapSpec, StudySpec, SweepSpec, TableSpec
+from cornerpoint3d.study.spec import METRIC_NAMES, GcsPanelsSpec, HeatmapSpec, StudySpec, SweepSpec, TableSpec
 
 #: outcome of one of the paper's comparisons on the simulator
 HOLDS, NOISE, OPPOSITE = "holds", "within noise", "opposite"
@@ -162,10 +162,13 @@ def _gcs(frames_a, frames_b, cs_definition: str, figures: Optional[Path], table:
     out = {"median_a": round(float(np.median(ga.gap)), 4) if len(ga.gap) else None,
            "median_b": round(float(np.median(gb.gap)), 4) if len(gb.gap) else None,
            "pairs_a": int(len(ga.gap)), "pairs_b": int(len(gb.gap))}
-    if figures is not None and len(ga.gap) and len(gb.gap):
+    if not (len(ga.gap) and len(gb.gap)):
+        return out
+    pd = proportion_difference(ga.gap, gb.gap)
+    out["proportion_difference"] = pd.to_json()
+    if figures is not None:
         from cornerpoint3d.viz.gcs_plots import plot_proportion_difference
 
-        pd = proportion_difference(ga.gap, gb.gap)
         png = figures / f"{table.name}__{b}_vs_{a}.png"
         la, lb = table.labels.get(a, a), table.labels.get(b, b)
         plot_proportion_difference(pd, png, label_a=la, label_b=lb,
@@ -264,11 +267,44 @@ def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
                 counts[outcome] += 1
     sweeps = [sweep_result(spec, sw, out, planned, figures) for sw in spec.sweeps]
     heatmaps = [heatmap_result(spec, h, planned, figures) for h in spec.heatmaps] if figures is not None else []
+    panels = [gcs_panels_result(g, tables, figures) for g in spec.gcs_panels]
     report = {"study": spec.name, "spec": spec.path, "description": spec.description, "tables": tables,
-              "sweeps": sweeps, "heatmaps": heatmaps, "claims": counts}
+              "sweeps": sweeps, "heatmaps": heatmaps, "gcs_panels": panels, "claims": counts}
     if partial:
         report["left_out"] = [{"where": where, "run": run} for where, run in left_out]
     return report
+
+
+def gcs_panels_result(panels: GcsPanelsSpec, tables: List[Dict[str, Any]], figures: Optional[Path]) -> Dict[str, Any]:
+    """One figure of the tables' proportion differences (``panels``), drawn into ``figures``.
+
+    A panel whose row is not in the report (a partial one) or has no matched pairs is listed
+    under ``missing`` instead of drawn."""
+    from cornerpoint3d.metrics.gcs_analysis import ProportionDifference
+
+    by_name = {t["name"]: t for t in tables}
+    drawn: List[Dict[str, Any]] = []
+    missing: List[str] = []
+    for table, run in panels.panels:
+        rows = [r for r in by_name[table]["rows"] if r["run"] == run] if table in by_name else []
+        pd = rows[0].get("gcs", {}).get("proportion_difference") if rows else None
+        if pd is None:
+            missing.append(f"{table}/{run}")
+            continue
+        row = rows[0]
+        title = panels.labels.get(f"{table}/{run}") or \
+            f"{by_name[table]['target']}: {row['label']} vs {row['baseline_label']}"
+        drawn.append({"table": table, "run": run, "title": title, "difference": pd})
+    result = {"name": panels.name, "title": panels.title, "columns": panels.columns,
+              "panels": [{k: v for k, v in d.items() if k != "difference"} for d in drawn], "missing": missing}
+    if figures is not None and drawn:
+        from cornerpoint3d.viz.gcs_plots import plot_proportion_difference_panels
+
+        png = figures / f"{panels.name}.png"
+        plot_proportion_difference_panels([(ProportionDifference.from_json(d["difference"]), d["title"]) for d in drawn],
+                                          png, panels.columns, panels.title)
+        result["figure"] = f"figures/{png.name}"
+    return result
 
 
 def heatmap_result(spec: StudySpec, heat: HeatmapSpec, planned: Dict[str, PlannedRun], figures: Path) -> Dict[str, Any]:

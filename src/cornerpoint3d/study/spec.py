@@ -14,7 +14,10 @@ A study (``configs/studies/*.yaml``) names
   tested on several targets, each with the parameter's value;
 - ``tables``: what the report shows: rows of runs on one ``target`` domain, the metrics, the
   CS penalty ratio ``alpha``, optional ``baseline`` rows (the paper's improvement columns and
-  the paired comparisons) and the paper's real-data numbers beside each row.
+  the paired comparisons) and the paper's real-data numbers beside each row;
+- ``heatmaps``: heatmap detectors drawn side by side on the same frames of a target;
+- ``gcs_panels``: compared rows of tables (each against its baseline) whose G_cs proportion
+  differences form one figure, as the paper's grid of panels.
 
 Everything is checked when the file is read; an error names the file and the key.
 Paths in a spec are relative to the directory ``study`` runs from (the repository root).
@@ -115,6 +118,18 @@ class HeatmapSpec:
 
 
 @dataclass(frozen=True)
+class GcsPanelsSpec:
+    """One figure of G_cs proportion differences: each panel a compared row of a table (B)
+    against its baseline (A), ``columns`` panels per row of the figure."""
+
+    name: str
+    title: str
+    panels: Tuple[Tuple[str, str], ...]  # (table name, row)
+    columns: int = 3
+    labels: Dict[str, str] = field(default_factory=dict)  # "table/row" -> panel title
+
+
+@dataclass(frozen=True)
 class StudySpec:
     name: str
     path: str
@@ -126,6 +141,7 @@ class StudySpec:
     bootstrap: int = 500
     sweeps: Tuple[SweepSpec, ...] = ()
     heatmaps: Tuple[HeatmapSpec, ...] = ()
+    gcs_panels: Tuple[GcsPanelsSpec, ...] = ()
 
     def evaluations(self) -> List[Tuple[str, str]]:
         """The (run, target) pairs the tables and sweeps need, each once, in spec order."""
@@ -203,7 +219,7 @@ def load_study(path: str | Path) -> StudySpec:
     path = Path(path)
     top = _Reader(path, read_yaml_mapping(path), "")
     top.check_keys(("name", "description", "bootstrap", "domains", "augmentations", "runs", "tables", "sweeps",
-                    "heatmaps"))
+                    "heatmaps", "gcs_panels"))
     domains: Dict[str, DomainSpec] = {}
     for name, body in top.mapping("domains").items():
         r = _Reader(path, body if isinstance(body, dict) else {}, f"domains.{name}.")
@@ -269,16 +285,20 @@ def load_study(path: str | Path) -> StudySpec:
               for i, body in enumerate(top.get("sweeps", list, []))]
     heatmaps = [_heatmaps(_Reader(path, body if isinstance(body, dict) else {}, f"heatmaps[{i}]."), domains, runs)
                 for i, body in enumerate(top.get("heatmaps", list, []))]
-    names = [t.name for t in tables] + [sw.name for sw in sweeps] + [h.name for h in heatmaps]
+    gcs_panels = [_gcs_panels(_Reader(path, body if isinstance(body, dict) else {}, f"gcs_panels[{i}]."), tables)
+                  for i, body in enumerate(top.get("gcs_panels", list, []))]
+    names = [t.name for t in tables] + [sw.name for sw in sweeps] + [h.name for h in heatmaps] + [
+        g.name for g in gcs_panels]
     if len(set(names)) != len(names):
-        raise InputError("tables, sweeps, heatmaps: two share a name", path)
+        raise InputError("tables, sweeps, heatmaps, gcs_panels: two share a name", path)
     if not tables and not sweeps:
         raise InputError("a study needs at least one table or sweep", path)
     bootstrap = top.get("bootstrap", int, 500)
     if bootstrap < 2:
         raise top.fail("bootstrap", "needs at least 2 replicates")
     return StudySpec(top.get("name", str, required=True), str(path), top.get("description", str, ""), domains,
-                     augmentations, runs, tuple(tables), bootstrap, tuple(sweeps), tuple(heatmaps))
+                     augmentations, runs, tuple(tables), bootstrap, tuple(sweeps), tuple(heatmaps),
+                     tuple(gcs_panels))
 
 
 def _heatmaps(r: _Reader, domains: Dict[str, DomainSpec], runs: Dict[str, RunSpec]) -> HeatmapSpec:
@@ -295,6 +315,34 @@ def _heatmaps(r: _Reader, domains: Dict[str, DomainSpec], runs: Dict[str, RunSpe
             raise r.fail("runs", f"{run!r} names no run of the study")
     if not 1 <= spec.frames <= 20:
         raise r.fail("frames", "must be 1 to 20")
+    return spec
+
+
+def _gcs_panels(r: _Reader, tables: List[TableSpec]) -> GcsPanelsSpec:
+    """``{name, title, panels: [[table, row], ...], columns, labels: {"table/row": title}}``."""
+    if not r.data:
+        raise r.fail("", "must be a non-empty mapping")
+    r.check_keys(("name", "title", "panels", "columns", "labels"))
+    by_name = {t.name: t for t in tables}
+    panels = []
+    for k, entry in enumerate(r.get("panels", list, required=True)):
+        if not (isinstance(entry, list) and len(entry) == 2 and all(isinstance(e, str) for e in entry)):
+            raise r.fail(f"panels[{k}]", "must be [table, row]")
+        table, row = entry
+        if table not in by_name:
+            raise r.fail(f"panels[{k}]", f"{table!r} names no table of the study")
+        if row not in by_name[table].baselines:
+            raise r.fail(f"panels[{k}]", f"{row!r} is not a compared row of table {table} (one with a baseline)")
+        panels.append((table, row))
+    if not 1 <= len(panels) <= 26:
+        raise r.fail("panels", "needs 1 to 26 panels (lettered a to z)")
+    spec = GcsPanelsSpec(r.get("name", str, required=True), r.get("title", str, required=True), tuple(panels),
+                         r.get("columns", int, 3), {str(k): str(v) for k, v in r.mapping("labels", {}).items()})
+    if spec.columns < 1:
+        raise r.fail("columns", "must be >= 1")
+    for key in spec.labels:
+        if tuple(key.split("/", 1)) not in spec.panels:
+            raise r.fail(f"labels.{key}", "names no panel (use table/row)")
     return spec
 
 
