@@ -25,7 +25,7 @@ import argparse
 import math
 import statistics
 import time
-from typing import Callable, List, Tuple
+from typing import Callable, Tuple
 
 import numpy as np
 import torch

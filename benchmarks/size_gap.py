@@ -11,7 +11,6 @@ spread of l and w of the labels and of the detections matched to them (BEV IoU >
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from cornerpoint3d.errors import InputError

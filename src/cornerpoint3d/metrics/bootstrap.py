@@ -16,7 +16,7 @@ Intervals are percentile intervals (``confidence`` 0.95: the 2.5th and 97.5th pe
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, Optional, Tuple
+from typing import Dict, Tuple
 
 import numpy as np
 
