@@ -23,7 +23,7 @@ import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.study.runner import STUDY_FILE, PlannedRun, plan, test_folder
@@ -132,7 +132,7 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
     return result
 
 
-def _matched(loaded: _Loaded) -> tuple:
+def _matched(loaded: _Loaded) -> Tuple[Optional[float], Dict[str, Optional[float]]]:
     """Median G_cs (m) of the matched cars (best BEV IoU > 0.5, ``metrics.gcs_analysis``) and
     their centre, heading and size errors (``metrics.pair_errors.error_summary``)."""
     import numpy as np
