@@ -1,5 +1,6 @@
 """Release checkpoints keep the model and config, drop the training state, and still load."""
 
+import pytest
 import torch
 
 from cornerpoint3d.engine.checkpoint import (
@@ -44,7 +45,28 @@ def test_a_float16_release_is_half_the_size_and_detects_the_same_cars(tmp_path):
             d = np.linalg.norm(low[f"{frame}/boxes"][:, :2] - box[:2], axis=1)
             j = int(np.argmin(d))
             assert d[j] < 0.05 and abs(low[f"{frame}/scores"][j] - score) < 0.01, (frame, box, score)
-    import pytest
-
     with pytest.raises(ValueError, match="storage"):
         export_model_checkpoint(src, tmp_path / "bad.pt", storage="int8")
+
+
+def test_release_storages_halve_all_or_only_the_largest_tensors(monkeypatch):
+    from cornerpoint3d.engine import release_storage
+    from cornerpoint3d.engine.release_storage import has_large_tensors, stored_weights
+    from cornerpoint3d.study.publish import choose_storage
+
+    state = {"fc.weight": torch.randn(64, 40), "conv.weight": torch.randn(8, 4), "steps": torch.tensor(3)}
+    monkeypatch.setattr(release_storage, "LARGE_TENSOR_ELEMENTS", 64 * 40)
+    assert has_large_tensors(state) and not has_large_tensors({"conv.weight": state["conv.weight"]})
+    full, half, large = (stored_weights(state, s) for s in ("float32", "float16", "float16-large"))
+    assert {k: v.dtype for k, v in full.items()} == {k: v.dtype for k, v in state.items()}
+    assert half["fc.weight"].dtype == half["conv.weight"].dtype == torch.float16 and half["steps"].dtype == torch.int64
+    assert large["fc.weight"].dtype == torch.float16 and large["conv.weight"].dtype == torch.float32
+    assert torch.equal(large["conv.weight"], state["conv.weight"]) and torch.equal(full["fc.weight"], state["fc.weight"])
+    assert large["fc.weight"].data_ptr() != state["fc.weight"].data_ptr()  # copies, never the model's own tensors
+    with pytest.raises(ValueError, match="storage"):
+        stored_weights(state, "bfloat16")
+    # publish keeps the smallest storage within the tolerance, float32 when none is
+    assert choose_storage({"float16": 0.05}, 0.1) == "float16"
+    assert choose_storage({"float16": 1.67, "float16-large": 0.0}, 0.1) == "float16-large"
+    assert choose_storage({"float16": 1.67, "float16-large": 0.2}, 0.1) == "float32"
+    assert choose_storage({"float16": 1.67}, 0.1) == "float32"

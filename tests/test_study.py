@@ -419,7 +419,7 @@ def test_the_checkpoint_manifest_describes_the_shipped_files():
         assert e["bytes"] == path.stat().st_size and e["sha256"] == file_sha256(path), name
         assert e["simulator_version"] == 2 and e["source"] == "sim-waymo"
         assert (e["first_stage"] is None) == ("edge" not in e["model"]), name
-        assert e["within_domain_val"]["frames"] == 200
+        assert e["within_domain_val"]["frames"] == 200 and e["storage"] in ("float32", "float16", "float16-large")
     assert manifest["total_bytes"] == sum(e["bytes"] for e in entries.values()) < 200e6
 
 
@@ -464,7 +464,7 @@ def test_parallel_jobs_wait_for_what_they_need_and_skip_after_a_failure(tmp_path
 
 
 @pytest.mark.slow
-def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, tiny_config):
+def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, tiny_config, monkeypatch):
     """--jobs 2: runs train in their own processes (one each), the second stage after its first,
     the tests after their runs; the weights and metrics equal those of the one-by-one study."""
     import torch
@@ -500,16 +500,28 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
     half = publish(spec, tmp_path / "two", tmp_path / "half", ["t", "e"], tolerance=1e9, jobs=2, log=lambda _: None)
     assert [p.run for p in half] == ["base", "ros", "edge"] and {p.storage for p in half} == {"float16"}
     assert all(p.tests[0] == "src" and "tgt" in p.tests for p in half)
+    assert all(set(p.changes) == {"float16"} for p in half)  # float16 passed: nothing else tried
+    # the tiny models have no tensor of a RoI head's size: call the second stage's largest large
+    from cornerpoint3d.engine import release_storage
+
+    edge_state = torch.load(two["edge"].checkpoint, weights_only=True)["model"]
+    monkeypatch.setattr(release_storage, "LARGE_TENSOR_ELEMENTS",
+                        max(v.numel() for v in edge_state.values() if v.is_floating_point()))
     full = publish(spec, tmp_path / "two", tmp_path / "full", ["t", "e"], tolerance=-1, log=lambda _: None)
     assert {p.storage for p in full} == {"float32"}  # every change exceeds a negative tolerance
     for p, q in zip(half, full):
-        assert p.largest_change == q.largest_change and p.file.stat().st_size < q.file.stat().st_size
+        assert p.changes["float16"] == q.changes["float16"] and p.file.stat().st_size < q.file.stat().st_size
+    assert set(full[2].changes) == {"float16", "float16-large"}  # both tried before float32
+    large = tmp_path / "two" / "publish" / f"{two['edge'].run_id}.float16-large.pt"
+    stored = torch.load(large, weights_only=True)["model"]
+    assert {v.dtype for v in stored.values() if v.is_floating_point()} == {torch.float16, torch.float32}
     for folder in ("half", "full"):
         shipped = runner.plan(spec, tmp_path / "fresh", tmp_path / folder)
         assert all(shipped[n].shipped == tmp_path / folder / f"{n}.pt" for n in ("base", "ros", "edge"))
         manifest = json.loads((tmp_path / folder / "MANIFEST.json").read_text())
         entries = {e["run"]: e for e in manifest["checkpoints"]}
         assert set(entries) == {"base", "ros", "edge"} and entries["edge"]["first_stage"] == "base.pt"
+        assert {e["storage"] for e in entries.values()} == {"half": {"float16"}, "full": {"float32"}}[folder]
         assert entries["ros"]["within_domain_val"]["frames"] > 0  # its test on its own source, run by publish
     # the float32 copy predicts as the run's own checkpoint did (the study's metrics)
     again = tmp_path / "again"

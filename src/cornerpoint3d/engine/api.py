@@ -53,7 +53,8 @@ class TrainRequest:
         processes: CPU training processes sharing the batch, ``auto`` or a count as text.
         threads: torch CPU threads per process (default: 1 with several processes).
         export: when training is complete, also write a release checkpoint here.
-        export_storage: its weights' dtype, ``float32`` or ``float16`` (half the size).
+        export_storage: its weights' storage, ``float32``, ``float16`` (half the size) or ``float16-large``
+            (``engine.checkpoint.stored_weights``).
     """
 
     config: str

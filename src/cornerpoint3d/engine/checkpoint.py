@@ -33,6 +33,8 @@ from typing import Any, Dict, List, Optional, Union
 import numpy as np
 import torch
 
+from cornerpoint3d.engine.release_storage import STORAGES, stored_weights
+
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.io_utils import atomic_save_with, atomic_write_text
 
@@ -170,10 +172,6 @@ class CheckpointDirectory:
         return files[-1] if files else None
 
 
-#: how a release checkpoint may store its floating-point weights
-STORAGE_DTYPES = {"float32": torch.float32, "float16": torch.float16}
-
-
 def export_model_checkpoint(src: PathLike, dst: PathLike, note: Optional[Dict[str, Any]] = None,
                             storage: str = "float32") -> Path:
     """Write a release checkpoint: the model weights, the config and provenance only.
@@ -184,19 +182,17 @@ def export_model_checkpoint(src: PathLike, dst: PathLike, note: Optional[Dict[st
     ``viz``) reads. ``note`` (plain data) is stored under ``release``.
 
     ``storage="float16"`` halves the file: every floating-point tensor is stored in half
-    precision (integer buffers as they are) and widened back to the model's float32 when
-    loaded (``load_state_dict`` copies across dtypes). Check that the APs stay put before
-    shipping one (``cornerpoint3d eval compare`` of both checkpoints' predictions).
+    precision; ``float16-large`` only the largest tensors (:func:`stored_weights`). Check that
+    the APs stay put before shipping one (``cornerpoint3d eval compare`` of both checkpoints'
+    predictions; ``study publish`` does it for a study's runs).
     """
-    if storage not in STORAGE_DTYPES:
-        raise ValueError(f"storage {storage!r}: expected one of {', '.join(STORAGE_DTYPES)}")
-    dtype = STORAGE_DTYPES[storage]
+    if storage not in STORAGES:
+        raise ValueError(f"storage {storage!r}: expected one of {', '.join(STORAGES)}")
     ckpt = load_checkpoint(src)
     release = {
         "format": CHECKPOINT_FORMAT,
         "version": CHECKPOINT_VERSION,
-        "model": {k: (v.detach().to(dtype) if v.is_floating_point() else v.detach()).clone()
-                  for k, v in ckpt["model"].items()},
+        "model": stored_weights(ckpt["model"], storage),
         "config": ckpt["config"],
         "iteration": ckpt["iteration"],
         "epoch": ckpt.get("epoch", 0),

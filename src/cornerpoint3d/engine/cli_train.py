@@ -22,6 +22,7 @@ import argparse
 from typing import TYPE_CHECKING
 
 from cornerpoint3d.cli_types import add_set_argument, positive_int
+from cornerpoint3d.engine.release_storage import STORAGES
 
 if TYPE_CHECKING:
     from cornerpoint3d.engine.api import TrainRequest
@@ -58,9 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--export", default=None, metavar="PATH",
                         help="when training is complete, also write a release checkpoint (weights + "
                              "config, no optimiser state) to PATH, e.g. checkpoints/NAME.pt")
-    parser.add_argument("--export-storage", choices=["float32", "float16"], default="float32",
-                        help="the release checkpoint's weights: float32 (default) or float16 (half the file; "
-                             "loaded back as float32)")
+    parser.add_argument("--export-storage", choices=list(STORAGES), default="float32",
+                        help="the release checkpoint's weights: float32 (default), float16 (half the file; "
+                             "loaded back as float32) or float16-large (only the largest tensors in float16)")
     add_set_argument(parser, "the config (the overridden config is the run's: a resumed run needs the same --set)")
 
 

@@ -54,14 +54,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     man.add_argument("spec")
     man.add_argument("--study", default=None, help="study folder with the runs' within-domain tests")
     pub = sub.add_parser("publish", help="copy a study's finished runs of some tables into the release folder "
-                                         "(float16 where the APs stay put) and write its MANIFEST.json")
+                                         "(float16, or float16 for the largest tensors only, where the APs stay put) "
+                                         "and write its MANIFEST.json")
     pub.add_argument("spec")
     pub.add_argument("--study", required=True, help="study folder with the finished runs")
     pub.add_argument("--tables", nargs="+", required=True, metavar="PATTERN",
                      help="the tables whose runs to publish (shell patterns, e.g. 'main_*' 'cornerpoint3d_*')")
     pub.add_argument("--checkpoints", default="checkpoints", help="the release folder (default checkpoints)")
     pub.add_argument("--tolerance", type=float, default=0.1,
-                     help="largest AP change (points) float16 storage may cause (default 0.1)")
+                     help="largest AP change (points) a float16 storage may cause (default 0.1)")
     pub.add_argument("--jobs", type=positive_int, default=1, help="tests run side by side")
     for p in (run, lst, rep, man):
         group = p.add_mutually_exclusive_group()

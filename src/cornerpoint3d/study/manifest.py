@@ -3,7 +3,8 @@
 For every release checkpoint in the folder whose weights hash is a run of the spec
 (:func:`cornerpoint3d.study.runner.shipped_run_ids`): its file, size and SHA-256, the run,
 model, source domain, augmentation and first stage, the simulator version and iterations it
-was trained with, the training time its release note records, and, when the study folder
+was trained with, the training time its release note records, how it stores its weights
+(``engine.release_storage``), and, when the study folder
 holds the run's test on its own source domain, the within-domain val APs with their 95 %
 bootstrap intervals. ``tests/test_study.py`` checks the shipped manifest against the files.
 """
@@ -73,6 +74,7 @@ def build_manifest(spec: StudySpec, study_dir: Optional[Path], checkpoints: Path
             "weights_hash": run.weights_hash,
             "simulator_version": (ckpt.get("training_data") or {}).get("simulator_version"),
             "iterations": ckpt.get("iteration"), "training_seconds": release.get("training_seconds"),
+            "storage": release.get("storage", "float32"),
             "within_domain_val": within,
         })
     total = sum(e["bytes"] for e in entries)

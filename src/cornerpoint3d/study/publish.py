@@ -3,14 +3,18 @@
 For each run of the chosen tables (in training order, first stages first) that the release
 folder does not hold yet:
 
-1. its checkpoint is tested, as float32 and stored in float16 (half the file), on every
+1. its checkpoint is tested as float32 and as stored in float16 (half the file), on every
    target the spec evaluates it on and on its own source domain (the manifest's
    within-domain val APs); the float32 tests the study already ran are reused;
-2. it is written to ``CHECKPOINTS/<run name>.pt`` in float16 when every AP of every one of
-   those tests (the table's level, R40, all four metrics) moved by at most ``tolerance``
-   points, else in float32; a second stage's stored ``train.init_from`` is pointed at its
-   published first stage, so that the folder alone identifies both (``shipped_run_ids``);
-3. the folder's ``MANIFEST.json`` is rewritten (:mod:`cornerpoint3d.study.manifest`).
+2. where float16 moves an AP by more than ``tolerance`` and the model has large tensors (a
+   two-stage model's RoI head), the same again with only those in float16 (``float16-large``,
+   ``engine.release_storage``);
+3. it is written to ``CHECKPOINTS/<run name>.pt`` in the first of float16, float16-large and
+   float32 whose every AP of every one of those tests (the table's level, R40, all four
+   metrics) stayed within ``tolerance`` points; a second stage's stored ``train.init_from``
+   is pointed at its published first stage, so that the folder alone identifies both
+   (``shipped_run_ids``);
+4. the folder's ``MANIFEST.json`` is rewritten (:mod:`cornerpoint3d.study.manifest`).
 
 Every step that is done is skipped when the command runs again; each file is written whole.
 """
@@ -37,8 +41,8 @@ class Published:
     run: str
     file: Path
     storage: str
-    largest_change: float  # the largest |AP(float16) - AP(float32)| over the tests, points
-    tests: Tuple[str, ...]  # the targets the change was measured on
+    changes: Dict[str, float]  # storage tried -> the largest |AP(stored) - AP(float32)| over the tests, points
+    tests: Tuple[str, ...]  # the targets the changes were measured on
 
 
 def tables_matching(spec: StudySpec, patterns: Sequence[str]) -> List[str]:
@@ -81,23 +85,46 @@ def _targets(spec: StudySpec, name: str) -> List[str]:
     return found
 
 
+def choose_storage(changes: Dict[str, float], tolerance: float) -> str:
+    """The first of float16 and float16-large (those tried, in ``changes``) that kept every AP
+    within ``tolerance`` points, else float32."""
+    for storage in CANDIDATE_STORAGES:
+        if storage in changes and changes[storage] <= tolerance:
+            return storage
+    return "float32"
+
+
+#: what publish tries before float32, smallest file first
+CANDIDATE_STORAGES = ("float16", "float16-large")
+
+
 def _release_copy(src: Path, dst: Path, storage: str, init_from: Optional[str]) -> None:
     """``src`` (a release checkpoint) written to ``dst`` with ``storage`` weights and, for a second
     stage, ``train.init_from`` naming its published first stage; the release note is kept."""
     import torch
 
-    from cornerpoint3d.engine.checkpoint import STORAGE_DTYPES, load_checkpoint
+    from cornerpoint3d.engine.checkpoint import load_checkpoint
+    from cornerpoint3d.engine.release_storage import stored_weights
     from cornerpoint3d.io_utils import atomic_save_with
 
     ckpt = load_checkpoint(src)
-    dtype = STORAGE_DTYPES[storage]
-    ckpt["model"] = {k: (v.to(dtype) if v.is_floating_point() else v) for k, v in ckpt["model"].items()}
+    ckpt["model"] = stored_weights(ckpt["model"], storage)
     config = json.loads(json.dumps(ckpt["config"]))
     if init_from is not None:
         config.setdefault("train", {})["init_from"] = init_from
     ckpt["config"] = config
     ckpt["release"] = dict(ckpt.get("release") or {}, storage=storage)
     atomic_save_with(dst, lambda f: torch.save(ckpt, f))
+
+
+def _applies(checkpoint: Path, storage: str) -> bool:
+    """Whether ``storage`` stores this checkpoint differently from float32 (and from float16)."""
+    if storage == "float16":
+        return True
+    from cornerpoint3d.engine.checkpoint import load_checkpoint
+    from cornerpoint3d.engine.release_storage import has_large_tensors
+
+    return has_large_tensors(load_checkpoint(checkpoint)["model"])
 
 
 def publish(spec: StudySpec, study_dir: Path, checkpoints: Path, tables: Sequence[str], tolerance: float = 0.1,
@@ -117,41 +144,49 @@ def publish(spec: StudySpec, study_dir: Path, checkpoints: Path, tables: Sequenc
                          f"(cornerpoint3d study run {spec.path} --out {study_dir})")
     work = study_dir / PUBLISH_DIR
     work.mkdir(parents=True, exist_ok=True)
-    tests: List[Tuple[str, Any]] = []
-    pairs: Dict[str, List[Tuple[str, Path, Path]]] = {}
-    for name in todo:
-        run = planned[name]
-        candidate = work / f"{run.run_id}.float16.pt"
-        if not candidate.is_file():
-            _release_copy(run.checkpoint, candidate, "float16", None)
-        for target in _targets(spec, name):
-            full = test_folder(study_dir, run, target)
-            half = work / "tests" / f"{full.name}.float16"
-            pairs.setdefault(name, []).append((target, full, half))
-            for ckpt, folder, kind in ((run.checkpoint, full, "float32"), (candidate, half, "float16")):
-                if not (folder / "metrics.json").is_file():
-                    tests.append((f"test {name} ({kind}) on {target}",
-                                  TestRequest(ckpt=str(ckpt), data=spec.domains[target].root, out=str(folder),
-                                              overrides=run.spec.test_overrides)))
-    run_tests(tests, jobs, study_dir / LOGS_DIR, log)
+    changes: Dict[str, Dict[str, float]] = {n: {} for n in todo}
+    undecided = list(todo)
+    for storage in CANDIDATE_STORAGES:  # each candidate only for the runs the smaller ones failed
+        tests: List[Tuple[str, Any]] = []
+        pairs: Dict[str, List[Tuple[Path, Path]]] = {}
+        for name in undecided:
+            run = planned[name]
+            if not _applies(run.checkpoint, storage):
+                continue
+            candidate = work / f"{run.run_id}.{storage}.pt"
+            if not candidate.is_file():
+                _release_copy(run.checkpoint, candidate, storage, None)
+            for target in _targets(spec, name):
+                full = test_folder(study_dir, run, target)
+                stored = work / "tests" / f"{full.name}.{storage}"
+                pairs.setdefault(name, []).append((full, stored))
+                for ckpt, folder, kind in ((run.checkpoint, full, "float32"), (candidate, stored, storage)):
+                    if not (folder / "metrics.json").is_file():
+                        tests.append((f"test {name} ({kind}) on {target}",
+                                      TestRequest(ckpt=str(ckpt), data=spec.domains[target].root, out=str(folder),
+                                                  overrides=run.spec.test_overrides)))
+        run_tests(tests, jobs, study_dir / LOGS_DIR, log)
+        for name, measured in pairs.items():
+            changes[name][storage] = round(max(
+                max(abs(a[m] - b[m]) for m in METRICS)
+                for a, b in ((table_aps(full / "metrics.json"), table_aps(stored / "metrics.json"))
+                             for full, stored in measured)), 3)
+        undecided = [n for n in undecided if choose_storage(changes[n], tolerance) == "float32"]
 
     done: List[Published] = []
     published_file: Dict[str, Path] = {n: planned[n].shipped for n in names if planned[n].shipped is not None}
     for name in todo:
         run: PlannedRun = planned[name]
-        change = 0.0
-        for target, full, half in pairs[name]:
-            a, b = table_aps(full / "metrics.json"), table_aps(half / "metrics.json")
-            change = max(change, max(abs(a[m] - b[m]) for m in METRICS))
-        storage = "float16" if change <= tolerance else "float32"
+        storage = choose_storage(changes[name], tolerance)
         first = run.spec.first_stage
         init_from = str(published_file[first]) if first else None
         dst = checkpoints / f"{name}.pt"
         _release_copy(run.checkpoint, dst, storage, init_from)
         published_file[name] = dst
-        done.append(Published(name, dst, storage, round(change, 3), tuple(t for t, _, _ in pairs[name])))
-        log(f"study publish: {dst} ({storage}; largest AP change in float16 {change:.2f} "
-            f"on {', '.join(t for t, _, _ in pairs[name])})")
+        targets = tuple(_targets(spec, name))
+        done.append(Published(name, dst, storage, changes[name], targets))
+        tried = ", ".join(f"{k} {v:.2f}" for k, v in changes[name].items())
+        log(f"study publish: {dst} ({storage}; largest AP change {tried} on {', '.join(targets)})")
     ids = shipped_run_ids(checkpoints)
     lost = [p.run for p in done if planned[p.run].weights_hash not in ids]
     if lost:  # would be a bug: the folder must identify what it holds
