@@ -83,6 +83,11 @@ _ERROR_COLUMNS = (("matched_share", "share of labels", lambda v: f"{100 * v:.0f}
                   ("width_mean", "width error mean (m)", "{:+.3f}".format))
 
 
+#: the sentence above each table's error breakdown
+ERRORS_CAPTION = ("Where the boxes differ: the cars each model matches (best BEV IoU > 0.5 with a label) and their "
+                  "errors (heading folded to [0, 90] deg, as BEV IoU sees it)")
+
+
 def error_rows(table: Dict[str, Any]) -> Optional[List[List[str]]]:
     """Header + one row per model: the errors of its matched cars (best BEV IoU > 0.5), or
     ``None`` when the table's rows carry none."""
@@ -148,8 +153,7 @@ def _table_markdown(t: Dict[str, Any], heading: str, figures: bool, errors: bool
                     f"{t['rows'][0]['frames']} target frames."]
     err = error_rows(t) if errors else None
     if err is not None:
-        out += ["", "Where the boxes differ: the cars each model matches (best BEV IoU > 0.5 with a label) and "
-                    "their errors (heading folded to [0, 90] deg, as BEV IoU sees it):", ""] + _markdown_table(err)
+        out += ["", f"{ERRORS_CAPTION}:", ""] + _markdown_table(err)
     out.append("")
     if figures:
         figs = [row["gcs"]["figure"] for row in t["rows"] if row.get("gcs", {}).get("figure")]
@@ -297,8 +301,7 @@ def to_html(report: Dict[str, Any]) -> str:
         parts.append(_html_table(t["name"], rows))
         err = error_rows(t)
         if err is not None:
-            parts.append("<p>Where the boxes differ: the cars each model matches (best BEV IoU &gt; 0.5 with a label) "
-                         "and their errors (heading folded to [0, 90] deg, as BEV IoU sees it).</p>")
+            parts.append(f"<p>{esc(ERRORS_CAPTION)}.</p>")
             parts.append(_html_table(f"{t['name']}__errors", err))
         for row in t["rows"]:
             fig = row.get("gcs", {}).get("figure")
