@@ -45,6 +45,25 @@ def test_intervals_bracket_the_value_and_shrink_with_more_frames():
     assert again == large  # seeded
 
 
+def test_one_level_gives_that_level_of_the_full_bootstrap_exactly():
+    gts, dets = random_set(40, seed=7)
+    ids = [str(i) for i in range(40)]
+    fs = FrameSet.from_objects(ids, gts, dets)
+    full = bootstrap_ap(fs, CONFIG, replicates=50, seed=3)
+    moderate = bootstrap_ap(fs, CONFIG, replicates=50, seed=3, levels=["moderate"])
+    for m in CONFIG.metrics:
+        assert set(moderate["Car"][m]["R40"]) == {"moderate"}
+        assert moderate["Car"][m]["R40"]["moderate"] == full["Car"][m]["R40"]["moderate"]
+    worse = FrameSet.from_objects(ids, gts, [d if i % 3 else d.__class__(**{
+        **d.__dict__, **{k: v[:0] for k, v in d.__dict__.items() if isinstance(v, np.ndarray)}})
+        for i, d in enumerate(dets)])
+    diff_full = bootstrap_difference(fs, worse, CONFIG, replicates=50, seed=3)
+    diff_hard = bootstrap_difference(fs, worse, CONFIG, replicates=50, seed=3, levels=["hard"])
+    assert diff_hard["Car"]["bev"]["R11"] == {"hard": diff_full["Car"]["bev"]["R11"]["hard"]}
+    with pytest.raises(ValueError, match="unknown levels"):
+        bootstrap_ap(fs, CONFIG, replicates=10, levels=["overall"])
+
+
 def test_paired_difference_of_a_set_with_itself_is_exactly_zero_and_a_worse_set_is_resolved():
     gts, dets = random_set(60, seed=6)
     ids = [str(i) for i in range(60)]

@@ -15,8 +15,9 @@ Intervals are percentile intervals (``confidence`` 0.95: the 2.5th and 97.5th pe
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
-from typing import Dict, Tuple
+from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -102,6 +103,18 @@ def _all_ap(prep: PreparedEvaluation) -> Dict[tuple, float]:
     return out
 
 
+def _only_levels(prep: PreparedEvaluation, levels: Optional[Sequence[str]]) -> PreparedEvaluation:
+    """``prep`` computing only ``levels`` (all of them when ``None``): a report that shows one
+    difficulty need not resample and match the others in every replicate."""
+    if levels is None:
+        return prep
+    unknown = [lv for lv in levels if lv not in prep.levels]
+    if unknown:
+        raise ValueError(f"unknown levels {unknown} for protocol {prep.config.protocol} (levels: {prep.levels})")
+    kept = [lv for lv in prep.levels if lv in levels]
+    return dataclasses.replace(prep, levels=kept, flags={k: v for k, v in prep.flags.items() if k[1] in kept})
+
+
 def _table(point: Dict[tuple, float], reps: Dict[tuple, np.ndarray], confidence: float) -> Table:
     lo, hi = 50.0 * (1.0 - confidence), 50.0 * (1.0 + confidence)
     table: Table = {}
@@ -122,9 +135,12 @@ def _draws(num_frames: int, replicates: int, seed: int) -> np.ndarray:
 
 
 def bootstrap_ap(frames: FrameSet, config: EvalConfig, replicates: int = 1000, seed: int = 0,
-                 confidence: float = 0.95) -> Table:
-    """Every AP of ``frames`` under ``config`` with its bootstrap interval over frames (module doc)."""
-    prep = prepare_evaluation(frames, config)
+                 confidence: float = 0.95, levels: Optional[Sequence[str]] = None) -> Table:
+    """Every AP of ``frames`` under ``config`` with its bootstrap interval over frames (module doc).
+
+    ``levels``: only these difficulties or bands (default: all of the protocol's); the draws,
+    hence the intervals of the levels computed, do not depend on it."""
+    prep = _only_levels(prepare_evaluation(frames, config), levels)
     point = _all_ap(prep)
     reps = {k: np.empty(replicates) for k in point}
     for i, draw in enumerate(_draws(len(frames.frame_ids), replicates, seed)):
@@ -134,12 +150,14 @@ def bootstrap_ap(frames: FrameSet, config: EvalConfig, replicates: int = 1000, s
 
 
 def bootstrap_difference(frames_a: FrameSet, frames_b: FrameSet, config: EvalConfig, replicates: int = 1000,
-                         seed: int = 0, confidence: float = 0.95) -> Table:
+                         seed: int = 0, confidence: float = 0.95, levels: Optional[Sequence[str]] = None) -> Table:
     """``AP_B - AP_A`` with its paired bootstrap interval: both result sets on the same frames
-    (same ids, in the same order) in every replicate (module doc)."""
+    (same ids, in the same order) in every replicate (module doc); ``levels`` as in
+    :func:`bootstrap_ap`."""
     if list(frames_a.frame_ids) != list(frames_b.frame_ids):
         raise ValueError("the two result sets must cover the same frames, in the same order")
-    prep_a, prep_b = prepare_evaluation(frames_a, config), prepare_evaluation(frames_b, config)
+    prep_a = _only_levels(prepare_evaluation(frames_a, config), levels)
+    prep_b = _only_levels(prepare_evaluation(frames_b, config), levels)
     a, b = _all_ap(prep_a), _all_ap(prep_b)
     point = {k: b[k] - a[k] for k in a}
     reps = {k: np.empty(replicates) for k in point}

@@ -52,6 +52,49 @@ def _load(folder: Path, gt_folder: Optional[Path] = None) -> _Loaded:
     return _Loaded(frames, summary["protocol"], metrics.get("cs_definition", "paper"))
 
 
+class _Intervals:
+    """The bootstrap intervals of a report, each computed once at the one level it shows.
+
+    The same test output is a row of several tables (a run's main-comparison row is also its
+    ablation and alpha rows), and a paired difference of two outputs recurs the same way."""
+
+    def __init__(self, replicates: int):
+        self.replicates = replicates
+        self._loaded: Dict[Tuple[Path, Optional[Path]], _Loaded] = {}
+        self._done: Dict[tuple, Dict[str, Any]] = {}
+
+    def load(self, folder: Path, gt_folder: Optional[Path] = None) -> _Loaded:
+        key = (folder, gt_folder)
+        if key not in self._loaded:
+            self._loaded[key] = _load(folder, gt_folder)
+        return self._loaded[key]
+
+    def ap(self, folder: Path, table: TableSpec, level: str) -> Dict[str, Any]:
+        """``{metric: Interval}`` of the output in ``folder`` at ``level``, R40."""
+        from cornerpoint3d.metrics.bootstrap import bootstrap_ap
+
+        key = ("ap", folder, table.alpha, tuple(table.metrics), level)
+        if key not in self._done:
+            ld = self.load(folder)
+            got = bootstrap_ap(ld.frames, _eval_config(ld, table), self.replicates, levels=[level])["Car"]
+            self._done[key] = {m: got[m]["R40"][level] for m in table.metrics}
+        return self._done[key]
+
+    def difference(self, base: Path, other: Path, table: TableSpec, level: str) -> Dict[str, Any]:
+        """``{metric: Interval}`` of AP(other) - AP(base) at ``level``, R40, paired over frames."""
+        from cornerpoint3d.metrics.bootstrap import bootstrap_difference
+
+        key = ("difference", base, other, table.alpha, tuple(table.metrics), level)
+        if key not in self._done:
+            bl = self.load(base)
+            # the baseline's labels for both: the paired bootstrap needs the same frames and ground truth
+            mine = self.load(other, base / "ground_truth")
+            got = bootstrap_difference(bl.frames, mine.frames, _eval_config(bl, table), self.replicates,
+                                       levels=[level])["Car"]
+            self._done[key] = {m: got[m]["R40"][level] for m in table.metrics}
+        return self._done[key]
+
+
 def _eval_config(loaded: _Loaded, table: TableSpec):
     from cornerpoint3d.metrics.config import EvalConfig
 
@@ -75,36 +118,32 @@ def _direction(paper_delta: float, diff: Dict[str, float]) -> str:
 
 
 def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str, PlannedRun],
-                 figures: Optional[Path] = None) -> Dict[str, Any]:
-    """One table as plain data (module doc); ``figures``: where to draw the G_cs pictures."""
-    from cornerpoint3d.metrics.bootstrap import bootstrap_ap, bootstrap_difference
+                 figures: Optional[Path] = None, intervals: Optional[_Intervals] = None) -> Dict[str, Any]:
+    """One table as plain data (module doc); ``figures``: where to draw the G_cs pictures;
+    ``intervals``: the bootstrap intervals shared by the tables of a report."""
     from cornerpoint3d.metrics.evaluate import evaluate_frameset
 
-    loaded = {r: _load(test_folder(out, planned[r], table.target)) for r in table.rows}
+    intervals = intervals or _Intervals(spec.bootstrap)
+    folders = {r: test_folder(out, planned[r], table.target) for r in table.rows}
+    loaded = {r: intervals.load(folders[r]) for r in table.rows}
     first = loaded[table.rows[0]]
     level = _level(table, first.protocol)
     rows = []
     for r in table.rows:
         ld = loaded[r]
-        intervals = bootstrap_ap(ld.frames, _eval_config(ld, table), spec.bootstrap)["Car"]
         gcs_median, errors = _matched(ld)
         row: Dict[str, Any] = {"run": r, "label": table.labels.get(r, r), "run_id": planned[r].run_id,
                                "frames": len(ld.frames.frame_ids),
-                               "sim": {m: _cell(intervals[m]["R40"][level]) for m in table.metrics},
+                               "sim": {m: _cell(iv) for m, iv in intervals.ap(folders[r], table, level).items()},
                                "paper": table.paper.get(r, {}), "gcs_median": gcs_median, "errors": errors}
         curves = evaluate_frameset(ld.frames, _eval_config(ld, table)).precision["Car"]
         row["precision"] = {m: [round(float(p), 5) for p in curves[m][level]] for m in table.metrics}
         base = table.baselines.get(r)
         if base is not None:
-            bl = loaded[base]
-            # the baseline's labels for both: the paired bootstrap needs the same frames and ground truth
-            mine = _load(test_folder(out, planned[r], table.target), test_folder(out, planned[base], table.target)
-                         / "ground_truth")
-            diff = bootstrap_difference(bl.frames, mine.frames, _eval_config(bl, table), spec.bootstrap)["Car"]
+            diff = intervals.difference(folders[base], folders[r], table, level)
             row["baseline"] = base
             row["baseline_label"] = table.labels.get(base, base)
-            row["difference"] = {m: {**_cell(diff[m]["R40"][level]),
-                                     "within_noise": diff[m]["R40"][level].contains_zero} for m in table.metrics}
+            row["difference"] = {m: {**_cell(iv), "within_noise": iv.contains_zero} for m, iv in diff.items()}
             paper_base, paper_row = table.paper.get(base, {}), table.paper.get(r, {})
             row["paper_improvement_percent"] = {
                 m: round(100.0 * (paper_row[m] - paper_base[m]) / paper_base[m], 1)
@@ -116,7 +155,8 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
             row["claims"] = {m: _direction(paper_row[m] - paper_base[m], row["difference"][m])
                              for m in table.metrics if m in paper_row and m in paper_base
                              and paper_row[m] != paper_base[m]}
-            row["gcs"] = _gcs(bl.frames, mine.frames, first.cs_definition, figures, table, base, r)
+            row["gcs"] = _gcs(loaded[base].frames, intervals.load(folders[r], folders[base] / "ground_truth").frames,
+                              first.cs_definition, figures, table, base, r)
         rows.append(row)
     result = {"name": table.name, "title": table.title, "target": table.target, "protocol": first.protocol,
               "level": level, "alpha": table.alpha, "metrics": list(table.metrics), "rows": rows,
@@ -178,22 +218,20 @@ def _gcs(frames_a, frames_b, cs_definition: str, figures: Optional[Path], table:
 
 
 def sweep_result(spec: StudySpec, sweep: SweepSpec, out: Path, planned: Dict[str, PlannedRun],
-                 figures: Optional[Path] = None) -> Dict[str, Any]:
+                 figures: Optional[Path] = None, intervals: Optional[_Intervals] = None) -> Dict[str, Any]:
     """One sweep as plain data: for each target (by parameter value) each run's APs with
     intervals; ``figures``: where to draw AP against the parameter."""
-    from cornerpoint3d.metrics.bootstrap import bootstrap_ap
-
+    intervals = intervals or _Intervals(spec.bootstrap)
     points = []
     for target, value in sorted(sweep.targets.items(), key=lambda kv: kv[1]):
         cells: Dict[str, Any] = {}
         protocol = None
         for r in sweep.runs:
-            ld = _load(test_folder(out, planned[r], target))
-            protocol = ld.protocol
+            folder = test_folder(out, planned[r], target)
+            protocol = intervals.load(folder).protocol
             table = TableSpec(sweep.name, sweep.title, target, (r,), sweep.metrics, sweep.alpha)
-            level = _level(table, ld.protocol)
-            intervals = bootstrap_ap(ld.frames, _eval_config(ld, table), spec.bootstrap)["Car"]
-            cells[r] = {m: _cell(intervals[m]["R40"][level]) for m in sweep.metrics}
+            level = _level(table, protocol)
+            cells[r] = {m: _cell(iv) for m, iv in intervals.ap(folder, table, level).items()}
         points.append({"target": target, "value": value, "protocol": protocol, "runs": cells})
     result = {"name": sweep.name, "title": sweep.title, "parameter": sweep.parameter, "metrics": list(sweep.metrics),
               "runs": [{"run": r, "label": sweep.labels.get(r, r)} for r in sweep.runs], "points": points,
@@ -259,13 +297,14 @@ def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
     left_out: List[tuple] = []
     if partial:
         spec, left_out = _what_is_done(spec, out, planned)
-    tables = [table_result(spec, t, out, planned, figures) for t in spec.tables]
+    intervals = _Intervals(spec.bootstrap)
+    tables = [table_result(spec, t, out, planned, figures, intervals) for t in spec.tables]
     counts = {HOLDS: 0, NOISE: 0, OPPOSITE: 0}
     for t in tables:
         for row in t["rows"]:
             for outcome in row.get("claims", {}).values():
                 counts[outcome] += 1
-    sweeps = [sweep_result(spec, sw, out, planned, figures) for sw in spec.sweeps]
+    sweeps = [sweep_result(spec, sw, out, planned, figures, intervals) for sw in spec.sweeps]
     heatmaps = [heatmap_result(spec, h, planned, figures) for h in spec.heatmaps] if figures is not None else []
     panels = [gcs_panels_result(g, tables, figures) for g in spec.gcs_panels]
     report = {"study": spec.name, "spec": spec.path, "description": spec.description, "tables": tables,

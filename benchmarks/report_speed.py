@@ -1,0 +1,107 @@
+"""Speed of a study report: wall and CPU seconds of ``build_report`` over a study folder.
+
+The report's cost is its bootstrap intervals (every row's AP and every compared pair's paired
+difference, ``spec.bootstrap`` replicates each) and its pictures; this times the computation
+(``figures`` off) of the tables matching ``--tables`` (default all) of the study folder's spec,
+cut down to those tables (sweeps, heatmaps and G_cs panels left out), as a study still under
+way is reported (``partial``: the rows that are tested). With ``--baseline REV`` the same of
+git revision REV (a temporary worktree, ``PYTHONPATH`` at its ``src``) is timed too, the two
+alternating over ``--rounds``, and the ratio of the medians printed.
+
+    .venv/bin/python benchmarks/report_speed.py runs/study_paper --tables 'main_w2k_*' --baseline HEAD
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator, List, Optional, Tuple
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: run in a child with the package of one tree on PYTHONPATH: prints wall and CPU seconds
+_TIME_REPORT = (
+    "import json, sys, time, resource; from pathlib import Path; "
+    "from cornerpoint3d.study.spec import load_study; from cornerpoint3d.study.report import build_report; "
+    "spec = load_study(sys.argv[1]); t = time.perf_counter(); "
+    "report = build_report(spec, Path(sys.argv[2]), None, partial=True); "
+    "print(json.dumps({'wall': time.perf_counter() - t, "
+    "'cpu': resource.getrusage(resource.RUSAGE_SELF).ru_utime, 'claims': report['claims']}))")
+
+
+def cut_spec(spec_file: Path, patterns: List[str], dst: Path) -> Tuple[Path, List[str]]:
+    """``spec_file`` with only the tables matching ``patterns``, written to ``dst``; their names."""
+    spec = yaml.safe_load(spec_file.read_text())
+    tables = [t for t in spec.get("tables", []) if any(fnmatch.fnmatchcase(t["name"], p) for p in patterns)]
+    if not tables:
+        raise SystemExit(f"no table of {spec_file} matches {patterns}")
+    spec["tables"] = tables
+    for key in ("sweeps", "heatmaps", "gcs_panels"):
+        spec.pop(key, None)
+    dst.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return dst, [t["name"] for t in tables]
+
+
+@contextmanager
+def worktree(revision: Optional[str]) -> Iterator[Optional[Path]]:
+    """A detached git worktree of ``revision`` in a temporary folder (removed afterwards)."""
+    if revision is None:
+        yield None
+        return
+    path = Path(tempfile.mkdtemp(prefix="report_speed_base_")) / "tree"
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), revision],
+                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        yield path
+    finally:
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(path)], check=False)
+
+
+def time_report(src: Path, spec: Path, study: Path) -> dict:
+    out = subprocess.run([sys.executable, "-c", _TIME_REPORT, str(spec), str(study)], cwd=ROOT, check=True,
+                         env=dict(os.environ, PYTHONPATH=str(src)), stdout=subprocess.PIPE, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("study", type=Path, help="a study folder (`cornerpoint3d study run`)")
+    p.add_argument("--spec", type=Path, default=None, help="its spec (default: the one the study ran)")
+    p.add_argument("--tables", nargs="+", default=["*"], metavar="PATTERN", help="tables to report (shell patterns)")
+    p.add_argument("--rounds", type=int, default=1, help="timings of each tree, alternating")
+    p.add_argument("--baseline", default=None, metavar="REV", help="also time git revision REV, side by side")
+    a = p.parse_args(argv)
+    spec_file = a.spec or Path(json.loads((a.study / "study.json").read_text())["spec"])
+    with tempfile.TemporaryDirectory() as tmp, worktree(a.baseline) as base:
+        spec, names = cut_spec(ROOT / spec_file if not spec_file.is_absolute() else spec_file, a.tables,
+                               Path(tmp) / "spec.yaml")
+        print(f"report of {len(names)} tables of {spec_file}: {', '.join(names)}")
+        now: List[dict] = []
+        old: List[dict] = []
+        for _ in range(a.rounds):
+            now.append(time_report(ROOT / "src", spec, a.study))
+            if base is not None:
+                old.append(time_report(base / "src", spec, a.study))
+        line = (f"this checkout: {statistics.median(t['wall'] for t in now):.1f} s wall, "
+                f"{statistics.median(t['cpu'] for t in now):.1f} s CPU (median of {a.rounds}); claims {now[0]['claims']}")
+        if base is not None:
+            ratio = statistics.median(t["wall"] for t in old) / statistics.median(t["wall"] for t in now)
+            line += (f"\n{a.baseline}: {statistics.median(t['wall'] for t in old):.1f} s wall, "
+                     f"{statistics.median(t['cpu'] for t in old):.1f} s CPU; claims {old[0]['claims']}; "
+                     f"speed-up {ratio:.2f}x")
+        print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
