@@ -194,10 +194,21 @@ augmentations:""")
         assert d["low"] <= d["value"] <= d["high"]
         assert d["within_noise"] == (d["low"] <= 0 <= d["high"])
     assert sum(report["claims"].values()) == 4
+    # what training took: each trained model once, its time the one its run logged
+    from cornerpoint3d.engine.run_log import training_seconds
+
+    planned_now = runner.plan(load_study(spec_path), out, None)
+    trained = {r["run"]: r for r in report["training"]["runs"]}
+    assert set(trained) == {"base", "ros", "edge"} and report["training"]["unrecorded"] == []
+    for name, r in trained.items():
+        assert r["seconds"] == training_seconds(planned_now[name].folder) and r["seconds"] > 0
+    assert report["training"]["total_seconds"] == round(sum(r["seconds"] for r in trained.values()), 1)
     md = (report_dir / "report.md").read_text()
+    assert "Training: 3 trained models" in md
     assert "| base | " in md and "(paper 10.0)" in md and "| diff vs base (paired) |" in md.replace("  diff", "diff")
     page = (report_dir / "index.html").read_text()
     assert "<table id='t'>" in page and "<table id='e'>" in page
+    assert "id='training'" in page
     assert (report_dir / "t.csv").read_text().splitlines()[0].startswith("model,run_id,frames,bev_sim")
     # each row's matched cars and their errors: in the JSON, the CSV, the page and the Markdown
     from cornerpoint3d.study.render import has_opposite_claim
@@ -579,3 +590,16 @@ def test_stopping_a_side_by_side_study_stops_its_jobs_and_their_children(tmp_pat
     while (_alive(job) or _alive(child)) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not _alive(job) and not _alive(child)
+
+
+def test_the_training_line_says_which_times_are_missing():
+    from cornerpoint3d.study.render import training_line
+
+    report = {"training": {"runs": [{"run": "a", "seconds": 1800.0, "shipped": True},
+                                    {"run": "b", "seconds": None, "shipped": True}],
+                           "total_seconds": 1800.0, "unrecorded": ["b"]}}
+    line = training_line(report)
+    assert line.startswith("Training: 2 trained models; the 1 with a recorded time took 0.5 h") and "for b " in line
+    report["training"].update(runs=report["training"]["runs"][:1], unrecorded=[])
+    assert training_line(report).startswith("Training: 1 trained models, 0.5 h of run time")
+    assert training_line({"training": {"runs": [], "total_seconds": 0, "unrecorded": []}}) is None

@@ -30,6 +30,21 @@ def partial_line(report: Dict[str, Any]) -> Optional[str]:
 
 
 
+def training_line(report: Dict[str, Any]) -> Optional[str]:
+    """The sentence on what training the report's models took (``None`` without the record)."""
+    training = report.get("training")
+    if not training or not training["runs"]:
+        return None
+    runs, unrecorded = len(training["runs"]), training["unrecorded"]
+    which = f"{runs} trained models, " if not unrecorded else \
+        f"{runs} trained models; the {runs - len(unrecorded)} with a recorded time took "
+    line = (f"Training: {which}{training['total_seconds'] / 3600:.1f} h of run time in all (each run's own wall "
+            f"time, recorded at export; runs trained side by side overlap)")
+    if unrecorded:
+        line += f"; no time recorded for {', '.join(unrecorded)} (released before the note kept it)"
+    return line + "."
+
+
 def _fmt(cell: Optional[Dict[str, float]], signed: bool = False) -> str:
     if cell is None:
         return ""
@@ -178,6 +193,8 @@ def to_markdown(report: Dict[str, Any]) -> str:
         out += [partial_line(report), ""]
     if sum(report["claims"].values()):
         out += [summary_line(report), ""]
+    if training_line(report):
+        out += [training_line(report), ""]
     for t in report["tables"]:
         out += _table_markdown(t, "##", figures=True)
     for sw in report.get("sweeps", []):
@@ -215,6 +232,8 @@ def readme_section(report: Dict[str, Any]) -> str:
     out = [partial_line(report), ""] if partial_line(report) else []
     if sum(report["claims"].values()):
         out += [summary_line(report), ""]
+    if training_line(report):
+        out += [training_line(report), ""]
     for t in report["tables"]:
         # the error breakdown where it explains something: a table whose comparison goes the other way
         out += _table_markdown(t, "####", figures=False, errors=has_opposite_claim(t))
@@ -293,7 +312,8 @@ def to_html(report: Dict[str, Any]) -> str:
              "img{max-width:40em;margin:.5em}img.wide{max-width:85em}</style></head><body>",
              f"<h1>Study {esc(report['study'])}</h1><p>{esc(report['description'])}</p>",
              f"<p id='partial'>{esc(partial_line(report))}</p>" if partial_line(report) else "",
-             f"<p id='summary'>{esc(summary_line(report))}</p>" if sum(report["claims"].values()) else ""]
+             f"<p id='summary'>{esc(summary_line(report))}</p>" if sum(report["claims"].values()) else "",
+             f"<p id='training'>{esc(training_line(report))}</p>" if training_line(report) else ""]
     for t in report["tables"]:
         rows = table_rows(t)
         parts.append(f"<h2>{esc(t['title'])}</h2><p>Target {esc(t['target'])}, {esc(t['protocol'])} protocol, "

@@ -308,10 +308,29 @@ def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
     heatmaps = [heatmap_result(spec, h, planned, figures) for h in spec.heatmaps] if figures is not None else []
     panels = [gcs_panels_result(g, tables, figures) for g in spec.gcs_panels]
     report = {"study": spec.name, "spec": spec.path, "description": spec.description, "tables": tables,
-              "sweeps": sweeps, "heatmaps": heatmaps, "gcs_panels": panels, "claims": counts}
+              "sweeps": sweeps, "heatmaps": heatmaps, "gcs_panels": panels, "claims": counts,
+              "training": training_result(planned)}
     if partial:
         report["left_out"] = [{"where": where, "run": run} for where, run in left_out]
     return report
+
+
+def training_result(planned: Dict[str, PlannedRun]) -> Dict[str, Any]:
+    """What training the study's trained models took: each one's wall time as its checkpoint's
+    release note records it (``train --export``: the logged seconds per iteration summed, resumed
+    parts included), once per trained weights, and the total; ``unrecorded``: the runs whose
+    checkpoint has no such note (released before it was kept)."""
+    from cornerpoint3d.engine.checkpoint import load_checkpoint
+
+    runs: Dict[str, Dict[str, Any]] = {}
+    for name, run in planned.items():
+        if run.run_id in runs or not run.trained:
+            continue
+        release = load_checkpoint(run.checkpoint).get("release") or {}
+        runs[run.run_id] = {"run": name, "seconds": release.get("training_seconds"), "shipped": run.shipped is not None}
+    known = [r["seconds"] for r in runs.values() if r["seconds"] is not None]
+    return {"runs": list(runs.values()), "total_seconds": round(sum(known), 1),
+            "unrecorded": [r["run"] for r in runs.values() if r["seconds"] is None]}
 
 
 def gcs_panels_result(panels: GcsPanelsSpec, tables: List[Dict[str, Any]], figures: Optional[Path]) -> Dict[str, Any]:
