@@ -512,6 +512,27 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
     assert [p.run for p in half] == ["base", "ros", "edge"] and {p.storage for p in half} == {"float16"}
     assert all(p.tests[0] == "src" and "tgt" in p.tests for p in half)
     assert all(set(p.changes) == {"float16"} for p in half)  # float16 passed: nothing else tried
+    # published as it goes: a run still training is refused, or with finished_only left for later
+    import shutil
+
+    shutil.copytree(tmp_path / "two", tmp_path / "part")
+    part = runner.plan(spec, tmp_path / "part", None)
+    part["edge"].checkpoint.rename(part["edge"].folder / "held.pt")
+    with pytest.raises(InputError, match="1 runs have no checkpoint yet: edge"):
+        publish(spec, tmp_path / "part", tmp_path / "asgo", ["t", "e"], tolerance=1e9, log=lambda _: None)
+    said: list = []
+    first = publish(spec, tmp_path / "part", tmp_path / "asgo", ["t", "e"], tolerance=1e9, log=said.append,
+                    finished_only=True)
+    assert [p.run for p in first] == ["base", "ros"] and any("left for a later call: edge" in s for s in said)
+    (part["edge"].folder / "held.pt").rename(part["edge"].checkpoint)
+    then = publish(spec, tmp_path / "part", tmp_path / "asgo", ["t", "e"], tolerance=1e9, log=lambda _: None,
+                   finished_only=True)
+    assert [p.run for p in then] == ["edge"]  # the rest is shipped already
+    edge_ckpt = torch.load(tmp_path / "asgo" / "edge.pt", weights_only=True)
+    assert edge_ckpt["config"]["train"]["init_from"] == str(tmp_path / "asgo" / "base.pt")
+    for p in half:  # the same weights as a publish in one go
+        a, b = (torch.load(f, weights_only=True)["model"] for f in (p.file, tmp_path / "asgo" / p.file.name))
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), p.run
     # the tiny models have no tensor of a RoI head's size: call the second stage's largest large
     from cornerpoint3d.engine import release_storage
 
@@ -534,6 +555,11 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
         assert set(entries) == {"base", "ros", "edge"} and entries["edge"]["first_stage"] == "base.pt"
         assert {e["storage"] for e in entries.values()} == {"half": {"float16"}, "full": {"float32"}}[folder]
         assert entries["ros"]["within_domain_val"]["frames"] > 0  # its test on its own source, run by publish
+        # rewritten without the study folder (a fresh checkout), the manifest keeps what it knew of each file
+        from cornerpoint3d.study.manifest import write_manifest
+
+        write_manifest(spec, None, tmp_path / folder)
+        assert json.loads((tmp_path / folder / "MANIFEST.json").read_text()) == manifest
     # the float32 copy predicts as the run's own checkpoint did (the study's metrics)
     again = tmp_path / "again"
     main(["test", "--ckpt", str(tmp_path / "full" / "edge.pt"), "--data", str(tmp_path / "tgt"), "--out", str(again)])

@@ -6,7 +6,7 @@
     cornerpoint3d study list SPEC --out DIR      # one self-contained command per missing step
     cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE] [--partial]
     cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR]   # DIR/MANIFEST.json
-    cornerpoint3d study publish SPEC --study DIR --tables PATTERN... [--checkpoints DIR] [--tolerance AP] [--jobs N]
+    cornerpoint3d study publish SPEC --study DIR --tables PATTERN... [--checkpoints DIR] [--tolerance AP] [--jobs N] [--finished]
 
 ``run`` generates missing simulated domains, trains the runs without a checkpoint (a finished
 run in DIR or a matching release checkpoint is reused; a killed run resumes with the same
@@ -64,6 +64,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     pub.add_argument("--tolerance", type=float, default=0.1,
                      help="largest AP change (points) a float16 storage may cause (default 0.1)")
     pub.add_argument("--jobs", type=positive_int, default=1, help="tests run side by side")
+    pub.add_argument("--finished", action="store_true",
+                     help="publish the runs that are finished and leave those still training for a later call "
+                          "(default: every run of the tables must be finished)")
     for p in (run, lst, rep, man):
         group = p.add_mutually_exclusive_group()
         group.add_argument("--checkpoints", default="checkpoints",
@@ -80,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
 
         spec = load_study(args.spec)
         publish(spec, Path(args.study), Path(args.checkpoints), tables_matching(spec, args.tables),
-                tolerance=args.tolerance, jobs=args.jobs)
+                tolerance=args.tolerance, jobs=args.jobs, finished_only=args.finished)
         return 0
     shipped = None if args.no_shipped else Path(args.checkpoints)
     if args.study_command == "list":

@@ -6,7 +6,8 @@ model, source domain, augmentation and first stage, the simulator version and it
 was trained with, the training time its release note records, how it stores its weights
 (``engine.release_storage``), and, when the study folder
 holds the run's test on its own source domain, the within-domain val APs with their 95 %
-bootstrap intervals. ``tests/test_study.py`` checks the shipped manifest against the files.
+bootstrap intervals (else those the folder's previous manifest gave the same file, so that a
+manifest rewritten from a study folder without those tests keeps them). ``tests/test_study.py`` checks the shipped manifest against the files.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import json
 from pathlib import Path
 from typing import Any, Dict, Optional
 
+from cornerpoint3d.errors import InputError
 from cornerpoint3d.study.runner import plan, shipped_run_ids, test_folder
 from cornerpoint3d.study.spec import METRICS, StudySpec
 
@@ -49,11 +51,23 @@ def _within_domain(folder: Path) -> Optional[Dict[str, Any]]:
     return out
 
 
+def _known_within_domain(path: Path) -> Dict[str, Dict[str, Any]]:
+    """SHA-256 -> within-domain val APs, from an existing manifest (empty without one)."""
+    if not path.is_file():
+        return {}
+    try:
+        entries = json.loads(path.read_text())["checkpoints"]
+        return {e["sha256"]: e["within_domain_val"] for e in entries if e.get("within_domain_val")}
+    except (ValueError, KeyError, TypeError) as err:
+        raise InputError(f"not a checkpoint manifest ({err})", path) from None
+
+
 def build_manifest(spec: StudySpec, study_dir: Optional[Path], checkpoints: Path) -> Dict[str, Any]:
     """The manifest of ``checkpoints`` (module doc); ``study_dir``: where the within-domain tests are."""
     from cornerpoint3d.engine.checkpoint import load_checkpoint
 
     planned = plan(spec, study_dir or Path("."), checkpoints)
+    known = _known_within_domain(Path(checkpoints) / MANIFEST_FILE)
     by_hash = shipped_run_ids(checkpoints)
     file_of_hash = {h: Path(p).name for h, p in by_hash.items()}
     entries = []
@@ -66,9 +80,12 @@ def build_manifest(spec: StudySpec, study_dir: Optional[Path], checkpoints: Path
         within = None
         if study_dir is not None:
             within = _within_domain(test_folder(study_dir, run, run.spec.source))
+        digest = file_sha256(run.shipped)
+        if within is None:  # a study folder without this test: what the manifest said of the same file
+            within = known.get(digest)
         release = ckpt.get("release") or {}
         entries.append({
-            "file": run.shipped.name, "bytes": run.shipped.stat().st_size, "sha256": file_sha256(run.shipped),
+            "file": run.shipped.name, "bytes": run.shipped.stat().st_size, "sha256": digest,
             "run": name, "model": config["model"]["name"], "source": run.spec.source,
             "augmentation": run.spec.augmentation, "first_stage": file_of_hash.get(first) if first else None,
             "weights_hash": run.weights_hash,

@@ -17,6 +17,8 @@ folder does not hold yet:
 4. the folder's ``MANIFEST.json`` is rewritten (:mod:`cornerpoint3d.study.manifest`).
 
 Every step that is done is skipped when the command runs again; each file is written whole.
+With ``finished_only`` the runs still training are left for a later call (a study published
+as it goes, so that what is finished ships even if the study folder is lost).
 """
 
 from __future__ import annotations
@@ -128,8 +130,12 @@ def _applies(checkpoint: Path, storage: str) -> bool:
 
 
 def publish(spec: StudySpec, study_dir: Path, checkpoints: Path, tables: Sequence[str], tolerance: float = 0.1,
-            jobs: int = 1, log: Callable[[str], None] = print) -> List[Published]:
-    """Publish the runs of ``tables`` (names) from ``study_dir`` into ``checkpoints`` (module doc)."""
+            jobs: int = 1, log: Callable[[str], None] = print, finished_only: bool = False) -> List[Published]:
+    """Publish the runs of ``tables`` (names) from ``study_dir`` into ``checkpoints`` (module doc).
+
+    A run without a checkpoint is an error, unless ``finished_only``: then it is named in the
+    log and left for a later call.
+    """
     from cornerpoint3d.engine.api import TestRequest
     from cornerpoint3d.study.manifest import write_manifest
 
@@ -139,7 +145,10 @@ def publish(spec: StudySpec, study_dir: Path, checkpoints: Path, tables: Sequenc
     names = runs_of_tables(spec, tables)
     todo = [n for n in names if planned[n].shipped is None]
     missing = [n for n in todo if not planned[n].trained]
-    if missing:
+    if missing and finished_only:
+        log(f"study publish: {len(missing)} runs not finished yet, left for a later call: {', '.join(missing)}")
+        todo = [n for n in todo if planned[n].trained]
+    elif missing:
         raise InputError(f"{len(missing)} runs have no checkpoint yet: {', '.join(missing)} "
                          f"(cornerpoint3d study run {spec.path} --out {study_dir})")
     work = study_dir / PUBLISH_DIR
