@@ -418,7 +418,7 @@ def test_the_sensor_whatif_study_plans_its_sweeps(monkeypatch, tmp_path):
 
 
 def test_the_checkpoint_manifest_describes_the_shipped_files():
-    """checkpoints/MANIFEST.json (``study manifest configs/studies/shipped.yaml``) lists every shipped
+    """checkpoints/MANIFEST.json (written by ``study publish`` or ``study manifest``) lists every shipped
     checkpoint with its current size and SHA-256: replacing a model without regenerating it fails here."""
     from cornerpoint3d.study.manifest import file_sha256
 
@@ -428,7 +428,7 @@ def test_the_checkpoint_manifest_describes_the_shipped_files():
     for name, e in entries.items():
         path = ROOT / "checkpoints" / name
         assert e["bytes"] == path.stat().st_size and e["sha256"] == file_sha256(path), name
-        assert e["simulator_version"] == 2 and e["source"] == "sim-waymo"
+        assert e["simulator_version"] == 2 and e["source"] in ("sim-waymo", "sim-nuscenes")
         assert (e["first_stage"] is None) == ("edge" not in e["model"]), name
         assert e["within_domain_val"]["frames"] == 200 and e["storage"] in ("float32", "float16", "float16-large")
     assert manifest["total_bytes"] == sum(e["bytes"] for e in entries.values()) < 200e6

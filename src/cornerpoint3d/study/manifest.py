@@ -6,8 +6,9 @@ model, source domain, augmentation and first stage, the simulator version and it
 was trained with, the training time its release note records, how it stores its weights
 (``engine.release_storage``), and, when the study folder
 holds the run's test on its own source domain, the within-domain val APs with their 95 %
-bootstrap intervals (else those the folder's previous manifest gave the same file, so that a
-manifest rewritten from a study folder without those tests keeps them). ``tests/test_study.py`` checks the shipped manifest against the files.
+bootstrap intervals where that test computed them. For a file the folder's previous manifest
+already described (same SHA-256), that entry's APs are kept, so that a manifest rewritten from
+a study folder without those tests, or with tests run without intervals, loses nothing. ``tests/test_study.py`` checks the shipped manifest against the files.
 """
 
 from __future__ import annotations
@@ -77,12 +78,12 @@ def build_manifest(spec: StudySpec, study_dir: Optional[Path], checkpoints: Path
         ckpt = load_checkpoint(run.shipped)
         config = ckpt["config"]
         first = planned[run.spec.first_stage].weights_hash if run.spec.first_stage else None
-        within = None
-        if study_dir is not None:
-            within = _within_domain(test_folder(study_dir, run, run.spec.source))
+        # what the manifest said of the same file stands (the same weights on the same source
+        # give the same APs, and an earlier test may have recorded intervals); else the study's test
         digest = file_sha256(run.shipped)
-        if within is None:  # a study folder without this test: what the manifest said of the same file
-            within = known.get(digest)
+        within = known.get(digest)
+        if within is None and study_dir is not None:
+            within = _within_domain(test_folder(study_dir, run, run.spec.source))
         release = ckpt.get("release") or {}
         entries.append({
             "file": run.shipped.name, "bytes": run.shipped.stat().st_size, "sha256": digest,
