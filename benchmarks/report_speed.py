@@ -21,11 +21,12 @@ import statistics
 import subprocess
 import sys
 import tempfile
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator, List, Optional, Tuple
+from typing import List, Optional, Tuple
 
 import yaml
+
+from baseline_tree import worktree
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,21 +53,6 @@ def cut_spec(spec_file: Path, patterns: List[str], dst: Path) -> Tuple[Path, Lis
     return dst, [t["name"] for t in tables]
 
 
-@contextmanager
-def worktree(revision: Optional[str]) -> Iterator[Optional[Path]]:
-    """A detached git worktree of ``revision`` in a temporary folder (removed afterwards)."""
-    if revision is None:
-        yield None
-        return
-    path = Path(tempfile.mkdtemp(prefix="report_speed_base_")) / "tree"
-    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), revision],
-                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        yield path
-    finally:
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(path)], check=False)
-
-
 def time_report(src: Path, spec: Path, study: Path) -> dict:
     out = subprocess.run([sys.executable, "-c", _TIME_REPORT, str(spec), str(study)], cwd=ROOT, check=True,
                          env=dict(os.environ, PYTHONPATH=str(src)), stdout=subprocess.PIPE, text=True).stdout
@@ -82,7 +68,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--baseline", default=None, metavar="REV", help="also time git revision REV, side by side")
     a = p.parse_args(argv)
     spec_file = a.spec or Path(json.loads((a.study / "study.json").read_text())["spec"])
-    with tempfile.TemporaryDirectory() as tmp, worktree(a.baseline) as base:
+    with tempfile.TemporaryDirectory() as tmp, worktree(a.baseline, "report_speed_base_") as base:
         spec, names = cut_spec(ROOT / spec_file if not spec_file.is_absolute() else spec_file, a.tables,
                                Path(tmp) / "spec.yaml")
         print(f"report of {len(names)} tables of {spec_file}: {', '.join(names)}")

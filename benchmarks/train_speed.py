@@ -40,6 +40,8 @@ from typing import Dict, Iterator, List, Optional, Sequence
 
 import yaml
 
+from baseline_tree import worktree
+
 ROOT = Path(__file__).resolve().parents[1]
 RECIPES = ("configs/cpu/centerpoint_sim-waymo.yaml", "configs/cpu/cornerpoint3d_sim-waymo.yaml")
 
@@ -85,19 +87,6 @@ def time_train_command(src: Path, config: Path, iterations: int, warmup: int, ex
         if proc.returncode != 0:
             raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
         return logged_seconds(run_dir)[warmup:]
-
-
-@contextmanager
-def worktree(revision: str) -> Iterator[Path]:
-    """A detached git worktree of ``revision`` in a temporary folder (removed afterwards)."""
-    tmp = Path(tempfile.mkdtemp(prefix="train_speed_base_"))
-    path = tmp / "tree"
-    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), revision],
-                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        yield path
-    finally:
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(path)], check=False)
 
 
 # ----------------------------------------------------------------------------- breakdown
@@ -234,7 +223,7 @@ def print_side_by_side(recipe: Path, a: argparse.Namespace) -> None:
     new: List[float] = []
     old: List[float] = []
     rel = recipe.relative_to(ROOT)
-    with (worktree(a.baseline) if a.baseline else _no_tree()) as tree, \
+    with worktree(a.baseline, "train_speed_base_") as tree, \
             tempfile.TemporaryDirectory(prefix="train_speed_cfg_") as tmp:
         config = timing_config(Path(a.src), recipe, a.data, Path(tmp) / f"new_{recipe.name}")
         if tree is not None:
@@ -251,11 +240,6 @@ def print_side_by_side(recipe: Path, a: argparse.Namespace) -> None:
         line += (f"; {a.baseline}: {statistics.median(old):.3f} s/it ({how}); "
                  f"speed-up {ratio:.2f}x (medians of {len(new)} and {len(old)} iterations, {a.rounds} rounds)")
     print(line, flush=True)
-
-
-@contextmanager
-def _no_tree() -> Iterator[None]:
-    yield None
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
