@@ -431,6 +431,8 @@ def test_the_checkpoint_manifest_describes_the_shipped_files():
         assert e["simulator_version"] == 2 and e["source"] in ("sim-waymo", "sim-nuscenes")
         assert (e["first_stage"] is None) == ("edge" not in e["model"]), name
         assert e["within_domain_val"]["frames"] == 200 and e["storage"] in ("float32", "float16", "float16-large")
+        assert all(cell["low"] <= cell["value"] <= cell["high"]
+                   for m, cell in e["within_domain_val"].items() if m in ("bev", "3d", "cs_bev", "cs_abs")), name
     assert manifest["total_bytes"] == sum(e["bytes"] for e in entries.values()) < 200e6
 
 
@@ -555,6 +557,8 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
         assert set(entries) == {"base", "ros", "edge"} and entries["edge"]["first_stage"] == "base.pt"
         assert {e["storage"] for e in entries.values()} == {"half": {"float16"}, "full": {"float32"}}[folder]
         assert entries["ros"]["within_domain_val"]["frames"] > 0  # its test on its own source, run by publish
+        bev = entries["ros"]["within_domain_val"]["bev"]  # with its bootstrap interval, the test had none
+        assert bev["low"] <= bev["value"] <= bev["high"]
         # rewritten without the study folder (a fresh checkout), the manifest keeps what it knew of each file
         from cornerpoint3d.study.manifest import write_manifest
 

@@ -6,7 +6,8 @@ model, source domain, augmentation and first stage, the simulator version and it
 was trained with, the training time its release note records, how it stores its weights
 (``engine.release_storage``), and, when the study folder
 holds the run's test on its own source domain, the within-domain val APs with their 95 %
-bootstrap intervals where that test computed them. For a file the folder's previous manifest
+bootstrap intervals (the spec's ``bootstrap`` draws over the val frames when that test did not
+compute them). For a file the folder's previous manifest
 already described (same SHA-256), that entry's APs are kept, so that a manifest rewritten from
 a study folder without those tests, or with tests run without intervals, loses nothing. ``tests/test_study.py`` checks the shipped manifest against the files.
 """
@@ -33,8 +34,28 @@ def file_sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def _within_domain(folder: Path) -> Optional[Dict[str, Any]]:
-    """The val APs of a study test output (its metrics.json), at Moderate or overall, R40."""
+def _bootstrapped(folder: Path, metrics: Dict[str, Any], level: str, replicates: int) -> Dict[str, Any]:
+    """``{metric: {"R40": {level: {low, high}}}}``: the 95 % bootstrap intervals over frames of a
+    test output that was run without them, from its predictions and ground truth."""
+    from cornerpoint3d.metrics.bootstrap import bootstrap_ap
+    from cornerpoint3d.metrics.config import EvalConfig
+    from cornerpoint3d.metrics.loading import load_frameset
+
+    config = EvalConfig(protocol=metrics["protocol"], classes=("Car",), metrics=tuple(METRICS),
+                        cs_definition=metrics.get("cs_definition", "paper"), alpha=metrics.get("alpha", 1.0))
+    got = bootstrap_ap(load_frameset(folder / "ground_truth", folder / "predictions"), config, replicates,
+                       levels=[level])["Car"]
+    return {m: {"R40": {level: {"low": got[m]["R40"][level].low, "high": got[m]["R40"][level].high}}}
+            for m in METRICS}
+
+
+def _has_intervals(within: Optional[Dict[str, Any]]) -> bool:
+    return within is not None and all("low" in within.get(m, {}) for m in METRICS)
+
+
+def _within_domain(folder: Path, replicates: int) -> Optional[Dict[str, Any]]:
+    """The val APs of a study test output (its metrics.json), at Moderate or overall, R40, with
+    their bootstrap intervals (``replicates`` draws when the test did not compute them)."""
     metrics_file = folder / "metrics.json"
     if not metrics_file.is_file():
         return None
@@ -42,6 +63,8 @@ def _within_domain(folder: Path) -> Optional[Dict[str, Any]]:
     level = "moderate" if metrics["protocol"] == "kitti" else "overall"
     aps = metrics["results"]["Car"]
     intervals = metrics.get("bootstrap", {}).get("intervals", {}).get("Car", {})
+    if not intervals and replicates > 0 and (folder / "predictions").is_dir():
+        intervals = _bootstrapped(folder, metrics, level, replicates)
     out: Dict[str, Any] = {"protocol": metrics["protocol"], "level": level, "frames": metrics["num_frames"]}
     for m in METRICS:
         cell: Dict[str, Any] = {"value": round(aps[m]["R40"][level], 2)}
@@ -82,8 +105,8 @@ def build_manifest(spec: StudySpec, study_dir: Optional[Path], checkpoints: Path
         # give the same APs, and an earlier test may have recorded intervals); else the study's test
         digest = file_sha256(run.shipped)
         within = known.get(digest)
-        if within is None and study_dir is not None:
-            within = _within_domain(test_folder(study_dir, run, run.spec.source))
+        if study_dir is not None and not _has_intervals(within):
+            within = _within_domain(test_folder(study_dir, run, run.spec.source), spec.bootstrap) or within
         release = ckpt.get("release") or {}
         entries.append({
             "file": run.shipped.name, "bytes": run.shipped.stat().st_size, "sha256": digest,
