@@ -7,9 +7,10 @@ was trained with, the training time its release note records, how it stores its 
 (``engine.release_storage``), and, when the study folder
 holds the run's test on its own source domain, the within-domain val APs with their 95 %
 bootstrap intervals (the spec's ``bootstrap`` draws over the val frames when that test did not
-compute them). For a file the folder's previous manifest
-already described (same SHA-256), that entry's APs are kept, so that a manifest rewritten from
-a study folder without those tests, or with tests run without intervals, loses nothing. ``tests/test_study.py`` checks the shipped manifest against the files.
+compute them). For a file the folder's previous manifest already described (same SHA-256),
+that entry's APs are kept, so that a manifest rewritten from a study folder without those
+tests, or with tests run without intervals, loses nothing. ``tests/test_study.py`` checks
+the shipped manifest against the files.
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ def _bootstrapped(folder: Path, metrics: Dict[str, Any], level: str, replicates:
 
 
 def _has_intervals(within: Optional[Dict[str, Any]]) -> bool:
+    """Whether a manifest entry's within-domain APs all carry their interval."""
     return within is not None and all("low" in within.get(m, {}) for m in METRICS)
 
 
