@@ -526,6 +526,16 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
     first = publish(spec, tmp_path / "part", tmp_path / "asgo", ["t", "e"], tolerance=1e9, log=said.append,
                     finished_only=True)
     assert [p.run for p in first] == ["base", "ros"] and any("left for a later call: edge" in s for s in said)
+    # the second stage, started before its first stage was published, resumes from the file it recorded
+    # (here at its last iteration: only the export is left) rather than stopping at the new path
+    started = runner.plan(spec, tmp_path / "part", tmp_path / "asgo")
+    assert started["base"].shipped == tmp_path / "asgo" / "base.pt" and started["edge"].shipped is None
+    assert runner.train_request(spec, started["edge"], started).init == str(two["base"].checkpoint)
+    assert main(["study", "run", str(spec_path), "--out", str(tmp_path / "part"), "--checkpoints",
+                 str(tmp_path / "asgo"), "--device", "cpu", "--processes", "1", "--threads", "1"]) == 0
+    resumed = torch.load(part["edge"].checkpoint, weights_only=True)["model"]
+    held = torch.load(part["edge"].folder / "held.pt", weights_only=True)["model"]
+    assert resumed.keys() == held.keys() and all(torch.equal(resumed[k], held[k]) for k in held)
     (part["edge"].folder / "held.pt").rename(part["edge"].checkpoint)
     then = publish(spec, tmp_path / "part", tmp_path / "asgo", ["t", "e"], tolerance=1e9, log=lambda _: None,
                    finished_only=True)

@@ -194,11 +194,31 @@ def test_folder(out: Path, run: PlannedRun, target: str) -> Path:
     return Path(out) / TESTS_DIR / f"{run.run_id}{suffix}__{target}"
 
 
+def first_stage_checkpoint(run: PlannedRun, planned: Mapping[str, PlannedRun]) -> Optional[str]:
+    """The checkpoint a second stage starts from (``None`` for a first stage).
+
+    A run that has started keeps the file its checkpoints recorded, while that file is there:
+    the run id already fixes the first stage's weights, so a copy of the first stage published
+    meanwhile under ``checkpoints/`` is the same model, and naming it would stop the resume
+    (the trainer refuses a config that differs from the one it resumes)."""
+    if not run.spec.first_stage:
+        return None
+    from cornerpoint3d.engine.checkpoint import CheckpointDirectory, load_checkpoint
+    from cornerpoint3d.engine.trainer import CHECKPOINT_DIR
+
+    latest = CheckpointDirectory(run.folder / CHECKPOINT_DIR).latest()
+    if latest is not None:
+        recorded = load_checkpoint(latest)["config"].get("train", {}).get("init_from")
+        if recorded and Path(recorded).is_file():
+            return str(recorded)
+    return str(planned[run.spec.first_stage].checkpoint)
+
+
 def train_request(spec: StudySpec, run: PlannedRun, planned: Mapping[str, PlannedRun], **options: Any):
     """The :class:`~cornerpoint3d.engine.api.TrainRequest` of one run (``options``: more of its fields)."""
     from cornerpoint3d.engine.api import TrainRequest
 
-    init = str(planned[run.spec.first_stage].checkpoint) if run.spec.first_stage else None
+    init = first_stage_checkpoint(run, planned)
     return TrainRequest(config=run.spec.config, out=str(run.folder), overrides=run.overrides,
                         iterations=run.spec.iterations, data=spec.domains[run.spec.source].root, init=init,
                         export=str(run.folder / MODEL_FILE), **options)
