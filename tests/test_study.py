@@ -428,7 +428,7 @@ def test_the_checkpoint_manifest_describes_the_shipped_files():
     for name, e in entries.items():
         path = ROOT / "checkpoints" / name
         assert e["bytes"] == path.stat().st_size and e["sha256"] == file_sha256(path), name
-        assert e["simulator_version"] == 2 and e["source"] in ("sim-waymo", "sim-nuscenes")
+        assert e["simulator_version"] == 2 and e["source"] in ("sim-waymo", "sim-nuscenes", "sim-kitti")
         assert (e["first_stage"] is None) == ("edge" not in e["model"]), name
         assert e["within_domain_val"]["frames"] == 200 and e["storage"] in ("float32", "float16", "float16-large")
         assert all(cell["low"] <= cell["value"] <= cell["high"]
