@@ -115,6 +115,64 @@ def _check_shared_batch_gradient(name: str, msgm: bool) -> None:
             assert torch.allclose(m.state_dict()[k].float(), v.float(), rtol=1e-3, atol=1e-5), k
 
 
+def _shared_norm_on_ranks(inputs: List[torch.Tensor]):
+    """Run one SharedBatchNorm1d step per rank (threads) on ``inputs[r]``; outputs, grads, modules."""
+    torch.manual_seed(2)
+    template = convert_to_shared_batchnorm(torch.nn.Sequential(torch.nn.BatchNorm1d(3)))[0]
+    norms = [convert_to_shared_batchnorm(torch.nn.Sequential(torch.nn.BatchNorm1d(3)))[0] for _ in inputs]
+    for m in norms:
+        m.load_state_dict(template.state_dict())
+        m.train()
+    reducer, outs, grads, errors = ThreadSum(len(inputs)), [None] * len(inputs), [None] * len(inputs), []
+
+    def rank(r: int) -> None:
+        try:
+            reducer.local.rank = r
+            x = inputs[r].clone().requires_grad_(True)
+            y = norms[r](x)
+            (y * torch.arange(1.0, 4.0)).sum().backward()
+            outs[r], grads[r] = y.detach(), x.grad
+        except BaseException as e:  # noqa: BLE001 - re-raised in the test thread
+            errors.append(e)
+            reducer.barrier.abort()
+
+    with shared_batch(reducer):
+        threads = [threading.Thread(target=rank, args=(r,)) for r in range(len(inputs))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(60)
+    assert not errors, errors
+    return outs, grads, norms
+
+
+def test_a_rank_without_rows_takes_part_in_the_shared_batch():
+    """A process whose frames give no row (an EdgeHead step without RoI there): the other
+    process's rows are the whole batch, and the empty one gets an empty, finite result."""
+    x = torch.randn(5, 3, generator=torch.Generator().manual_seed(0))
+    outs, grads, norms = _shared_norm_on_ranks([x, x[:0]])
+    alone = torch.nn.BatchNorm1d(3)
+    alone.load_state_dict({k: v for k, v in norms[0].state_dict().items()}, strict=False)
+    alone.running_mean.zero_(), alone.running_var.fill_(1.0), alone.num_batches_tracked.zero_()
+    alone.train()
+    xa = x.clone().requires_grad_(True)
+    ya = alone(xa)
+    (ya * torch.arange(1.0, 4.0)).sum().backward()
+    assert torch.allclose(outs[0], ya.detach(), atol=1e-5) and torch.allclose(grads[0], xa.grad, atol=1e-5)
+    assert outs[1].shape == (0, 3) and grads[1].shape == (0, 3)
+    for m in norms:  # both ranks track the whole batch's statistics
+        assert torch.allclose(m.running_mean, alone.running_mean, atol=1e-6)
+        assert torch.allclose(m.running_var, alone.running_var, atol=1e-5)
+
+
+def test_a_shared_batch_without_any_row_keeps_the_running_statistics():
+    outs, grads, norms = _shared_norm_on_ranks([torch.zeros(0, 3), torch.zeros(0, 3)])
+    assert all(o.shape == (0, 3) for o in outs) and all(g.shape == (0, 3) for g in grads)
+    for m in norms:  # no NaN from 0 / 0: nothing was seen, so nothing is tracked
+        assert torch.equal(m.running_mean, torch.zeros(3)) and torch.equal(m.running_var, torch.ones(3))
+        assert int(m.num_batches_tracked) == 0
+
+
 def test_shared_batchnorm_is_plain_batchnorm_outside_a_shared_batch():
     torch.manual_seed(1)
     plain = torch.nn.BatchNorm2d(4)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -12,6 +13,7 @@ import torch
 from cornerpoint3d.geometry.boxes import corners_bev
 from cornerpoint3d.geometry.boxes import nearest_corner as np_nearest_corner
 from cornerpoint3d.models.config import EdgeHeadConfig
+from cornerpoint3d.models.batch import Detections
 from cornerpoint3d.models.build import build_detector
 from cornerpoint3d.models.ops.roi_grid import roi_grid_points
 from cornerpoint3d.models.ops.sampler import sample_rois
@@ -191,6 +193,36 @@ def test_two_stage_detector_trains_only_the_roi_head_and_keeps_the_first_stage_b
         if len(d.boxes):
             match = torch.cdist(d.boxes[:, 3:6].double(), p.boxes[:, 3:6].double()).min(dim=1).values
             assert match.max() < 1e-5
+
+
+def test_a_batch_without_any_roi_trains_with_a_zero_loss(monkeypatch):
+    """Frames with neither a car nor a proposal (sim-kitti has such frames) give no RoI at all:
+    the step still runs, with a zero loss, zero gradients and the BatchNorm statistics kept."""
+    torch.manual_seed(0)
+    model = build_detector(two_stage_config(), ["Car"], GRID)
+    rng = np.random.default_rng(0)
+    batch = make_batch([synthetic_frame(rng, 1), synthetic_frame(rng, 1)])
+    batch = dataclasses.replace(batch, gt_boxes=[g[:0] for g in batch.gt_boxes],
+                                gt_labels=[g[:0] for g in batch.gt_labels])  # frames without a car
+    propose = model._propose
+
+    def propose_nothing(b, training):
+        features, proposals = propose(b, training)
+        return features, [Detections(p.boxes[:0], p.scores[:0], p.labels[:0]) for p in proposals]
+
+    monkeypatch.setattr(model, "_propose", propose_nothing)
+    for m in model.roi_head.modules():
+        if isinstance(m, torch.nn.BatchNorm1d):
+            m.running_mean.fill_(0.5)
+    model.train()
+    losses = model(batch)
+    assert float(losses["loss"].detach()) == 0.0
+    losses["loss"].backward()
+    grads = [p.grad for p in model.roi_head.parameters()]
+    assert all(g is not None and not g.any() for g in grads)
+    norms = [m for n, m in model.roi_head.named_modules()  # those over RoI rows (not the voxels')
+             if isinstance(m, torch.nn.BatchNorm1d) and not n.endswith("feature_norm")]
+    assert norms and all(torch.all(m.running_mean == 0.5) and torch.all(m.running_var == 1.0) for m in norms)
 
 
 def test_two_stage_learns_to_refine_shifted_proposals():

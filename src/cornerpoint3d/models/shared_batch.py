@@ -71,7 +71,7 @@ class _SharedBatchNormFunction(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, eps: float,
-                reducer: Reducer) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+                reducer: Reducer) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         dims = _reduce_dims(x)
         x64 = x.detach().double()
         local = torch.cat([x64.sum(dims), (x64 * x64).sum(dims),
@@ -86,20 +86,22 @@ class _SharedBatchNormFunction(torch.autograd.Function):
         ctx.save_for_backward(xhat, weight, invstd.to(x.dtype))
         ctx.reducer, ctx.count = reducer, n
         mean, unbiased_var = mean.detach(), (var * (n / max(float(n) - 1.0, 1.0))).detach()
-        ctx.mark_non_differentiable(mean, unbiased_var)
+        n = n.detach().clone()
+        ctx.mark_non_differentiable(mean, unbiased_var, n)
         y = xhat * _channel_view(weight, x) + _channel_view(bias, x)
-        return y, mean, unbiased_var
+        return y, mean, unbiased_var, n
 
     @staticmethod
-    def backward(ctx, grad_y: torch.Tensor, _gm, _gv):
+    def backward(ctx, grad_y: torch.Tensor, _gm, _gv, _gn):
         xhat, weight, invstd = ctx.saved_tensors
         dims = _reduce_dims(grad_y)
         local_b = grad_y.sum(dims)
         local_w = (grad_y * xhat).sum(dims)
         total = ctx.reducer(torch.cat([local_b, local_w]).double())
         c = grad_y.shape[1]
-        mean_b = (total[:c] / ctx.count).to(grad_y.dtype)
-        mean_w = (total[c:] / ctx.count).to(grad_y.dtype)
+        count = max(float(ctx.count), 1.0)  # no row anywhere: every sum is 0, and so the gradient
+        mean_b = (total[:c] / count).to(grad_y.dtype)
+        mean_w = (total[c:] / count).to(grad_y.dtype)
         grad_x = (grad_y - _channel_view(mean_b, grad_y) - xhat * _channel_view(mean_w, grad_y)) \
             * _channel_view(weight * invstd, grad_y)
         # parameter gradients stay local: DDP averages them and the loss carries the world size
@@ -119,7 +121,9 @@ class SharedBatchNorm(nn.modules.batchnorm._BatchNorm):
         if _reducer is None or not self.training or not self.affine or not self.track_running_stats:
             return super().forward(x)
         self._check_input_dim(x)
-        y, mean, unbiased_var = _SharedBatchNormFunction.apply(x, self.weight, self.bias, self.eps, _reducer)
+        y, mean, unbiased_var, count = _SharedBatchNormFunction.apply(x, self.weight, self.bias, self.eps, _reducer)
+        if float(count) == 0.0:  # no row in the whole batch (e.g. no RoI): no statistics to track
+            return y
         with torch.no_grad():
             self.num_batches_tracked.add_(1)
             factor = 1.0 / float(self.num_batches_tracked) if self.momentum is None else self.momentum

@@ -88,7 +88,10 @@ class EdgeHead(nn.Module):
                            for i, r in enumerate(rois)])
         points = roi_grid_points(boxes, self.cfg.grid_size)  # (K, G^3, 3)
         pooled = [pool(features.stages[s - 1], points, frame) for s, pool in zip(self.cfg.pool_stages, self.pools)]
-        shared = self.shared(torch.cat(pooled, dim=-1).reshape(boxes.shape[0], -1))
+        # the width is explicit: a process whose frames have neither a proposal nor a ground-truth
+        # box has no RoI, and its empty rows still take part in the shared BatchNorm and losses
+        flat = self.shared[0].in_features
+        shared = self.shared(torch.cat(pooled, dim=-1).reshape(boxes.shape[0], flat))
         return {"cls": self.cls_branch(shared)[:, 0], "reg": self.reg_branch(shared)}
 
     def loss(self, outputs: Dict[str, torch.Tensor], targets: RoiTargets) -> Dict[str, torch.Tensor]:
