@@ -195,15 +195,17 @@ def test_two_stage_detector_trains_only_the_roi_head_and_keeps_the_first_stage_b
             assert match.max() < 1e-5
 
 
-def test_a_batch_without_any_roi_trains_with_a_zero_loss(monkeypatch):
-    """Frames with neither a car nor a proposal (sim-kitti has such frames) give no RoI at all:
-    the step still runs, with a zero loss, zero gradients and the BatchNorm statistics kept."""
+@pytest.mark.parametrize("cars", [0, 1])
+def test_a_batch_with_fewer_than_two_rois_trains_with_a_zero_loss(monkeypatch, cars):
+    """Frames with at most one car between them and no proposal (sim-kitti has such pairs) give
+    fewer than two RoIs, which no BatchNorm can normalise: the step still runs, with a zero loss,
+    zero gradients and the BatchNorm statistics kept."""
     torch.manual_seed(0)
     model = build_detector(two_stage_config(), ["Car"], GRID)
     rng = np.random.default_rng(0)
     batch = make_batch([synthetic_frame(rng, 1), synthetic_frame(rng, 1)])
-    batch = dataclasses.replace(batch, gt_boxes=[g[:0] for g in batch.gt_boxes],
-                                gt_labels=[g[:0] for g in batch.gt_labels])  # frames without a car
+    batch = dataclasses.replace(batch, gt_boxes=[batch.gt_boxes[0][:cars], batch.gt_boxes[1][:0]],
+                                gt_labels=[batch.gt_labels[0][:cars], batch.gt_labels[1][:0]])
     propose = model._propose
 
     def propose_nothing(b, training):

@@ -6,7 +6,7 @@ Composed of the parts it is given: ``first_stage`` (a
 first stage's sparse backbone stages and its proposals (the dense head's ``proposals`` with the
 RoI head's train / test budget), and implements ``proposal_budget(training)``,
 ``assign_targets(proposals, gt_boxes, gt_labels)``, ``forward(sparse, rois)``,
-``loss(outputs, targets)`` and ``decode(outputs, proposals)``.
+``loss(outputs, targets)``, ``zero_loss()`` and ``decode(outputs, proposals)``.
 
 The first stage is frozen, as in the released EdgeHead: no gradient and no weight update. Unlike
 the released code it also stays in eval mode, so its BatchNorm running statistics do not drift
@@ -25,6 +25,7 @@ from torch import nn
 
 from cornerpoint3d.models.batch import Detections, VoxelBatch
 from cornerpoint3d.models.detectors.single_stage import SingleStageDetector, require_ground_truth
+from cornerpoint3d.models.shared_batch import batch_count
 
 
 class TwoStageDetector(nn.Module):
@@ -60,13 +61,18 @@ class TwoStageDetector(nn.Module):
         """The RoI head's losses on RoIs sampled from the first stage's proposals (total under ``"loss"``).
 
         A frame without a proposal takes its ground-truth boxes as RoIs, so that every frame
-        contributes (the head's BatchNorm needs rows)."""
+        contributes (the head's BatchNorm needs rows). A step whose whole batch (over the
+        processes sharing it) still has fewer than two RoIs, e.g. two sim-kitti frames with at
+        most one car and nothing proposed, has nothing a BatchNorm can normalise: its loss is
+        the head's zero loss."""
         require_ground_truth(batch)
         features, proposals = self._propose(batch, training=True)
         proposals = [p if p.boxes.shape[0] else Detections(g.to(p.boxes), torch.ones(g.shape[0], device=g.device),
                                                           l.to(p.labels))
                      for p, g, l in zip(proposals, batch.gt_boxes, batch.gt_labels)]
         targets = self.roi_head.assign_targets(proposals, batch.gt_boxes, batch.gt_labels)
+        if batch_count(sum(r.shape[0] for r in targets.rois)) < 2:
+            return self.roi_head.zero_loss()
         return self.roi_head.loss(self.roi_head(features.sparse, targets.rois), targets)
 
     def forward(self, batch: VoxelBatch):

@@ -8,7 +8,8 @@ branch (``(t_x, t_y, t_yaw)`` of ``roi_heads.edge_coding``), two layers each. z,
 the first stage's. The final boxes go through one class-agnostic rotated NMS.
 
 Used by :class:`~cornerpoint3d.models.detectors.two_stage.TwoStageDetector`:
-``assign_targets`` (training) -> ``forward`` -> ``loss``, or ``forward`` -> ``decode``.
+``assign_targets`` (training) -> ``forward`` -> ``loss`` (``zero_loss`` for a step without RoIs),
+or ``forward`` -> ``decode``.
 """
 
 from __future__ import annotations
@@ -106,6 +107,12 @@ class EdgeHead(nn.Module):
         reg_loss = smooth_l1(diff, self.cfg.smooth_l1_beta).sum() / n_reg
         total = self.cfg.cls_weight * cls_loss + self.cfg.reg_weight * reg_loss
         return {"loss": total, "cls_loss": cls_loss.detach(), "reg_loss": reg_loss.detach()}
+
+    def zero_loss(self) -> Dict[str, torch.Tensor]:
+        """The loss dict of a step without RoIs to learn from: zeros, the total tied to every
+        parameter so that each gets a (zero) gradient, as data-parallel training expects."""
+        total = sum(p.sum() for p in self.parameters()) * 0.0
+        return {"loss": total, "cls_loss": total.detach(), "reg_loss": total.detach()}
 
     @torch.no_grad()
     def decode(self, outputs: Dict[str, torch.Tensor], proposals: List[Detections]) -> List[Detections]:
