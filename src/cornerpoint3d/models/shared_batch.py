@@ -99,7 +99,7 @@ class _SharedBatchNormFunction(torch.autograd.Function):
         local_w = (grad_y * xhat).sum(dims)
         total = ctx.reducer(torch.cat([local_b, local_w]).double())
         c = grad_y.shape[1]
-        count = max(float(ctx.count), 1.0)  # no row anywhere: every sum is 0, and so the gradient
+        count = max(float(ctx.count), 1.0)  # no row anywhere: the sums are 0, and so is the gradient
         mean_b = (total[:c] / count).to(grad_y.dtype)
         mean_w = (total[c:] / count).to(grad_y.dtype)
         grad_x = (grad_y - _channel_view(mean_b, grad_y) - xhat * _channel_view(mean_w, grad_y)) \
