@@ -117,12 +117,7 @@ def _check_shared_batch_gradient(name: str, msgm: bool) -> None:
 
 def _shared_norm_on_ranks(inputs: List[torch.Tensor]):
     """Run one SharedBatchNorm1d step per rank (threads) on ``inputs[r]``; outputs, grads, modules."""
-    torch.manual_seed(2)
-    template = convert_to_shared_batchnorm(torch.nn.Sequential(torch.nn.BatchNorm1d(3)))[0]
-    norms = [convert_to_shared_batchnorm(torch.nn.Sequential(torch.nn.BatchNorm1d(3)))[0] for _ in inputs]
-    for m in norms:
-        m.load_state_dict(template.state_dict())
-        m.train()
+    norms = [convert_to_shared_batchnorm(torch.nn.Sequential(torch.nn.BatchNorm1d(3)))[0].train() for _ in inputs]
     reducer, outs, grads, errors = ThreadSum(len(inputs)), [None] * len(inputs), [None] * len(inputs), []
 
     def rank(r: int) -> None:
@@ -151,10 +146,7 @@ def test_a_rank_without_rows_takes_part_in_the_shared_batch():
     process's rows are the whole batch, and the empty one gets an empty, finite result."""
     x = torch.randn(5, 3, generator=torch.Generator().manual_seed(0))
     outs, grads, norms = _shared_norm_on_ranks([x, x[:0]])
-    alone = torch.nn.BatchNorm1d(3)
-    alone.load_state_dict({k: v for k, v in norms[0].state_dict().items()}, strict=False)
-    alone.running_mean.zero_(), alone.running_var.fill_(1.0), alone.num_batches_tracked.zero_()
-    alone.train()
+    alone = torch.nn.BatchNorm1d(3).train()  # the same fresh parameters and statistics
     xa = x.clone().requires_grad_(True)
     ya = alone(xa)
     (ya * torch.arange(1.0, 4.0)).sum().backward()

@@ -12,8 +12,8 @@ import torch
 
 from cornerpoint3d.geometry.boxes import corners_bev
 from cornerpoint3d.geometry.boxes import nearest_corner as np_nearest_corner
-from cornerpoint3d.models.config import EdgeHeadConfig
 from cornerpoint3d.models.batch import Detections
+from cornerpoint3d.models.config import EdgeHeadConfig
 from cornerpoint3d.models.build import build_detector
 from cornerpoint3d.models.ops.roi_grid import roi_grid_points
 from cornerpoint3d.models.ops.sampler import sample_rois
