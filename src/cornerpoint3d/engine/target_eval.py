@@ -26,7 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from cornerpoint3d.data.formats.kitti import KittiObjects, write_kitti_file
+from cornerpoint3d.data.formats.kitti import KittiObjects, as_written, write_kitti_file
 from cornerpoint3d.data.domain import DomainInfo
 from cornerpoint3d.data.sample import META_LABELS
 from cornerpoint3d.engine.config import ExperimentConfig
@@ -137,12 +137,14 @@ def evaluate_on_target(model: nn.Module, cfg: ExperimentConfig, target: TargetRu
     frame_ids, gts, dets = [], [], []
     for p in predict_frames(model, samples, device, target.batch_size, target.num_workers):
         _, objects = target_detections(p, cfg.data.class_names, fov_filter, image_size)
+        # evaluated as written, so that `eval` on the files gives metrics.json's numbers
+        objects = as_written(objects)
         write_kitti_file(pred_dir / f"{p.frame.frame_id}.txt", objects)
         frame_ids.append(p.frame.frame_id)
         gt = common_names(p.frame.meta.get(META_LABELS), integration.class_map)
         if gt is not None and target.eval_range == "model":
             gt = labels_in_range(gt, p.frame.calib, cfg.grid.point_range)
-        gts.append(gt)
+        gts.append(as_written(gt) if gt is not None else None)
         dets.append(objects)
     summary: Dict[str, Any] = {
         "frames": len(frame_ids), "detections": int(sum(len(d) for d in dets)), "protocol": protocol,

@@ -167,6 +167,15 @@ def format_kitti_objects(objs: KittiObjects) -> str:
     return "\n".join(out) + ("\n" if out else "")
 
 
+def as_written(objs: KittiObjects) -> KittiObjects:
+    """``objs`` as a KITTI text file holds them (its rounding: 2D boxes and truncation to 0.01,
+    sizes, positions and angles to 1e-4, scores to 1e-6). Metrics computed on these equal what
+    ``cornerpoint3d eval`` finds in the written files: a 3D IoU or a 2D box height next to a
+    threshold can fall on either side of it before and after rounding."""
+    return parse_kitti_lines(format_kitti_objects(objs).splitlines(), "<in memory>",
+                             require_score=objs.score is not None)
+
+
 def write_kitti_file(path: PathLike, objs: KittiObjects) -> None:
     """Write ``objs`` atomically in KITTI text layout."""
     atomic_write_text(path, format_kitti_objects(objs))
