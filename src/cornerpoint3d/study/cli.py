@@ -4,7 +4,7 @@
 
     cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train] [--jobs N]
     cornerpoint3d study list SPEC --out DIR      # one self-contained command per missing step
-    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE] [--partial]
+    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE ...] [--partial]
     cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR]   # DIR/MANIFEST.json
     cornerpoint3d study publish SPEC --study DIR --tables PATTERN... [--checkpoints DIR] [--tolerance AP] [--jobs N] [--finished]
 
@@ -48,8 +48,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rep.add_argument("--spec", default=None, help="study YAML (default: the one `study run` used)")
     rep.add_argument("--partial", action="store_true",
                      help="report what is done of a study still under way (the rows whose runs are tested)")
-    rep.add_argument("--readme", default=None, metavar="FILE",
-                     help="also rewrite the tables between this study's two marker lines in FILE (e.g. README.md)")
+    rep.add_argument("--readme", action="append", default=None, metavar="FILE",
+                     help="also rewrite this study's generated blocks in FILE (repeatable): the full tables between "
+                          "its `study report` marker lines, the tables a `study headline` marker line names "
+                          "(e.g. --readme docs/results/paper.md --readme README.md)")
     man = sub.add_parser("manifest", help="write CHECKPOINTS/MANIFEST.json: the release checkpoints a spec's runs match")
     man.add_argument("spec")
     man.add_argument("--study", default=None, help="study folder with the runs' within-domain tests")
@@ -116,12 +118,13 @@ def run(args: argparse.Namespace) -> int:
         if not record.is_file():
             raise InputError(f"not a study folder (no {STUDY_FILE})", args.folder)
         spec_path = json.loads(record.read_text())["spec"]
-    if args.readme is not None and not Path(args.readme).is_file():
-        raise InputError("no such file", args.readme)
+    for readme in args.readme or []:
+        if not Path(readme).is_file():
+            raise InputError("no such file", readme)
     report = write_report(load_study(spec_path), Path(args.folder), Path(args.out), shipped, partial=args.partial)
-    if args.readme is not None:
-        update_readme(Path(args.readme), report)
-        print(f"study report: tables written into {args.readme}")
+    if args.readme:
+        update_readme([Path(r) for r in args.readme], report)
+        print(f"study report: tables written into {', '.join(args.readme)}")
     if sum(report["claims"].values()):
         print(summary_line(report))
     print(f"study report: {args.out}/report.md, {args.out}/index.html")
