@@ -310,7 +310,7 @@ def test_picture_title_counts_what_is_in_view_by_class():
     assert view_counts((-10, -10, 40, 10), boxes, names, boxes[:1]) == "1 Car GT, 1 other GT, 1 predictions in view"
 
 
-# ---------------------------------------------------------------- 12. help and README agree
+# ---------------------------------------------------------------- 12. help and the command reference agree
 def _all_parsers():
     import argparse
 
@@ -327,19 +327,38 @@ def _all_parsers():
                     stack += [(f"{path} {sub}", sp) for sub, sp in action.choices.items()]
 
 
-def test_every_flag_has_help_and_is_in_the_readme():
+def _command_sections(text: str) -> dict:
+    """``{"study run": section text, ...}``: each heading ``#... `cornerpoint3d PATH``` of the command
+    reference with the text up to the next heading of the same or a higher level (fenced code blocks,
+    whose ``#`` lines are comments, are not searched for headings)."""
+    prose = re.sub(r"^```.*?^```", lambda m: re.sub(r"[^\n]", " ", m.group(0)), text, flags=re.MULTILINE | re.DOTALL)
+    headings = [(m.start(), len(m.group(1)), m.group(2)) for m in
+                re.finditer(r"^(#+) `cornerpoint3d ?([a-z ]*)`\s*$", prose, flags=re.MULTILINE)]
+    all_headings = [(m.start(), len(m.group(1))) for m in re.finditer(r"^(#+) ", prose, flags=re.MULTILINE)]
+    sections = {}
+    for start, level, path in headings:
+        end = next((s for s, lv in all_headings if s > start and lv <= level), len(text))
+        sections[path.strip()] = text[start:end]
+    return sections
+
+
+def test_every_flag_has_help_and_is_in_the_command_reference():
     import argparse
 
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    missing_help, missing_readme = [], []
+    sections = _command_sections((ROOT / "docs" / "commands.md").read_text(encoding="utf-8"))
+    missing_help, missing_doc = [], []
     for path, parser in _all_parsers():
+        section = sections.get(path)
+        if section is None:
+            missing_doc.append(f"{path} (no section)")
+            continue
         for action in parser._actions:
             if isinstance(action, (argparse._HelpAction, argparse._SubParsersAction)) or not action.option_strings:
                 continue
             flag = max(action.option_strings, key=len)
             if not action.help:
                 missing_help.append(f"{path} {flag}")
-            if not re.search(re.escape(flag) + r"(?![\w-])", readme):
-                missing_readme.append(f"{path} {flag}")
+            if not re.search(re.escape(flag) + r"(?![\w-])", section):
+                missing_doc.append(f"{path} {flag}")
     assert not missing_help, f"flags without help text: {missing_help}"
-    assert not missing_readme, f"flags missing from README.md: {missing_readme}"
+    assert not missing_doc, f"commands or flags missing from their section of docs/commands.md: {missing_doc}"
