@@ -20,9 +20,13 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-#: every page of the manual, each with a runnable example on top
+#: the pages of the manual, each with a runnable example on top
 PAGES = ("evaluator", "simulator", "data", "detectors", "training", "predict", "studies", "reproducing",
          "performance", "commands")
+#: pages that describe the code rather than a task, with no example to paste
+NO_EXAMPLE = ("architecture",)
+#: every page checked: the ones above and any other page of docs/ (not docs/results/, which is generated)
+CHECKED = sorted(set(PAGES) | {p.stem for p in DOCS.glob("*.md")} - set(NO_EXAMPLE))
 #: folders of the repository that an example may name
 REPO_FOLDERS = ("checkpoints/", "configs/", "tests/", "src/", "benchmarks/")
 #: shell tokens that end one command
@@ -101,7 +105,7 @@ def _missing_repo_files(argv: List[str]) -> List[str]:
     return [part for part in parts if not glob.glob(str(ROOT / part))]
 
 
-@pytest.mark.parametrize("page", PAGES)
+@pytest.mark.parametrize("page", CHECKED)
 def test_first_block_is_real_commands_on_real_files(page, capsys):
     block = first_shell_block((DOCS / f"{page}.md").read_text(encoding="utf-8"))
     commands, variables = commands_of(block)
@@ -132,6 +136,5 @@ def test_the_checker_catches_a_wrong_flag_and_a_missing_file():
     assert here == [["demo", "--skip-models"]]
 
 
-def test_every_page_of_the_manual_is_checked():
-    pages = {p.stem for p in DOCS.glob("*.md")} - {"architecture"}
-    assert pages == set(PAGES)
+def test_every_page_of_the_manual_is_there():
+    assert [p for p in PAGES if not (DOCS / f"{p}.md").is_file()] == []
