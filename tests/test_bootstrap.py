@@ -86,7 +86,7 @@ def test_eval_and_compare_commands_write_the_intervals(tmp_path, capsys):
     import json
     from pathlib import Path
 
-    from cornerpoint3d.cli import main
+    from cornerpoint3d.commands.main import main
 
     ex = Path(__file__).resolve().parents[1] / "src/cornerpoint3d/examples/kitti_small"
     common = ["--gt", str(ex / "label_2"), "--split", str(ex / "val.txt")]

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 from cornerpoint3d.config_compose import apply_overrides, deep_merge, load_composed, parse_set
 from cornerpoint3d.config_schema import to_dict
 from cornerpoint3d.engine.config import check_test_time_overrides, load_experiment

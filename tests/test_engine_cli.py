@@ -13,7 +13,7 @@ import torch
 from cornerpoint3d.sim.generate import SIMULATOR_VERSION
 from torch import nn
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 from cornerpoint3d.data.formats.kitti import read_kitti_file
 from cornerpoint3d.engine.config import experiment_from_dict
 from cornerpoint3d.engine.target_eval import PREDICTIONS_DIR, TargetRun, evaluate_on_target

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 from cornerpoint3d.config_schema import to_dict
 from cornerpoint3d.engine.config import experiment_from_dict, load_experiment
 

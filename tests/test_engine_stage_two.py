@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 
 from test_engine_cli import _tiny_config, sim_data  # noqa: F401  (a fixture)
 

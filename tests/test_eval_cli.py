@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "src" / "cornerpoint3d" / "examples" / "kitti_small"
 LEVELS = {"kitti": ["easy", "moderate", "hard"], "overall": ["overall", "0-30m", "30-50m", "50m+"]}
@@ -150,7 +150,7 @@ def test_compare_writes_png_and_json(tmp_path, capsys):
 
 
 def test_eval_does_not_import_torch():
-    code = ("import sys; from cornerpoint3d.cli import main; "
+    code = ("import sys; from cornerpoint3d.commands.main import main; "
             f"rc = main(['eval', '--gt', {str(EXAMPLE / 'label_2')!r}, '--pred', {str(EXAMPLE / 'pred_a')!r}]); "
             "assert rc == 0; assert 'torch' not in sys.modules, 'torch imported'; print('ok')")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)

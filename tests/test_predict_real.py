@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 from cornerpoint3d.data.formats.kitti import read_kitti_file
 
 ROOT = Path(__file__).resolve().parents[1]

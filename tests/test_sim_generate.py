@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 from cornerpoint3d.data.formats.kitti import read_kitti_file
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.geometry.calib import KittiCalib

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.study import runner
 from cornerpoint3d.study.report import HOLDS, NOISE, OPPOSITE, _direction, build_report

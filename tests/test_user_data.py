@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import torch
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 from cornerpoint3d.data.formats.kitti import read_kitti_file
 from cornerpoint3d.errors import InputError
 
@@ -287,7 +287,7 @@ def test_predict_drops_nan_rows_of_a_pcd_on_request(tmp_path, capsys):
 
 # ---------------------------------------------------------------- 11. pictures
 def test_compare_names_and_histogram_bins(tmp_path, monkeypatch):
-    from cornerpoint3d.metrics.cli import run_names
+    from cornerpoint3d.commands.eval import run_names
     from cornerpoint3d.viz import gcs_plots
 
     assert run_names("runs/cp/predictions", "runs/corner/predictions", None, None) == \
@@ -314,7 +314,7 @@ def test_picture_title_counts_what_is_in_view_by_class():
 def _all_parsers():
     import argparse
 
-    from cornerpoint3d.cli import COMMANDS, build_parser
+    from cornerpoint3d.commands.main import COMMANDS, build_parser
 
     for name in COMMANDS:
         parser = build_parser([name])

@@ -1,3 +1,3 @@
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 
 raise SystemExit(main())

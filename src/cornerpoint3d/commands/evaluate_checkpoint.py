@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import argparse
 
-from cornerpoint3d.cli_types import add_set_argument, non_negative_float, positive_int
+from cornerpoint3d.commands.arg_types import add_set_argument, non_negative_float, positive_int
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

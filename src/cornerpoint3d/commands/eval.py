@@ -23,7 +23,7 @@ import argparse
 from pathlib import Path
 from typing import List, Optional, Tuple
 
-from cornerpoint3d.cli_types import non_negative_float, positive_int
+from cornerpoint3d.commands.arg_types import non_negative_float, positive_int
 
 
 _METRICS = ("bev", "3d", "cs_bev", "cs_abs")

@@ -22,7 +22,7 @@ BENCHMARKS = {
 
 
 def _benchmarks_dir() -> Path:
-    return Path(__file__).resolve().parents[2] / "benchmarks"
+    return Path(__file__).resolve().parents[3] / "benchmarks"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -19,15 +19,15 @@ from cornerpoint3d.errors import InputError
 
 #: sub-command -> (module, one-line help)
 COMMANDS = {
-    "eval": ("cornerpoint3d.metrics.cli", "evaluate KITTI-format results: AP_BEV, AP_3D, AP_CS-BEV, AP_CS-ABS"),
-    "sim": ("cornerpoint3d.sim.cli", "generate or describe simulated KITTI/nuScenes/Waymo-like LiDAR domains"),
-    "train": ("cornerpoint3d.engine.cli_train", "train a detector from a YAML config (resumable)"),
-    "test": ("cornerpoint3d.engine.cli_test", "run a checkpoint on a dataset, write predictions and metrics"),
-    "predict": ("cornerpoint3d.engine.cli_predict", "detect objects in one point cloud of your own"),
-    "viz": ("cornerpoint3d.viz.cli", "BEV pictures of points, boxes and heatmaps"),
-    "bench": ("cornerpoint3d.bench", "print speed figures of the evaluator, simulator and models"),
-    "study": ("cornerpoint3d.study.cli", "run an experiment spec (train, test) and report the paper's tables"),
-    "demo": ("cornerpoint3d.demo", "the main job on the embedded default (what `make demo` runs)"),
+    "eval": ("cornerpoint3d.commands.eval", "evaluate KITTI-format results: AP_BEV, AP_3D, AP_CS-BEV, AP_CS-ABS"),
+    "sim": ("cornerpoint3d.commands.sim", "generate or describe simulated KITTI/nuScenes/Waymo-like LiDAR domains"),
+    "train": ("cornerpoint3d.commands.train", "train a detector from a YAML config (resumable)"),
+    "test": ("cornerpoint3d.commands.evaluate_checkpoint", "run a checkpoint on a dataset, write predictions and metrics"),
+    "predict": ("cornerpoint3d.commands.predict", "detect objects in one point cloud of your own"),
+    "viz": ("cornerpoint3d.commands.viz", "BEV pictures of points, boxes and heatmaps"),
+    "bench": ("cornerpoint3d.commands.bench", "print speed figures of the evaluator, simulator and models"),
+    "study": ("cornerpoint3d.commands.study", "run an experiment spec (train, test) and report the paper's tables"),
+    "demo": ("cornerpoint3d.commands.demo", "the main job on the embedded default (what `make demo` runs)"),
 }
 
 

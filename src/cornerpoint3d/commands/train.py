@@ -21,7 +21,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from cornerpoint3d.cli_types import add_set_argument, positive_int
+from cornerpoint3d.commands.arg_types import add_set_argument, positive_int
 from cornerpoint3d.engine.release_storage import STORAGES
 
 if TYPE_CHECKING:

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cornerpoint3d.cli_types import int_at_least, non_negative_float
+from cornerpoint3d.commands.arg_types import int_at_least, non_negative_float
 from cornerpoint3d.errors import InputError
 
 _GROUND_SHIFT_HELP = "metres added to z so the ground is near z = 0 (overrides --domain)"

@@ -25,7 +25,7 @@ from typing import Dict, List
 
 from cornerpoint3d.errors import InputError
 
-EXAMPLE = Path(__file__).parent / "examples" / "kitti_small"
+EXAMPLE = Path(__file__).parents[1] / "examples" / "kitti_small"
 #: shipped checkpoints, file names inside ``--checkpoints`` (default ``checkpoints/``)
 CHECKPOINTS = {
     "SECOND": "second_sim-waymo.pt",
@@ -89,7 +89,7 @@ def _evaluator_part(out: Path) -> None:
 
 
 def _gcs_comparison(out: Path) -> None:
-    from cornerpoint3d.metrics import cli as eval_cli
+    from cornerpoint3d.commands import eval as eval_cli
 
     png = out / "example_gcs_difference.png"
     parser = argparse.ArgumentParser()
@@ -148,7 +148,7 @@ def _gcs_pair_plot(out: Path, runs: List[Path]) -> None:
     """The paper's proportion-difference plot of G_cs, SECOND + EdgeHead against SECOND, on the
     ground truth ``test`` evaluated (its ``ground_truth/`` folder)."""
     from cornerpoint3d.engine.target_eval import GROUND_TRUTH_DIR
-    from cornerpoint3d.metrics import cli as eval_cli
+    from cornerpoint3d.commands import eval as eval_cli
 
     png = out / "w2k_gcs_second_vs_second-edgehead.png"
     parser = argparse.ArgumentParser()
@@ -161,7 +161,7 @@ def _gcs_pair_plot(out: Path, runs: List[Path]) -> None:
 
 
 def _pictures(ckpt: Path, target: Path, out: Path, count: int) -> None:
-    from cornerpoint3d.viz import cli as viz_cli
+    from cornerpoint3d.commands import viz as viz_cli
 
     ids = sorted(p.stem for p in (target / "training" / "velodyne").glob("*.bin"))[:count]
     if not ids:
