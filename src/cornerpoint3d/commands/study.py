@@ -20,8 +20,8 @@ import argparse
 import json
 from pathlib import Path
 
-from cornerpoint3d.cli_types import positive_int
-from cornerpoint3d.engine.cli_train import processes_arg
+from cornerpoint3d.commands.arg_types import positive_int
+from cornerpoint3d.commands.train import processes_arg
 from cornerpoint3d.errors import InputError
 
 
