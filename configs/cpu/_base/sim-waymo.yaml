@@ -20,7 +20,7 @@
 #   --iterations overrides it).
 # The optimiser is the paper's adam_onecycle (lr 3e-3, wd 0.01, pct_start 0.4).
 data:
-  root: data/sim/waymo   # made by `python benchmarks/sim_default_benchmark.py data/sim` (see README)
+  root: data/sim/waymo   # made by `cornerpoint3d sim default data/sim` (see README)
   split: train
   class_names: [Car]
   point_features: 3               # x, y, z only, as the paper (intensity dropped)

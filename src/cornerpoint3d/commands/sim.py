@@ -3,6 +3,7 @@
     cornerpoint3d sim generate --domain kitti|nuscenes|waymo|FILE.yaml --frames N --seed S --out OUT
                                [--val-fraction F] [--workers K] [--no-progress]
     cornerpoint3d sim stats OUT [--json] [--max-frames N]
+    cornerpoint3d sim default OUT [--frames N] [--seed S] [--workers K] [--domains D ...]
 """
 
 from __future__ import annotations
@@ -11,7 +12,10 @@ import argparse
 import json
 import sys
 
+from cornerpoint3d.commands.arg_types import positive_int
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.sim.config import PRESET_NAMES
+from cornerpoint3d.sim.default_set import DEFAULT_FRAMES, DEFAULT_SEED, DEFAULT_VAL_FRACTION
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,6 +37,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     s.add_argument("root", help="dataset folder in the KITTI layout")
     s.add_argument("--json", action="store_true", help="print JSON instead of a table")
     s.add_argument("--max-frames", type=int, default=None, help="only the first N frames")
+    d = sub.add_parser("default", help="generate the default data set the recipes train on: OUT/{kitti,nuscenes,waymo}",
+                       description="Generate (or resume) the default simulated data set the detector recipes "
+                                   "train on (configs/cpu/ read data/sim/waymo): kitti, nuscenes and waymo, "
+                                   "1,000 training + 200 validation frames each, seed 0, in OUT/<domain>. "
+                                   "Prints each domain's time and size on disk.")
+    d.add_argument("out", metavar="OUT", help="output folder, e.g. data/sim")
+    d.add_argument("--frames", type=positive_int, default=DEFAULT_FRAMES,
+                   help=f"frames per domain (default {DEFAULT_FRAMES})")
+    d.add_argument("--val-fraction", type=float, default=DEFAULT_VAL_FRACTION, metavar="F",
+                   help="share of the frames in ImageSets/val.txt (default 200/1200)")
+    d.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"base seed (default {DEFAULT_SEED})")
+    d.add_argument("--workers", type=positive_int, default=2,
+                   help="processes generating frames in parallel (default 2)")
+    d.add_argument("--domains", nargs="+", choices=PRESET_NAMES, default=list(PRESET_NAMES), metavar="DOMAIN",
+                   help=f"the domains to generate, from {', '.join(PRESET_NAMES)} (default all)")
     parser.set_defaults(_sim_parser=parser)
 
 
@@ -53,5 +72,22 @@ def run(args: argparse.Namespace) -> int:
         stats = dataset_stats(args.root, args.max_frames)
         print(json.dumps(stats.to_dict(), indent=2) if args.json else format_stats(stats))
         return 0
+    if args.sim_command == "default":
+        return _run_default(args)
     args._sim_parser.print_help(sys.stderr)
     return 2
+
+
+def _run_default(args: argparse.Namespace) -> int:
+    from cornerpoint3d.sim.default_set import generate_default_set
+
+    total_seconds, total_bytes = 0.0, 0
+    for d in generate_default_set(args.out, args.domains, args.frames, args.seed, args.val_fraction, args.workers):
+        s = d.generated
+        total_seconds += d.seconds
+        total_bytes += d.bytes
+        print(f"{d.domain:<10} {s.frames} frames (train {s.n_train}, val {s.n_val}, {s.generated} generated) "
+              f"in {d.seconds:7.1f} s = {s.generated / max(d.seconds, 1e-9):5.1f} frames/s; {d.bytes / 1e9:5.2f} GB "
+              f"({d.bytes / s.frames / 1e6:.2f} MB/frame) -> {s.out}", flush=True)
+    print(f"total {total_seconds:.1f} s ({total_seconds / 60:.1f} min), {total_bytes / 1e9:.2f} GB")
+    return 0

@@ -20,6 +20,7 @@ from torch import nn
 
 from cornerpoint3d.config_schema import to_dict
 from cornerpoint3d.engine.checkpoint import load_checkpoint
+from cornerpoint3d.engine.config_diff import first_difference
 from cornerpoint3d.errors import InputError
 
 PathLike = Union[str, Path]
@@ -36,8 +37,6 @@ def _first_stage_view(cfg) -> dict:
 def first_stage_difference(cfg, stored) -> Optional[str]:
     """Dotted key where the first stage declared by ``cfg`` differs from the one-stage config
     ``stored`` (both ``ExperimentConfig``), or None."""
-    from cornerpoint3d.engine.trainer import first_difference
-
     return first_difference(_first_stage_view(stored), _first_stage_view(cfg))
 
 

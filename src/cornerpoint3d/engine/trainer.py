@@ -37,6 +37,7 @@ from cornerpoint3d.errors import InputError
 from cornerpoint3d.engine.checkpoint import (CheckpointDirectory, capture_rng_state, load_checkpoint,
                                              restore_rng_state)
 from cornerpoint3d.engine.collate import collate_voxel_samples
+from cornerpoint3d.engine.config_diff import first_difference
 from cornerpoint3d.engine.data_order import DataOrder, EpochBatches
 from cornerpoint3d.engine.initial_weights import load_initial_weights, require_first_stage
 from cornerpoint3d.engine.provenance import training_data_provenance
@@ -86,27 +87,6 @@ def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed % 2**32)
     torch.manual_seed(seed)
-
-
-def first_difference(a: Any, b: Any, prefix: str = "") -> Optional[str]:
-    """The dotted key where two plain-data configs first differ, or ``None``."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        for key in list(a) + [k for k in b if k not in a]:
-            if key not in a or key not in b:
-                return f"{prefix}{key}"
-            found = first_difference(a[key], b[key], f"{prefix}{key}.")
-            if found:
-                return found
-        return None
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        if len(a) != len(b):
-            return prefix.rstrip(".") or "<root>"
-        for i, (x, y) in enumerate(zip(a, b)):
-            found = first_difference(x, y, f"{prefix.rstrip('.')}[{i}].")
-            if found:
-                return found
-        return None
-    return None if a == b else (prefix.rstrip(".") or "<root>")
 
 
 def total_iterations(train: TrainConfig, order: DataOrder) -> int:

@@ -42,7 +42,7 @@ from cornerpoint3d.geometry.calib import KITTI_IMAGE_SIZE, KittiCalib
 # The real calib of KITTI training frame 000001 (P2, R0_rect, Tr_velo_to_cam), embedded
 # there as text with its source: the same numbers as
 # tests/data/real/kitti_object_vis/data/object/training/calib/000001.txt.
-from cornerpoint3d.sim.calib import domain_calib
+from cornerpoint3d.geometry.kitti_reference_calib import kitti_reference_calib
 
 
 @dataclass(frozen=True)
@@ -270,7 +270,7 @@ def _concat(parts: List[KittiObjects]) -> KittiObjects:
 # ------------------------------------------------------------ one frame
 def kitti_calib() -> KittiCalib:
     """The embedded real KITTI calib (training frame 000001) every synthetic frame uses by default."""
-    return domain_calib("kitti")
+    return kitti_reference_calib()
 
 
 @dataclass

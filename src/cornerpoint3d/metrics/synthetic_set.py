@@ -25,8 +25,8 @@ from cornerpoint3d.data.formats.kitti import KittiObjects, write_kitti_file
 from cornerpoint3d.geometry.calib import KittiCalib
 from cornerpoint3d.io_utils import atomic_write_text, read_text_file
 from cornerpoint3d.metrics.synthetic import SynthConfig, kitti_calib, synth_detections, synth_ground_truth
-# the text of the embedded real KITTI calib (training frame 000001), see sim.calib for its source
-from cornerpoint3d.sim.calib import KITTI_CALIB_TEXT
+# the text of the embedded real KITTI calib (training frame 000001)
+from cornerpoint3d.geometry.kitti_reference_calib import KITTI_CALIB_TEXT
 
 
 @dataclass
