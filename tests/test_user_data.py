@@ -287,7 +287,7 @@ def test_predict_drops_nan_rows_of_a_pcd_on_request(tmp_path, capsys):
 
 # ---------------------------------------------------------------- 11. pictures
 def test_compare_names_and_histogram_bins(tmp_path, monkeypatch):
-    from cornerpoint3d.commands.eval import run_names
+    from cornerpoint3d.metrics.compare import run_names
     from cornerpoint3d.viz import gcs_plots
 
     assert run_names("runs/cp/predictions", "runs/corner/predictions", None, None) == \

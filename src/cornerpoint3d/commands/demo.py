@@ -24,8 +24,8 @@ from pathlib import Path
 from typing import Dict, List
 
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.examples import KITTI_SMALL
 
-EXAMPLE = Path(__file__).parents[1] / "examples" / "kitti_small"
 #: shipped checkpoints, file names inside ``--checkpoints`` (default ``checkpoints/``)
 CHECKPOINTS = {
     "SECOND": "second_sim-waymo.pt",
@@ -81,7 +81,7 @@ def _evaluator_part(out: Path) -> None:
     print("[1/2] the evaluator on the built-in example (KITTI protocol, Car, G_cs by the paper's equation)")
     cfg = EvalConfig(protocol="kitti", classes=("Car",))
     for name in ("pred_a", "pred_b"):
-        result = evaluate_kitti(EXAMPLE / "label_2", EXAMPLE / name, cfg, EXAMPLE / "val.txt")
+        result = evaluate_kitti(KITTI_SMALL / "label_2", KITTI_SMALL / name, cfg, KITTI_SMALL / "val.txt")
         print(f"\nresult set {name}:")
         print(format_table(result))
         atomic_write_json(out / f"example_{name}_metrics.json", result.to_json())
@@ -94,8 +94,8 @@ def _gcs_comparison(out: Path) -> None:
     png = out / "example_gcs_difference.png"
     parser = argparse.ArgumentParser()
     eval_cli.add_arguments(parser)
-    args = parser.parse_args(["compare", str(EXAMPLE / "pred_a"), str(EXAMPLE / "pred_b"),
-                              "--gt", str(EXAMPLE / "label_2"), "--split", str(EXAMPLE / "val.txt"),
+    args = parser.parse_args(["compare", str(KITTI_SMALL / "pred_a"), str(KITTI_SMALL / "pred_b"),
+                              "--gt", str(KITTI_SMALL / "label_2"), "--split", str(KITTI_SMALL / "val.txt"),
                               "--out", str(png), "--json", str(out / "example_gcs_difference.json")])
     eval_cli.run(args)
 

@@ -20,7 +20,6 @@ marking a difference whose interval contains 0 as within the noise. Nothing here
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import List, Optional, Tuple
 
 from cornerpoint3d.commands.arg_types import non_negative_float, positive_int
@@ -204,87 +203,49 @@ def _run_eval(args: argparse.Namespace) -> int:
 
 def _run_compare(args: argparse.Namespace) -> int:
     from cornerpoint3d.io_utils import atomic_write_json
-    from cornerpoint3d.metrics.frameset import FrameSet
-    from cornerpoint3d.metrics.gcs_analysis import matched_gaps, proportion_difference
-    from cornerpoint3d.metrics.loading import load_frames
+    from cornerpoint3d.metrics.compare import compare_results, run_names
 
     classes = args.classes or ["Car"]
     run_a, run_b = args.runs
     name_a, name_b = run_names(run_a, run_b, args.name_a, args.name_b)
-    ids, gts, dets_a = load_frames(args.gt, run_a, args.split)
-    _, _, dets_b = load_frames(args.gt, run_b, args.split)
-    frames_a = FrameSet.from_objects(ids, gts, dets_a)
-    frames_b = FrameSet(ids, frames_a.gt, FrameSet.from_objects(ids, gts, dets_b).det)
+    comparison = compare_results(args.gt, run_a, run_b, args.split, classes, args.cs_definition, args.iou_gate,
+                                 args.min_score, args.bins, args.interval, args.normalize)
     report = {"cs_definition": args.cs_definition, "iou_gate": args.iou_gate, "min_score": args.min_score,
               "interval": list(args.interval), "bins": args.bins, "a": str(run_a), "b": str(run_b),
               "name_a": name_a, "name_b": name_b,
-              "classes": {}}
-    first = None
-    gaps_first = None
-    for cls in classes:
-        ga = matched_gaps(frames_a, cls, args.cs_definition, args.iou_gate, args.min_score)
-        gb = matched_gaps(frames_b, cls, args.cs_definition, args.iou_gate, args.min_score)
-        pd = proportion_difference(ga.gap, gb.gap, args.bins, args.interval, args.normalize)
-        first = first or (cls, pd)
-        gaps_first = gaps_first or (ga.gap, gb.gap)
-        report["classes"][cls] = {
-            "num_gt": ga.num_gt,
-            "a": _summary(ga.gap), "b": _summary(gb.gap),
-            "proportion_difference": pd.to_json(),
-        }
-        print(f"{cls}: {ga.num_gt} GT; matched pairs (BEV IoU > {args.iou_gate:g}): A = {name_a} {len(ga.gap)}, "
-              f"B = {name_b} {len(gb.gap)}")
+              "classes": {cls: c.to_json() for cls, c in comparison.classes.items()}}
+    for cls, c in comparison.classes.items():
+        pd = c.difference
+        print(f"{cls}: {c.num_gt} GT; matched pairs (BEV IoU > {args.iou_gate:g}): A = {name_a} {len(c.gaps_a)}, "
+              f"B = {name_b} {len(c.gaps_b)}")
         print(f"  G_cs ({args.cs_definition}) median: A {report['classes'][cls]['a']['median']}, "
               f"B {report['classes'][cls]['b']['median']}")
         print(f"  {'bin (m)':<14}{'P_A %':>8}{'P_B %':>8}{'B-A %':>8}")
         for i in range(len(pd.diff)):
             print(f"  {pd.edges[i]:5.2f}-{pd.edges[i + 1]:<8.2f}{pd.p_a[i] * 100:8.2f}{pd.p_b[i] * 100:8.2f}"
                   f"{pd.diff[i] * 100:8.2f}")
-    if args.out and first is not None:
+    first_cls = next(iter(comparison.classes), None)
+    if args.out and first_cls is not None:
         from cornerpoint3d.viz.gcs_plots import plot_proportion_difference
 
-        cls, pd = first
-        plot_proportion_difference(pd, args.out, label_a=name_a, label_b=name_b,
-                                   title=f"{cls}: P_B - P_A of G_cs ({args.cs_definition}); "
-                                         f"A = {name_a}, B = {name_b}")
-    if args.hist and gaps_first is not None:
+        plot_proportion_difference(comparison.classes[first_cls].difference, args.out, label_a=name_a,
+                                   label_b=name_b, title=f"{first_cls}: P_B - P_A of G_cs ({args.cs_definition}); "
+                                                         f"A = {name_a}, B = {name_b}")
+    if args.hist and first_cls is not None:
         from cornerpoint3d.viz.gcs_plots import plot_gap_histograms
 
-        plot_gap_histograms(list(gaps_first), [f"A = {name_a}", f"B = {name_b}"], args.hist, args.bins,
-                            args.interval, title=f"{first[0]}: G_cs ({args.cs_definition}) of matched pairs")
+        first = comparison.classes[first_cls]
+        plot_gap_histograms([first.gaps_a, first.gaps_b], [f"A = {name_a}", f"B = {name_b}"], args.hist, args.bins,
+                            args.interval, title=f"{first_cls}: G_cs ({args.cs_definition}) of matched pairs")
     if args.bootstrap:
         from cornerpoint3d.metrics.bootstrap import bootstrap_difference
 
         config = _eval_config(argparse.Namespace(**{**vars(args), "classes": classes}))
-        table = bootstrap_difference(frames_a, frames_b, config, args.bootstrap, args.seed)
+        table = bootstrap_difference(comparison.frames_a, comparison.frames_b, config, args.bootstrap, args.seed)
         _print_intervals(table, f"\nAP_B - AP_A (R40, B = {name_b}, A = {name_a}) with 95 % paired bootstrap "
-                                f"intervals over {len(ids)} frames, {args.bootstrap} replicates:", differences=True)
+                                f"intervals over {len(comparison.frame_ids)} frames, {args.bootstrap} replicates:",
+                         differences=True)
         report["ap_difference"] = _bootstrap_json(table, args)
     if args.json:
         atomic_write_json(args.json, report)
     return 0
-
-
-def run_names(run_a: str, run_b: str, name_a: Optional[str], name_b: Optional[str]) -> Tuple[str, str]:
-    """Short names of two result folders: the given ones, else the shortest path tails that differ.
-
-    ``runs/centerpoint/predictions`` and ``runs/cornerpoint/predictions`` become
-    ``centerpoint/predictions`` and ``cornerpoint/predictions``, not "predictions" twice.
-    """
-    parts_a, parts_b = Path(run_a).resolve().parts, Path(run_b).resolve().parts
-    depth = 1
-    while depth < max(len(parts_a), len(parts_b)) and parts_a[-depth:] == parts_b[-depth:]:
-        depth += 1
-    auto_a, auto_b = "/".join(parts_a[-depth:]), "/".join(parts_b[-depth:])
-    return name_a or auto_a, name_b or auto_b
-
-
-def _summary(gaps) -> dict:
-    """Count, mean and quantiles (10/25/50/75/90 %) of matched-pair gaps, metres."""
-    import numpy as np
-
-    if len(gaps) == 0:
-        return {"n": 0, "mean": None, "median": None, "quantiles": None}
-    q = np.quantile(gaps, [0.1, 0.25, 0.5, 0.75, 0.9])
-    return {"n": int(len(gaps)), "mean": round(float(np.mean(gaps)), 4), "median": round(float(q[2]), 4),
-            "quantiles": {k: round(float(v), 4) for k, v in zip(("p10", "p25", "p50", "p75", "p90"), q)}}

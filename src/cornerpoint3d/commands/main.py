@@ -1,8 +1,9 @@
 """``cornerpoint3d`` command line (also ``python -m cornerpoint3d``).
 
-Each sub-command lives next to the code it drives and exposes two functions,
-``add_arguments(parser)`` and ``run(args) -> int``. They are imported lazily so
-that ``cornerpoint3d eval`` never imports torch.
+Each sub-command is a module of this package that exposes two functions,
+``add_arguments(parser)`` and ``run(args) -> int``, and calls the library it drives.
+Only the chosen command's module is imported, so that ``cornerpoint3d eval`` never
+imports torch.
 
 Every :class:`~cornerpoint3d.errors.InputError` becomes a one-line message on
 stderr and exit status 1.

@@ -78,75 +78,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="where the model runs (default auto: cuda when available)")
 
 
-def read_user_points(path: Path, bin_features: int, drop_non_finite: bool = False) -> np.ndarray:
-    """``(N, F)`` float32 points from a .bin, .npy or .pcd file (x, y, z first); never empty.
-
-    Non-finite values are an error unless ``drop_non_finite``, which drops those points.
-    """
-    suffix = path.suffix.lower()
-    if suffix == ".bin":
-        from cornerpoint3d.data.formats.velodyne import read_points_bin
-
-        points = _finite_rows(read_points_bin(path, bin_features, allow_non_finite=True), path, drop_non_finite)
-    elif suffix == ".pcd":
-        from cornerpoint3d.data.formats.pcd import read_pcd
-
-        points = read_pcd(path, drop_non_finite=drop_non_finite)[0]
-    elif suffix == ".npy":
-        points = _finite_rows(_read_npy(path), path, drop_non_finite)
-    else:
-        raise InputError(f"unknown point file type {suffix!r} (use .bin, .npy or .pcd)", path)
-    if len(points) == 0:
-        raise InputError("the point file holds no points" + (" with finite values" if drop_non_finite else ""),
-                         path)
-    return points
-
-
-def _finite_rows(points: np.ndarray, path: Path, drop: bool) -> np.ndarray:
-    """``points`` without its non-finite rows when ``drop``; else an error if there are any."""
-    from cornerpoint3d.data.formats.velodyne import check_finite_points
-
-    if drop:
-        return points[np.isfinite(points).all(axis=1)]
-    check_finite_points(points, path)
-    return points
-
-
-def _read_npy(path: Path) -> np.ndarray:
-    """The ``(N, F>=3)`` float32 array of a ``.npy`` point file."""
-    if not path.is_file():
-        raise InputError("point file not found", path)
-    try:
-        arr = np.load(path, allow_pickle=False)
-    except (ValueError, OSError) as e:
-        raise InputError(f"not a readable .npy array: {e}", path) from None
-    if arr.ndim != 2 or arr.shape[1] < 3 or not np.issubdtype(arr.dtype, np.number):
-        raise InputError(f"expected a numeric (N, F>=3) array, got shape {arr.shape} dtype {arr.dtype}", path)
-    return arr.astype(np.float32)
-
-
-def _integration(cfg, args: argparse.Namespace, calib, points_path: Path):
-    """The target integration of the user's frame (the same rules ``test`` applies)."""
-    from cornerpoint3d.engine.data_setup import target_integration
-
-    fov_only = None
+def _fov_only(args: argparse.Namespace, has_calib: bool):
+    """``fov_only`` of the target integration: ``False`` where the front-view rule cannot or must not apply,
+    else ``None`` (the domain's rule)."""
     if args.domain is None:
-        fov_only = False  # a sensor of one's own: no front-view rule
-    elif calib is None and args.domain == "kitti":
-        fov_only = False
+        return False  # a sensor of one's own: no front-view rule
+    if not has_calib and args.domain == "kitti":
         print("predict: no --calib, so KITTI's front-view rule is not applied", file=sys.stderr)
-    return target_integration(cfg.data, cfg.grid, None, args.domain, str(points_path), z_shift=args.z_shift,
-                              fov_only=fov_only, ego_radius=args.ego_radius)
+        return False
+    return None
 
 
 def run(args: argparse.Namespace) -> int:
-    from cornerpoint3d.data.pipeline import evaluation_pipeline
-    from cornerpoint3d.data.sample import FrameSample
-    from cornerpoint3d.engine.data_setup import voxelizer_for
-    from cornerpoint3d.engine.distributed import resolve_device
-    from cornerpoint3d.engine.inference import load_trained_model, predict_frames
-    from cornerpoint3d.engine.samples import FrameSamples
-    from cornerpoint3d.engine.target_eval import target_detections, target_protocol
+    from cornerpoint3d.data.formats.user_points import read_user_points
+    from cornerpoint3d.engine.user_frame import detect_user_frame
     from cornerpoint3d.geometry.calib import KittiCalib
     from cornerpoint3d.io_utils import check_output_file
 
@@ -161,17 +106,11 @@ def run(args: argparse.Namespace) -> int:
         points[:, 3] /= np.float32(args.intensity_scale)
     calib = KittiCalib.from_file(args.calib) if args.calib else None
 
-    device = resolve_device(args.device)
-    model, cfg = load_trained_model(args.ckpt, device)
-    integration = _integration(cfg, args, calib, points_path)
-    frame = FrameSample(frame_id=points_path.stem, points=points, calib=calib, meta={"points_file": str(points_path)})
-    samples = FrameSamples([frame], evaluation_pipeline(integration), voxelizer_for(cfg.data, cfg.grid, False),
-                           cfg.data.class_names, seed=0, keep_sample=True)
-    (pred,) = list(predict_frames(model, samples, device, batch_size=1))
-    fov_rule = target_protocol(None, args.domain) == "kitti" and cfg.eval.fov_filter_predictions
-    keep, objects = target_detections(pred, cfg.data.class_names, fov_rule, tuple(integration.image_size))
+    result = detect_user_frame(args.ckpt, points, points_path, args.device, args.domain, args.z_shift,
+                               args.ego_radius, calib, _fov_only(args, calib is not None))
+    pred, keep = result.prediction, result.keep
     shown = np.flatnonzero(keep & (pred.scores >= args.score_threshold))
-    names = [cfg.data.class_names[i] for i in pred.labels]
+    names = [result.class_names[i] for i in pred.labels]
 
     print(f"{len(shown)} detections in {points_path} with score >= {args.score_threshold:g} "
           f"(x y z l w h yaw, input frame; {int(keep.sum())} in all)")
@@ -180,10 +119,10 @@ def run(args: argparse.Namespace) -> int:
     if args.kitti_out:
         from cornerpoint3d.data.formats.kitti import write_kitti_file
 
-        write_kitti_file(args.kitti_out, objects)
+        write_kitti_file(args.kitti_out, result.objects)
     if args.png:
         from cornerpoint3d.viz.bev import render_bev
 
-        render_bev(args.png, points, None, pred.boxes[shown], pred.scores[shown], model_range=cfg.grid.point_range,
+        render_bev(args.png, points, None, pred.boxes[shown], pred.scores[shown], model_range=result.point_range,
                    title=f"{points_path.name}, score >= {args.score_threshold:g}")
     return 0

@@ -18,9 +18,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Dict, List, Optional
-
-import numpy as np
+from typing import List
 
 from cornerpoint3d.errors import InputError
 
@@ -47,23 +45,8 @@ def _frame_ids(text: str) -> List[str]:
     return [check_frame_id(i, "--frames") for i in ids]
 
 
-def _read_predictions(pred_dir: Path, frame_id: str, calib) -> Optional[tuple]:
-    """``(boxes (K, 7) LiDAR frame, scores (K,))`` from ``pred_dir/frame_id.txt``; empty if absent."""
-    from cornerpoint3d.data.formats.kitti import read_kitti_file
-
-    path = pred_dir / f"{frame_id}.txt"
-    if not path.is_file():
-        return np.zeros((0, 7)), np.zeros(0)
-    objects = read_kitti_file(path, require_score=True)
-    objects = objects.select(objects.name != "DontCare")
-    if len(objects) == 0:
-        return np.zeros((0, 7)), np.zeros(0)
-    return calib.camera_boxes_to_lidar(objects.camera_boxes()), objects.score
-
-
 def run(args: argparse.Namespace) -> int:
-    from cornerpoint3d.data.dataset import KittiLayoutDataset
-    from cornerpoint3d.viz.bev import render_bev
+    from cornerpoint3d.viz.frame_pictures import draw_frames
 
     if args.heatmap and not args.ckpt:
         raise InputError("--heatmap needs --ckpt (the model whose heatmap to draw)")
@@ -71,31 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if pred_dir is not None and not pred_dir.is_dir():
         raise InputError("prediction folder not found", pred_dir)
     ids = _frame_ids(args.frames)
-    dataset = KittiLayoutDataset(args.data, split=None, frames=ids)
-    model_outputs: Dict[str, tuple] = {}
-    model_range = None
-    if args.ckpt:
-        model_outputs, model_range = _model_outputs(args, ids)
-    out = Path(args.out)
-    for fid in ids:
-        frame = dataset.load(fid)
-        boxes, scores = (np.zeros((0, 7)), np.zeros(0))
-        heat = None
-        if pred_dir is not None:
-            boxes, scores = _read_predictions(pred_dir, fid, frame.calib)
-        if fid in model_outputs:
-            m_boxes, m_scores, heat = model_outputs[fid]
-            if pred_dir is None:
-                boxes, scores = m_boxes, m_scores
-        render_bev(out / f"{fid}.png", frame.points, frame.gt_boxes, boxes, scores, model_range=model_range,
-                   heatmap=heat if args.heatmap else None, gt_names=frame.gt_names,
-                   title=f"{Path(args.data).name} {fid}")
-    print(f"viz: {len(ids)} picture(s) in {out}")
+    draw_frames(args.data, ids, args.out, pred_dir=pred_dir, ckpt=args.ckpt, heatmap=args.heatmap,
+                domain=args.domain, device=args.device)
+    print(f"viz: {len(ids)} picture(s) in {Path(args.out)}")
     return 0
-
-
-def _model_outputs(args: argparse.Namespace, ids: List[str]):
-    """Per frame id: ``(boxes in the points frame, scores, heatmap layer)`` of the checkpoint's model."""
-    from cornerpoint3d.viz.heatmaps import model_outputs
-
-    return model_outputs(args.ckpt, args.data, ids, args.domain, args.device, heatmap=args.heatmap)

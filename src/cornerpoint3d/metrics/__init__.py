@@ -20,7 +20,7 @@ Modules (one concept each):
 - ``synthetic``: random KITTI-like frames (labels through a real KITTI calib, simulated
   detections) for tests, the example and benchmarks; ``synthetic_set`` writes them in the
   KITTI layout (``benchmarks/kitti_synth.py`` is its command line).
-- ``cli``: ``cornerpoint3d eval`` and ``cornerpoint3d eval compare``.
+- ``compare``: two result folders compared by G_cs (what ``cornerpoint3d eval compare`` prints).
 
 Typical use::
 

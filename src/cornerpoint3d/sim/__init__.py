@@ -9,5 +9,6 @@ Pipeline of one frame (all seeded by ``frame.frame_rng(seed, index)``):
 - ``frame``: sensor effects (dropout, range noise, intensity) and the points frame;
 - ``labels`` + ``calib``: KITTI label rows through the domain's calib;
 - ``generate``: the KITTI layout on disk (resumable, parallel); ``stats``: dataset statistics;
-- ``realism``: metrics that compare a domain with real frames; ``cli``: ``cornerpoint3d sim``.
+- ``default_set``: the three domains the recipes train on (``cornerpoint3d sim default``);
+- ``realism``: metrics that compare a domain with real frames.
 """
