@@ -11,7 +11,9 @@ relative imports are resolved. The rules:
 3. the module graph has no import cycle;
 4. no module outside ``tests/`` has "test" in its name (pytest would collect it, and
    ``test`` is a command, not a module);
-5. every sub-command of ``cornerpoint3d`` lives in ``cornerpoint3d.commands``.
+5. every sub-command of ``cornerpoint3d`` lives in ``cornerpoint3d.commands``;
+6. the units below ``models`` (and ``examples``) never import torch or spconv, so the
+   evaluator, the simulator and the file formats run without them.
 """
 
 from __future__ import annotations
@@ -59,6 +61,10 @@ def _modules() -> Dict[str, Tuple[Path, bool]]:
             for name, is_pkg in [_module_name(path)]}
 
 
+#: third-party packages only ``models`` and the layers above it may import
+TORCH_PACKAGES = ("torch", "spconv")
+
+
 def _imported(node: ast.AST, module: str, is_package: bool) -> Iterator[str]:
     """Dotted names an import statement names: the module, and ``module.name`` for ``from`` imports."""
     if isinstance(node, ast.Import):
@@ -87,6 +93,20 @@ def import_graph() -> Dict[str, Set[str]]:
                 if parts and ".".join(parts) != name:
                     graph[name].add(".".join(parts))
     return graph
+
+
+def third_party_imports() -> Dict[str, Set[str]]:
+    """Module -> the top-level names of the packages outside ``cornerpoint3d`` it imports."""
+    found: Dict[str, Set[str]] = {}
+    for name, (path, is_package) in _modules().items():
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.ImportFrom) and node.level:
+                continue
+            for target in _imported(node, name, is_package):
+                top = target.split(".")[0]
+                if top and top != "cornerpoint3d":
+                    found.setdefault(name, set()).add(top)
+    return found
 
 
 def unit(module: str) -> str:
@@ -193,3 +213,12 @@ def test_every_command_lives_in_commands():
     assert not outside, f"sub-commands outside cornerpoint3d.commands: {outside}"
     missing = [module for module, _ in COMMANDS.values() if module not in _modules()]
     assert not missing, f"COMMANDS names modules that do not exist: {missing}"
+
+
+def test_lower_layers_never_import_torch():
+    layers = layer_of()
+    torch_free = {u for u, i in layers.items() if i < layers["models"]} | {"examples"}
+    bad = sorted(f"{module} imports {', '.join(sorted(tops & set(TORCH_PACKAGES)))}"
+                 for module, tops in third_party_imports().items()
+                 if unit(module) in torch_free and tops & set(TORCH_PACKAGES))
+    assert not bad, "torch below the models layer:\n" + "\n".join(bad)
