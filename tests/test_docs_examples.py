@@ -35,7 +35,7 @@ SEPARATORS = {"|", "||", "&&", ";", "&", ">", ">>", "<", "2>", "2>&1"}
 
 def build_parser(argv: List[str]) -> argparse.ArgumentParser:
     """The ``cornerpoint3d`` parser with ``argv``'s command loaded (the one import of the CLI)."""
-    from cornerpoint3d.cli import build_parser as cli_build_parser
+    from cornerpoint3d.commands.main import build_parser as cli_build_parser
 
     return cli_build_parser(argv)
 
