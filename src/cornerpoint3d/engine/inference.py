@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, Sequence, Tuple, Union
+from typing import Any, Dict, Iterator, Sequence, Tuple, Union
 
 import numpy as np
 import torch
@@ -48,6 +48,14 @@ def load_trained_model(ckpt_path: PathLike, device: torch.device,
     ``overrides`` (``test --set``) change the stored config first; only the keys of
     ``engine.config.TEST_TIME_KEYS`` may be changed (a one-line ``ConfigError`` otherwise).
     """
+    model, cfg, _ = load_trained_checkpoint(ckpt_path, device, overrides)
+    return model, cfg
+
+
+def load_trained_checkpoint(ckpt_path: PathLike, device: torch.device, overrides: Sequence[Override] = ()
+                            ) -> Tuple[nn.Module, ExperimentConfig, Dict[str, Any]]:
+    """:func:`load_trained_model`, and the checkpoint as loaded (``engine.checkpoint.load_checkpoint``),
+    for a caller that needs more of it (``training_data``) without reading the file again."""
     from cornerpoint3d.models.build import build_detector
 
     check_test_time_overrides(overrides)
@@ -58,7 +66,7 @@ def load_trained_model(ckpt_path: PathLike, device: torch.device,
     if problem:
         raise InputError(f"the checkpoint's weights do not fit its model config: {problem}", ckpt_path)
     model.load_state_dict(ckpt["model"])
-    return model.to(device).eval(), cfg
+    return model.to(device).eval(), cfg, ckpt
 
 
 def weights_mismatch(model: nn.Module, state: object) -> str:

@@ -136,7 +136,7 @@ def publish(spec: StudySpec, study_dir: Path, checkpoints: Path, tables: Sequenc
     A run without a checkpoint is an error, unless ``finished_only``: then it is named in the
     log and left for a later call.
     """
-    from cornerpoint3d.engine.api import TestRequest
+    from cornerpoint3d.engine.requests import TestRequest
     from cornerpoint3d.study.manifest import write_manifest
 
     study_dir, checkpoints = Path(study_dir), Path(checkpoints)

@@ -216,7 +216,7 @@ def first_stage_checkpoint(run: PlannedRun, planned: Mapping[str, PlannedRun]) -
 
 def train_request(spec: StudySpec, run: PlannedRun, planned: Mapping[str, PlannedRun], **options: Any):
     """The :class:`~cornerpoint3d.engine.api.TrainRequest` of one run (``options``: more of its fields)."""
-    from cornerpoint3d.engine.api import TrainRequest
+    from cornerpoint3d.engine.requests import TrainRequest
 
     init = first_stage_checkpoint(run, planned)
     return TrainRequest(config=run.spec.config, out=str(run.folder), overrides=run.overrides,
@@ -299,7 +299,7 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
     run gets ``cores // jobs`` processes unless ``processes`` says otherwise (a resumed run
     keeps its count). ``train_options``: fields of :class:`~cornerpoint3d.engine.api.TrainRequest`
     for every training run (``device``, ``processes``, ``threads``)."""
-    from cornerpoint3d.engine.api import TestRequest
+    from cornerpoint3d.engine.requests import TestRequest
     from cornerpoint3d.io_utils import atomic_write_json
 
     out = Path(out)
