@@ -16,7 +16,7 @@ from cornerpoint3d.geometry.calib import KittiCalib
 REAL = Path(__file__).parent / "data" / "real"
 REAL_KITTI = REAL / "kitti_object_vis" / "data" / "object"
 
-#: The pseudo-camera calib of the nuscenes/waymo sim domains (team contract 1).
+#: The pseudo-camera calib of the nuscenes/waymo sim domains (``sim/calib.py``).
 PSEUDO_CALIB = KittiCalib(P2=np.array([[700.0, 0, 600, 0], [0, 700, 180, 0], [0, 0, 1, 0]]), R0=np.eye(3),
                           Tr_velo_to_cam=np.array([[0.0, -1, 0, 0], [0, 0, -1, 0], [1, 0, 0, 0]]))
 

@@ -9,8 +9,9 @@ from cornerpoint3d.geometry.closer_surface import closer_surface_gap, cs_abs, cs
 from cornerpoint3d.geometry.frames import camera_bev_corners
 from cornerpoint3d.geometry.iou import bev_iou
 
-# (pred, gt, G released, CS-ABS, BEV IoU, CS-BEV) from edgehead_released_code.md section 1: values of
-# the original kernel (row 4 with its intersection buffer enlarged). IoU and CS-BEV are the kernel's
+# (pred, gt, G released, CS-ABS, BEV IoU, CS-BEV): values of the released kernel
+# (pcdet/datasets/kitti/kitti_object_eval_python/rotate_iou_1_plus_square{,_cs}.py of Galaxy-ZRX/EdgeHead
+# at commit c2c9bb8, run on the CPU under NUMBA_ENABLE_CUDASIM=1; row 4 with its intersection buffer enlarged). IoU and CS-BEV are the kernel's
 # own in-kernel overlap; in row 5 that overlap is not the exact IoU (0.8163, shapely agrees) because
 # the kernel's point-in-polygon shortcut takes two outside corners as inside.
 VECTORS = [

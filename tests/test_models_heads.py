@@ -36,9 +36,9 @@ def assert_same_boxes(decoded: torch.Tensor, boxes: np.ndarray, atol: float = 1e
     np.testing.assert_allclose(dyaw, 0.0, atol=atol)
 
 
-# --- Gaussian radius (peer facts, including the /2 quirk) ---------------------------------
+# --- Gaussian radius (OpenPCDet's centernet_utils.gaussian_radius, including CornerNet's /2 quirk) ---
 
-def test_gaussian_radius_kitti_car_peer_value():
+def test_gaussian_radius_kitti_car_openpcdet_value():
     # 3.9 x 1.6 m car, 0.05 m voxels, stride 4 -> 19.5 x 8 cells -> 5.23 -> 5
     r = gaussian_radius(3.9 / 0.05 / 4, 1.6 / 0.05 / 4, 0.1)
     assert r == pytest.approx(5.23, abs=0.005)

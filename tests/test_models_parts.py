@@ -22,7 +22,8 @@ def test_mean_vfe_ignores_padding():
 
 
 def test_backbone_depth_kitti_grid():
-    # KITTI grid 40 z voxels -> sparse shape 41 -> 21 -> 11 -> 5 -> 2 (peer facts)
+    # KITTI grid 40 z voxels -> sparse shape 41 -> 21 -> 11 -> 5 -> 2, as OpenPCDet's VoxelBackBone8x
+    # (pcdet/models/backbones_3d/spconv_backbone.py of open-mmlab/OpenPCDet at commit 8caccce)
     assert backbone_output_depth(BackboneConfig(), 40) == 2
     assert backbone_output_depth(BackboneConfig(), 20) == 0
     assert backbone_output_depth(BackboneConfig(stage4_padding_z=1), 20) == 1

@@ -9,7 +9,8 @@
 # and changes what the source dictates: ST3D's world rotation for nuScenes (+-0.3925 rad) and,
 # for SECOND, the anchor size (the source's mean car, sim-nuscenes 4.66 x 1.95 x 1.72 m; sim-kitti
 # 3.88 x 1.64 x 1.53 m; README "Simulated domains"). ROS and SN use ST3D's per-task settings
-# (ROS factor ranges, SN size offsets; ../shared/reference: edgehead_released_code.md section 4).
+# (ROS factor ranges, SN size offsets), as the released EdgeHead configs set them (Galaxy-ZRX/EdgeHead
+# at commit c2c9bb8: tools/cfgs/dataset_configs/da_*_dataset.yaml, tools/cfgs/waymo_kitti_models_edgehead/).
 # A second stage is EdgeHead (configs/cpu/_base/edgehead.yaml) on the frozen first stage;
 # "refine" is the ablation's control group (the same head regressing the centre).
 #

@@ -12,5 +12,5 @@ Modules (import them directly; this package imports nothing heavy):
 - ``transforms``: the deterministic steps; ``augment``: flip/rotate/scale;
   ``object_resize``: ROS and SN; ``bev_overlap``: exact BEV overlap test.
 - ``pipeline``: ``build_pipeline``, ``AugmentationConfig``, ``DetectionDataset``.
-- ``voxelize``: points -> spconv-ready voxels (team contract 2).
+- ``voxelize``: points -> spconv-ready voxels.
 """

@@ -1,7 +1,7 @@
 """Frame sources: readers that turn files into :class:`FrameSample` objects.
 
 :class:`KittiLayoutDataset` reads the KITTI object layout, which is also the
-layout every simulated domain is written in (team contract 1)::
+layout every simulated domain is written in (``sim/generate.py``)::
 
     ROOT/
       domain.json                     (optional; required keys, see data/domain.py)

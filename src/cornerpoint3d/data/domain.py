@@ -1,11 +1,11 @@
-"""``domain.json``: what a KITTI-layout dataset declares about itself (team contract 1).
+"""``domain.json``: what a KITTI-layout dataset declares about itself.
 
 Every simulated domain (and any user dataset that wants to) writes a
 ``domain.json`` beside ``training/``. The reader trusts nothing in it: each
 required key is checked for presence and type, and a problem is an
-:class:`~cornerpoint3d.errors.InputError` naming the file and the key. Keys
-beyond the contract are kept in :attr:`DomainInfo.extra` (forward
-compatibility), never interpreted.
+:class:`~cornerpoint3d.errors.InputError` naming the file and the key. Other
+keys are kept in :attr:`DomainInfo.extra` (forward compatibility), never
+interpreted.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ class SizeStats:
 
 @dataclass(frozen=True)
 class DomainInfo:
-    """The parsed ``domain.json`` (see team contract 1 for the meaning of each field).
+    """The parsed ``domain.json``: one attribute per key of the file, :attr:`extra` aside.
 
     Attributes:
         name: domain name (``"kitti"``, ``"nuscenes"``, ``"waymo"`` for the presets).
@@ -52,7 +52,7 @@ class DomainInfo:
         size_stats: per-class size mean/std.
         splits: frames per split name.
         seed: the generator seed.
-        extra: keys outside the contract, kept verbatim.
+        extra: the file's other keys, kept verbatim.
     """
 
     name: str

@@ -1,4 +1,4 @@
-"""Point cloud -> voxels on the CPU (team contract 2): numpy indexing + one numba pass.
+"""Point cloud -> voxels on the CPU: numpy indexing + one numba pass.
 
 ``voxelize`` groups the points of one frame into a regular grid and returns,
 per non-empty voxel, its points (zero padded), how many there are, and the voxel

@@ -5,7 +5,7 @@ rectified camera frame, ``h, w, l``, ``ry``); the 2D box from projecting the 3D
 corners with P2 and clipping to the image (``lidar_boxes_to_image_boxes``);
 ``alpha = ry - atan2(x_cam, z_cam)`` wrapped to [-pi, pi) (the observation angle).
 For pseudo-camera targets (nuScenes/Waymo-like; R0 = I and the axis-swap
-Tr_velo_to_cam of team contract 1) the same code gives the pseudo-camera boxes
+Tr_velo_to_cam the simulator writes, ``sim/calib.py``) the same code gives the pseudo-camera boxes
 of ``geometry.frames``. Without any calib (a user's own sensor) the pseudo-camera
 frame is used and the 2D boxes are zero (the overall protocol ignores them).
 """
@@ -22,7 +22,7 @@ from cornerpoint3d.geometry.boxes import as_boxes, wrap_angle
 from cornerpoint3d.geometry.calib import KITTI_IMAGE_SIZE, KittiCalib
 from cornerpoint3d.geometry.frames import lidar_to_pseudo_camera
 
-#: Tr_velo_to_cam of a pseudo camera (x_cam = -y, y_cam = -z, z_cam = x), team contract 1.
+#: Tr_velo_to_cam of a pseudo camera (x_cam = -y, y_cam = -z, z_cam = x), as ``sim/calib.py`` writes it.
 PSEUDO_CAMERA_TR = np.array([[0.0, -1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [1.0, 0.0, 0.0, 0.0]])
 
 

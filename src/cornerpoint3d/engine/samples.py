@@ -18,7 +18,8 @@ from cornerpoint3d.data.sample import FrameSample
 from cornerpoint3d.engine.collate import VoxelizedSample
 from cornerpoint3d.engine.data_order import SampleKey, augmentation_rng
 
-#: A data transform: ``(frame, generator) -> frame`` (team contract 3).
+#: A data transform: ``(frame, generator) -> frame``; ``generator`` is the sample's own
+#: (``engine.data_order.augmentation_rng``), so a transform draws the same values on a rerun.
 Transform = Callable[[FrameSample, np.random.Generator], FrameSample]
 
 
@@ -30,7 +31,7 @@ class VoxelsLike(Protocol):
 
 @dataclass(frozen=True)
 class Voxelizer:
-    """Settings for ``cornerpoint3d.data.voxelize.voxelize`` (team contract 2).
+    """Settings for ``cornerpoint3d.data.voxelize.voxelize``.
 
     Attributes:
         voxel_size: ``(3,)`` metres (x, y, z).

@@ -1,7 +1,8 @@
 """The data, training and evaluation sections of an experiment config (YAML).
 
-Every field has the OpenPCDet / released-EdgeHead default where one exists
-(see ``reference/edgehead_released_code.md`` section 4); the model sections
+Every field has the OpenPCDet / released-EdgeHead default where one exists (the
+configs of Galaxy-ZRX/EdgeHead at commit c2c9bb8: ``tools/cfgs/dataset_configs/da_*.yaml``
+and the ``OPTIMIZATION`` of ``tools/cfgs/waymo_kitti_models_edgehead/*.yaml``); the model sections
 live in ``cornerpoint3d.models.config`` and the whole experiment in
 ``engine.config.ExperimentConfig``. Value checks raise ``ValueError`` in
 ``__post_init__``, which ``config_schema`` reports with the dotted key.

@@ -85,7 +85,9 @@ def target_detections(pred: FramePrediction, class_names: Sequence[str], fov_rul
 
     With ``fov_rule`` (KITTI-like targets, whose labels exist only in image_2) a
     detection whose centre does not project into the image is dropped, as the
-    reference does; without a calib the rule cannot apply. ``test`` and
+    released EdgeHead code does (``TEST.BOX_FILTER.FOV_FILTER`` in
+    ``pcdet/datasets/kitti/kitti_dataset.py`` of Galaxy-ZRX/EdgeHead at commit c2c9bb8);
+    without a calib the rule cannot apply. ``test`` and
     ``predict`` both write exactly these rows.
     """
     keep = np.ones(len(pred.boxes), dtype=bool)

@@ -9,11 +9,13 @@ computation has two defects that change real numbers:
    the edge's x range, even for a slanted edge the point is not on. So a corner
    that shares its y (here: camera z) with a corner of the other box can be taken
    as inside. Two boxes with the same ``z`` and ``ry`` shifted laterally hit this:
-   the reference vector ``(-5.3, 12, 4, 2, 0.2)`` vs ``(-5, 12, 4, 2, 0.2)`` gets
+   the kernel's test vector ``(-5.3, 12, 4, 2, 0.2)`` vs ``(-5, 12, 4, 2, 0.2)``
+   (``tests/test_closer_surface.py``) gets
    IoU 0.9421 instead of the exact 0.8163.
 2. The intersection buffer holds 6 points; octagonal overlaps write past it. Here
    the buffer holds 16 points, i.e. the values the kernel returns when the
-   overflow is benign (as the reference notes assume).
+   overflow corrupts nothing (on a GPU it is undefined behaviour; the kernel's G
+   uses only the corner arrays).
 
 The polygon is then built from (points of box 1 inside box 2, points of box 2
 inside box 1, alternating per corner index; then the 16 edge crossings, strict
@@ -29,7 +31,7 @@ boxes, e.g. a box and its half-turn, give each corner twice, and the kernel's
 precisions); edges parallel to within 1e-12 rad give no crossing (the kernel's
 strict orientation tests can pass by rounding on collinear edges and its formula
 then returns a far-off point). With these two guards the result is the kernel's
-value on all five reference vectors; a vertex exactly at the mean is given pseudo-angle 0 (the kernel
+value on all five test vectors of ``tests/test_closer_surface.py``; a vertex exactly at the mean is given pseudo-angle 0 (the kernel
 leaves its slot uninitialised).
 """
 

@@ -4,7 +4,7 @@
   the same text as ``tests/data/real/kitti_object_vis/data/object/training/calib/000001.txt``,
   KITTI data, CC BY-NC-SA 3.0). Its camera is about 0.27 m ahead of the LiDAR and
   0.08 m below it, P2 a 721.5 px focal length for the 1242 x 375 image.
-- ``pseudo`` domains (nuScenes/Waymo-like, contract 1): ``R0 = I`` and
+- ``pseudo`` domains (nuScenes/Waymo-like): ``R0 = I`` and
   ``Tr_velo_to_cam = [[0,-1,0,0],[0,0,-1,0],[1,0,0,0]]``, so camera-frame labels are the
   pseudo-camera boxes of ``geometry/frames.py`` with the origin at the points-frame
   origin. P2 uses the KITTI intrinsics without the stereo offset, for 2D boxes of

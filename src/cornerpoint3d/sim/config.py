@@ -27,7 +27,7 @@ YAML fields::
       intensity_noise_std: float    # additive noise of the intensity in [0, 1]
       intensity_range_decay: float  # intensity *= exp(-range / decay); 0 disables
       position_in_points_frame: [x, y, z]  # the sensor origin in the written points frame
-    points_frame: sensor | vehicle_ground   # see contract 1 (domain.json)
+    points_frame: sensor | vehicle_ground   # written into domain.json (data/domain.py)
     camera: kitti | pseudo          # realistic KITTI calib (labels in its FOV) or the pseudo camera
     labels:
       fov_only: bool                # label only objects in the camera image

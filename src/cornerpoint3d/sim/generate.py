@@ -1,4 +1,4 @@
-"""Write a simulated domain in the KITTI on-disk layout (contract 1), resumably and in parallel.
+"""Write a simulated domain in the KITTI on-disk layout, resumably and in parallel.
 
 Layout::
 
@@ -71,7 +71,7 @@ def split_counts(frames: int, val_fraction: float) -> Tuple[int, int]:
 
 
 def domain_json(cfg: DomainConfig, seed: int, frames: int, val_fraction: float) -> dict:
-    """The ``domain.json`` object of contract 1 (plus a few descriptive extras)."""
+    """The ``domain.json`` object (the keys ``data.domain.DomainInfo`` reads, plus a few descriptive extras)."""
     s = cfg.sensor
     n_train, n_val = split_counts(frames, val_fraction)
     return {

@@ -1,4 +1,4 @@
-"""Shared torch box operations (see DESIGN.md, models/ops): one concept per module.
+"""Shared torch box operations: one concept per module.
 
 - :mod:`.corners`: BEV corners, nearest corner, angle wrapping (the conventions of ``geometry.boxes``);
 - :mod:`.iou`: pairwise rotated BEV / 3D IoU (exact, any device) and SECOND's nearest-axis BEV IoU;

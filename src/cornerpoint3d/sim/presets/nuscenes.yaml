@@ -6,8 +6,10 @@
 #  [V32] Velodyne HDL-32E manual: 32 lasers, +10.67 .. -30.67 deg in 1.33 deg steps, accuracy < 2 cm.
 #  Measured here on the nuScenes v1.0-mini LIDAR_TOP sweep in tests/data/real/mmdetection3d:
 #        34,688 points = 32 rings x 1,084 firings; ring elevations -30.6 .. +10.6 deg.
-#  [OPCD] LiDAR about 1.84 m above the ground (the ST3D 1.8 m shift agrees). The val infos drop
-#        boxes with 0 points.
+#  LiDAR about 1.84 m above the ground; ST3D's nuScenes -> KITTI configs agree, shifting the points
+#        up by 1.8 m (SHIFT_COOR [0, 0, 1.8] in tools/cfgs/da-nuscenes-kitti_models/ of CVMI-Lab/ST3D at
+#        commit 8100ff4). Its nuScenes infos keep only boxes with a LiDAR or radar point
+#        (pcdet/datasets/nuscenes/nuscenes_utils.py, fill_trainval_infos).
 #  [3DT] PJLab-ADG/3DTrans docs/STATISTICAL_RESULTS.md, 339,949 nuScenes car boxes: l 4.63 +- 0.47,
 #        w 1.96 +- 0.19, h 1.74 +- 0.25; 12.1 per frame.
 #  [NAI] nuScenes annotator instructions: car covers sedans, hatchbacks, SUVs, vans and minivans

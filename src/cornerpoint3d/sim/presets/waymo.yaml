@@ -6,7 +6,9 @@
 #        range images 64 x 2650; 3D labels made on the LiDAR (objects need LiDAR points to be labelled).
 #  Top-LiDAR extrinsic about (1.43, 0, 2.18) m in the vehicle frame (approximate, from the calibration
 #  records of the dataset; not verifiable offline here).
-#  [ST3D] ~160k points per frame; data integration needs no z shift for Waymo.
+#  [ST3D] Yang et al., "ST3D: Self-training for Unsupervised Domain Adaptation on 3D Object Detection",
+#        CVPR 2021: ~160k points per frame; its Waymo data configs (CVMI-Lab/ST3D at commit 8100ff4,
+#        tools/cfgs/dataset_configs/da_waymo_dataset.yaml) shift nothing: no z shift for Waymo.
 #  [3DT] PJLab-ADG/3DTrans docs/STATISTICAL_RESULTS.md, 4.78 M Waymo Vehicle boxes: l 4.80 +- 1.16
 #        (median 4.63), w 2.10 +- 0.30 (median 2.08), h 1.78 +- 0.41 (median 1.69); 30.2 per frame.
 #  [WLS] Waymo labelling specification: Vehicle is every vehicle (cars, vans, pick-ups, trucks, buses,
