@@ -9,7 +9,8 @@ columns) are in the target's camera frame (or pseudo-camera frame) through each
 frame's calib. ``OUT_DIR/ground_truth/`` holds the labels as evaluated, and
 ``OUT_DIR/metrics.json`` is the evaluator's result
 (``cornerpoint3d.metrics``): the KITTI protocol for KITTI-like targets (predictions
-outside the image view are dropped first, as the reference does), the overall
+outside the image view are dropped first, as the released EdgeHead code does:
+``engine.target_eval``), the overall
 protocol otherwise.
 
 ``OUT_DIR`` is written as a whole: the run writes into a new sibling folder that
