@@ -18,7 +18,10 @@ Rules (the README's "Configs" section says the same for users):
   ``[1, 2]``, ``{kernel_sizes: [1, 3]}``, ``~`` for the default). Unknown keys are left for the
   schema, which names them as it does a bad key in a file.
 
-Only ``yaml.safe_load`` is used.
+Only ``yaml.safe_load``'s loader is used (:func:`safe_load_bounded`: the same loader, which also
+refuses a document whose aliases expand to more than :data:`MAX_YAML_NODES` nodes, so a small file
+cannot make the toolkit build a huge config); ``_base_`` chains are at most
+:data:`MAX_BASE_DEPTH` files deep.
 """
 
 from __future__ import annotations
@@ -32,9 +35,68 @@ import yaml
 from cornerpoint3d.errors import ConfigError
 
 BASE_KEY = "_base_"
+#: The most nodes a YAML document may stand for once its aliases are expanded.
+MAX_YAML_NODES = 200_000
+#: The longest chain of ``_base_`` files (a file, its base, the base's base, ...).
+MAX_BASE_DEPTH = 32
 
 #: One ``--set`` override: the dotted key split into its parts, and the parsed value.
 Override = Tuple[Tuple[str, ...], Any]
+
+
+class _BoundedSafeLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that counts the nodes of a document with its aliases expanded before
+    building it: an alias shares its anchor's node, so nine levels of ten aliases each are a few
+    hundred bytes standing for 10^9 values, which every later step (merging, checking, storing)
+    would visit one by one."""
+
+    def construct_document(self, node: yaml.Node) -> Any:
+        _check_expanded_size(node)
+        return super().construct_document(node)
+
+
+def _check_expanded_size(root: yaml.Node) -> None:
+    """Raise :class:`yaml.YAMLError` when ``root`` expands to more than :data:`MAX_YAML_NODES`
+    nodes or refers to itself (sizes memoised per node, so the count takes linear time)."""
+    sizes: Dict[int, int] = {}
+    open_nodes: set = set()
+    stack: List[Tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        key = id(node)
+        if key in sizes:
+            continue
+        if isinstance(node, yaml.SequenceNode):
+            children = list(node.value)
+        elif isinstance(node, yaml.MappingNode):
+            children = [part for pair in node.value for part in pair]
+        else:
+            children = []
+        if children_done:
+            open_nodes.discard(key)
+            sizes[key] = 1 + sum(sizes[id(c)] for c in children)
+            if sizes[key] > MAX_YAML_NODES:
+                raise yaml.YAMLError(f"its aliases expand to more than {MAX_YAML_NODES} values "
+                                     f"(line {node.start_mark.line + 1}); write the values out")
+            continue
+        if key in open_nodes:
+            raise yaml.YAMLError(f"an alias refers to a node that contains it (line {node.start_mark.line + 1})")
+        open_nodes.add(key)
+        stack.append((node, True))
+        stack.extend((c, False) for c in children if id(c) not in sizes)
+
+
+def safe_load_bounded(text: str) -> Any:
+    """``yaml.safe_load(text)``, refusing a document whose aliases expand past
+    :data:`MAX_YAML_NODES` nodes, refer to themselves, or nest too deeply (:class:`yaml.YAMLError`)."""
+    try:
+        return yaml.load(text, Loader=_BoundedSafeLoader)  # a SafeLoader: plain data only
+    except RecursionError:
+        raise yaml.YAMLError("the document nests too deeply") from None
+
+
+def _yaml_problem(error: yaml.YAMLError) -> str:
+    return str(getattr(error, "problem", None) or error)
 
 
 def read_yaml_mapping(path: Path) -> Dict[str, Any]:
@@ -45,14 +107,18 @@ def read_yaml_mapping(path: Path) -> Dict[str, Any]:
             top level is not a mapping.
     """
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_bytes().decode("utf-8")
     except OSError as e:
         raise ConfigError(f"cannot read config: {e.strerror}", path) from None
+    except UnicodeDecodeError as e:
+        line = e.object[:e.start].count(b"\n") + 1
+        raise ConfigError(f"not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset {e.start}); "
+                          "save the file as UTF-8", path, line) from None
     try:
-        data = yaml.safe_load(text)
+        data = safe_load_bounded(text)
     except yaml.YAMLError as e:
         line = getattr(getattr(e, "problem_mark", None), "line", None)
-        raise ConfigError(f"not valid YAML: {getattr(e, 'problem', e)}", path,
+        raise ConfigError(f"not valid YAML: {_yaml_problem(e)}", path,
                           None if line is None else line + 1) from None
     if data is None:
         raise ConfigError("the config file is empty", path)
@@ -93,6 +159,9 @@ def _base_paths(data: Mapping[str, Any], path: Path) -> List[Path]:
 
 def _composed(path: Path, chain: Tuple[Path, ...]) -> Dict[str, Any]:
     """The mapping of ``path`` with its bases merged in; ``chain``: the files naming it, outermost first."""
+    if len(chain) >= MAX_BASE_DEPTH:
+        raise ConfigError(f"'{BASE_KEY}' chains more than {MAX_BASE_DEPTH} files deep "
+                          f"(from {chain[0]}); merge some of them", chain[-1])
     data = read_yaml_mapping(path)
     merged: Dict[str, Any] = {}
     for base in _base_paths(data, path):
@@ -123,9 +192,9 @@ def parse_set(text: str) -> Override:
     if not value.strip():
         raise ValueError(f"{key}= needs a value (~ for the default)")
     try:
-        return parts, yaml.safe_load(value)
+        return parts, safe_load_bounded(value)
     except yaml.YAMLError as e:
-        raise ValueError(f"{key}: the value is not YAML: {getattr(e, 'problem', e)}") from None
+        raise ValueError(f"{key}: the value is not YAML: {_yaml_problem(e)}") from None
 
 
 def override_text(override: Override) -> str:

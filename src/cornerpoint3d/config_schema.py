@@ -13,11 +13,13 @@ dataclasses. A dataclass (or a ``Union`` of them) whose ``type`` field is a requ
 ``Literal`` is *tagged*: the mapping's ``type:`` value picks the class; without one, the
 mapping's keys must fit exactly one type (a mapping that fits two is an error, never the first).
 Validation of values (ranges, consistency) lives in a section's ``__post_init__``; raise ``ValueError`` there and it is reported with the key.
+A float field refuses NaN and infinities (``.nan``, ``.inf``) here, for every section.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Sequence, Type, TypeVar, Union
@@ -128,7 +130,13 @@ def _convert(value: Any, tp: Any, key: str, source: Optional[str]) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"'{key}' must be a number, got {value!r}", source)
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
+        if not math.isfinite(number):  # NaN compares false with every bound a section checks
+            raise ConfigError(f"'{key}' must be a finite number, got {value!r}", source)
+        return number
     if tp is str:
         if not isinstance(value, str):
             raise ConfigError(f"'{key}' must be a string, got {value!r}", source)

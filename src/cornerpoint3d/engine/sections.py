@@ -143,6 +143,8 @@ class TrainConfig:
             raise ValueError(f"'grad_clip_norm' must be > 0, got {self.grad_clip_norm}")
         if self.num_workers < 0:
             raise ValueError(f"'num_workers' must be >= 0, got {self.num_workers}")
+        if not 0 <= self.seed < 2**63:  # the data order and the generators take a non-negative seed
+            raise ValueError(f"'seed' must be >= 0, got {self.seed}")
 
 
 @dataclass

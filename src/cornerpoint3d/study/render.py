@@ -361,7 +361,10 @@ def write_report(spec: StudySpec, out: Path, report_dir: Path,
     """Build the report and write it under ``report_dir`` (module doc); returns the report."""
     from cornerpoint3d.io_utils import atomic_write_json, atomic_write_text
 
+    from cornerpoint3d.study.report_folder import check_report_folder, record_report_files
+
     report_dir = Path(report_dir)
+    check_report_folder(report_dir)
     (report_dir / "figures").mkdir(parents=True, exist_ok=True)
     report = build_report(spec, out, report_dir / "figures", shipped, partial)
     atomic_write_json(report_dir / "report.json", report)
@@ -373,4 +376,5 @@ def write_report(spec: StudySpec, out: Path, report_dir: Path,
         csv.writer(buf).writerows(sweep_rows(sw))
         atomic_write_text(report_dir / f"{sw['name']}.csv", buf.getvalue())
     atomic_write_text(report_dir / "index.html", to_html(report))
+    record_report_files(report_dir)
     return report

@@ -21,10 +21,14 @@ A study (``configs/studies/*.yaml``) names
 
 Everything is checked when the file is read; an error names the file and the key.
 Paths in a spec are relative to the directory ``study`` runs from (the repository root).
+The names of domains, runs, tables, sweeps, heatmaps and G_cs panels become file and folder
+names under the study's and the report's ``--out``, so each must be a plain name
+(:func:`check_plain_name`): no path separator, no ``..``, no leading dot, not empty.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Tuple
@@ -33,6 +37,9 @@ from cornerpoint3d.config_compose import Override, read_yaml_mapping
 from cornerpoint3d.errors import InputError
 
 METRICS = ("bev", "3d", "cs_bev", "cs_abs")
+#: A name that is one file or folder name on every system: no separator, no leading dot.
+_PLAIN_NAME = re.compile(r"^[A-Za-z0-9_+\-][A-Za-z0-9_.+\-]*$")
+_MAX_NAME = 128
 METRIC_NAMES = {"bev": "AP_BEV", "3d": "AP_3D", "cs_bev": "AP_CS-BEV", "cs_abs": "AP_CS-ABS"}
 
 
@@ -203,6 +210,21 @@ class _Reader:
                 raise self.fail(str(k), f"unknown key (known: {', '.join(allowed)})")
 
 
+def check_plain_name(reader: _Reader, key: str, name: Any) -> str:
+    """``name`` when it is a plain name (letters, digits, ``_ . + -``, not starting with a dot,
+    at most 128 characters), else an :class:`InputError` naming the file and ``key``.
+
+    Run, domain, table and figure names become file and folder names under ``--out``
+    (``OUT/runs/<name>-<hash>/``, ``REPORT/<table>.csv``); a separator, ``..`` or an absolute
+    path would write outside it."""
+    text = name if isinstance(name, str) else None
+    if text is None or not _PLAIN_NAME.match(text) or len(text) > _MAX_NAME:
+        shown = repr(name) if name is not None and name != "" else "an empty name"
+        raise reader.fail(key, f"{shown} is not a plain name (letters, digits, '_', '.', '+', '-'; "
+                               "no path separator, no leading dot, at most 128 characters)")
+    return text
+
+
 def _overrides(reader: _Reader, key: str) -> Tuple[Override, ...]:
     """``{dotted.key: value}`` -> overrides (as ``--set dotted.key=value``), in file order."""
     out = []
@@ -222,6 +244,7 @@ def load_study(path: str | Path) -> StudySpec:
                     "heatmaps", "gcs_panels"))
     domains: Dict[str, DomainSpec] = {}
     for name, body in top.mapping("domains").items():
+        check_plain_name(top, f"domains.{name}", name)
         r = _Reader(path, body if isinstance(body, dict) else {}, f"domains.{name}.")
         if not isinstance(body, dict):
             raise r.fail("", "must be a mapping")
@@ -237,6 +260,7 @@ def load_study(path: str | Path) -> StudySpec:
         augmentations[name] = _overrides(aug_reader, name)
     runs: Dict[str, RunSpec] = {}
     for name, body in top.mapping("runs").items():
+        check_plain_name(top, f"runs.{name}", name)
         r = _Reader(path, body if isinstance(body, dict) else {}, f"runs.{name}.")
         if not isinstance(body, dict):
             raise r.fail("", "must be a mapping")
@@ -263,7 +287,8 @@ def load_study(path: str | Path) -> StudySpec:
         r.check_keys(("name", "title", "target", "rows", "metrics", "alpha", "level", "baselines", "paper", "labels"))
         rows = tuple(r.get("rows", list, required=True))
         metrics = tuple(r.get("metrics", list, list(METRICS)))
-        table = TableSpec(r.get("name", str, required=True), r.get("title", str, required=True),
+        table = TableSpec(check_plain_name(r, "name", r.get("name", str, required=True)),
+                          r.get("title", str, required=True),
                           r.get("target", str, required=True), rows, metrics, r.get("alpha", float, 1.0),
                           r.get("level", str, None), r.mapping("baselines", {}), _paper(r, rows, metrics),
                           r.mapping("labels", {}))
@@ -305,7 +330,8 @@ def _heatmaps(r: _Reader, domains: Dict[str, DomainSpec], runs: Dict[str, RunSpe
     if not r.data:
         raise r.fail("", "must be a non-empty mapping")
     r.check_keys(("name", "title", "target", "runs", "frames", "labels"))
-    spec = HeatmapSpec(r.get("name", str, required=True), r.get("title", str, required=True),
+    spec = HeatmapSpec(check_plain_name(r, "name", r.get("name", str, required=True)),
+                       r.get("title", str, required=True),
                        r.get("target", str, required=True), tuple(r.get("runs", list, required=True)),
                        r.get("frames", int, 2), r.mapping("labels", {}))
     if spec.target not in domains:
@@ -336,7 +362,8 @@ def _gcs_panels(r: _Reader, tables: List[TableSpec]) -> GcsPanelsSpec:
         panels.append((table, row))
     if not 1 <= len(panels) <= 26:
         raise r.fail("panels", "needs 1 to 26 panels (lettered a to z)")
-    spec = GcsPanelsSpec(r.get("name", str, required=True), r.get("title", str, required=True), tuple(panels),
+    spec = GcsPanelsSpec(check_plain_name(r, "name", r.get("name", str, required=True)),
+                         r.get("title", str, required=True), tuple(panels),
                          r.get("columns", int, 3), {str(k): str(v) for k, v in r.mapping("labels", {}).items()})
     if spec.columns < 1:
         raise r.fail("columns", "must be >= 1")
@@ -359,7 +386,8 @@ def _sweep(r: _Reader, domains: Dict[str, DomainSpec], runs: Dict[str, RunSpec])
         targets[dom] = float(value)
     if len(targets) < 2:
         raise r.fail("targets", "a sweep needs at least two targets")
-    sweep = SweepSpec(r.get("name", str, required=True), r.get("title", str, required=True),
+    sweep = SweepSpec(check_plain_name(r, "name", r.get("name", str, required=True)),
+                      r.get("title", str, required=True),
                       r.get("parameter", str, required=True), tuple(r.get("runs", list, required=True)), targets,
                       tuple(r.get("metrics", list, list(METRICS))), r.get("alpha", float, 1.0), r.mapping("labels", {}))
     for run in sweep.runs:
