@@ -160,7 +160,33 @@ def _frame_paths(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike]
             raise InputError("label directory has no frame file NNNNNN.txt", gt_root)
         gt_paths = [str(gt_root / f"{i}.txt") for i in ids]
     present = frame_files(pred_root)
-    return ids, gt_paths, [_frame_file(pred_root, i, present) for i in ids]
+    pred_paths = [_frame_file(pred_root, i, present) for i in ids]
+    _check_unmatched(pred_root, gt_root, present, set(ids) | {name[:-4] for name in gt_files}, pred_paths)
+    return ids, gt_paths, pred_paths
+
+
+def _check_unmatched(pred_root: Path, gt_root: Path, present: set, gt_ids: set,
+                     pred_paths: List[Optional[str]]) -> None:
+    """Say which result files have no ground truth: one warning line with their count and the
+    first ids; none of them matching an evaluated frame is an :class:`InputError` (results of
+    another dataset or split would otherwise score AP 0 without a word). A folder without
+    result files stands for frames without detections, as before.
+
+    ``present``: the frame files of ``pred_root``; ``gt_ids``: every frame with ground truth
+    (the split's and ``gt_root``'s); ``pred_paths``: the result file of each evaluated frame."""
+    unmatched = sorted(name[:-4] for name in present if name[:-4] not in gt_ids)
+    if any(p is not None for p in pred_paths):
+        if unmatched:
+            listed = ", ".join(unmatched[:_LISTED_STRAYS]) + (", ..." if len(unmatched) > _LISTED_STRAYS else "")
+            print(f"warning: {pred_root}: {len(unmatched)} result file{'s' if len(unmatched) != 1 else ''} "
+                  f"{'have' if len(unmatched) != 1 else 'has'} no ground-truth frame in {gt_root} "
+                  f"(not evaluated): {listed}", file=sys.stderr)
+        return
+    if not present:  # no result file at all: a detector that found nothing (every frame empty)
+        return
+    listed = ", ".join(sorted(name[:-4] for name in present)[:_LISTED_STRAYS])
+    raise InputError(f"none of the {len(present)} result files matches a frame evaluated from {gt_root} "
+                     f"(results of another dataset or split?); first ids: {listed}", pred_root)
 
 
 class _Anomaly(Exception):
