@@ -65,3 +65,11 @@ class ConfigError(InputError):
 
 class MissingDependencyError(InputError):
     """An optional dependency (spconv, nuscenes-devkit, ...) is not installed."""
+
+
+class DiskFullError(InputError):
+    """A write failed for want of space (``ENOSPC``) or quota (``EDQUOT``); names the file.
+
+    What was written before stays as it was: every result file is written atomically
+    (:mod:`cornerpoint3d.io_utils`), so a failed write leaves the earlier file, never a torn one.
+    """

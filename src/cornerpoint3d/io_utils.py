@@ -5,14 +5,19 @@ file in the same directory, flushed to disk and renamed over the target, so a
 crash or a kill leaves either the old file or the new one, never a torn one.
 The files get the permissions a plain ``open`` would give (``0666`` less the
 umask), not ``mkstemp``'s private ``0600``. A whole output folder can be
-written the same way (:func:`replaced_directory`).
+written the same way (:func:`replaced_directory`), holding the folder's lock
+(:mod:`cornerpoint3d.folder_lock`). The temporaries are hidden, ``.NAME.XXXXXXXX.tmp``;
+the next writer of the folder removes those a kill left (:func:`remove_temporaries`).
+A full disk is a one-line :class:`~cornerpoint3d.errors.DiskFullError` naming the file.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -40,6 +45,31 @@ def _honour_umask(path: PathLike, full_mode: int) -> None:
     os.chmod(path, full_mode & ~current_umask())
 
 
+#: ``errno`` values of a write that failed for want of space or quota.
+_NO_SPACE = frozenset(code for code in (getattr(errno, "ENOSPC", None), getattr(errno, "EDQUOT", None)) if code)
+
+
+def is_disk_full(error: BaseException) -> bool:
+    """Whether ``error`` is an ``OSError`` saying the disk (or the quota) is full."""
+    return isinstance(error, OSError) and error.errno in _NO_SPACE
+
+
+@contextlib.contextmanager
+def disk_full_as_input_error(path: PathLike) -> Iterator[None]:
+    """Turn a full disk (``ENOSPC``/``EDQUOT``) inside the block into a one-line
+    :class:`~cornerpoint3d.errors.DiskFullError` naming ``path`` (other errors pass unchanged)."""
+    from cornerpoint3d.errors import DiskFullError
+
+    try:
+        yield
+    except OSError as e:
+        if not is_disk_full(e):
+            raise
+        where = e.filename if isinstance(e.filename, str) else os.fspath(path)
+        raise DiskFullError("no space left on device (the earlier output is kept; free some space and "
+                            "rerun the same command)", where) from None
+
+
 @contextlib.contextmanager
 def atomic_open(path: PathLike, mode: str = "w", **kwargs: Any) -> Iterator[IO]:
     """Open a temporary sibling of ``path`` for writing; rename it over ``path`` on success.
@@ -49,19 +79,22 @@ def atomic_open(path: PathLike, mode: str = "w", **kwargs: Any) -> Iterator[IO]:
     if "r" in mode or "a" in mode or "+" in mode:
         raise ValueError(f"atomic_open only writes whole files, got mode {mode!r}")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        _honour_umask(tmp, 0o666)
-        with os.fdopen(fd, mode, **kwargs) as f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    with disk_full_as_input_error(path):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            _honour_umask(tmp, 0o666)
+            with os.fdopen(fd, mode, **kwargs) as f:
+                yield f
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException as e:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+            if is_disk_full(e):  # the file being written, not a name an inner call gave
+                e.filename = os.fspath(path)
+            raise
 
 
 @contextlib.contextmanager
@@ -72,20 +105,54 @@ def replaced_directory(path: PathLike) -> Iterator[Path]:
     mixed with the new files. On an exception the new folder is removed and
     ``path`` is left as it was (or absent, if it was).
     """
+    from cornerpoint3d.folder_lock import hold_folder
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
-    try:
-        _honour_umask(tmp, 0o777)
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    old = tmp.with_name(tmp.name + ".old")
-    if path.exists():
-        os.replace(path, old)
-    os.replace(tmp, path)
-    shutil.rmtree(old, ignore_errors=True)
+    with hold_folder(path, "output folder"), disk_full_as_input_error(path):
+        remove_temporaries(path.parent, of=path.name)  # a killed writer's new folder, or its .old
+        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+        try:
+            _honour_umask(tmp, 0o777)
+            yield tmp
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        old = tmp.with_name(tmp.name + ".old")
+        if path.exists():
+            os.replace(path, old)
+        os.replace(tmp, path)
+        shutil.rmtree(old, ignore_errors=True)
+
+
+#: The temporaries :func:`atomic_open` and :func:`replaced_directory` name ``.NAME.XXXXXXXX.tmp``
+#: (``tempfile``'s random characters), and ``.NAME.XXXXXXXX.tmp.old`` for a replaced folder.
+_TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]+\.tmp(\.old)?$")
+
+
+def is_temporary(name: str) -> bool:
+    """Whether ``name`` is one of the temporaries an atomic write makes (never a result)."""
+    return _TEMPORARY.match(name) is not None
+
+
+def remove_temporaries(folder: PathLike, of: Optional[str] = None) -> int:
+    """Delete the temporaries a killed atomic write left in ``folder`` (files and folders; ``of``:
+    only those of the file or folder named so). Call it while holding the folder's lock
+    (:mod:`cornerpoint3d.folder_lock`), so no writer's temporary is in use. Returns the count."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return 0
+    removed = 0
+    for entry in folder.iterdir():
+        match = _TEMPORARY.match(entry.name)
+        if match is None or (of is not None and match.group("name") != of):
+            continue
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            entry.unlink(missing_ok=True)
+        removed += 1
+    return removed
 
 
 def atomic_write_text(path: PathLike, text: str) -> None:

@@ -116,8 +116,12 @@ class TestRequest:
 
 def train(request: TrainRequest) -> int:
     """Train (or resume) ``request``; 0 on success. A new run that fails before its first
-    checkpoint leaves no folder behind."""
-    return _removing_unstarted_run(Path(request.out), lambda: _launch(request))
+    checkpoint leaves no folder behind. The run folder's lock (:mod:`cornerpoint3d.folder_lock`)
+    is held throughout: a second ``train`` on it fails at once."""
+    from cornerpoint3d.folder_lock import hold_folder
+
+    with hold_folder(request.out, "run folder"):
+        return _removing_unstarted_run(Path(request.out), lambda: _launch(request))
 
 
 def _removing_unstarted_run(out: Path, body: Callable[[], int]) -> int:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator, Sequence, Tuple, Union
@@ -17,6 +18,7 @@ from cornerpoint3d.engine.checkpoint import load_checkpoint
 from cornerpoint3d.engine.collate import collate_voxel_samples
 from cornerpoint3d.config_compose import Override
 from cornerpoint3d.engine.config import ExperimentConfig, check_test_time_overrides, stored_experiment
+from cornerpoint3d.engine.lifetime import worker_dies_with
 from cornerpoint3d.engine.samples import FrameSamples
 from cornerpoint3d.errors import InputError
 
@@ -90,7 +92,7 @@ def predict_frames(model: nn.Module, samples: FrameSamples, device: torch.device
     """Detections of every frame of ``samples`` (built with ``keep_sample=True``), in order."""
     model.eval()
     loader = DataLoader(samples, batch_size=batch_size, shuffle=False, collate_fn=collate_voxel_samples,
-                        num_workers=num_workers)
+                        num_workers=num_workers, worker_init_fn=worker_dies_with(os.getpid()))
     for collated in loader:
         detections = model.predict(collated.batch.to(device))
         for frame, det in zip(collated.samples, detections):

@@ -8,13 +8,13 @@ batch, keep both cores busy. :func:`launch` starts them as a ``torchrun`` would 
 ``CORNERPOINT3D_SHARED_BATCH=1``, so that they split the recipe's batch instead of each
 taking a full one (see :mod:`cornerpoint3d.models.shared_batch`); the batch statistics are
 summed through shared memory (:mod:`cornerpoint3d.engine.shm_sum`), the gradients by DDP. The processes die with
-their parent (a SIGKILL of ``cornerpoint3d train`` ends the whole run, which the same
-command then resumes), and when one fails the others are stopped.
+their parent, and their data-loader workers with them (:mod:`cornerpoint3d.engine.lifetime`: a
+SIGKILL of ``cornerpoint3d train`` ends the whole run, which the same command then resumes),
+and when one fails the others are stopped.
 """
 
 from __future__ import annotations
 
-import ctypes
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -25,8 +25,7 @@ from typing import Any, Callable, List
 
 from cornerpoint3d.engine import shm_sum
 from cornerpoint3d.engine.distributed import SHARED_BATCH_ENV
-
-PR_SET_PDEATHSIG = 1
+from cornerpoint3d.engine.lifetime import die_with_parent
 
 
 def usable_cpus() -> int:
@@ -48,21 +47,15 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def die_with_parent(parent: int, sig: int = signal.SIGKILL) -> None:
-    """Have the kernel send ``sig`` (SIGKILL) to this process when its parent dies (Linux); exit
-    if it already has."""
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(sig))
-    except (AttributeError, OSError):  # no prctl: the parent's own cleanup still stops us
-        pass
-    if os.getppid() != parent:
-        os._exit(1)
-
-
 def _entry(rank: int, world_size: int, port: int, parent: int, shared_file: str,
            target: Callable[[Any], int], payload: Any) -> None:
     """Body of launched process ``rank``: join the job as a torchrun rank and run ``target``."""
     die_with_parent(parent)
+    if "fork" in multiprocessing.get_all_start_methods():
+        # a spawned process defaults to spawning its own children; start the data-loader workers
+        # as in a torchrun rank (fork, the platform's default): at once, and dying with the rank
+        # from their first instruction on (a spawned worker would first import torch, for seconds)
+        multiprocessing.set_start_method("fork", force=True)
     import torch
 
     os.environ.update(RANK=str(rank), LOCAL_RANK=str(rank), WORLD_SIZE=str(world_size),

@@ -23,6 +23,7 @@ a resumed GPU run matches statistically, not bit for bit.
 
 from __future__ import annotations
 
+import os
 import random
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +39,7 @@ from cornerpoint3d.engine.checkpoint import (CheckpointDirectory, capture_rng_st
                                              restore_rng_state)
 from cornerpoint3d.engine.collate import collate_voxel_samples
 from cornerpoint3d.engine.data_order import DataOrder, EpochBatches
+from cornerpoint3d.engine.lifetime import worker_dies_with
 from cornerpoint3d.engine.initial_weights import load_initial_weights, require_first_stage
 from cornerpoint3d.engine.provenance import training_data_provenance
 from cornerpoint3d.engine.distributed import (DistContext, all_gather_objects, barrier, sum_reducer,
@@ -46,6 +48,7 @@ from cornerpoint3d.engine.optim import OneCycleSettings, build_adam_onecycle, cl
 from cornerpoint3d.engine.run_log import RunLogger
 from cornerpoint3d.engine.samples import FrameSamples
 from cornerpoint3d.engine.sections import TrainConfig
+from cornerpoint3d.io_utils import disk_full_as_input_error, remove_temporaries
 from cornerpoint3d.models.shared_batch import batch_total, convert_to_shared_batchnorm, shared_batch
 
 CHECKPOINT_DIR = "checkpoints"
@@ -138,13 +141,17 @@ def _epoch_loader(samples: FrameSamples, order: DataOrder, epoch: int, start_bat
     generator.manual_seed(int(np.random.default_rng([order.seed, 2, epoch]).integers(2**62)))
     return DataLoader(samples, batch_sampler=EpochBatches(order, epoch, start_batch),
                       collate_fn=collate_voxel_samples, num_workers=num_workers,
-                      pin_memory=pin_memory, generator=generator, worker_init_fn=_worker_init)
+                      pin_memory=pin_memory, generator=generator,
+                      worker_init_fn=worker_dies_with(os.getpid(), _worker_init))
 
 
 def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool = True) -> TrainResult:
     """Train to the configured number of iterations, resuming from ``run_dir`` when it holds a run."""
     run_dir = Path(run_dir)
     train = job.train
+    if ctx.is_main:  # the run folder's lock is held (engine.api.train): a killed run's temporaries go
+        for folder in (run_dir, run_dir / CHECKPOINT_DIR):
+            remove_temporaries(folder)
     order = DataOrder(len(job.samples), rank_batch_size(train, ctx), train.seed, ctx.world_size, ctx.rank)
     total = total_iterations(train, order)
     checkpoints = CheckpointDirectory(run_dir / CHECKPOINT_DIR, train.keep_checkpoints)
@@ -200,7 +207,7 @@ def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool
     # each rank's loss is its share of the batch's; DDP averages, so scale by the world size
     loss_scale = float(ctx.world_size) if ctx.shares_batch else None
     try:
-        with shared_batch(sum_reducer(ctx) if ctx.shares_batch else None):
+        with shared_batch(sum_reducer(ctx) if ctx.shares_batch else None), disk_full_as_input_error(run_dir):
             while iteration < total:
                 epoch, start_batch = order.position(iteration)
                 loader = _epoch_loader(job.samples, order, epoch, start_batch, train.num_workers,

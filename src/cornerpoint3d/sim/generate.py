@@ -7,27 +7,35 @@ Layout::
     OUT/training/label_2/NNNNNN.txt    KITTI labels (see sim/labels.py)
     OUT/ImageSets/train.txt, val.txt   frame ids; the first round(N * (1 - F)) frames train
     OUT/domain.json                    the domain description (written last)
-    OUT/sim_generate.json              the generation arguments (written first)
+    OUT/sim_generate.json              the generation arguments (written first, see below)
 
 Frame ``i`` is simulated from ``SeedSequence([seed, i])``, so its bytes depend
 only on the domain, the seed and ``i`` (not on ``--workers`` or on resuming).
 Each file is written atomically and the label last, so a frame whose label
 exists is complete; a rerun with the same arguments skips complete frames.
 A rerun with other arguments into the same folder is refused.
+
+``sim_generate.json`` never claims a frame that is not on disk: while a generation is under
+way (or after it failed, e.g. on a full disk) its ``frames`` is the number of complete frames
+and ``frames_requested`` the count asked for; when every frame is written, ``frames`` is that
+count and ``frames_requested`` is gone. The folder's lock (:mod:`cornerpoint3d.folder_lock`)
+is held throughout, so two generations never write one folder.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing as mp
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Tuple, Union
-
+from typing import List, Optional, Tuple, Union
 
 from cornerpoint3d.data.formats.kitti import write_kitti_file
 from cornerpoint3d.errors import InputError
-from cornerpoint3d.io_utils import atomic_write_bytes, atomic_write_json, atomic_write_text
+from cornerpoint3d.folder_lock import hold_folder
+from cornerpoint3d.io_utils import (atomic_write_bytes, atomic_write_json, atomic_write_text, disk_full_as_input_error,
+                                    remove_temporaries)
 from cornerpoint3d.sim.calib import domain_calib, domain_calib_text
 from cornerpoint3d.sim.config import DomainConfig, load_domain
 from cornerpoint3d.sim.frame import frame_rng, simulate_frame
@@ -110,11 +118,32 @@ def _record(cfg: DomainConfig, frames: int, seed: int, val_fraction: float) -> d
             "seed": seed, "val_fraction": val_fraction, "domain": cfg.to_dict()}
 
 
+def _record_under_way(record: dict, complete: int) -> dict:
+    """The record of a generation that has ``complete`` of ``record["frames"]`` frames on disk."""
+    return {**record, "frames": complete, "frames_requested": record["frames"]}
+
+
+def _requested(old: dict) -> dict:
+    """A record as its arguments (an unfinished one's ``frames`` is the count it was asked for)."""
+    if not isinstance(old, dict):
+        return {}
+    args = {k: v for k, v in old.items() if k != "frames_requested"}
+    if "frames_requested" in old:
+        args["frames"] = old["frames_requested"]
+    return args
+
+
+def _count_complete(out: Path, frames: int) -> int:
+    return sum(1 for i in range(frames) if _complete(out, i))
+
+
 def _check_or_write_record(out: Path, record: dict) -> None:
+    """Refuse a folder another generation (or anything else) wrote; else write the record as
+    under way (``frames``: the complete frames)."""
     path = out / RECORD_NAME
     if path.exists():
         try:
-            old = json.loads(path.read_text(encoding="utf-8"))
+            old = _requested(json.loads(path.read_text(encoding="utf-8")))
         except (OSError, ValueError) as e:
             raise InputError(f"cannot read the generation record: {e}", path) from None
         new = json.loads(json.dumps(record))
@@ -125,12 +154,11 @@ def _check_or_write_record(out: Path, record: dict) -> None:
             raise InputError(f"{out} holds a generation with other arguments ({', '.join(diff)}); "
                              "rerun with the same arguments to resume (or more --frames to extend it), "
                              "or use another --out", path)
-        if extends:
-            atomic_write_json(path, record)
+        atomic_write_json(path, _record_under_way(record, _count_complete(out, record["frames"])))
         return
     if out.exists() and any(out.iterdir()):
         raise InputError("output folder is not empty and was not written by `sim generate`", out)
-    atomic_write_json(path, record)
+    atomic_write_json(path, _record_under_way(record, 0))
 
 
 # ---------------------------------------------------------------- per frame
@@ -161,12 +189,10 @@ def write_frame(cfg: DomainConfig, out: Path, seed: int, index: int, calib=None,
 
 
 def _remove_stale_temporaries(out: Path) -> None:
-    """Delete the temporary files a killed run left behind (``atomic_open`` names them ``.NAME.*.tmp``)."""
-    for sub in ("velodyne", "calib", "label_2"):
-        folder = out / "training" / sub
-        if folder.is_dir():
-            for tmp in folder.glob(".*.tmp"):
-                tmp.unlink(missing_ok=True)
+    """Delete the temporary files a killed run left behind (``atomic_open`` names them
+    ``.NAME.XXXXXXXX.tmp``), in every folder a generation writes."""
+    for folder in (out, out / "ImageSets", *(out / "training" / sub for sub in ("velodyne", "calib", "label_2"))):
+        remove_temporaries(folder)
 
 
 def _complete(out: Path, index: int) -> bool:
@@ -186,9 +212,35 @@ def generate(domain: Union[str, Path, DomainConfig], out: Union[str, Path], fram
     if workers < 1:
         raise InputError(f"--workers must be >= 1, got {workers}")
     out = Path(out)
-    _check_or_write_record(out, _record(cfg, frames, seed, val_fraction))
+    with hold_folder(out, "dataset folder"), disk_full_as_input_error(out):
+        return _generate(cfg, out, frames, seed, val_fraction, workers, progress)
+
+
+def _generate(cfg: DomainConfig, out: Path, frames: int, seed: int, val_fraction: float, workers: int,
+              progress: bool) -> GenerateSummary:
+    """:func:`generate`'s body, run while holding the folder's lock."""
+    record = _record(cfg, frames, seed, val_fraction)
+    _check_or_write_record(out, record)
     _remove_stale_temporaries(out)
     todo = [i for i in range(frames) if not _complete(out, i)]
+    try:
+        _write_frames(cfg, out, seed, frames, todo, workers, progress)
+    except BaseException:
+        with contextlib.suppress(Exception):  # say how many frames are there (the disk may be full)
+            atomic_write_json(out / RECORD_NAME, _record_under_way(record, _count_complete(out, frames)))
+        raise
+    n_train, n_val = split_counts(frames, val_fraction)
+    ids = [frame_id(i) for i in range(frames)]
+    atomic_write_text(out / "ImageSets" / "train.txt", "".join(f"{i}\n" for i in ids[:n_train]))
+    atomic_write_text(out / "ImageSets" / "val.txt", "".join(f"{i}\n" for i in ids[n_train:]))
+    atomic_write_json(out / "domain.json", domain_json(cfg, seed, frames, val_fraction))
+    atomic_write_json(out / RECORD_NAME, record)  # last: every frame it names is on disk
+    return GenerateSummary(out, frames, len(todo), frames - len(todo), n_train, n_val)
+
+
+def _write_frames(cfg: DomainConfig, out: Path, seed: int, frames: int, todo: List[int], workers: int,
+                  progress: bool) -> None:
+    """Write the frames ``todo`` (here, or in ``workers`` processes)."""
     bar = None
     if progress:
         from tqdm import tqdm
@@ -210,9 +262,3 @@ def generate(domain: Union[str, Path, DomainConfig], out: Union[str, Path], fram
     finally:
         if bar is not None:
             bar.close()
-    n_train, n_val = split_counts(frames, val_fraction)
-    ids = [frame_id(i) for i in range(frames)]
-    atomic_write_text(out / "ImageSets" / "train.txt", "".join(f"{i}\n" for i in ids[:n_train]))
-    atomic_write_text(out / "ImageSets" / "val.txt", "".join(f"{i}\n" for i in ids[n_train:]))
-    atomic_write_json(out / "domain.json", domain_json(cfg, seed, frames, val_fraction))
-    return GenerateSummary(out, frames, len(todo), frames - len(todo), n_train, n_val)

@@ -298,11 +298,24 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
     process, output in ``OUT/logs/``); the machine's cores are shared among them, so a new CPU
     run gets ``cores // jobs`` processes unless ``processes`` says otherwise (a resumed run
     keeps its count). ``train_options``: fields of :class:`~cornerpoint3d.engine.api.TrainRequest`
-    for every training run (``device``, ``processes``, ``threads``)."""
+    for every training run (``device``, ``processes``, ``threads``). The study folder's lock is held
+    throughout (:mod:`cornerpoint3d.folder_lock`): a second ``study run`` on it fails at once;
+    each run's and test's folder has a lock of its own."""
+    from cornerpoint3d.folder_lock import hold_folder
+    from cornerpoint3d.io_utils import remove_temporaries
+
+    out = Path(out)
+    with hold_folder(out, "study folder"):
+        remove_temporaries(out)
+        return _run_study(spec, out, shipped, train, log, jobs, **train_options)
+
+
+def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool, log, jobs: int,
+               **train_options: Any) -> Dict[str, PlannedRun]:
+    """:func:`run_study`'s body, run while holding the study folder's lock."""
     from cornerpoint3d.engine.api import TestRequest
     from cornerpoint3d.io_utils import atomic_write_json
 
-    out = Path(out)
     planned = plan(spec, out, shipped)
     needed = {name for name, _ in spec.evaluations()}
     for name in list(needed):  # a second stage needs its first stage's checkpoint
