@@ -105,6 +105,7 @@ def replaced_directory(path: PathLike) -> Iterator[Path]:
     mixed with the new files. On an exception the new folder is removed and
     ``path`` is left as it was (or absent, if it was).
     """
+    from cornerpoint3d.errors import DiskFullError
     from cornerpoint3d.folder_lock import hold_folder
 
     path = Path(path)
@@ -115,8 +116,10 @@ def replaced_directory(path: PathLike) -> Iterator[Path]:
         try:
             _honour_umask(tmp, 0o777)
             yield tmp
-        except BaseException:
+        except BaseException as e:
             shutil.rmtree(tmp, ignore_errors=True)
+            if isinstance(e, DiskFullError) and e.path and Path(e.path).is_relative_to(tmp):
+                raise DiskFullError(e.message, path / Path(e.path).relative_to(tmp)) from None  # as the user named it
             raise
         old = tmp.with_name(tmp.name + ".old")
         if path.exists():
