@@ -72,3 +72,13 @@ def test_report_refuses_a_file_added_to_its_own_folder(tmp_path, tiny_config):
     (folder / "figures" / "holiday.png").write_bytes(b"\x89PNG")
     with pytest.raises(InputError, match=r"1 file\(s\) that `study report` did not write \(figures/holiday.png\)"):
         check_report_folder(folder)
+
+
+@pytest.mark.parametrize("tables, message", [
+    ("  - {name: u, title: u, target: tgt, rows: [base], alpha: .inf}", r"tables\[1\]\.alpha: must be a finite number"),
+    ("  - {name: u, title: u, target: tgt, rows: [base], paper: {base: [.nan, 1, 2, 3]}}",
+     r"tables\[1\]\.paper\.base: must map metrics to finite numbers"),
+])
+def test_nan_or_inf_in_a_spec_is_refused_naming_the_key(tmp_path, tiny_config, tables, message):
+    with pytest.raises(InputError, match=message):
+        load_study(_spec(tmp_path, tiny_config, "", tables))

@@ -28,6 +28,7 @@ names under the study's and the report's ``--out``, so each must be a plain name
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -199,6 +200,8 @@ class _Reader:
         if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
             names = kind.__name__ if isinstance(kind, type) else "/".join(k.__name__ for k in kind)
             raise self.fail(key, f"must be {names}, got {type(value).__name__}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise self.fail(key, f"must be a finite number, got {value}")
         return value
 
     def mapping(self, key: str, default: Any = ...) -> Dict[str, Any]:
@@ -381,8 +384,8 @@ def _sweep(r: _Reader, domains: Dict[str, DomainSpec], runs: Dict[str, RunSpec])
     for dom, value in r.mapping("targets").items():
         if dom not in domains:
             raise r.fail("targets", f"{dom!r} names no domain of the study")
-        if not isinstance(value, (int, float)) or isinstance(value, bool):
-            raise r.fail(f"targets.{dom}", "must be the parameter's value (a number)")
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+            raise r.fail(f"targets.{dom}", "must be the parameter's value (a finite number)")
         targets[dom] = float(value)
     if len(targets) < 2:
         raise r.fail("targets", "a sweep needs at least two targets")
@@ -409,8 +412,9 @@ def _paper(reader: _Reader, rows: Tuple[str, ...], metrics: Tuple[str, ...]) -> 
             if len(values) != len(metrics):
                 raise reader.fail(f"paper.{row}", f"needs {len(metrics)} values, one per metric")
             values = dict(zip(metrics, values))
-        if not isinstance(values, dict) or not all(isinstance(v, (int, float)) for v in values.values()):
-            raise reader.fail(f"paper.{row}", "must map metrics to numbers")
+        if not isinstance(values, dict) or not all(isinstance(v, (int, float)) and math.isfinite(v)
+                                                   for v in values.values()):
+            raise reader.fail(f"paper.{row}", "must map metrics to finite numbers")
         out[row] = {m: float(v) for m, v in values.items()}
     return out
 
