@@ -18,7 +18,7 @@ from cornerpoint3d.engine.checkpoint import load_checkpoint
 from cornerpoint3d.engine.collate import collate_voxel_samples
 from cornerpoint3d.config_compose import Override
 from cornerpoint3d.engine.config import ExperimentConfig, check_test_time_overrides, stored_experiment
-from cornerpoint3d.engine.lifetime import worker_dies_with
+from cornerpoint3d.process_lifetime import worker_dies_with
 from cornerpoint3d.engine.samples import FrameSamples
 from cornerpoint3d.errors import InputError
 

@@ -8,7 +8,7 @@ batch, keep both cores busy. :func:`launch` starts them as a ``torchrun`` would 
 ``CORNERPOINT3D_SHARED_BATCH=1``, so that they split the recipe's batch instead of each
 taking a full one (see :mod:`cornerpoint3d.models.shared_batch`); the batch statistics are
 summed through shared memory (:mod:`cornerpoint3d.engine.shm_sum`), the gradients by DDP. The processes die with
-their parent, and their data-loader workers with them (:mod:`cornerpoint3d.engine.lifetime`: a
+their parent, and their data-loader workers with them (:mod:`cornerpoint3d.process_lifetime`: a
 SIGKILL of ``cornerpoint3d train`` ends the whole run, which the same command then resumes),
 and when one fails the others are stopped.
 """
@@ -25,7 +25,7 @@ from typing import Any, Callable, List
 
 from cornerpoint3d.engine import shm_sum
 from cornerpoint3d.engine.distributed import SHARED_BATCH_ENV
-from cornerpoint3d.engine.lifetime import die_with_parent
+from cornerpoint3d.process_lifetime import die_with_parent
 
 
 def usable_cpus() -> int:

@@ -39,7 +39,7 @@ from cornerpoint3d.engine.checkpoint import (CheckpointDirectory, capture_rng_st
                                              restore_rng_state)
 from cornerpoint3d.engine.collate import collate_voxel_samples
 from cornerpoint3d.engine.data_order import DataOrder, EpochBatches
-from cornerpoint3d.engine.lifetime import worker_dies_with
+from cornerpoint3d.process_lifetime import worker_dies_with
 from cornerpoint3d.engine.initial_weights import load_initial_weights, require_first_stage
 from cornerpoint3d.engine.provenance import training_data_provenance
 from cornerpoint3d.engine.distributed import (DistContext, all_gather_objects, barrier, sum_reducer,

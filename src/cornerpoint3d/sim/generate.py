@@ -27,6 +27,7 @@ from __future__ import annotations
 import contextlib
 import json
 import multiprocessing as mp
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import List, Optional, Tuple, Union
@@ -34,6 +35,7 @@ from typing import List, Optional, Tuple, Union
 from cornerpoint3d.data.formats.kitti import write_kitti_file
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.folder_lock import hold_folder
+from cornerpoint3d.process_lifetime import die_with_parent
 from cornerpoint3d.io_utils import (atomic_write_bytes, atomic_write_json, atomic_write_text, disk_full_as_input_error,
                                     remove_temporaries)
 from cornerpoint3d.sim.calib import domain_calib, domain_calib_text
@@ -170,6 +172,13 @@ def _init_worker(cfg: DomainConfig, out: str, seed: int) -> None:
                    calib_text=domain_calib_text(cfg.camera))
 
 
+def _init_pool_worker(parent: int, cfg: DomainConfig, out: str, seed: int) -> None:
+    """A generation worker: ends with the generating process (no orphan after a kill), then
+    :func:`_init_worker`."""
+    die_with_parent(parent)
+    _init_worker(cfg, out, seed)
+
+
 def _write_frame(index: int) -> int:
     w = _WORKER
     return write_frame(w["cfg"], w["out"], w["seed"], index, w["calib"], w["calib_text"])
@@ -255,7 +264,8 @@ def _write_frames(cfg: DomainConfig, out: Path, seed: int, frames: int, todo: Li
                     bar.update(1)
         else:
             ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context("spawn")
-            with ctx.Pool(workers, initializer=_init_worker, initargs=(cfg, str(out), seed)) as pool:
+            with ctx.Pool(workers, initializer=_init_pool_worker,
+                          initargs=(os.getpid(), cfg, str(out), seed)) as pool:
                 for _ in pool.imap_unordered(_write_frame, todo, chunksize=4):
                     if bar is not None:
                         bar.update(1)

@@ -56,7 +56,7 @@ class Job:
 
 def _job_entry(target: Callable[[Any], int], payload: Any, log: str, threads: Optional[int], parent: int) -> None:
     """Body of a job's process: output to ``log``, then ``target(payload)``; exit with its status."""
-    from cornerpoint3d.engine.lifetime import die_with_parent
+    from cornerpoint3d.process_lifetime import die_with_parent
 
     # The job and the processes it starts (data workers, training ranks) form one group, and a
     # SIGTERM, which the kernel also sends when the study dies however it dies, ends all of it.

@@ -1,8 +1,9 @@
 """Child processes that end with their parent: no orphan survives a killed command.
 
 A SIGKILL of ``cornerpoint3d train`` or ``test`` runs no cleanup code, so every process the
-command starts (the launched training ranks, the data-loader workers, study steps) asks the
-kernel to signal it when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``, see prctl(2)).
+command starts (the launched training ranks, the data-loader workers, study steps, the
+simulator's generation workers) asks the kernel to signal it when its parent dies (Linux
+``prctl(PR_SET_PDEATHSIG)``, see prctl(2)).
 Data-loader workers get it from their ``worker_init_fn`` (:func:`worker_dies_with`), before
 they load a frame; torch's own check that the parent is alive only runs between batches.
 Elsewhere (no ``prctl``) a child is stopped by its parent's own cleanup only.
