@@ -82,3 +82,16 @@ def test_report_refuses_a_file_added_to_its_own_folder(tmp_path, tiny_config):
 def test_nan_or_inf_in_a_spec_is_refused_naming_the_key(tmp_path, tiny_config, tables, message):
     with pytest.raises(InputError, match=message):
         load_study(_spec(tmp_path, tiny_config, "", tables))
+
+
+def test_a_report_folder_written_before_the_record_is_still_accepted(tmp_path):
+    from cornerpoint3d.study.report_folder import check_report_folder
+
+    folder = tmp_path / "report"
+    (folder / "figures").mkdir(parents=True)
+    for name in ("report.json", "report.md", "index.html", "t.csv", "figures/t__precision_recall.png"):
+        (folder / name).write_text("x\n")
+    check_report_folder(folder)
+    (folder / "notes.txt").write_text("mine\n")
+    with pytest.raises(InputError, match=r"notes\.txt"):
+        check_report_folder(folder)

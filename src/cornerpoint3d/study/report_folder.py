@@ -5,12 +5,14 @@ per table and sweep and ``figures/`` into ``REPORT``, and records every file it 
 ``REPORT/.report_files.json``. A later report into the same folder replaces those files; a
 non-empty folder holding any file not on that record (a folder the report did not make, or a
 file someone put there) is refused before any work, so a report never overwrites a file it
-did not write.
+did not write. A folder an earlier version wrote without a record is accepted when it holds
+``report.json`` and only the kinds of files a report writes.
 """
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import List, Set
 
@@ -18,6 +20,9 @@ from cornerpoint3d.errors import InputError
 from cornerpoint3d.io_utils import atomic_write_json
 
 RECORD_FILE = ".report_files.json"
+#: The files a report wrote before it kept a record: ``report.json``, ``report.md``,
+#: ``index.html``, a CSV per table or sweep, pictures in ``figures/``.
+_LEGACY_REPORT_FILE = re.compile(r"^(report\.json|report\.md|index\.html|[^/]+\.csv|figures/[^/]+\.png)$")
 #: What ``atomic_open`` leaves when it is killed mid-write (``.NAME.XXXX.tmp``): never a result.
 _TEMPORARY_SUFFIX = ".tmp"
 
@@ -52,10 +57,13 @@ def check_report_folder(folder: Path) -> None:
     present = _files(folder)
     if not present and not (folder / RECORD_FILE).exists():
         return
-    if not (folder / RECORD_FILE).is_file():
+    if (folder / RECORD_FILE).is_file():
+        foreign = [f for f in present if f not in _recorded(folder)]
+    elif "report.json" in present:  # a report written before the record existed: its kinds of files only
+        foreign = [f for f in present if not _LEGACY_REPORT_FILE.match(f)]
+    else:
         raise InputError(f"--out holds files that `study report` did not write (no {RECORD_FILE}); "
                          "it would overwrite them: choose another folder", folder)
-    foreign = [f for f in present if f not in _recorded(folder)]
     if foreign:
         shown = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
         raise InputError(f"--out holds {len(foreign)} file(s) that `study report` did not write ({shown}); "
