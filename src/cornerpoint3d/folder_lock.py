@@ -68,8 +68,12 @@ def hold_folder(folder: PathLike, what: str = "folder") -> Iterator[None]:
         yield
         return
     path = lock_path(folder)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+    except OSError as e:
+        raise InputError(f"cannot create the lock file beside the {what} ({e.strerror}); choose a folder "
+                         "whose parent you can write", path) from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
