@@ -12,7 +12,7 @@ from cornerpoint3d.study.spec import load_study
 
 from test_study import _spec, tiny_config  # noqa: F401  (fixture)
 
-BAD_NAMES = ["../../../X", "/abs/run", "a/b", "..", ".hidden", "", "a\\b"]
+BAD_NAMES = ["../../../X", "/abs/run", "a/b", "..", "a..b", ".hidden", "", "a\\b"]
 
 
 def _quoted(name: str) -> str:

@@ -215,16 +215,16 @@ class _Reader:
 
 def check_plain_name(reader: _Reader, key: str, name: Any) -> str:
     """``name`` when it is a plain name (letters, digits, ``_ . + -``, not starting with a dot,
-    at most 128 characters), else an :class:`InputError` naming the file and ``key``.
+    no ``..``, at most 128 characters), else an :class:`InputError` naming the file and ``key``.
 
     Run, domain, table and figure names become file and folder names under ``--out``
     (``OUT/runs/<name>-<hash>/``, ``REPORT/<table>.csv``); a separator, ``..`` or an absolute
     path would write outside it."""
     text = name if isinstance(name, str) else None
-    if text is None or not _PLAIN_NAME.match(text) or len(text) > _MAX_NAME:
+    if text is None or not _PLAIN_NAME.match(text) or ".." in text or len(text) > _MAX_NAME:
         shown = repr(name) if name is not None and name != "" else "an empty name"
         raise reader.fail(key, f"{shown} is not a plain name (letters, digits, '_', '.', '+', '-'; "
-                               "no path separator, no leading dot, at most 128 characters)")
+                               "no path separator, no leading dot, no '..', at most 128 characters)")
     return text
 
 
