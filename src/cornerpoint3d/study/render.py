@@ -360,7 +360,6 @@ def write_report(spec: StudySpec, out: Path, report_dir: Path,
                  shipped: Optional[Path] = Path("checkpoints"), partial: bool = False) -> Dict[str, Any]:
     """Build the report and write it under ``report_dir`` (module doc); returns the report."""
     from cornerpoint3d.io_utils import atomic_write_json, atomic_write_text
-
     from cornerpoint3d.study.report_folder import check_report_folder, record_report_files
 
     report_dir = Path(report_dir)
