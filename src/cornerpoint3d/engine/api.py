@@ -52,6 +52,7 @@ from cornerpoint3d.engine.run_log import training_seconds
 from cornerpoint3d.engine.target_eval import TargetRun, evaluate_on_target
 from cornerpoint3d.engine.trainer import TrainingJob, run_training, seed_everything
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.folder_lock import hold_folder
 from cornerpoint3d.io_utils import atomic_write_json, atomic_write_text, replaced_directory
 from cornerpoint3d.metrics.report import format_table
 from cornerpoint3d.models.build import build_detector
@@ -105,8 +106,10 @@ def resolve_train(request: TrainRequest) -> ResolvedTrain:
 
 def train(request: TrainRequest) -> int:
     """Train (or resume) ``request``; 0 on success. A new run that fails before its first
-    checkpoint leaves no folder behind."""
-    return _removing_unstarted_run(Path(request.out), lambda: _launch(resolve_train(request)))
+    checkpoint leaves no folder behind. The run folder's lock (:mod:`cornerpoint3d.folder_lock`)
+    is held throughout: a second ``train`` on it fails at once."""
+    with hold_folder(request.out, "run folder"):
+        return _removing_unstarted_run(Path(request.out), lambda: _launch(resolve_train(request)))
 
 
 def _removing_unstarted_run(out: Path, body: Callable[[], int]) -> int:
