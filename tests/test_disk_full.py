@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 from cornerpoint3d.sim.generate import RECORD_NAME
 
 from run_fixtures import tiny_config, tiny_sets

@@ -9,7 +9,7 @@ from typing import Dict, List
 import pytest
 import torch
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 from cornerpoint3d.config_schema import to_dict
 from cornerpoint3d.engine import api
 from cornerpoint3d.engine import trainer

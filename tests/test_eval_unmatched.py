@@ -5,7 +5,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "src" / "cornerpoint3d" / "examples" / "kitti_small"
 

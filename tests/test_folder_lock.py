@@ -125,7 +125,7 @@ def test_sim_generate_and_study_run_hold_their_folder(tmp_path):
 
 
 def test_a_killed_trainings_temporaries_are_removed_by_the_next_run(tmp_path):
-    from cornerpoint3d.cli import main
+    from cornerpoint3d.commands.main import main
     from cornerpoint3d.engine.checkpoint import CheckpointDirectory
     from run_fixtures import tiny_config, tiny_sets
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from cornerpoint3d.cli import main
+from cornerpoint3d.commands.main import main
 from cornerpoint3d.config_compose import MAX_BASE_DEPTH, load_composed, parse_set
 from cornerpoint3d.engine.config import load_experiment
 from cornerpoint3d.errors import ConfigError

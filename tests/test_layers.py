@@ -28,6 +28,7 @@ PACKAGE = ROOT / "src" / "cornerpoint3d"
 #: lowest layer first; a set holds the units of one layer
 LAYERS: List[Set[str]] = [
     {"cornerpoint3d", "errors"},  # the package itself (its version) and the user-error type
+    {"folder_lock", "process_lifetime"},  # one writer per folder; child processes that die with their parent
     {"io_utils", "config_compose"},  # atomic files and strict reads; YAML composition (_base_, --set)
     {"config_schema"},  # typed config sections from plain data
     {"geometry"},

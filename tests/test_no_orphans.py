@@ -65,7 +65,7 @@ def test_a_killed_two_process_training_leaves_no_process(tmp_path, sets):
 
 @pytest.mark.slow
 def test_a_killed_test_leaves_no_data_loader_worker(tmp_path, sets):
-    from cornerpoint3d.cli import main
+    from cornerpoint3d.commands.main import main
 
     cfg = tiny_config(tmp_path / "cfg", sets["waymo"], iterations=1)
     run = tmp_path / "run"
