@@ -131,10 +131,10 @@ def test_parse_set_refuses_malformed_overrides(text):
 
 def test_set_overrides_apply_after_the_file():
     path = ROOT / "configs" / "cpu" / "centerpoint_sim-waymo.yaml"
-    sets = [parse_set("model.head.score_threshold=0.3"), parse_set("train.iterations=7"),
+    sets = [parse_set("model.head.postprocess.score_threshold=0.3"), parse_set("train.iterations=7"),
             parse_set("model.msgm={}"), parse_set("eval.num_workers=~")]
     cfg = load_experiment(path, sets)
-    assert cfg.model.head.score_threshold == 0.3 and cfg.train.iterations == 7
+    assert cfg.model.head.postprocess.score_threshold == 0.3 and cfg.train.iterations == 7
     assert cfg.model.msgm is not None and cfg.eval.num_workers == 2  # the schema default
     assert cfg.model.head.head_channels == 32  # the rest of the file kept
     assert apply_overrides({"a": {"b": 1}}, [parse_set("a.c=2")]) == {"a": {"b": 1, "c": 2}}
@@ -163,7 +163,9 @@ def test_train_cli_refuses_a_malformed_set(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("key, allowed", [
-    ("eval.split", True), ("eval", True), ("model.head.score_threshold", True), ("model.head.nms_post_max", True),
+    ("eval.split", True), ("eval", True), ("model.head.postprocess.score_threshold", True),
+    ("model.head.postprocess", True), ("model.roi_head.proposals.pre_max", True), ("model.roi_head.proposals.train", False),
+    ("model.head.score_threshold", True), ("model.head.nms_post_max", True),  # older spellings, checked as today's
     ("data.max_voxels_test", True), ("model.head.head_channels", False), ("model.backbone_3d.channels", False),
     ("model.head", False), ("grid.voxel_size", False), ("data.class_names", False), ("evaluation.x", False),
 ])
@@ -182,9 +184,9 @@ def test_test_set_changes_the_stored_config_of_a_checkpoint():
     from cornerpoint3d.engine.inference import load_trained_model
 
     ckpt = ROOT / "checkpoints" / "centerpoint_sim-waymo.pt"
-    sets = [parse_set("model.head.score_threshold=0.35"), parse_set("eval.split=test")]
+    sets = [parse_set("model.head.postprocess.score_threshold=0.35"), parse_set("eval.split=test")]
     model, cfg = load_trained_model(ckpt, torch.device("cpu"), sets)
-    assert cfg.model.head.score_threshold == 0.35 and cfg.eval.split == "test"
-    assert model.dense_head.cfg.score_threshold == 0.35  # the decoding uses it
+    assert cfg.model.head.postprocess.score_threshold == 0.35 and cfg.eval.split == "test"
+    assert model.dense_head.cfg.postprocess.score_threshold == 0.35  # the decoding uses it
     with pytest.raises(ConfigError, match="model.head.head_channels: cannot change at test time"):
         load_trained_model(ckpt, torch.device("cpu"), [parse_set("model.head.head_channels=8")])

@@ -35,10 +35,11 @@ def small(path: Path):
     """The config of ``path``, on a small range if it is paper scale, decoding every box."""
     cfg = load_experiment(path)
     plain = to_dict(cfg)
-    sets = [parse_set("model.head.score_threshold=0.0")]
+    sets = [parse_set("model.head.postprocess.score_threshold=0.0")]
     if cfg.model.roi_head is not None:  # an untrained RoI stage: keep every proposal and every box
-        sets += [parse_set(f"model.roi_head.{k}=0.0") for k in ("score_threshold", "proposals_train.score_threshold",
-                                                                "proposals_test.score_threshold")]
+        sets += [parse_set(f"model.roi_head.{k}=0.0") for k in ("postprocess.score_threshold",
+                                                                "proposals.score_threshold",
+                                                                "proposals.train.score_threshold")]
     if cfg.grid.point_range[3] > 40:
         pr = cfg.grid.point_range
         sets.append(parse_set(f"grid.point_range=[{-SMALL_RANGE}, {-SMALL_RANGE}, {pr[2]}, {SMALL_RANGE}, "

@@ -89,7 +89,7 @@ model:
   backbone_3d: {{channels: [4, 8, 8, 8], blocks_per_stage: [0, 0, 0, 0], out_channels: 8, stage4_padding_z: 1}}
   bev_backbone: {{layer_nums: [0], layer_strides: [1], num_filters: [8], upsample_strides: [2],
                   num_upsample_filters: [8]}}
-  head: {{type: corner_heatmap, head_channels: 8, num_conv: 1, score_threshold: 0.0, top_k: 20}}
+  head: {{type: corner_heatmap, head_channels: 8, num_conv: 1, postprocess: {{score_threshold: 0.0}}, top_k: 20}}
 train: {{iterations: 2, batch_size_per_gpu: 2, checkpoint_every: 1, log_every: 1, num_workers: 0,
          tensorboard: true}}
 eval: {{num_workers: 0, batch_size: 2}}

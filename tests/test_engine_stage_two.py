@@ -14,8 +14,8 @@ from test_engine_cli import _tiny_config, sim_data  # noqa: F401  (a fixture)
 
 ROI_HEAD = """
   roi_head: {type: edgehead, grid_size: 3, pool_channels: 4, fc_channels: 8, rois_per_frame: 16,
-             proposals_train: {pre_max: 200, post_max: 32, iou_threshold: 0.8},
-             proposals_test: {pre_max: 100, post_max: 20, iou_threshold: 0.7}}
+             proposals: {pre_max: 100, post_max: 20, iou_threshold: 0.7,
+                         train: {pre_max: 200, post_max: 32, iou_threshold: 0.8}}}
 """
 
 
@@ -82,6 +82,6 @@ def test_stage_two_trains_on_a_frozen_first_stage_and_tests_alone(sim_data, tmp_
     assert main(["predict", "--ckpt", str(ckpt), "--domain", "waymo", "--device", "cpu", "--score-threshold", "0",
                  "--kitti-out", str(tmp_path / "p.txt"), str(points)]) == 0
     assert main(["test", "--ckpt", str(ckpt), "--data", str(sim_data["kitti"]), "--split", "val",
-                 "--out", str(tmp_path / "t2"), "--device", "cpu", "--set", "model.roi_head.score_threshold=0.5"]) == 0
+                 "--out", str(tmp_path / "t2"), "--device", "cpu", "--set", "model.roi_head.postprocess.score_threshold=0.5"]) == 0
     assert main(["test", "--ckpt", str(ckpt), "--data", str(sim_data["kitti"]), "--split", "val",
                  "--out", str(tmp_path / "t3"), "--device", "cpu", "--set", "model.roi_head.fc_channels=4"]) == 1

@@ -12,7 +12,7 @@ import torch
 from cornerpoint3d.errors import ConfigError
 from cornerpoint3d.models.bev_grid import BEVGrid
 from cornerpoint3d.models.build import build_detector
-from cornerpoint3d.models.config import AnchorClassConfig, AnchorHeadConfig, BackboneConfig
+from cornerpoint3d.models.config import AnchorClassConfig, AnchorHeadConfig, BackboneConfig, PostProcessConfig
 from cornerpoint3d.models.dense_heads.anchor_head import AnchorHead, flatten_anchor_map
 from cornerpoint3d.models.dense_heads.direction import apply_direction, direction_targets, limit_period
 from cornerpoint3d.models.ops.corners import wrap_angle
@@ -125,7 +125,7 @@ def test_assignment_on_the_grid_hand_made():
 
 
 def test_perfect_outputs_give_zero_losses_and_decode_into_the_ground_truth():
-    h = head(classes=(CAR,), score_threshold=0.5, nms_iou_threshold=0.1)
+    h = head(classes=(CAR,), postprocess=PostProcessConfig(score_threshold=0.5, iou_threshold=0.1))
     boxes = torch.tensor([[8.4, 0.4, -1.0, 3.9, 1.6, 1.56, 0.0],  # on its anchor
                           [4.1, -5.0, -0.9, 4.4, 1.8, 1.5, 2.9],  # near a pi (not pi/2) anchor: the dir bin matters
                           [12.3, 5.1, -1.1, 4.0, 1.7, 1.6, -1.4]])
@@ -161,7 +161,7 @@ def test_head_config_type_and_errors():
                                                                            "bottom": 0}]}})
     assert cfg.head.type == "anchor"  # only the anchor head has `anchors`: no ambiguity
     with pytest.raises(ConfigError, match="'head' needs a 'type:' .*centre_heatmap, corner_heatmap, anchor"):
-        from_dict(DetectorConfig, {"head": {"score_threshold": 0.2}})  # a key every head type has
+        from_dict(DetectorConfig, {"head": {"postprocess": {"score_threshold": 0.2}}})  # a key every head type has
     with pytest.raises(ConfigError, match="anchors needs one entry"):
         from_dict(DetectorConfig, {"head": {"type": "anchor"}})
     with pytest.raises(ConfigError, match="unmatched_threshold"):
@@ -175,7 +175,7 @@ def second_config():
     cfg.name = "second"
     cfg.backbone_3d = BackboneConfig(channels=(8, 16, 16, 32), blocks_per_stage=(1, 1, 1, 1), out_channels=32,
                                      stage4_padding_z=1, residual=False)
-    cfg.head = AnchorHeadConfig(type="anchor", nms_iou_threshold=0.1, anchors=[
+    cfg.head = AnchorHeadConfig(type="anchor", postprocess=PostProcessConfig(iou_threshold=0.1), anchors=[
         AnchorClassConfig(name="Car", size=(4.1, 1.8, 1.6), bottom=-3.0)])
     return cfg
 

@@ -17,7 +17,7 @@ from cornerpoint3d.geometry.iou import bev_iou
 from cornerpoint3d.models.batch import Detections, VoxelBatch
 from cornerpoint3d.models.batchnorm import recalibrate_batchnorm
 from cornerpoint3d.models.config import (BackboneConfig, BEVBackboneConfig, DetectorConfig, GridConfig,
-                                         HeatmapHeadConfig, MSGMConfig)
+                                         HeatmapHeadConfig, MSGMConfig, PostProcessConfig)
 from cornerpoint3d.models.build import build_detector
 
 #: the head type of each detector name in these tests
@@ -33,7 +33,8 @@ def tiny_config(name: str, msgm: bool) -> DetectorConfig:
         bev_backbone=BEVBackboneConfig(layer_nums=[2], layer_strides=[1], num_filters=[32],
                                        upsample_strides=[2], num_upsample_filters=[32]),
         msgm=MSGMConfig() if msgm else None,
-        head=HeatmapHeadConfig(type=HEAD_TYPE[name], head_channels=32, score_threshold=0.1, nms_iou_threshold=0.1),
+        head=HeatmapHeadConfig(type=HEAD_TYPE[name], head_channels=32,
+                               postprocess=PostProcessConfig(score_threshold=0.1, iou_threshold=0.1)),
     )
 
 

@@ -13,7 +13,7 @@ import torch
 from cornerpoint3d.geometry.boxes import corners_bev
 from cornerpoint3d.geometry.boxes import nearest_corner as np_nearest_corner
 from cornerpoint3d.models.batch import Detections
-from cornerpoint3d.models.config import EdgeHeadConfig
+from cornerpoint3d.models.config import EdgeHeadConfig, PostProcessConfig
 from cornerpoint3d.models.build import build_detector
 from cornerpoint3d.models.ops.roi_grid import roi_grid_points
 from cornerpoint3d.models.ops.sampler import sample_rois
@@ -149,7 +149,8 @@ def test_edgehead_config_validates():
                                                                                "bottom": 0}]},
                                      "roi_head": {"type": "edgehead", "target": "centre"}})
     assert cfg.roi_head.target == "centre" and cfg.first_stage().roi_head is None
-    assert cfg.roi_head.proposals_train.post_max == 512 and cfg.roi_head.proposals_test.post_max == 100
+    assert cfg.roi_head.proposals.train.post_max == 512 and cfg.roi_head.proposals.post_max == 100
+    assert cfg.roi_head.proposals.budget(True).post_max == 512 and cfg.roi_head.proposals.budget(False).train is None
     with pytest.raises(ConfigError, match="roi_head.*pool_stages"):
         from_dict(DetectorConfig, {"head": {"type": "centre_heatmap"}, "roi_head": {"type": "edgehead",
                                                                                       "pool_stages": [2, 5]}})
@@ -161,7 +162,7 @@ def test_edgehead_config_validates():
 def two_stage_config(target: str = "closest_vertex"):
     cfg = tiny_config("centerpoint", False)
     cfg.roi_head = EdgeHeadConfig(type="edgehead", target=target, grid_size=4, pool_channels=8, fc_channels=32,
-                                  pool_stages=[2, 3, 4], nms_iou_threshold=0.1)
+                                  pool_stages=[2, 3, 4], postprocess=PostProcessConfig(iou_threshold=0.1))
     return cfg
 
 

@@ -234,7 +234,7 @@ def test_rotated_nms_suppresses_overlaps_only():
 
 @pytest.mark.parametrize("head_type", ["centre_heatmap", "corner_heatmap"])
 def test_dense_head_decodes_perfect_outputs_into_the_ground_truth(head_type):
-    from cornerpoint3d.models.config import HeatmapHeadConfig
+    from cornerpoint3d.models.config import HeatmapHeadConfig, PostProcessConfig
     from cornerpoint3d.models.dense_heads.heatmap_head import HeatmapHead
 
     rng = np.random.default_rng(7)
@@ -247,7 +247,8 @@ def test_dense_head_decodes_perfect_outputs_into_the_ground_truth(head_type):
                 keep.append(i)
         frames.append(torch.from_numpy(b[keep]).float())
     labels = [torch.from_numpy(rng.integers(0, 2, len(f))) for f in frames]
-    cfg = HeatmapHeadConfig(type=head_type, vote_radius=0, score_threshold=0.99, nms_iou_threshold=0.1)
+    cfg = HeatmapHeadConfig(type=head_type, vote_radius=0, postprocess=PostProcessConfig(score_threshold=0.99,
+                                                                                        iou_threshold=0.1))
     head = HeatmapHead(8, 2, cfg, [-10, -50, -10, 80, 50, 10])
     coder = head.coder
     t = build_targets(coder, BEV, frames, labels, 2, 0.1, 2, 500, torch.device("cpu"))
@@ -266,10 +267,11 @@ def test_dense_head_decodes_perfect_outputs_into_the_ground_truth(head_type):
 @pytest.mark.parametrize("kernel, expected", [(1, 3), (3, 1)])
 def test_peak_extraction_keeps_only_local_maxima(kernel, expected):
     """A corner peak with two strong neighbours yields one detection with peak extraction."""
-    from cornerpoint3d.models.config import HeatmapHeadConfig
+    from cornerpoint3d.models.config import HeatmapHeadConfig, PostProcessConfig
     from cornerpoint3d.models.dense_heads.heatmap_head import HeatmapHead
 
-    cfg = HeatmapHeadConfig(type="corner_heatmap", peak_kernel=kernel, score_threshold=0.5, nms_iou_threshold=1.0)
+    cfg = HeatmapHeadConfig(type="corner_heatmap", peak_kernel=kernel,
+                            postprocess=PostProcessConfig(score_threshold=0.5, iou_threshold=1.0))
     head = HeatmapHead(8, 1, cfg, [-10, -50, -10, 80, 50, 10])
     coder = head.coder
     heat = torch.zeros(1, 1, BEV.height, BEV.width)
@@ -512,7 +514,7 @@ def test_vote_codes_leaves_out_other_objects_and_the_map_outside():
 
 
 def test_dense_head_with_voting_decodes_perfect_neighbourhood_outputs_into_the_ground_truth():
-    from cornerpoint3d.models.config import HeatmapHeadConfig
+    from cornerpoint3d.models.config import HeatmapHeadConfig, PostProcessConfig
     from cornerpoint3d.models.dense_heads.heatmap_head import HeatmapHead
     from cornerpoint3d.models.dense_heads.targets import neighbourhood_targets
 
@@ -522,8 +524,8 @@ def test_dense_head_with_voting_decodes_perfect_neighbourhood_outputs_into_the_g
     r = neighbourhood_targets(t, 1, BEV.width, BEV.height)
     codes = torch.zeros(1, coder.code_size, BEV.height, BEV.width)
     codes[0, :, r.cells[:, 1], r.cells[:, 0]] = r.codes.T
-    cfg = HeatmapHeadConfig(type="corner_heatmap", regression_radius=1, vote_radius=1, score_threshold=0.99,
-                            nms_iou_threshold=0.1)
+    cfg = HeatmapHeadConfig(type="corner_heatmap", regression_radius=1, vote_radius=1,
+                            postprocess=PostProcessConfig(score_threshold=0.99, iou_threshold=0.1))
     head = HeatmapHead(8, 1, cfg, [-10, -50, -10, 80, 50, 10])
     assert head.coder.yaw_from_vector == coder.yaw_from_vector and head.coder.nearest_only == coder.nearest_only
     dets = head.decode({"heatmap": torch.logit(t.heatmap.clamp(1e-6, 1 - 1e-6)), "codes": codes}, BEV)[0]

@@ -19,7 +19,8 @@ from cornerpoint3d.models.ops.assigner import BACKGROUND, IGNORE, assign_targets
 from cornerpoint3d.models.ops.box_coder import ResidualCoder
 from cornerpoint3d.models.ops.iou import bev_iou, iou_3d, nearest_bev_iou
 from cornerpoint3d.models.ops.nms import rotated_nms, rotated_nms_dense
-from cornerpoint3d.models.ops.postprocess import NMSBudget, PostProcess
+from cornerpoint3d.models.config import PostProcessConfig
+from cornerpoint3d.models.ops.postprocess import select
 from cornerpoint3d.models.ops.sampler import sample_rois
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -128,7 +129,7 @@ def test_fast_nms_with_non_finite_boxes_matches_the_dense_nms():
 def test_the_heads_detect_the_same_with_the_fast_nms(name, monkeypatch):
     """The shipped checkpoints' heads decode random heatmaps / codes identically with either NMS."""
     from cornerpoint3d.engine.inference import load_trained_model
-    from cornerpoint3d.models.dense_heads import heatmap_head
+    from cornerpoint3d.models.ops import postprocess
 
     model, _ = load_trained_model(ROOT / "checkpoints" / f"{name}.pt", torch.device("cpu"))
     head = model.dense_head
@@ -137,7 +138,7 @@ def test_the_heads_detect_the_same_with_the_fast_nms(name, monkeypatch):
     outputs = {"heatmap": torch.randn(2, head.num_classes, bm.height, bm.width, generator=g) * 2,
                "codes": torch.randn(2, head.coder.code_size, bm.height, bm.width, generator=g) * 0.5}
     fast = head.decode(outputs, bm)
-    monkeypatch.setattr(heatmap_head, "rotated_nms", rotated_nms_dense)
+    monkeypatch.setattr(postprocess, "rotated_nms", rotated_nms_dense)
     dense = head.decode(outputs, bm)
     assert sum(len(d.boxes) for d in fast) > 50
     for f, d in zip(fast, dense):
@@ -239,19 +240,44 @@ def test_sampler_fraction_thresholds_and_top_up():
 def test_postprocess_uses_the_train_or_test_budget():
     boxes, scores = nms_case(np.random.default_rng(5), 600)
     labels = torch.zeros(600, dtype=torch.int64)
-    post = PostProcess(score_threshold=0.2, train=NMSBudget(500, 300, 0.8), test=NMSBudget(100, 20, 0.3))
-    for training, budget in ((True, post.train), (False, post.test)):
-        kept = post(boxes, scores, labels, training)
-        above = torch.nonzero(scores > 0.2, as_tuple=True)[0]
+    post = PostProcessConfig(score_threshold=0.2, iou_threshold=0.3, pre_max=100, post_max=20,
+                             train=PostProcessConfig(score_threshold=0.3, iou_threshold=0.8, pre_max=500, post_max=300))
+    for training, budget in ((True, post.train), (False, post)):
+        kept = select(boxes, scores, labels, post, training)
+        thr = budget.score_threshold
+        above = torch.nonzero(scores > thr, as_tuple=True)[0]
         want = above[rotated_nms_dense(boxes[above], scores[above], budget.iou_threshold, budget.pre_max,
                                        budget.post_max)]
-        assert torch.equal(kept, want) and kept.numel() <= budget.post_max and (scores[kept] > 0.2).all()
+        assert torch.equal(kept, want) and kept.numel() <= budget.post_max and (scores[kept] > thr).all()
+    assert post.budget(False).train is None and post.budget(True) == post.train
+
+
+def test_postprocess_drops_boxes_whose_centre_is_outside_the_range_first():
+    boxes, scores = nms_case(np.random.default_rng(6), 300)
+    labels = torch.zeros(300, dtype=torch.int64)
+    centre_range = torch.tensor([-5.0, -5.0, -10.0, 5.0, 5.0, 10.0])
+    post = PostProcessConfig(score_threshold=0.1, iou_threshold=0.5, pre_max=50, post_max=10)
+    kept = select(boxes, scores, labels, post, centre_range=centre_range)
+    inside = torch.nonzero(((boxes[:, :3] >= centre_range[:3]) & (boxes[:, :3] <= centre_range[3:])).all(dim=1)
+                           & (scores > 0.1), as_tuple=True)[0]
+    assert 0 < inside.numel() < 300
+    assert torch.equal(kept, inside[rotated_nms_dense(boxes[inside], scores[inside], 0.5, 50, 10)])
+
+
+@pytest.mark.parametrize("values, message", [
+    ({"score_threshold": 1.0}, "score_threshold must be in"), ({"iou_threshold": -0.1}, "iou_threshold must be in"),
+    ({"pre_max": 0}, "pre_max must be > 0"), ({"post_max": 0}, "post_max must be > 0"),
+    ({"train": PostProcessConfig(train=PostProcessConfig())}, "its own train must be unset"),
+])
+def test_postprocess_config_is_validated(values, message):
+    with pytest.raises(ValueError, match=message):
+        PostProcessConfig(**values)
 
 
 def test_postprocess_per_class_keeps_overlapping_boxes_of_different_classes():
     boxes = torch.tensor([[0, 0, 0, 4, 2, 1, 0.0]] * 3)
     scores = torch.tensor([0.9, 0.8, 0.7])
     labels = torch.tensor([0, 1, 0])
-    budget = NMSBudget(10, 10, 0.5)
-    assert PostProcess(train=budget, test=budget, per_class=True)(boxes, scores, labels, False).tolist() == [0, 1]
-    assert PostProcess(train=budget, test=budget)(boxes, scores, labels, False).tolist() == [0]
+    post = PostProcessConfig(score_threshold=0.0, iou_threshold=0.5, pre_max=10, post_max=10)
+    assert select(boxes, scores, labels, PostProcessConfig(0.0, 0.5, 10, 10, per_class=True)).tolist() == [0, 1]
+    assert select(boxes, scores, labels, post).tolist() == [0]

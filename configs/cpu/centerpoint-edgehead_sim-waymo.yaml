@@ -7,7 +7,7 @@ description: CenterPoint + EdgeHead, sim-waymo source, CPU scale
 model:
   name: centerpoint-edgehead
   roi_head:
-    proposals_train: {pre_max: 4096, post_max: 500, iou_threshold: 0.7, score_threshold: 0.1}
-    proposals_test: {pre_max: 4096, post_max: 500, iou_threshold: 0.7, score_threshold: 0.1}
+    proposals: {pre_max: 4096, post_max: 500, iou_threshold: 0.7, score_threshold: 0.1,
+                train: {pre_max: 4096, post_max: 500, iou_threshold: 0.7, score_threshold: 0.1}}
 train:
   init_from: checkpoints/centerpoint_sim-waymo.pt

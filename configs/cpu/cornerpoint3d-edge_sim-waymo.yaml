@@ -6,7 +6,7 @@ description: CornerPoint3D-Edge, sim-waymo source, CPU scale
 model:
   name: cornerpoint3d-edge
   roi_head:
-    proposals_train: {pre_max: 4096, post_max: 500, iou_threshold: 0.7, score_threshold: 0.1}
-    proposals_test: {pre_max: 4096, post_max: 500, iou_threshold: 0.7, score_threshold: 0.1}
+    proposals: {pre_max: 4096, post_max: 500, iou_threshold: 0.7, score_threshold: 0.1,
+                train: {pre_max: 4096, post_max: 500, iou_threshold: 0.7, score_threshold: 0.1}}
 train:
   init_from: checkpoints/cornerpoint3d_sim-waymo.pt

@@ -10,6 +10,6 @@ description: SECOND + EdgeHead, sim-waymo source, CPU scale
 model:
   name: second-edgehead
   roi_head:
-    proposals_test: {pre_max: 1024, post_max: 100, iou_threshold: 0.7, score_threshold: 0.1}
+    proposals: {pre_max: 1024, post_max: 100, iou_threshold: 0.7, score_threshold: 0.1}  # at test
 train:
   init_from: checkpoints/second_sim-waymo.pt

@@ -8,5 +8,5 @@ description: CornerPoint3D-Edge, KITTI source, paper scale
 model:
   name: cornerpoint3d-edge
   roi_head:                       # the heatmap head's own boxes as RoIs (the released CenterPoint-EdgeHead)
-    proposals_train: {pre_max: 4096, post_max: 500, iou_threshold: 0.7, score_threshold: 0.1}
-    proposals_test: {pre_max: 4096, post_max: 500, iou_threshold: 0.7, score_threshold: 0.1}
+    proposals: {pre_max: 4096, post_max: 500, iou_threshold: 0.7, score_threshold: 0.1,
+                train: {pre_max: 4096, post_max: 500, iou_threshold: 0.7, score_threshold: 0.1}}

@@ -17,6 +17,9 @@ Rules (the README's "Configs" section says the same for users):
   merged by the same rules after the file; VALUE is parsed as YAML (``0.2``, ``true``,
   ``[1, 2]``, ``{kernel_sizes: [1, 3]}``, ``~`` for the default). Unknown keys are left for the
   schema, which names them as it does a bad key in a file.
+- A ``migrate`` function given to :func:`load_composed` (old key names -> today's) is applied to
+  each file's own mapping before it is merged, and to each override, so that a key in an older
+  spelling takes its place where it was written (``engine.config_migration.rename_old_keys``).
 
 Only ``yaml.safe_load`` is used.
 """
@@ -25,7 +28,7 @@ from __future__ import annotations
 
 import copy
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import yaml
 
@@ -35,6 +38,8 @@ BASE_KEY = "_base_"
 
 #: One ``--set`` override: the dotted key split into its parts, and the parsed value.
 Override = Tuple[Tuple[str, ...], Any]
+#: A function mapping a (part of a) config in an older schema to today's (a new dict).
+Migrate = Callable[[Mapping[str, Any]], Dict[str, Any]]
 
 
 def read_yaml_mapping(path: Path) -> Dict[str, Any]:
@@ -61,19 +66,20 @@ def read_yaml_mapping(path: Path) -> Dict[str, Any]:
     return data
 
 
-def deep_merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> Dict[str, Any]:
+def deep_merge(base: Mapping[str, Any], override: Mapping[str, Any], null_deletes: bool = True) -> Dict[str, Any]:
     """``base`` with ``override`` merged in (a new dict; neither argument is changed).
 
     Mappings merge recursively, anything else replaces, and a ``None`` in ``override``
-    deletes the key (also inside a mapping that ``base`` does not have).
+    deletes the key (also inside a mapping that ``base`` does not have); with
+    ``null_deletes=False`` it replaces, as any other value.
     """
     merged = copy.deepcopy(dict(base))
     for key, value in override.items():
-        if value is None:
+        if value is None and null_deletes:
             merged.pop(key, None)
         elif isinstance(value, Mapping):
             below = merged.get(key)
-            merged[key] = deep_merge(below if isinstance(below, Mapping) else {}, value)
+            merged[key] = deep_merge(below if isinstance(below, Mapping) else {}, value, null_deletes)
         else:
             merged[key] = copy.deepcopy(value)
     return merged
@@ -91,9 +97,11 @@ def _base_paths(data: Mapping[str, Any], path: Path) -> List[Path]:
     return [path.parent / name for name in names]
 
 
-def _composed(path: Path, chain: Tuple[Path, ...]) -> Dict[str, Any]:
+def _composed(path: Path, chain: Tuple[Path, ...], migrate: Optional[Migrate] = None) -> Dict[str, Any]:
     """The mapping of ``path`` with its bases merged in; ``chain``: the files naming it, outermost first."""
     data = read_yaml_mapping(path)
+    if migrate is not None:
+        data = migrate(data)
     merged: Dict[str, Any] = {}
     for base in _base_paths(data, path):
         if base.resolve() in {p.resolve() for p in chain + (path,)}:
@@ -101,13 +109,15 @@ def _composed(path: Path, chain: Tuple[Path, ...]) -> Dict[str, Any]:
             raise ConfigError(f"'{BASE_KEY}' makes a cycle: {cycle}", path)
         if not base.is_file():
             raise ConfigError(f"'{BASE_KEY}' names {base}, which does not exist", path)
-        merged = deep_merge(merged, _composed(base, chain + (path,)))
+        merged = deep_merge(merged, _composed(base, chain + (path,), migrate))
     return deep_merge(merged, {k: v for k, v in data.items() if k != BASE_KEY})
 
 
-def load_composed(path: Union[str, Path], overrides: Sequence[Override] = ()) -> Dict[str, Any]:
-    """The plain mapping a config file stands for: its bases merged, then ``overrides`` applied."""
-    return apply_overrides(_composed(Path(path), ()), overrides)
+def load_composed(path: Union[str, Path], overrides: Sequence[Override] = (),
+                  migrate: Optional[Migrate] = None) -> Dict[str, Any]:
+    """The plain mapping a config file stands for: its bases merged, then ``overrides`` applied
+    (each file and override through ``migrate`` first, if given)."""
+    return apply_overrides(_composed(Path(path), (), migrate), overrides, migrate)
 
 
 def parse_set(text: str) -> Override:
@@ -134,12 +144,14 @@ def override_text(override: Override) -> str:
     return f"{'.'.join(parts)}={yaml.safe_dump(value, default_flow_style=True).strip().removesuffix('...').strip()}"
 
 
-def apply_overrides(data: Mapping[str, Any], overrides: Sequence[Override]) -> Dict[str, Any]:
-    """``data`` with each ``--set`` override merged in, in order (the rules of :func:`deep_merge`)."""
+def apply_overrides(data: Mapping[str, Any], overrides: Sequence[Override],
+                    migrate: Optional[Migrate] = None) -> Dict[str, Any]:
+    """``data`` with each ``--set`` override merged in, in order (the rules of :func:`deep_merge`;
+    each through ``migrate`` first, if given)."""
     merged = dict(data)
     for parts, value in overrides:
         nested: Any = value
         for part in reversed(parts):
             nested = {part: nested}
-        merged = deep_merge(merged, nested)
+        merged = deep_merge(merged, migrate(nested) if migrate is not None else nested)
     return merged

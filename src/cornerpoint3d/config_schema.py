@@ -13,6 +13,10 @@ dataclasses. A dataclass (or a ``Union`` of them) whose ``type`` field is a requ
 ``Literal`` is *tagged*: the mapping's ``type:`` value picks the class; without one, the
 mapping's keys must fit exactly one type (a mapping that fits two is an error, never the first).
 Validation of values (ranges, consistency) lives in a section's ``__post_init__``; raise ``ValueError`` there and it is reported with the key.
+
+A field made with :func:`section` has a default of its own (not its type's): a mapping given
+for it is laid over that default (``config_compose.deep_merge``, a ``null`` kept as a value), so a
+section given in part keeps the field's defaults for the keys it leaves out (a head's ``postprocess``).
 """
 
 from __future__ import annotations
@@ -20,12 +24,21 @@ from __future__ import annotations
 import dataclasses
 import typing
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional, Sequence, Type, TypeVar, Union
+from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Type, TypeVar, Union
 
-from cornerpoint3d.config_compose import Override, load_composed
+from cornerpoint3d.config_compose import Override, deep_merge, load_composed
 from cornerpoint3d.errors import ConfigError
 
 T = TypeVar("T")
+
+#: field metadata key of :func:`section`
+OVER_DEFAULT = "over_default"
+
+
+def section(factory: Callable[[], Any]) -> Any:
+    """A dataclass field whose default is ``factory()`` and over which a given mapping is laid
+    (see the module doc): ``postprocess: PostProcessConfig = section(lambda: PostProcessConfig(iou_threshold=0.01))``."""
+    return dataclasses.field(default_factory=factory, metadata={OVER_DEFAULT: True})
 
 
 def _type_name(tp: Any) -> str:
@@ -153,6 +166,9 @@ def _build(cls: Type[T], data: Mapping[str, Any], prefix: str, source: Optional[
     kwargs = {}
     for name, value in data.items():
         key = f"{prefix}.{name}" if prefix else name
+        field_ = fields[name]
+        if field_.metadata.get(OVER_DEFAULT) and isinstance(value, Mapping):
+            value = deep_merge(to_dict(field_.default_factory()), value, null_deletes=False)  # type: ignore[misc]
         kwargs[name] = _convert(value, hints[name], key, source)
     try:
         return cls(**kwargs)

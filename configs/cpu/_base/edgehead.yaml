@@ -15,7 +15,7 @@ model:
     type: edgehead
     pool_channels: 16
     fc_channels: 128
-    nms_iou_threshold: 0.1
+    postprocess: {iou_threshold: 0.1}
 train:
   iterations: 3000
   optimizer: {lr: 0.003}

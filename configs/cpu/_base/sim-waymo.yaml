@@ -56,8 +56,9 @@ model:
     type: centre_heatmap          # the heatmap marks the box centre
     head_channels: 32
     sensor_direction: true
-    nms_iou_threshold: 0.1   # single class: cars never overlap in BEV
-    score_threshold: 0.1
+    postprocess:
+      iou_threshold: 0.1     # single class: cars never overlap in BEV
+      score_threshold: 0.1
 train:
   epochs: 20
   batch_size_per_gpu: 2

@@ -49,10 +49,7 @@ model:
     min_radius: 2
     max_objects: 500
     top_k: 500
-    score_threshold: 0.1
-    nms_iou_threshold: 0.7
-    nms_pre_max: 4096
-    nms_post_max: 500
+    postprocess: {score_threshold: 0.1, iou_threshold: 0.7, pre_max: 4096, post_max: 500}
 train:
   batch_size_per_gpu: 4
   optimizer:

@@ -1,5 +1,5 @@
 # SECOND in place of CenterPoint, paper scale (the base of configs/paper/second_*.yaml):
-# what SECOND changes (OpenPCDet tools/cfgs/kitti_models/second.yaml; peers' facts section 3),
+# what SECOND changes (OpenPCDet at commit 8caccce: tools/cfgs/kitti_models/second.yaml),
 # nothing else. The BEV backbone ([5, 5], [1, 2], [128, 256], up [1, 2] -> 2 x 256) and the
 # post-processing budget (score 0.1, 4096 -> 500) are already the shared recipe's.
 # Each recipe adds its source dataset's anchors (model.head.anchors). It names the shared
@@ -19,4 +19,5 @@ model:
     min_radius: ~
     max_objects: ~
     top_k: ~
-    nms_iou_threshold: 0.01       # SECOND's class-agnostic NMS
+    postprocess:
+      iou_threshold: 0.01         # SECOND's class-agnostic NMS

@@ -1,4 +1,4 @@
-"""Point cloud -> voxels on the CPU (team contract 2): numpy indexing + one numba pass.
+"""Point cloud -> voxels on the CPU: numpy indexing + one numba pass.
 
 ``voxelize`` groups the points of one frame into a regular grid and returns,
 per non-empty voxel, its points (zero padded), how many there are, and the voxel
@@ -9,7 +9,7 @@ padded sum by ``num_points``.
 
 Grid
 ----
-``grid_size = round((max - min) / voxel_size)`` per axis (x, y, z). A point's
+``geometry.grid.grid_size`` per axis (x, y, z), ``round((max - min) / voxel_size)``. A point's
 voxel is ``floor((p - min) / voxel_size)``, computed in float32 as spconv
 does; points whose index falls outside ``[0, grid_size)`` on any axis are
 dropped (a point exactly at ``max`` may still land in the last voxel through
@@ -42,6 +42,10 @@ from typing import Sequence, Tuple
 import numba
 import numpy as np
 
+from cornerpoint3d.geometry.grid import grid_size
+
+__all__ = ["Voxels", "batch_coords", "grid_size", "spatial_shape", "voxelize"]
+
 
 @dataclass
 class Voxels:
@@ -59,18 +63,6 @@ class Voxels:
 
     def __len__(self) -> int:
         return len(self.coords)
-
-
-def grid_size(point_range: Sequence[float], voxel_size: Sequence[float]) -> Tuple[int, int, int]:
-    """Voxels per axis ``(nx, ny, nz)`` = ``round((max - min) / voxel_size)``."""
-    r = np.asarray(point_range, dtype=np.float64)
-    v = np.asarray(voxel_size, dtype=np.float64)
-    if r.shape != (6,) or v.shape != (3,):
-        raise ValueError(f"point_range must have 6 values and voxel_size 3, got {r.shape} and {v.shape}")
-    if np.any(v <= 0) or np.any(r[3:] <= r[:3]):
-        raise ValueError(f"need voxel_size > 0 and max > min, got voxel_size={v.tolist()} point_range={r.tolist()}")
-    n = np.round((r[3:] - r[:3]) / v).astype(np.int64)
-    return int(n[0]), int(n[1]), int(n[2])
 
 
 def spatial_shape(point_range: Sequence[float], voxel_size: Sequence[float]) -> Tuple[int, int, int]:

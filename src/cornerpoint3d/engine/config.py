@@ -7,7 +7,9 @@ Loaded with :func:`load_experiment` (``yaml.safe_load`` through
 plain dict (the resolved config), is stored in every checkpoint, so
 ``cornerpoint3d test`` and ``predict`` rebuild the exact model a run trained.
 ``test --set`` may change only the keys in :data:`TEST_TIME_KEYS` of that stored
-config (:func:`check_test_time_overrides`): the others shape the weights.
+config (:func:`check_test_time_overrides`): the others shape the weights. Keys of older
+schemas are migrated (``engine.config_migration``): in a checkpoint's stored config, in a YAML
+file and in a ``--set`` override.
 
 Example (see ``configs/``)::
 
@@ -28,6 +30,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
 from cornerpoint3d.config_compose import Override, apply_overrides, load_composed
 from cornerpoint3d.config_schema import from_dict, to_dict
+from cornerpoint3d.engine.config_migration import migrate_config, rename_old_keys, renamed_key
 from cornerpoint3d.engine.sections import (AugmentationConfig, DataConfig, EvalConfig, IntegrationConfig,
                                            OptimizerConfig, TrainConfig)
 from cornerpoint3d.errors import ConfigError
@@ -69,24 +72,27 @@ class ExperimentConfig:
 
 #: Keys (and whole sections, for every key below them) that ``cornerpoint3d test --set`` may
 #: change in a checkpoint's stored config: evaluation settings and the head's decoding (after
-#: the network: score threshold, peaks, voting, corner decoding, NMS), and the test voxel cap.
-#: Everything else shapes the weights or the training and cannot change under trained weights.
+#: the network: peaks, voting, corner decoding, range, post-processing), EdgeHead's test-time
+#: proposals and post-processing, and the test voxel cap. Everything else shapes the weights or
+#: the training and cannot change under trained weights. (A key in an older spelling is checked
+#: under today's name.)
 TEST_TIME_KEYS = (
     "eval", "data.max_voxels_test",
-    "model.head.score_threshold", "model.head.top_k", "model.head.peak_kernel", "model.head.vote_radius",
-    "model.head.vote_gate", "model.head.yaw_from_vector", "model.head.candidates",
-    "model.head.post_center_margin", "model.head.nms_iou_threshold", "model.head.nms_pre_max",
-    "model.head.nms_post_max", "model.roi_head.proposals_test", "model.roi_head.score_threshold",
-    "model.roi_head.nms_iou_threshold", "model.roi_head.nms_pre_max", "model.roi_head.nms_post_max",
+    "model.head.top_k", "model.head.peak_kernel", "model.head.vote_radius", "model.head.vote_gate",
+    "model.head.yaw_from_vector", "model.head.candidates", "model.head.post_centre_margin",
+    "model.head.postprocess", "model.roi_head.postprocess",
+    *(f"model.roi_head.proposals.{k}" for k in ("score_threshold", "iou_threshold", "pre_max", "post_max",
+                                                "per_class")),
 )
 
 
 def load_experiment(path: Union[str, Path], overrides: Sequence[Override] = ()) -> ExperimentConfig:
     """Read and validate an experiment YAML (bases merged), with ``--set`` ``overrides`` applied.
 
-    A file in an older schema (e.g. a run's ``config.yaml`` with ``model.head.anchor``) is refused
-    with a line saying what today's schema calls it (checkpoints are migrated, files are not)."""
-    data = load_composed(path, overrides)
+    Keys renamed since (``config_migration.RENAMED_KEYS``) are read under today's names, file by
+    file and override by override. A file from before the head type (e.g. a run's ``config.yaml``
+    with ``model.head.anchor``) is refused with a line saying what today's schema calls it."""
+    data = load_composed(path, overrides, rename_old_keys)
     model = data.get("model") if isinstance(data, Mapping) else None
     head = model.get("head") if isinstance(model, Mapping) else None
     if isinstance(head, Mapping) and "anchor" in head and "type" not in head:
@@ -98,24 +104,24 @@ def load_experiment(path: Union[str, Path], overrides: Sequence[Override] = ()) 
 def experiment_from_dict(data: Mapping[str, Any], source: Optional[str] = None,
                          overrides: Sequence[Override] = ()) -> ExperimentConfig:
     """Rebuild a config from its plain-dict form (e.g. the one inside a checkpoint), with
-    ``overrides`` merged in first (``config_compose.apply_overrides``)."""
-    return from_dict(ExperimentConfig, apply_overrides(data, overrides) if overrides else data, source)
+    ``overrides`` merged in first (``config_compose.apply_overrides``). Keys renamed since
+    (``config_migration.rename_old_keys``) are read under today's names, in ``data`` and in
+    ``overrides``."""
+    return from_dict(ExperimentConfig, apply_overrides(rename_old_keys(data), overrides, rename_old_keys), source)
 
 
 def stored_experiment(stored: Mapping[str, Any], source: Optional[str] = None,
                       overrides: Sequence[Override] = ()) -> ExperimentConfig:
-    """The config a checkpoint stores (any schema since the head ``type:``, migrated by
-    ``engine.config_migration``), with ``overrides`` merged in after the migration."""
-    from cornerpoint3d.engine.config_migration import migrate_config
-
+    """The config a checkpoint stores (any schema, migrated by ``engine.config_migration``), with
+    ``overrides`` merged in after the migration."""
     return experiment_from_dict(migrate_config(stored), source, overrides)
 
 
 def check_test_time_overrides(overrides: Sequence[Override]) -> None:
     """Refuse a ``test --set`` key outside :data:`TEST_TIME_KEYS` (one line naming the key)."""
     for parts, _ in overrides:
-        key = ".".join(parts)
-        if not any(key == k or key.startswith(k + ".") for k in TEST_TIME_KEYS):
+        key, today = ".".join(parts), ".".join(renamed_key(tuple(parts)))
+        if not any(today == k or today.startswith(k + ".") for k in TEST_TIME_KEYS):
             raise ConfigError(f"--set {key}: cannot change at test time (the checkpoint's weights were trained "
                               f"with the stored value); test may set: {', '.join(TEST_TIME_KEYS)}")
 

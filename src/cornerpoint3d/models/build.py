@@ -28,7 +28,7 @@ from cornerpoint3d.models.necks.sensor_direction import SensorDirection
 from cornerpoint3d.models.roi_heads.edge_head import EdgeHead
 
 
-def post_center_range(grid: GridConfig, margin: float) -> List[float]:
+def post_centre_range(grid: GridConfig, margin: float) -> List[float]:
     """``(6,)`` box centres a head keeps: the point range grown by ``margin`` metres on every side."""
     pr = grid.point_range
     return [pr[0] - margin, pr[1] - margin, pr[2] - margin, pr[3] + margin, pr[4] + margin, pr[5] + margin]
@@ -49,7 +49,7 @@ def build_necks(cfg: DetectorConfig, in_channels: int) -> Dict[str, nn.Module]:
 
 def build_dense_head(cfg: HeadConfig, in_channels: int, class_names: Sequence[str], grid: GridConfig) -> nn.Module:
     """The dense head of ``cfg.type`` on ``in_channels`` BEV features."""
-    post_range = post_center_range(grid, cfg.post_center_margin)
+    post_range = post_centre_range(grid, cfg.post_centre_margin)
     if isinstance(cfg, HeatmapHeadConfig):
         return HeatmapHead(in_channels, len(class_names), cfg, post_range)
     if isinstance(cfg, AnchorHeadConfig):

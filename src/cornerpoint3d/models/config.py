@@ -17,6 +17,9 @@ import math
 from dataclasses import dataclass, field
 from typing import List, Literal, Optional, Tuple, Union
 
+from cornerpoint3d.config_schema import section
+from cornerpoint3d.geometry.grid import grid_size
+
 Keypoint = Literal["centre", "corner"]
 HeatmapHeadType = Literal["centre_heatmap", "corner_heatmap"]
 
@@ -51,16 +54,12 @@ class GridConfig:
         if len(self.point_range) != 6 or len(self.voxel_size) != 3:
             raise ValueError("point_range needs 6 values and voxel_size 3")
         _positive("voxel_size", list(self.voxel_size))
-        for a in range(3):
-            if not self.point_range[a + 3] > self.point_range[a]:
-                raise ValueError(f"point_range max must exceed min on axis {'xyz'[a]}: {self.point_range}")
+        grid_size(self.point_range, self.voxel_size)  # refuses a grid too large to allocate
 
     @property
     def grid_size(self) -> Tuple[int, int, int]:
-        """Voxels per axis ``(nx, ny, nz)`` = round((max - min) / voxel), as ``data.voxelize``."""
-        return tuple(  # type: ignore[return-value]
-            int(round((self.point_range[a + 3] - self.point_range[a]) / self.voxel_size[a])) for a in range(3)
-        )
+        """Voxels per axis ``(nx, ny, nz)`` (``geometry.grid.grid_size``, as ``data.voxelize``)."""
+        return grid_size(self.point_range, self.voxel_size)
 
 
 @dataclass
@@ -193,6 +192,53 @@ class MSGMConfig:
         _positive("gate_reduction", self.gate_reduction)
 
 
+@dataclass(frozen=True)
+class PostProcessConfig:
+    """Which decoded boxes a head keeps (``models.ops.postprocess.select``, the one path every head
+    takes): the boxes scoring above ``score_threshold`` -> the ``pre_max`` best -> greedy rotated
+    BEV NMS at ``iou_threshold`` -> the ``post_max`` best.
+
+    Every head holds one under ``postprocess``; EdgeHead holds a second under ``proposals`` (the
+    first-stage boxes that become its RoIs, with a budget of its own while training). The type's
+    defaults are the heatmap heads'; each head passes its own (``AnchorHeadConfig.postprocess`` and
+    ``EdgeHeadConfig.postprocess``: NMS at 0.01), and a section given in part keeps the head's
+    defaults for the rest (``config_schema.section``).
+
+    Attributes:
+        score_threshold: boxes scoring at or below it are dropped first, in [0, 1).
+        iou_threshold: rotated BEV IoU above which a lower-scored box is suppressed, in [0, 1].
+        pre_max: best-scored boxes entering NMS (>= 1).
+        post_max: boxes leaving it (>= 1).
+        per_class: NMS within each class separately, then the best ``post_max`` over all
+            (False: class-agnostic, as every shipped head).
+        train: the values while training, where a head's training post-processes boxes (EdgeHead's
+            proposals: OpenPCDet's 9000 -> 512 at 0.8); None: these values. Its own ``train`` is None.
+    """
+
+    score_threshold: float = 0.1
+    iou_threshold: float = 0.7
+    pre_max: int = 4096
+    post_max: int = 500
+    per_class: bool = False
+    train: Optional["PostProcessConfig"] = None
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.score_threshold < 1.0:
+            raise ValueError(f"score_threshold must be in [0, 1), got {self.score_threshold}")
+        if not 0.0 <= self.iou_threshold <= 1.0:
+            raise ValueError(f"iou_threshold must be in [0, 1], got {self.iou_threshold}")
+        _positive("pre_max", self.pre_max)
+        _positive("post_max", self.post_max)
+        if self.train is not None and self.train.train is not None:
+            raise ValueError("train: its own train must be unset (one budget while training)")
+
+    def budget(self, training: bool) -> "PostProcessConfig":
+        """The values in use while training (``train``, if set) or at test (these; ``train`` None)."""
+        if training and self.train is not None:
+            return self.train
+        return self if self.train is None else dataclasses.replace(self, train=None)
+
+
 @dataclass
 class HeatmapHeadConfig:
     """Dense heatmap head: centre (CenterPoint) or nearest BEV corner (CornerPoint3D).
@@ -256,14 +302,13 @@ class HeatmapHeadConfig:
         vote_gate: see ``vote_radius`` (feature cells, 0.6).
         sensor_direction: feed the head two more input channels, the unit BEV direction from
             ``corner_origin`` to each cell (off by default; see ``dense_head.sensor_direction_map``).
-        score_threshold: keep detections scoring above this (0.1).
-        nms_iou_threshold: rotated BEV IoU above which a lower-scored box is suppressed.
-        nms_pre_max, nms_post_max: boxes entering / leaving NMS per frame.
+        postprocess: the decoded boxes kept per frame (score above 0.1, 4096 -> rotated NMS at
+            0.7 -> 500), after the range filter.
         cls_weight, loc_weight: heatmap and regression loss weights (1, 2).
         code_weights: per regression channel weights; None: all 1.
         corner_origin: BEV point the nearest corner is measured from (the sensor, frame origin).
-        post_center_margin: decoded boxes whose centre lies more than this outside the point
-            range (metres, in x/y; z uses the range +-2 m) are dropped.
+        post_centre_margin: decoded boxes whose centre lies more than this outside the point
+            range (metres, on every axis) are dropped.
         hm_bias_init: initial bias of the heatmap output conv (-2.19: prior 0.1).
     """
 
@@ -282,22 +327,19 @@ class HeatmapHeadConfig:
     vote_radius: Optional[int] = None
     vote_gate: float = 0.6
     sensor_direction: bool = False
-    score_threshold: float = 0.1
-    nms_iou_threshold: float = 0.7
-    nms_pre_max: int = 4096
-    nms_post_max: int = 500
+    postprocess: PostProcessConfig = section(PostProcessConfig)
     cls_weight: float = 1.0
     loc_weight: float = 2.0
     code_weights: Optional[List[float]] = None
     corner_origin: Tuple[float, float] = (0.0, 0.0)
-    post_center_margin: float = 0.0
+    post_centre_margin: float = 0.0
     hm_bias_init: float = -2.19
 
     def __post_init__(self) -> None:
         if self.type not in KEYPOINT_OF_TYPE:
             raise ValueError(f"type must be one of {sorted(KEYPOINT_OF_TYPE)}, got {self.type!r}")
         self.corner_origin = tuple(float(v) for v in self.corner_origin)  # type: ignore[assignment]
-        for name in ("head_channels", "num_conv", "max_objects", "top_k", "nms_pre_max", "nms_post_max"):
+        for name in ("head_channels", "num_conv", "max_objects", "top_k"):
             _positive(name, getattr(self, name))
         if self.stride is not None:
             _positive("stride", self.stride)
@@ -317,10 +359,6 @@ class HeatmapHeadConfig:
             raise ValueError(f"vote_gate must be > 0, got {self.vote_gate}")
         if self.min_radius < 0:
             raise ValueError(f"min_radius must be >= 0, got {self.min_radius}")
-        if not 0.0 <= self.score_threshold < 1.0:
-            raise ValueError(f"score_threshold must be in [0, 1), got {self.score_threshold}")
-        if not 0.0 <= self.nms_iou_threshold <= 1.0:
-            raise ValueError(f"nms_iou_threshold must be in [0, 1], got {self.nms_iou_threshold}")
         if self.cls_weight < 0 or self.loc_weight < 0:
             raise ValueError("cls_weight and loc_weight must be >= 0")
         if self.code_weights is not None and any(w < 0 for w in self.code_weights):
@@ -406,9 +444,9 @@ class AnchorHeadConfig:
         cls_weight, loc_weight, dir_weight: loss weights (1, 2, 0.2).
         code_weights: per box-code channel (7); None: all 1.
         cls_bias_prior: initial probability of the class logits (0.01).
-        score_threshold, nms_iou_threshold, nms_pre_max, nms_post_max: decoding (0.1, class-agnostic
-            rotated NMS 0.01, 4096 -> 500).
-        post_center_margin: decoded boxes whose centre lies more than this outside the point range are dropped.
+        postprocess: the decoded boxes kept per frame (score above 0.1, 4096 -> class-agnostic
+            rotated NMS at 0.01 -> 500), after the range filter.
+        post_centre_margin: decoded boxes whose centre lies more than this outside the point range are dropped.
     """
 
     type: Literal["anchor"]
@@ -426,27 +464,19 @@ class AnchorHeadConfig:
     dir_weight: float = 0.2
     code_weights: Optional[List[float]] = None
     cls_bias_prior: float = 0.01
-    score_threshold: float = 0.1
-    nms_iou_threshold: float = 0.01
-    nms_pre_max: int = 4096
-    nms_post_max: int = 500
-    post_center_margin: float = 0.0
+    postprocess: PostProcessConfig = section(lambda: PostProcessConfig(iou_threshold=0.01))
+    post_centre_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if self.type != "anchor":
             raise ValueError(f"type must be 'anchor', got {self.type!r}")
         if not self.anchors:
             raise ValueError("anchors needs one entry per class (name, size, bottom)")
-        for name in ("num_dir_bins", "nms_pre_max", "nms_post_max"):
-            _positive(name, getattr(self, name))
+        _positive("num_dir_bins", self.num_dir_bins)
         if self.stride is not None:
             _positive("stride", self.stride)
         if not 0.0 < self.cls_bias_prior < 1.0:
             raise ValueError(f"cls_bias_prior must be in (0, 1), got {self.cls_bias_prior}")
-        if not 0.0 <= self.score_threshold < 1.0:
-            raise ValueError(f"score_threshold must be in [0, 1), got {self.score_threshold}")
-        if not 0.0 <= self.nms_iou_threshold <= 1.0:
-            raise ValueError(f"nms_iou_threshold must be in [0, 1], got {self.nms_iou_threshold}")
         if min(self.cls_weight, self.loc_weight, self.dir_weight) < 0 or not self.smooth_l1_beta > 0:
             raise ValueError("cls_weight, loc_weight and dir_weight must be >= 0 and smooth_l1_beta > 0")
         if self.code_weights is not None and (len(self.code_weights) != 7 or any(w < 0 for w in self.code_weights)):
@@ -457,25 +487,6 @@ class AnchorHeadConfig:
 HeadConfig = Union[HeatmapHeadConfig, AnchorHeadConfig]
 
 
-@dataclass
-class ProposalBudgetConfig:
-    """Which first-stage boxes become RoIs (``models.ops.postprocess``): score threshold ->
-    the ``pre_max`` best -> rotated BEV NMS at ``iou_threshold`` -> the ``post_max`` best."""
-
-    pre_max: int
-    post_max: int
-    iou_threshold: float
-    score_threshold: float = 0.0
-
-    def __post_init__(self) -> None:
-        _positive("pre_max", self.pre_max)
-        _positive("post_max", self.post_max)
-        if not 0.0 <= self.iou_threshold <= 1.0:
-            raise ValueError(f"iou_threshold must be in [0, 1], got {self.iou_threshold}")
-        if not 0.0 <= self.score_threshold < 1.0:
-            raise ValueError(f"score_threshold must be in [0, 1), got {self.score_threshold}")
-
-
 #: what EdgeHead regresses: the rotated closest vertex (the paper) or the centre (its control group)
 EdgeTarget = Literal["closest_vertex", "centre"]
 
@@ -484,8 +495,9 @@ EdgeTarget = Literal["closest_vertex", "centre"]
 class EdgeHeadConfig:
     """EdgeHead, the RoI stage of EdgeHead / CornerPoint3D-Edge (``models.roi_heads.edge_head``).
 
-    Defaults are the authors' released head (``SECONDEdgeHead_corner_102``; see
-    ``../shared/reference/edgehead_released_code.md`` section 3) at paper scale.
+    Defaults are the authors' released head at paper scale: ``SECONDEdgeHead_corner_102`` of
+    the authors' public repository (github.com/Galaxy-ZRX/EdgeHead at commit c2c9bb8,
+    ``pcdet/models/roi_heads/second_edge_head_corner_102.py`` and its ``tools/cfgs/``).
 
     Attributes:
         type: ``edgehead``.
@@ -498,8 +510,8 @@ class EdgeHeadConfig:
         pool_channels: channels of each stage's pooled grid features.
         fc_channels: width of the shared, classification and regression layers.
         dropout: after the first shared layer (0.3).
-        proposals_train, proposals_test: first-stage boxes kept as RoIs (SECOND's proposal layer:
-            9000 -> 512 at 0.8 while training, 1024 -> 100 at 0.7 at test).
+        proposals: the first-stage boxes kept as RoIs (SECOND's proposal layer: 1024 -> 100 at 0.7
+            at test; ``train``: 9000 -> 512 at 0.8 while training; no score threshold).
         rois_per_frame: sampled RoIs per training frame (128), at most ``fg_fraction`` foreground.
         fg_iou: 3D IoU with a ground-truth box from which a RoI is foreground (0.55); it also gates
             the regression loss.
@@ -508,8 +520,8 @@ class EdgeHeadConfig:
         cls_iou_low, cls_iou_high: the IoU-guided classification target is 0 below ``low``, 1 above
             ``high`` and linear between (0.25, 0.75).
         cls_weight, reg_weight: loss weights (1, 10); smooth_l1_beta: of the regression (1/9).
-        score_threshold, nms_iou_threshold, nms_pre_max, nms_post_max: the final class-agnostic
-            rotated NMS (0.1; 0.01; 4096 -> 500).
+        postprocess: the refined boxes kept per frame (score above 0.1, 4096 -> class-agnostic
+            rotated NMS at 0.01 -> 500).
         corner_origin: the BEV point the closest vertex is measured from (the sensor).
     """
 
@@ -520,8 +532,9 @@ class EdgeHeadConfig:
     pool_channels: int = 32
     fc_channels: int = 256
     dropout: float = 0.3
-    proposals_train: ProposalBudgetConfig = field(default_factory=lambda: ProposalBudgetConfig(9000, 512, 0.8))
-    proposals_test: ProposalBudgetConfig = field(default_factory=lambda: ProposalBudgetConfig(1024, 100, 0.7))
+    proposals: PostProcessConfig = section(lambda: PostProcessConfig(
+        score_threshold=0.0, iou_threshold=0.7, pre_max=1024, post_max=100,
+        train=PostProcessConfig(score_threshold=0.0, iou_threshold=0.8, pre_max=9000, post_max=512)))
     rois_per_frame: int = 128
     fg_fraction: float = 0.5
     fg_iou: float = 0.55
@@ -532,17 +545,14 @@ class EdgeHeadConfig:
     cls_weight: float = 1.0
     reg_weight: float = 10.0
     smooth_l1_beta: float = 1.0 / 9.0
-    score_threshold: float = 0.1
-    nms_iou_threshold: float = 0.01
-    nms_pre_max: int = 4096
-    nms_post_max: int = 500
+    postprocess: PostProcessConfig = section(lambda: PostProcessConfig(iou_threshold=0.01))
     corner_origin: Tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         if self.type != "edgehead":
             raise ValueError(f"type must be 'edgehead', got {self.type!r}")
         self.corner_origin = tuple(float(v) for v in self.corner_origin)  # type: ignore[assignment]
-        for name in ("grid_size", "pool_channels", "fc_channels", "rois_per_frame", "nms_pre_max", "nms_post_max"):
+        for name in ("grid_size", "pool_channels", "fc_channels", "rois_per_frame"):
             _positive(name, getattr(self, name))
         if not self.pool_stages or any(s not in (1, 2, 3, 4) for s in self.pool_stages) \
                 or len(set(self.pool_stages)) != len(self.pool_stages):
@@ -556,10 +566,6 @@ class EdgeHeadConfig:
             raise ValueError(f"need 0 <= cls_iou_low ({self.cls_iou_low}) < cls_iou_high ({self.cls_iou_high}) <= 1")
         if min(self.cls_weight, self.reg_weight) < 0 or not self.smooth_l1_beta > 0:
             raise ValueError("cls_weight and reg_weight must be >= 0 and smooth_l1_beta > 0")
-        if not 0.0 <= self.score_threshold < 1.0:
-            raise ValueError(f"score_threshold must be in [0, 1), got {self.score_threshold}")
-        if not 0.0 <= self.nms_iou_threshold <= 1.0:
-            raise ValueError(f"nms_iou_threshold must be in [0, 1], got {self.nms_iou_threshold}")
 
 
 @dataclass

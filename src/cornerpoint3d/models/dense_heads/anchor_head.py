@@ -10,8 +10,8 @@ Training: IoU assignment per class (``ops.assigner``: matched / unmatched thresh
 best anchors forced positive), sigmoid focal classification over the non-ignored anchors,
 smooth-L1 regression with the heading through ``sin(p - t)``, cross-entropy direction bins, all
 divided by the batch's number of positive anchors. Decoding: the best class score per anchor,
-the residual decode, the direction bin, the post-centre range, class-agnostic rotated NMS
-(``ops.postprocess``). The detector's BEV grid is handed to :meth:`AnchorHead.loss` and
+the residual decode, the direction bin, then the post-centre range and ``cfg.postprocess``
+(``ops.postprocess.select``: class-agnostic rotated NMS). The detector's BEV grid is handed to :meth:`AnchorHead.loss` and
 :meth:`AnchorHead.decode`, and the anchors are laid on it.
 """
 
@@ -26,14 +26,14 @@ from torch import nn
 
 from cornerpoint3d.models.batch import Detections
 from cornerpoint3d.models.bev_grid import BEVGrid
-from cornerpoint3d.models.config import AnchorHeadConfig, ProposalBudgetConfig
+from cornerpoint3d.models.config import AnchorHeadConfig, PostProcessConfig
 from cornerpoint3d.models.dense_heads.direction import apply_direction, direction_targets
 from cornerpoint3d.models.dense_heads.losses import sigmoid_focal_loss, smooth_l1
 from cornerpoint3d.models.ops.anchors import AnchorClass, all_anchors
 from cornerpoint3d.models.ops.assigner import AnchorTargets, assign_targets
 from cornerpoint3d.models.ops.box_coder import ResidualCoder
 from cornerpoint3d.models.ops.iou import bev_iou, nearest_bev_iou
-from cornerpoint3d.models.ops.postprocess import NMSBudget, PostProcess
+from cornerpoint3d.models.ops.postprocess import select
 from cornerpoint3d.models.shared_batch import batch_total
 
 ROTATIONS = (0.0, math.pi / 2)
@@ -51,14 +51,14 @@ class AnchorHead(nn.Module):
         in_channels: C of the BEV features.
         class_names: the classes, in label order; ``cfg.anchors`` must name them in this order.
         cfg: anchors, assignment, losses, decoding.
-        post_center_range: ``(6,)`` decoded centres outside ``[min, max]`` are dropped.
+        post_centre_range: ``(6,)`` decoded centres outside ``[min, max]`` are dropped.
 
     Attributes:
         in_channels, num_classes, cfg, specs (the ``ops.anchors.AnchorClass`` of each class), coder.
     """
 
     def __init__(self, in_channels: int, class_names: Sequence[str], cfg: AnchorHeadConfig,
-                 post_center_range: List[float]):
+                 post_centre_range: List[float]):
         super().__init__()
         names = [a.name for a in cfg.anchors]
         if names != list(class_names):
@@ -75,10 +75,8 @@ class AnchorHead(nn.Module):
         nn.init.normal_(self.conv_box.weight, mean=0.0, std=0.001)
         weights = cfg.code_weights or [1.0] * self.coder.code_size
         self.register_buffer("code_weights", torch.tensor(weights, dtype=torch.float32), persistent=False)
-        self.register_buffer("post_center_range", torch.tensor(post_center_range, dtype=torch.float32),
+        self.register_buffer("post_centre_range", torch.tensor(post_centre_range, dtype=torch.float32),
                              persistent=False)
-        self.postprocess = PostProcess(cfg.score_threshold, test=NMSBudget(cfg.nms_pre_max, cfg.nms_post_max,
-                                                                           cfg.nms_iou_threshold))
         self._anchors: Dict[Tuple[BEVGrid, str], List[torch.Tensor]] = {}
 
     def anchors(self, grid: BEVGrid, device: torch.device) -> List[torch.Tensor]:
@@ -141,28 +139,24 @@ class AnchorHead(nn.Module):
     @torch.no_grad()
     def decode(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid) -> List[Detections]:
         """Per frame: best class per anchor, residual decode, direction bin, range filter, rotated NMS."""
-        return self._decode(outputs, grid, self.postprocess)
+        return self._decode(outputs, grid, self.cfg.postprocess)
 
     @torch.no_grad()
     def proposals(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid,
-                  budget: ProposalBudgetConfig) -> List[Detections]:
-        """RoIs for a second stage: :meth:`decode` with ``budget``'s score threshold and NMS
+                  budget: PostProcessConfig) -> List[Detections]:
+        """RoIs for a second stage: :meth:`decode` with ``budget`` in place of ``cfg.postprocess``
         (SECOND's proposal layer: NMS over all anchors)."""
-        post = PostProcess(budget.score_threshold,
-                           test=NMSBudget(budget.pre_max, budget.post_max, budget.iou_threshold))
-        return self._decode(outputs, grid, post)
+        return self._decode(outputs, grid, budget)
 
-    def _decode(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid, post: PostProcess) -> List[Detections]:
+    def _decode(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid, post: PostProcessConfig) -> List[Detections]:
         cls, box, dirs = self._flat(outputs)
         anchors = torch.cat(self.anchors(grid, cls.device))
-        pr = self.post_center_range
         results = []
         for i in range(cls.shape[0]):
             scores, labels = torch.sigmoid(cls[i].float()).max(dim=1)
             boxes = self.coder.decode(box[i].float(), anchors)
             boxes[:, YAW] = apply_direction(boxes[:, YAW], dirs[i].argmax(dim=1), self.cfg.dir_offset,
                                             self.cfg.dir_limit_offset, self.cfg.num_dir_bins)
-            inside = torch.nonzero(((boxes[:, :3] >= pr[:3]) & (boxes[:, :3] <= pr[3:])).all(dim=1), as_tuple=True)[0]
-            kept = inside[post(boxes[inside], scores[inside], labels[inside], training=False)]
+            kept = select(boxes, scores, labels, post, centre_range=self.post_centre_range)
             results.append(Detections(boxes=boxes[kept], scores=scores[kept], labels=labels[kept].long()))
         return results

@@ -7,9 +7,11 @@ each of the three quadratics ``a r^2 + b r + c = 0`` (the paper's appendix cases
 ``(b + sqrt(b^2 - 4ac)) / 2`` instead of ``(-b + sqrt(b^2 - 4ac)) / (2a)``.
 The result is therefore not the radius that guarantees the overlap, but it is what
 the published models were trained with; with overlap 0.1 the third case is always
-the smallest. Checks (peer facts): a 3.9 x 1.6 m car on 0.05 m voxels at stride 4
-gives 5.23 -> 5 cells; a 4.8 x 2.1 m car on 0.1 m voxels at stride 8 gives 1.67,
-clamped to the minimum radius 2.
+the smallest. Checks (OpenPCDet at commit 8caccce,
+``pcdet/models/model_utils/centernet_utils.py`` and ``dense_heads/center_head.py``'s
+``max(min_radius, int(radius))``): a 3.9 x 1.6 m car on 0.05 m voxels at stride 4 gives
+5.23 -> 5 cells; a 4.8 x 2.1 m car on 0.1 m voxels at stride 8 gives 1.67, clamped to the
+minimum radius 2.
 """
 
 from __future__ import annotations

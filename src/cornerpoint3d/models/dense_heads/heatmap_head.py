@@ -17,13 +17,13 @@ from torch import nn
 
 from cornerpoint3d.models.batch import Detections
 from cornerpoint3d.models.bev_grid import BEVGrid
-from cornerpoint3d.models.config import HeatmapHeadConfig, ProposalBudgetConfig
+from cornerpoint3d.models.config import HeatmapHeadConfig, PostProcessConfig
 from cornerpoint3d.models.dense_heads.keypoint_coding import make_coder
 from cornerpoint3d.models.dense_heads.losses import clamped_sigmoid, heatmap_focal_loss, masked_l1_loss
 from cornerpoint3d.models.dense_heads.separate_head import SeparateHead
 from cornerpoint3d.models.dense_heads.targets import build_targets, gather_codes, neighbourhood_targets
 from cornerpoint3d.models.dense_heads.voting import vote_codes
-from cornerpoint3d.models.ops.nms import rotated_nms
+from cornerpoint3d.models.ops.postprocess import select
 
 HEATMAP = "heatmap"
 
@@ -35,13 +35,13 @@ class HeatmapHead(nn.Module):
         in_channels: C of the BEV features (the sensor-direction channels included, when a neck adds them).
         num_classes: heatmap channels (one per class).
         cfg: head settings; ``cfg.keypoint`` picks the coder.
-        post_center_range: ``(6,)`` decoded centres outside ``[min, max]`` are dropped.
+        post_centre_range: ``(6,)`` decoded centres outside ``[min, max]`` are dropped.
 
     Attributes:
         in_channels, num_classes, cfg, coder: as given / chosen.
     """
 
-    def __init__(self, in_channels: int, num_classes: int, cfg: HeatmapHeadConfig, post_center_range: List[float]):
+    def __init__(self, in_channels: int, num_classes: int, cfg: HeatmapHeadConfig, post_centre_range: List[float]):
         super().__init__()
         self.coder = make_coder(cfg.keypoint, cfg.corner_origin, cfg.yaw_from_vector or 0.0,
                                 nearest_only=cfg.candidates == "nearest_only")
@@ -52,7 +52,7 @@ class HeatmapHead(nn.Module):
                                  heatmap_branch=HEATMAP, hm_bias_init=cfg.hm_bias_init)
         weights = cfg.code_weights or [1.0] * self.coder.code_size
         self.register_buffer("code_weights", torch.tensor(weights, dtype=torch.float32), persistent=False)
-        self.register_buffer("post_center_range", torch.tensor(post_center_range, dtype=torch.float32),
+        self.register_buffer("post_centre_range", torch.tensor(post_centre_range, dtype=torch.float32),
                              persistent=False)
 
     def forward(self, bev: torch.Tensor) -> Dict[str, torch.Tensor]:
@@ -78,22 +78,18 @@ class HeatmapHead(nn.Module):
 
     @torch.no_grad()
     def decode(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid) -> List[Detections]:
-        """Top-K heatmap peaks -> [codes voted over the peak's neighbours] -> boxes -> score / range
-        filter -> rotated BEV NMS, per frame (boxes in metres, the frame of ``grid``)."""
-        cfg = self.cfg
-        return self._decode(outputs, grid, cfg.score_threshold, cfg.nms_iou_threshold, cfg.nms_pre_max,
-                            cfg.nms_post_max)
+        """Top-K heatmap peaks -> [codes voted over the peak's neighbours] -> boxes -> range filter,
+        ``cfg.postprocess`` (``ops.postprocess.select``), per frame (boxes in metres, the frame of ``grid``)."""
+        return self._decode(outputs, grid, self.cfg.postprocess)
 
     @torch.no_grad()
     def proposals(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid,
-                  budget: ProposalBudgetConfig) -> List[Detections]:
-        """RoIs for a second stage: :meth:`decode` with ``budget``'s score threshold and NMS
+                  budget: PostProcessConfig) -> List[Detections]:
+        """RoIs for a second stage: :meth:`decode` with ``budget`` in place of ``cfg.postprocess``
         (the released CenterPoint-EdgeHead: the head's own boxes, NMS 0.7)."""
-        return self._decode(outputs, grid, budget.score_threshold, budget.iou_threshold, budget.pre_max,
-                            budget.post_max)
+        return self._decode(outputs, grid, budget)
 
-    def _decode(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid, score_threshold: float,
-                nms_iou_threshold: float, nms_pre_max: int, nms_post_max: int) -> List[Detections]:
+    def _decode(self, outputs: Dict[str, torch.Tensor], grid: BEVGrid, post: PostProcessConfig) -> List[Detections]:
         probs = torch.sigmoid(outputs[HEATMAP])
         scores_map = probs
         kernel = self.cfg.peak_kernel or 1
@@ -111,10 +107,7 @@ class HeatmapHead(nn.Module):
             code_i = vote_codes(outputs["codes"][i], probs[i], cells[i], labels[i], self.cfg.vote_radius or 0,
                                 self.cfg.vote_gate)  # (K, R)
             boxes = self.coder.decode(cells[i], code_i, grid)
-            pr = self.post_center_range
-            keep = (top_scores[i] > score_threshold)
-            keep &= ((boxes[:, :3] >= pr[:3]) & (boxes[:, :3] <= pr[3:])).all(dim=1)
-            boxes, sc, lab = boxes[keep], top_scores[i][keep], labels[i][keep]
-            kept = rotated_nms(boxes, sc, nms_iou_threshold, nms_pre_max, nms_post_max)
-            results.append(Detections(boxes=boxes[kept].float(), scores=sc[kept].float(), labels=lab[kept].long()))
+            kept = select(boxes, top_scores[i], labels[i], post, centre_range=self.post_centre_range)
+            results.append(Detections(boxes=boxes[kept].float(), scores=top_scores[i][kept].float(),
+                                      labels=labels[i][kept].long()))
         return results

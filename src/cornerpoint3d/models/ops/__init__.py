@@ -1,4 +1,4 @@
-"""Shared torch box operations (see DESIGN.md, models/ops): one concept per module.
+"""Shared torch box operations: one concept per module.
 
 - :mod:`.corners`: BEV corners, nearest corner, angle wrapping (the conventions of ``geometry.boxes``);
 - :mod:`.iou`: pairwise rotated BEV / 3D IoU (exact, any device) and SECOND's nearest-axis BEV IoU;
@@ -7,5 +7,5 @@
 - :mod:`.anchors`: per-class anchors at two rotations on the BEV grid;
 - :mod:`.assigner`: IoU-based anchor targets (matched / unmatched thresholds, forced best anchors);
 - :mod:`.sampler`: foreground / background proposal sampling for a RoI stage;
-- :mod:`.postprocess`: score threshold, top-k, NMS, with separate train / test budgets.
+- :mod:`.postprocess`: the boxes a head keeps (range, score threshold, top-k, NMS; train / test budgets).
 """

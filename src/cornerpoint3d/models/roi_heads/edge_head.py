@@ -5,7 +5,8 @@ layout): a ``G x G x G`` grid in each rotated RoI (``ops.roi_grid``) pools featu
 sparse backbone's later stages (``roi_heads.voxel_pool``); the flattened grid goes through a
 shared two-layer MLP, then a classification branch (one IoU-guided logit) and a regression
 branch (``(t_x, t_y, t_yaw)`` of ``roi_heads.edge_coding``), two layers each. z, l, w and h stay
-the first stage's. The final boxes go through one class-agnostic rotated NMS.
+the first stage's. The final boxes go through ``cfg.postprocess`` (``ops.postprocess.select``:
+one class-agnostic rotated NMS).
 
 Used by :class:`~cornerpoint3d.models.detectors.two_stage.TwoStageDetector`:
 ``assign_targets`` (training) -> ``forward`` -> ``loss`` (``zero_loss`` for a step without RoIs),
@@ -22,9 +23,9 @@ from torch import nn
 
 from cornerpoint3d.models.backbones.sparse_backbone import SparseFeatures
 from cornerpoint3d.models.batch import Detections
-from cornerpoint3d.models.config import EdgeHeadConfig, GridConfig, ProposalBudgetConfig
+from cornerpoint3d.models.config import EdgeHeadConfig, GridConfig, PostProcessConfig
 from cornerpoint3d.models.dense_heads.losses import smooth_l1
-from cornerpoint3d.models.ops.nms import rotated_nms
+from cornerpoint3d.models.ops.postprocess import select
 from cornerpoint3d.models.ops.roi_grid import roi_grid_points
 from cornerpoint3d.models.roi_heads.edge_coding import CODE_SIZE, decode_edge_boxes
 from cornerpoint3d.models.roi_heads.proposal_targets import RoiTargets, assign_roi_targets
@@ -66,9 +67,9 @@ class EdgeHead(nn.Module):
         nn.init.normal_(self.reg_branch[-1].weight, mean=0.0, std=0.001)  # start at the first stage's boxes
         nn.init.zeros_(self.reg_branch[-1].bias)
 
-    def proposal_budget(self, training: bool) -> ProposalBudgetConfig:
-        """Which first-stage boxes become RoIs, while training or at test."""
-        return self.cfg.proposals_train if training else self.cfg.proposals_test
+    def proposal_budget(self, training: bool) -> PostProcessConfig:
+        """Which first-stage boxes become RoIs, while training or at test (``cfg.proposals``)."""
+        return self.cfg.proposals.budget(training)
 
     def assign_targets(self, proposals: List[Detections], gt_boxes: List[torch.Tensor],
                        gt_labels: List[torch.Tensor]) -> RoiTargets:
@@ -116,7 +117,7 @@ class EdgeHead(nn.Module):
 
     @torch.no_grad()
     def decode(self, outputs: Dict[str, torch.Tensor], proposals: List[Detections]) -> List[Detections]:
-        """Refined boxes per frame: decode, score (sigmoid of the logit) threshold, class-agnostic NMS."""
+        """Refined boxes per frame: decode, score (sigmoid of the logit), ``cfg.postprocess``."""
         scores_all = torch.sigmoid(outputs["cls"].float())
         boxes_all = decode_edge_boxes(torch.cat([p.boxes for p in proposals]).float(), outputs["reg"].float())
         results, start = [], 0
@@ -124,8 +125,6 @@ class EdgeHead(nn.Module):
             end = start + p.boxes.shape[0]
             boxes, scores, labels = boxes_all[start:end], scores_all[start:end], p.labels
             start = end
-            keep = torch.nonzero(scores > self.cfg.score_threshold, as_tuple=True)[0]
-            kept = keep[rotated_nms(boxes[keep], scores[keep], self.cfg.nms_iou_threshold, self.cfg.nms_pre_max,
-                                    self.cfg.nms_post_max)]
+            kept = select(boxes, scores, labels, self.cfg.postprocess)
             results.append(Detections(boxes=boxes[kept], scores=scores[kept], labels=labels[kept].long()))
         return results
