@@ -33,7 +33,8 @@ import torch
 from cornerpoint3d.data.voxelize import batch_coords, voxelize
 from cornerpoint3d.models.batch import VoxelBatch
 from cornerpoint3d.models.config import (AnchorClassConfig, AnchorHeadConfig, BackboneConfig, BEVBackboneConfig,
-                                         DetectorConfig, EdgeHeadConfig, GridConfig, HeatmapHeadConfig, MSGMConfig)
+                                         DetectorConfig, EdgeHeadConfig, GridConfig, HeatmapHeadConfig, MSGMConfig,
+                                         PostProcessConfig)
 from cornerpoint3d.models.build import build_detector
 
 MOUNT_HEIGHT = 1.73  # KITTI's Velodyne above the ground
@@ -47,7 +48,7 @@ def cpu_scale_config(variant: str, voxel: float = 0.2, edgehead: bool = False) -
         head = AnchorHeadConfig(type="anchor", anchors=[AnchorClassConfig("Car", (3.9, 1.6, 1.56), -1.78)])
     else:
         head = HeatmapHeadConfig(type="corner_heatmap" if variant == "cornerpoint3d" else "centre_heatmap",
-                                 head_channels=64, nms_iou_threshold=0.1)
+                                 head_channels=64, postprocess=PostProcessConfig(iou_threshold=0.1))
     cfg = DetectorConfig(
         name=variant,  # type: ignore[arg-type]
         backbone_3d=BackboneConfig(channels=(8, 16, 32, 64), blocks_per_stage=(1, 1, 1, 1), out_channels=64,

@@ -43,6 +43,8 @@ class GridConfig:
     Attributes:
         point_range: ``(xmin, ymin, zmin, xmax, ymax, zmax)`` in metres.
         voxel_size: ``(dx, dy, dz)`` in metres.
+
+    A grid of more than ``geometry.grid.MAX_DENSE_VOXELS`` voxels is refused (``ValueError``).
     """
 
     point_range: Tuple[float, float, float, float, float, float] = (0.0, -40.0, -3.0, 70.4, 40.0, 1.0)
@@ -51,10 +53,7 @@ class GridConfig:
     def __post_init__(self) -> None:
         self.point_range = tuple(float(v) for v in self.point_range)  # type: ignore[assignment]
         self.voxel_size = tuple(float(v) for v in self.voxel_size)  # type: ignore[assignment]
-        if len(self.point_range) != 6 or len(self.voxel_size) != 3:
-            raise ValueError("point_range needs 6 values and voxel_size 3")
-        _positive("voxel_size", list(self.voxel_size))
-        grid_size(self.point_range, self.voxel_size)  # refuses a grid too large to allocate
+        grid_size(self.point_range, self.voxel_size)  # the checks, the bound on the dense size included
 
     @property
     def grid_size(self) -> Tuple[int, int, int]:
