@@ -212,6 +212,8 @@ class PostProcessConfig:
             (False: class-agnostic, as every shipped head).
         train: the values while training, where a head's training post-processes boxes (EdgeHead's
             proposals: OpenPCDet's 9000 -> 512 at 0.8); None: these values. Its own ``train`` is None.
+            (In a YAML file ``train: ~`` restores the head's default, as every ``~``; to train with
+            the test values, write them out.)
     """
 
     score_threshold: float = 0.1
