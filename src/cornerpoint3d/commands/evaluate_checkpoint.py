@@ -54,9 +54,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="model: evaluate the ground truth inside the model's BEV point range (default); "
                              "all: every ground-truth object")
     add_set_argument(parser, "the checkpoint's stored config, at test time: eval.* (the flags above still win), "
-                             "data.max_voxels_test and the head's decoding (model.head.score_threshold, top_k, "
-                             "peak_kernel, vote_radius, vote_gate, yaw_from_vector, candidates, post_center_margin, "
-                             "nms_*); keys that shape the weights are refused")
+                             "data.max_voxels_test and the head's decoding (model.head.top_k, peak_kernel, "
+                             "vote_radius, vote_gate, yaw_from_vector, candidates, post_centre_margin, "
+                             "postprocess.*; model.roi_head.postprocess.*, proposals.*); keys that shape the "
+                             "weights are refused")
 
 
 def run(args: argparse.Namespace) -> int:
