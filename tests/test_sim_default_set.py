@@ -24,7 +24,7 @@ def test_sim_default_writes_each_domain_as_generate_does(tmp_path, capsys):
     printed = capsys.readouterr().out.splitlines()
     assert [line.split()[0] for line in printed] == ["waymo", "nuscenes", "total"]
     assert "6 frames (train 5, val 1, 6 generated)" in printed[0]
-    assert sorted(p.name for p in out.iterdir()) == ["nuscenes", "waymo"]
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["nuscenes", "waymo"]  # the folder locks: .NAME.lock
     # the defaults: seed 0 and 200 of 1,200 frames in val, as `sim generate` with those arguments writes
     generate("waymo", tmp_path / "ref", 6, DEFAULT_SEED, DEFAULT_VAL_FRACTION, progress=False)
     assert _digest(out / "waymo") == _digest(tmp_path / "ref")

@@ -35,11 +35,7 @@ OUTSIDE_DOCUMENTS = re.compile("|".join([
 
 #: files whose offending lines are still to be rewritten; each must still offend (a clean one
 #: leaves this list) and none may gain a new offending line
-STILL_TO_REWRITE: Dict[str, int] = {
-    "src/cornerpoint3d/models/config.py": 1,
-    "src/cornerpoint3d/models/dense_heads/gaussian.py": 1,
-    "configs/paper/_base/second.yaml": 1,
-}
+STILL_TO_REWRITE: Dict[str, int] = {}
 
 
 def _scanned_files() -> List[Path]:
