@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.folder_lock import lock_path
 from cornerpoint3d.io_utils import replaced_directory
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -57,7 +58,13 @@ def test_a_second_train_on_one_folder_fails_at_once_and_the_first_goes_on(tmp_pa
     args = ["train", str(cfg), "--out", str(out), "--device", "cpu", "--processes", "1"]
     first = subprocess.Popen(CLI + args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     try:
-        time.sleep(0.5)
+        # the first holds the lock once its PID is in the lock file (seconds after its start on a
+        # loaded machine: it imports torch first); only then is the second the second
+        lock, deadline = lock_path(out), time.monotonic() + 120
+        while time.monotonic() < deadline and first.poll() is None:
+            if lock.is_file() and lock.read_text().strip() == str(first.pid):
+                break
+            time.sleep(0.1)
         start = time.monotonic()
         second = subprocess.run(CLI + args, capture_output=True, text=True, env=env, timeout=120)
         took = time.monotonic() - start
