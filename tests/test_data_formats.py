@@ -33,6 +33,50 @@ def test_bin_round_trip_and_feature_count(tmp_path):
         read_points_bin(tmp_path / "a.bin", 4)  # 200 bytes / 16 is not whole
 
 
+# ----------------------------------------------------------------- point width plausibility
+KITTI_FULL = sorted((REAL / "kitti_object_vis/data/object/training/velodyne").glob("*.bin"))
+KITTI_800 = NUS_DIR / "tests/data/kitti/training/velodyne/000000.bin"  # 800 points: 3200 floats, N x 4 and N x 5
+
+
+def test_real_files_read_with_their_own_width_look_plausible():
+    from cornerpoint3d.data.formats.point_checks import feature_count_warning
+
+    assert feature_count_warning(read_points_bin(NUS_SWEEP, 5), NUS_SWEEP) is None
+    for path in KITTI_FULL + [KITTI_800, NUS_DIR / "demo/data/kitti/000008.bin"]:
+        assert feature_count_warning(read_points_bin(path, 4), path) is None, path
+
+
+def test_a_file_read_with_the_wrong_width_gets_one_line_naming_the_likely_cause(capsys):
+    from cornerpoint3d.data.formats.point_checks import warn_if_misread
+
+    nus_as_4 = warn_if_misread(read_points_bin(NUS_SWEEP, 4), NUS_SWEEP)  # 173,440 floats divide by 4 and 5
+    assert str(NUS_SWEEP) in nus_as_4 and "looks like N x 5 read as N x 4" in nus_as_4
+    kitti_as_5 = warn_if_misread(read_points_bin(KITTI_800, 5), KITTI_800)
+    assert str(KITTI_800) in kitti_as_5 and "looks like N x 4 read as N x 5" in kitti_as_5
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 2 and all(line.startswith("warning: ") for line in err)
+    for path in KITTI_FULL:  # sizes that 5 does not divide: an error naming the file
+        with pytest.raises(InputError, match="not a multiple of 20") as e:
+            read_points_bin(path, 5)
+        assert str(path) in str(e.value)
+
+
+def test_the_point_width_follows_the_dataset_kind(tmp_path):
+    from cornerpoint3d.data.dataset import KittiLayoutDataset
+    from cornerpoint3d.data.formats.feature_counts import point_features_for
+
+    assert [point_features_for(NUS_SWEEP, d) for d in ("nuscenes", "kitti", "waymo", None)] == [5, 4, 6, 4]
+    root = tmp_path / "nus"
+    for sub in ("velodyne", "calib", "label_2"):
+        (root / "training" / sub).mkdir(parents=True)
+    (root / "training/velodyne/000000.bin").write_bytes(NUS_SWEEP.read_bytes())
+    (root / "training/calib/000000.txt").write_text(
+        (REAL / "kitti_object_vis/data/object/training/calib/000000.txt").read_text())
+    (root / "training/label_2/000000.txt").write_text("")
+    assert KittiLayoutDataset(root, "all", preset="nuscenes")[0].points.shape == (34688, 5)
+    assert KittiLayoutDataset(root, "all", preset="nuscenes", point_features=4).point_features == 4
+
+
 # ----------------------------------------------------------------- pickles
 def test_real_info_pickles_load_restricted():
     info = load_restricted(NUS_PKL)

@@ -50,3 +50,23 @@ def test_predict_on_real_nuscenes_sweep(tmp_path, capsys):
     assert rc == 0, capsys.readouterr().err
     assert "detections in" in capsys.readouterr().out
     assert png.stat().st_size > 10_000
+
+
+def test_predict_reads_the_nuscenes_sweep_as_n_x_5_by_default(capsys):
+    sweep = next((REAL / "demo/data/nuscenes").glob("*.pcd.bin"))
+    base = ["predict", "--ckpt", str(CHECKPOINTS / "centerpoint_sim-waymo.pt"), "--domain", "nuscenes",
+            "--intensity-scale", "255", "--device", "cpu"]
+    assert main(base + [str(sweep)]) == 0
+    default = capsys.readouterr()
+    assert main(base + ["--features", "5", str(sweep)]) == 0
+    assert capsys.readouterr().out == default.out and "warning" not in default.err
+    assert main(base + ["--features", "4", str(sweep)]) == 0  # the user's word wins, with a warning
+    err = capsys.readouterr().err
+    assert f"{sweep}: implausible points" in err and "looks like N x 5 read as N x 4" in err
+
+
+def test_predict_warns_when_a_kitti_file_is_read_as_n_x_5(capsys):
+    points = REAL / "tests/data/kitti/training/velodyne/000000.bin"  # 800 x 4 floats: also 640 x 5
+    assert main(["predict", "--ckpt", str(CHECKPOINTS / "centerpoint_sim-waymo.pt"), "--domain", "kitti",
+                 "--features", "5", "--device", "cpu", str(points)]) == 0
+    assert "looks like N x 4 read as N x 5" in capsys.readouterr().err

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import argparse
 
-from cornerpoint3d.commands.arg_types import add_set_argument, non_negative_float, positive_int
+from cornerpoint3d.commands.arg_types import add_set_argument, int_at_least, non_negative_float, positive_int
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,6 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "test output there is replaced as a whole")
     parser.add_argument("--domain", choices=["kitti", "nuscenes", "waymo"], default=None,
                         help="real-data preset when DATA_DIR has no domain.json")
+    parser.add_argument("--features", type=int_at_least(3), default=None, metavar="K",
+                        help="float32 values per point in the velodyne/*.bin files, >= 3 (default: domain.json's, "
+                             "else the --domain's: kitti 4, nuscenes 5, waymo 6)")
     parser.add_argument("--limit", type=positive_int, default=None, help="only the first N frames")
     parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto",
                         help="where the model runs (default auto: cuda when available)")
@@ -66,5 +69,5 @@ def run(args: argparse.Namespace) -> int:
     test(TestRequest(ckpt=args.ckpt, data=args.data, out=args.out, split=args.split, domain=args.domain,
                      limit=args.limit, device=args.device, batch_size=args.batch_size, ego_radius=args.ego_radius,
                      cs_definition=args.cs_definition, evaluate=not args.no_eval, bootstrap=args.bootstrap or 0,
-                     eval_range=args.eval_range, overrides=tuple(args.set)))
+                     eval_range=args.eval_range, overrides=tuple(args.set), point_features=args.features))
     return 0

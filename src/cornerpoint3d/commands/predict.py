@@ -1,6 +1,8 @@
 """``cornerpoint3d predict --ckpt CKPT POINTS``: detect objects in one point cloud of your own.
 
-``POINTS`` is a ``.bin`` (float32, ``--features`` values per point, KITTI style),
+``POINTS`` is a ``.bin`` (float32, ``--features`` values per point; default: the
+``domain.json`` of the KITTI layout it sits in, else the ``--domain``'s, kitti 4,
+nuscenes 5, waymo 6),
 ``.npy`` (an ``(N, F)`` array) or ``.pcd`` (ASCII or binary). x, y, z must be in
 a LiDAR-type frame (x forward, y left, z up, metres). The model was trained
 with the ground at about z = 0 (data integration), so give the shift that puts
@@ -56,8 +58,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--domain", choices=["kitti", "nuscenes", "waymo"], default=None,
                         help="take the ground z-shift of this dataset kind")
     parser.add_argument("--z-shift", type=float, default=None, help=_GROUND_SHIFT_HELP)
-    parser.add_argument("--features", type=int_at_least(3), default=4,
-                        help="float32 values per point in a .bin file, >= 3 (default 4)")
+    parser.add_argument("--features", type=int_at_least(3), default=None, metavar="K",
+                        help="float32 values per point in a .bin file, >= 3 (default: the domain.json of the "
+                             "KITTI layout the file sits in, else the --domain's: kitti 4, nuscenes 5, waymo 6; "
+                             "else 4)")
     parser.add_argument("--intensity-scale", type=_positive_float, default=1.0,
                         help="divide the 4th column (intensity) by this")
     parser.add_argument("--drop-non-finite", action="store_true",
@@ -90,6 +94,7 @@ def _fov_only(args: argparse.Namespace, has_calib: bool):
 
 
 def run(args: argparse.Namespace) -> int:
+    from cornerpoint3d.data.formats.feature_counts import point_features_for
     from cornerpoint3d.data.formats.user_points import read_user_points
     from cornerpoint3d.engine.user_frame import detect_user_frame
     from cornerpoint3d.geometry.calib import KittiCalib
@@ -100,7 +105,8 @@ def run(args: argparse.Namespace) -> int:
     if args.z_shift is None and args.domain is None:
         raise InputError("give --z-shift (metres that bring your ground to z = 0) or --domain")
     points_path = Path(args.points)
-    points = read_user_points(points_path, args.features, args.drop_non_finite)
+    features = args.features or point_features_for(points_path, args.domain)
+    points = read_user_points(points_path, features, args.drop_non_finite)
     if points.shape[1] > 3 and args.intensity_scale != 1.0:
         points = points.copy()
         points[:, 3] /= np.float32(args.intensity_scale)

@@ -29,7 +29,9 @@ from typing import Iterator, List, Optional, Protocol, Sequence, Union, runtime_
 import numpy as np
 
 from cornerpoint3d.data.domain import DOMAIN_FILE, DomainInfo
+from cornerpoint3d.data.formats.feature_counts import preset_point_features
 from cornerpoint3d.data.formats.kitti import KittiObjects, read_kitti_file
+from cornerpoint3d.data.formats.point_checks import warn_if_misread
 from cornerpoint3d.data.formats.velodyne import read_points_bin
 from cornerpoint3d.data.sample import (META_DOMAIN, META_LABELS, META_POINTS_FILE, META_SOURCE, FrameSample)
 from cornerpoint3d.data.splits import check_frame_id, frames_on_disk, read_frame_list
@@ -73,11 +75,17 @@ class KittiLayoutDataset:
         split: ``"train"``/``"val"``/any name -> ``ROOT/ImageSets/<split>.txt``; a path to
             a frame-list file; ``"all"`` or ``None`` -> every ``velodyne/*.bin`` on disk.
         point_features: float32 values per point in the ``.bin`` files. ``None`` takes
-            ``domain.json``'s ``point_features``, else 4 (KITTI). A value that contradicts
-            ``domain.json`` is an error.
+            ``domain.json``'s ``point_features``, else ``preset``'s (kitti 4, nuscenes 5,
+            waymo 6: :mod:`cornerpoint3d.data.formats.feature_counts`). A value that
+            contradicts ``domain.json`` is an error.
         frames: an explicit list of frame ids (overrides ``split``).
         with_labels: read ``label_2`` (False for a test split without labels).
         subdir: ``"training"`` or ``"testing"``.
+        preset: the dataset kind (``kitti``, ``nuscenes``, ``waymo``) of a root without
+            ``domain.json``: the default of ``point_features``.
+
+    The first frame loaded is checked for values read with the wrong width (one
+    warning line: :mod:`cornerpoint3d.data.formats.point_checks`).
 
     Raises:
         InputError: a missing folder, split file or per-frame file, a label without a
@@ -86,13 +94,14 @@ class KittiLayoutDataset:
 
     def __init__(self, root: PathLike, split: Union[str, Path, None] = "train",
                  point_features: Optional[int] = None, frames: Optional[Sequence[str]] = None,
-                 with_labels: bool = True, subdir: str = "training"):
+                 with_labels: bool = True, subdir: str = "training", preset: Optional[str] = None):
         self.root = Path(root)
         if not self.root.is_dir():
             raise InputError("dataset root not found", self.root)
         domain_path = self.root / DOMAIN_FILE
         self.domain: Optional[DomainInfo] = DomainInfo.from_file(domain_path) if domain_path.exists() else None
-        self.point_features = self._declared_features(point_features, domain_path)
+        self.point_features = self._declared_features(point_features, domain_path, preset)
+        self._width_checked = False
         self.with_labels = with_labels
         base = self.root / subdir
         self.velodyne_dir, self.calib_dir, self.label_dir = base / "velodyne", base / "calib", base / "label_2"
@@ -102,9 +111,9 @@ class KittiLayoutDataset:
         self._check_files()
 
     # ------------------------------------------------------------ setup
-    def _declared_features(self, point_features: Optional[int], domain_path: Path) -> int:
+    def _declared_features(self, point_features: Optional[int], domain_path: Path, preset: Optional[str]) -> int:
         if self.domain is None:
-            return 4 if point_features is None else int(point_features)
+            return preset_point_features(preset) if point_features is None else int(point_features)
         if point_features is not None and point_features != self.domain.point_features:
             raise InputError(f"point_features={point_features} was requested but the domain declares "
                              f"point_features={self.domain.point_features}", domain_path)
@@ -170,6 +179,9 @@ class KittiLayoutDataset:
     def load(self, frame_id: str) -> FrameSample:
         """Read one frame: points ``(P, point_features)`` float32, LiDAR-frame boxes, calib, labels."""
         points = read_points_bin(self.points_path(frame_id), self.point_features)
+        if not self._width_checked:  # once per dataset: every frame has the same layout
+            self._width_checked = True
+            warn_if_misread(points, self.points_path(frame_id))
         calib = KittiCalib.from_file(self.calib_path(frame_id))
         labels = read_kitti_file(self.label_path(frame_id)) if self.with_labels else KittiObjects.empty()
         boxes, names = kitti_objects_to_lidar(labels, calib)

@@ -260,7 +260,7 @@ def resolve_test(request: TestRequest) -> ResolvedTest:
                        num_workers=cfg.eval.num_workers,
                        cs_definition=request.cs_definition or cfg.eval.cs_definition,
                        evaluate=request.evaluate, eval_range=request.eval_range, ego_radius=request.ego_radius,
-                       bootstrap=request.bootstrap)
+                       bootstrap=request.bootstrap, point_features=request.point_features)
     return ResolvedTest(request, out, device, model, cfg, ckpt.get("training_data"), domain, target)
 
 

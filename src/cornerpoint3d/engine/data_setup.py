@@ -62,22 +62,27 @@ def voxelizer_for(data: DataConfig, grid: GridConfig, training: bool) -> Voxeliz
 
 
 def open_dataset(root: str, split: Optional[str], limit: Optional[int] = None,
-                 frames: Optional[Sequence[str]] = None) -> KittiLayoutDataset:
-    """The frames of ``split`` (or the explicit ``frames``), the first ``limit`` of them if given."""
-    dataset = KittiLayoutDataset(root, split, frames=frames)
+                 frames: Optional[Sequence[str]] = None, point_features: Optional[int] = None,
+                 preset: Optional[str] = None) -> KittiLayoutDataset:
+    """The frames of ``split`` (or the explicit ``frames``), the first ``limit`` of them if given.
+
+    ``point_features`` (values per point of the ``.bin`` files) defaults to ``domain.json``'s,
+    else the ``preset``'s (:class:`KittiLayoutDataset`)."""
+    dataset = KittiLayoutDataset(root, split, frames=frames, point_features=point_features, preset=preset)
     if len(dataset) == 0:
         raise InputError(f"split '{split}' has no frames", root)
     if limit is not None:
         if limit < 1:
             raise InputError(f"--limit must be >= 1, got {limit}")
-        dataset = KittiLayoutDataset(root, split, frames=dataset.frame_ids[:limit])
+        dataset = KittiLayoutDataset(root, split, frames=dataset.frame_ids[:limit], point_features=point_features,
+                                     preset=preset)
     return dataset
 
 
 def open_source(data: DataConfig) -> Tuple[Sequence[FrameSample], Optional[DomainInfo]]:
     """The source frames of ``data`` in its ``format``, and their ``domain.json`` if any."""
     if data.format == "kitti_layout":
-        dataset = open_dataset(data.root, data.split)
+        dataset = open_dataset(data.root, data.split, preset=data.domain)
         return dataset, dataset.domain
     if data.format == "waymo_processed":
         from cornerpoint3d.data.formats.waymo import WaymoProcessedDataset
@@ -124,10 +129,13 @@ def target_integration(data: DataConfig, grid: GridConfig, domain: Optional[Doma
 
 def evaluation_samples(data: DataConfig, grid: GridConfig, root: str, split: Optional[str],
                        preset: Optional[str], limit: Optional[int] = None,
-                       frames: Optional[Sequence[str]] = None,
-                       ego_radius: Optional[float] = None) -> tuple[FrameSamples, DataIntegration]:
-    """Target frames for testing: the target's integration, no augmentation; frames kept for output."""
-    dataset = open_dataset(root, split, limit, frames)
+                       frames: Optional[Sequence[str]] = None, ego_radius: Optional[float] = None,
+                       point_features: Optional[int] = None) -> tuple[FrameSamples, DataIntegration]:
+    """Target frames for testing: the target's integration, no augmentation; frames kept for output.
+
+    ``point_features``: values per point of the target's ``.bin`` files (default: its ``domain.json``'s,
+    else the ``preset``'s)."""
+    dataset = open_dataset(root, split, limit, frames, point_features, preset)
     integration = target_integration(data, grid, dataset.domain, preset, root, ego_radius=ego_radius)
     samples = FrameSamples(dataset, evaluation_pipeline(integration), voxelizer_for(data, grid, False),
                            data.class_names, seed=0, keep_sample=True)

@@ -68,6 +68,8 @@ class TestRequest:
         bootstrap: replicates of the 95 % bootstrap intervals over frames (0: none).
         eval_range: ``model`` (ground truth inside the model's BEV range) or ``all``.
         overrides: test-time ``--set`` overrides of the stored config (decoding, eval).
+        point_features: float32 values per point of the target's ``.bin`` files (default: its
+            ``domain.json``'s, else ``domain``'s: kitti 4, nuscenes 5, waymo 6).
     """
 
     __test__ = False  # not a pytest test class despite the name
@@ -86,3 +88,4 @@ class TestRequest:
     bootstrap: int = 0
     eval_range: str = "model"
     overrides: Tuple[Override, ...] = field(default_factory=tuple)
+    point_features: Optional[int] = None

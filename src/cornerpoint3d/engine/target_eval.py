@@ -57,6 +57,8 @@ class TargetRun:
         ego_radius: ego / minimum-range removal in metres (``None``: the target's default).
         bootstrap: replicates of the 95 % bootstrap intervals over frames written into
             ``metrics.json`` (``metrics.bootstrap``; 0: none).
+        point_features: float32 values per point of the target's ``.bin`` files (``None``: its
+            ``domain.json``'s, else the preset's: kitti 4, nuscenes 5, waymo 6).
     """
 
     data_root: str
@@ -70,6 +72,7 @@ class TargetRun:
     eval_range: str = "model"
     ego_radius: Optional[float] = None
     bootstrap: int = 0
+    point_features: Optional[int] = None
 
 
 def target_protocol(domain: Optional[DomainInfo], preset: Optional[str]) -> str:
@@ -130,7 +133,8 @@ def evaluate_on_target(model: nn.Module, cfg: ExperimentConfig, target: TargetRu
     ``cornerpoint3d eval`` and ``eval compare`` on two models' predictions reproduce these
     metrics) and ``out_dir/metrics.json``; returns a summary."""
     samples, integration = evaluation_samples(cfg.data, cfg.grid, target.data_root, target.split, target.preset,
-                                              target.limit, ego_radius=target.ego_radius)
+                                              target.limit, ego_radius=target.ego_radius,
+                                              point_features=target.point_features)
     protocol = target_protocol(samples.dataset.domain, target.preset)
     fov_filter = protocol == "kitti" and cfg.eval.fov_filter_predictions
     image_size = tuple(integration.image_size)

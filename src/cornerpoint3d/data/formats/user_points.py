@@ -1,8 +1,11 @@
 """A point cloud of one's own (``cornerpoint3d predict POINTS``): a ``.bin``, ``.npy`` or ``.pcd`` file.
 
-``.bin``: float32, ``bin_features`` values per point (KITTI style); ``.npy``: an ``(N, F)``
+``.bin``: float32, ``bin_features`` values per point (KITTI style; the width follows the
+dataset kind, :mod:`cornerpoint3d.data.formats.feature_counts`); ``.npy``: an ``(N, F)``
 numeric array, F >= 3; ``.pcd``: ASCII or binary (:mod:`cornerpoint3d.data.formats.pcd`).
-x, y, z come first, in whatever LiDAR-type frame the file uses.
+x, y, z come first, in whatever LiDAR-type frame the file uses. A ``.bin`` whose values
+look read with the wrong width gets one warning line
+(:mod:`cornerpoint3d.data.formats.point_checks`).
 """
 
 from __future__ import annotations
@@ -23,7 +26,10 @@ def read_user_points(path: Path, bin_features: int, drop_non_finite: bool = Fals
     if suffix == ".bin":
         from cornerpoint3d.data.formats.velodyne import read_points_bin
 
+        from cornerpoint3d.data.formats.point_checks import warn_if_misread
+
         points = _finite_rows(read_points_bin(path, bin_features, allow_non_finite=True), path, drop_non_finite)
+        warn_if_misread(points, path)
     elif suffix == ".pcd":
         from cornerpoint3d.data.formats.pcd import read_pcd
 
