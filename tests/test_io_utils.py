@@ -2,7 +2,7 @@
 
 import pytest
 
-from cornerpoint3d.io_utils import atomic_open, atomic_write_text
+from cornerpoint3d.io_utils import atomic_open, atomic_write_text, replaced_directory
 
 
 def test_atomic_write_replaces_whole_file(tmp_path):
@@ -22,3 +22,15 @@ def test_failed_write_keeps_old_content(tmp_path):
             raise RuntimeError("crash")
     assert p.read_text() == "old"
     assert len(list(tmp_path.iterdir())) == 1
+
+
+def test_a_failed_replaced_directory_removes_the_parents_it_made(tmp_path):
+    (tmp_path / "kept").mkdir()
+    with pytest.raises(RuntimeError):
+        with replaced_directory(tmp_path / "kept" / "made" / "deeper" / "out") as staging:
+            (staging / "a.txt").write_text("x")
+            raise RuntimeError("stop")
+    assert list((tmp_path / "kept").iterdir()) == []
+    with replaced_directory(tmp_path / "kept" / "made" / "out") as staging:  # success keeps them
+        (staging / "a.txt").write_text("x")
+    assert (tmp_path / "kept" / "made" / "out" / "a.txt").is_file()

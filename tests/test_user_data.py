@@ -116,12 +116,12 @@ def test_a_bad_frame_stops_test_in_one_line_and_leaves_no_folder(real_kitti, tmp
     else:
         bad = real_kitti / "training" / "label_2" / "000001.txt"
         bad.write_text(bad.read_text().splitlines()[0] + " 0.5 0.5\n")
-    out = tmp_path / "out"
+    out = tmp_path / "X" / "tests" / "out"  # the parents too are made by `test`, and removed again
     assert main(["test", "--ckpt", str(CENTERPOINT), "--data", str(real_kitti), "--split", "all",
                  "--domain", "kitti", "--out", str(out)]) == 1  # the shipped config loads in a worker process
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(bad) in err and "Traceback" not in err, err
-    assert not out.exists()
+    assert not (tmp_path / "X").exists()
 
 
 def test_a_bad_frame_stops_train_and_leaves_no_run_folder(tmp_path, capfd):

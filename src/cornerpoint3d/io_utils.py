@@ -21,7 +21,7 @@ import re
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any, Callable, Iterator, IO, Optional, Union
+from typing import Any, Callable, Iterator, IO, List, Optional, Union
 
 PathLike = Union[str, os.PathLike]
 
@@ -103,12 +103,51 @@ def replaced_directory(path: PathLike) -> Iterator[Path]:
 
     What ``path`` held before (an earlier run's files) is gone afterwards, never
     mixed with the new files. On an exception the new folder is removed and
-    ``path`` is left as it was (or absent, if it was).
+    ``path`` is left as it was (or absent, if it was), and so are its parents: the
+    folders this call created for it are removed again (:func:`_remove_created`).
     """
+    from cornerpoint3d.folder_lock import lock_path
+
+    path = Path(path)
+    created = absent_ancestors(path)
+    try:
+        with _replaced_directory(path) as tmp:
+            yield tmp
+    except BaseException:
+        _remove_created(created, lock_path(path))
+        raise
+
+
+def absent_ancestors(path: PathLike) -> List[Path]:
+    """The ancestors of ``path`` that do not exist yet, nearest first."""
+    out: List[Path] = []
+    parent = Path(os.path.abspath(path)).parent
+    while not parent.exists() and parent != parent.parent:
+        out.append(parent)
+        parent = parent.parent
+    return out
+
+
+def _remove_created(created: List[Path], lock: Path) -> None:
+    """Remove the folders ``created`` (nearest first) for a write that failed, with the lock file it
+    left in the nearest; a folder that holds anything else (another writer's file) stays."""
+    if not created:
+        return
+    if lock.parent == created[0]:
+        lock.unlink(missing_ok=True)
+    for folder in created:
+        try:
+            folder.rmdir()
+        except OSError:
+            return
+
+
+@contextlib.contextmanager
+def _replaced_directory(path: Path) -> Iterator[Path]:
+    """:func:`replaced_directory` without the removal of the parents it created."""
     from cornerpoint3d.errors import DiskFullError
     from cornerpoint3d.folder_lock import hold_folder
 
-    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with hold_folder(path, "output folder"), disk_full_as_input_error(path):
         remove_temporaries(path.parent, of=path.name)  # a killed writer's new folder, or its .old
