@@ -59,6 +59,14 @@ def test_predict_writes_the_rows_test_writes_for_the_same_frame(real_kitti, tmp_
     assert summary["ego_radius"] == 2.5 and summary["fov_filtered"] is True
 
 
+def test_kitti_rows_without_a_calib_are_refused_before_any_work(tmp_path, capsys):
+    out = tmp_path / "000001.txt"
+    assert main(["predict", "--ckpt", str(CENTERPOINT), "--domain", "kitti", "--kitti-out", str(out),
+                 str(KITTI / "velodyne" / "000001.bin")]) == 1
+    err = capsys.readouterr().err
+    assert "needs --calib" in err and "0x0 2D boxes" in err and not out.exists()
+
+
 # ---------------------------------------------------------------- 2. ego points
 def test_no_car_is_detected_on_the_sensor_vehicle(capsys):
     sweep = next(NUSCENES.glob("*.pcd.bin"))

@@ -23,7 +23,8 @@ Prints the boxes ``(x, y, z, l, w, h, yaw)`` with a score >= ``--score-threshold
 BEV picture; ``--kitti-out`` writes every detection the model keeps (scores down to
 the model's own threshold, as ``test`` does, which AP needs) as a KITTI result file
 (camera frame through ``--calib``, else the pseudo-camera frame x_cam = -y, y_cam
-= -z, z_cam = x with zero 2D boxes).
+= -z, z_cam = x with zero 2D boxes; refused for ``--domain kitti``, whose protocol
+would drop them all).
 """
 
 from __future__ import annotations
@@ -96,7 +97,7 @@ def _fov_only(args: argparse.Namespace, has_calib: bool):
 def run(args: argparse.Namespace) -> int:
     from cornerpoint3d.data.formats.feature_counts import point_features_for
     from cornerpoint3d.data.formats.user_points import read_user_points
-    from cornerpoint3d.engine.user_frame import detect_user_frame
+    from cornerpoint3d.engine.user_frame import check_kitti_rows_can_be_evaluated, detect_user_frame
     from cornerpoint3d.geometry.calib import KittiCalib
     from cornerpoint3d.io_utils import check_output_file
 
@@ -104,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_file(args.png, "--png")
     if args.z_shift is None and args.domain is None:
         raise InputError("give --z-shift (metres that bring your ground to z = 0) or --domain")
+    check_kitti_rows_can_be_evaluated(args.domain, bool(args.calib), bool(args.kitti_out))
     points_path = Path(args.points)
     features = args.features or point_features_for(points_path, args.domain)
     points = read_user_points(points_path, features, args.drop_non_finite)

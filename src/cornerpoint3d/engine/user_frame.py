@@ -24,6 +24,7 @@ from cornerpoint3d.engine.distributed import resolve_device
 from cornerpoint3d.engine.inference import FramePrediction, load_trained_model, predict_frames
 from cornerpoint3d.engine.samples import FrameSamples
 from cornerpoint3d.engine.target_eval import target_detections, target_protocol
+from cornerpoint3d.errors import InputError
 from cornerpoint3d.geometry.calib import KittiCalib
 
 
@@ -45,6 +46,20 @@ class UserFrameDetections:
     objects: KittiObjects
     class_names: Sequence[str]
     point_range: Sequence[float]
+
+
+def check_kitti_rows_can_be_evaluated(domain: Optional[str], has_calib: bool, writes_rows: bool) -> None:
+    """Refuse KITTI result rows for ``domain`` ``kitti`` without a calib.
+
+    Without a calib the rows are in the pseudo-camera frame with zero (0 x 0) 2D boxes: the
+    KITTI protocol drops detections whose 2D box is lower than 25 px (the devkit's
+    ``MIN_HEIGHT``), and the boxes are not in ``label_2``'s camera frame, so ``eval`` against
+    KITTI labels would give AP 0 without a word (docs/predict.md).
+    """
+    if writes_rows and domain == "kitti" and not has_calib:
+        raise InputError("--kitti-out with --domain kitti needs --calib: without it the rows are in the "
+                         "pseudo-camera frame with 0x0 2D boxes, which the KITTI protocol drops (AP 0 "
+                         "against label_2); give the frame's calib, or --z-shift for a sensor without a camera")
 
 
 def detect_user_frame(ckpt: Union[str, Path], points: np.ndarray, points_path: Path, device: str = "auto",
