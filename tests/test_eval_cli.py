@@ -186,3 +186,16 @@ def test_batched_reader_equals_strict_reader_and_falls_back(tmp_path, capsys):
     assert run_cli("--gt", EXAMPLE / "label_2", "--pred", sub, "--json", out_a) == 0
     assert run_cli("--gt", EXAMPLE / "label_2", "--pred", EXAMPLE / "pred_a", "--json", out_b) == 0
     assert json.loads(out_a.read_text())["results"] == json.loads(out_b.read_text())["results"]
+
+
+def test_a_class_name_typo_in_the_labels_gets_one_warning_line(tmp_path, capsys):
+    gt = tmp_path / "label_2"
+    shutil.copytree(EXAMPLE / "label_2", gt)
+    first = sorted(gt.glob("*.txt"))[:2]
+    for path in first:
+        path.write_text(path.read_text().replace("Car ", "Cra ", 1))
+    assert run_cli("--gt", gt, "--pred", EXAMPLE / "pred_a", "--json", tmp_path / "r.json") == 0
+    err = [line for line in capsys.readouterr().err.splitlines() if "class name" in line]
+    assert len(err) == 1 and str(gt) in err[0] and "'Cra' x2" in err[0]
+    assert main(["eval", "compare", str(EXAMPLE / "pred_a"), str(EXAMPLE / "pred_b"), "--gt", str(gt)]) == 0
+    assert sum("class name" in line for line in capsys.readouterr().err.splitlines()) == 1

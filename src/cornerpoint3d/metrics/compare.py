@@ -59,7 +59,7 @@ def compare_results(gt_dir: PathLike, run_a: PathLike, run_b: PathLike, split: O
                     normalize: str = "interval") -> Comparison:
     """Load both KITTI result folders against ``gt_dir`` and compare their matched pairs' G_cs per class."""
     ids, gts, dets_a = load_frames(gt_dir, run_a, split)
-    _, _, dets_b = load_frames(gt_dir, run_b, split)
+    _, _, dets_b = load_frames(gt_dir, run_b, split, warn_names=False)
     frames_a = FrameSet.from_objects(ids, gts, dets_a)
     frames_b = FrameSet(ids, frames_a.gt, FrameSet.from_objects(ids, gts, dets_b).det)
     per_class: Dict[str, ClassComparison] = {}

@@ -14,6 +14,7 @@ from cornerpoint3d.data.formats.kitti import KittiObjects, parse_kitti_lines, re
 from cornerpoint3d.data.splits import read_frame_list_with_lines
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.metrics.frameset import FlatObjects, FrameSet
+from cornerpoint3d.metrics.label_names import warn_unknown_names
 
 PathLike = Union[str, Path]
 
@@ -253,16 +254,23 @@ def _read_flat(paths: List[Optional[str]], require_score: bool) -> FlatObjects:
 
 
 def load_frameset(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike] = None) -> FrameSet:
-    """The evaluation set as flat arrays (the fast route used by ``evaluate_kitti``)."""
+    """The evaluation set as flat arrays (the fast route used by ``evaluate_kitti``).
+
+    Label names that are not KITTI's get one warning line (:func:`warn_unknown_names`)."""
     ids, gt_paths, pred_paths = _frame_paths(gt_dir, pred_dir, split)
-    return FrameSet(ids, _read_flat(gt_paths, False), _read_flat(pred_paths, True))
+    gt = _read_flat(gt_paths, False)
+    warn_unknown_names(gt.name, gt_dir)
+    return FrameSet(ids, gt, _read_flat(pred_paths, True))
 
 
-def load_frames(gt_dir: PathLike, pred_dir: PathLike,
-                split: Optional[PathLike] = None) -> Tuple[List[str], List[KittiObjects], List[KittiObjects]]:
-    """``(frame_ids, gt, detections)`` for every frame of ``split`` (or of ``gt_dir``)."""
+def load_frames(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike] = None,
+                warn_names: bool = True) -> Tuple[List[str], List[KittiObjects], List[KittiObjects]]:
+    """``(frame_ids, gt, detections)`` for every frame of ``split`` (or of ``gt_dir``); label names
+    that are not KITTI's get one warning line unless not ``warn_names`` (the same labels read again)."""
     ids, gt_paths, pred_paths = _frame_paths(gt_dir, pred_dir, split)
     gts = [read_objects(p, require_score=False) for p in gt_paths]
+    if warn_names:
+        warn_unknown_names((n for g in gts for n in g.name), gt_dir)
     dets = [read_objects(p, require_score=True) if p is not None else KittiObjects.empty(with_score=True)
             for p in pred_paths]
     return ids, gts, dets
