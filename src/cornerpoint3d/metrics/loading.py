@@ -183,7 +183,9 @@ def _check_unmatched(pred_root: Path, gt_root: Path, present: set, gt_ids: set,
                   f"{'have' if len(unmatched) != 1 else 'has'} no ground-truth frame in {gt_root} "
                   f"(not evaluated): {listed}", file=sys.stderr)
         return
-    if not present:  # no result file at all: a detector that found nothing (every frame empty)
+    if not present:  # no result file at all: a detector that found nothing (every frame empty), said once
+        print(f"warning: {pred_root}: no result file NNNNNN.txt; every frame is evaluated as having no "
+              f"detections (AP 0)", file=sys.stderr)
         return
     listed = ", ".join(sorted(name[:-4] for name in present)[:_LISTED_STRAYS])
     raise InputError(f"none of the {len(present)} result files matches a frame evaluated from {gt_root} "
