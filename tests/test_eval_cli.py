@@ -199,3 +199,26 @@ def test_a_class_name_typo_in_the_labels_gets_one_warning_line(tmp_path, capsys)
     assert len(err) == 1 and str(gt) in err[0] and "'Cra' x2" in err[0]
     assert main(["eval", "compare", str(EXAMPLE / "pred_a"), str(EXAMPLE / "pred_b"), "--gt", str(gt)]) == 0
     assert sum("class name" in line for line in capsys.readouterr().err.splitlines()) == 1
+
+
+def test_an_empty_result_folder_gets_one_warning_line(tmp_path, capsys):
+    (tmp_path / "pred").mkdir()
+    assert run_cli("--gt", EXAMPLE / "label_2", "--pred", tmp_path / "pred", "--classes", "Car") == 0
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and str(tmp_path / "pred") in err[0] and "no detections" in err[0]
+
+
+def test_classes_default_to_those_the_predictions_hold(tmp_path, capsys):
+    pred = tmp_path / "pred"
+    pred.mkdir()
+    for path in (EXAMPLE / "pred_a").glob("*.txt"):  # a Car-only model
+        (pred / path.name).write_text("".join(ln + "\n" for ln in path.read_text().splitlines() if ln.startswith("Car ")))
+    out = tmp_path / "r.json"
+    assert run_cli("--gt", EXAMPLE / "label_2", "--pred", pred, "--json", out) == 0
+    assert set(json.loads(out.read_text())["results"]) == {"Car"}
+    assert run_cli("--gt", EXAMPLE / "label_2", "--pred", pred, "--json", out, "--classes", "Car,Cyclist") == 0
+    assert set(json.loads(out.read_text())["results"]) == {"Car", "Cyclist"}  # --classes wins
+    from cornerpoint3d.metrics.label_names import default_classes
+
+    assert default_classes(["Van", "Tram", "DontCare"]) == ("Tram", "Van") and default_classes([]) == (
+        "Car", "Pedestrian", "Cyclist")

@@ -90,7 +90,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--protocol", choices=["kitti", "overall"], default="kitti",
                         help="kitti: easy/moderate/hard; overall: no difficulty, range bands (default kitti)")
     parser.add_argument("--classes", type=_csv, default=None,
-                        help="comma-separated classes (default Car,Pedestrian,Cyclist; compare: Car)")
+                        help="comma-separated classes (default: those of Car,Pedestrian,Cyclist the predictions "
+                             "hold, else every predicted class; compare: Car)")
     parser.add_argument("--metrics", type=_metrics, default=list(_METRICS),
                         help="comma-separated metrics from bev,3d,cs_bev,cs_abs (default all)")
     parser.add_argument("--cs-definition", choices=["paper", "released"], default="paper",
@@ -144,13 +145,17 @@ def run(args: argparse.Namespace) -> int:
     return _run_eval(args)
 
 
-def _eval_config(args: argparse.Namespace):
+def _eval_config(args: argparse.Namespace, frames=None):
+    """The evaluation settings of ``args``; without ``--classes``, the classes the predictions of
+    ``frames`` hold (``metrics.label_names.default_classes``)."""
     from cornerpoint3d.metrics.config import DEFAULT_CLASSES, EvalConfig, MatchThresholds
+    from cornerpoint3d.metrics.label_names import default_classes
 
     thresholds = MatchThresholds()
     for metric, cls, value in args.threshold:
         thresholds.set(metric, value, cls)
-    return EvalConfig(protocol=args.protocol, classes=tuple(args.classes or DEFAULT_CLASSES),
+    classes = args.classes or (default_classes(frames.det.name) if frames is not None else DEFAULT_CLASSES)
+    return EvalConfig(protocol=args.protocol, classes=tuple(classes),
                       metrics=tuple(dict.fromkeys(args.metrics)), cs_definition=args.cs_definition,
                       alpha=args.alpha, thresholds=thresholds, cs_gate_3d_iou=args.cs_gate_3d_iou)
 
@@ -182,8 +187,8 @@ def _run_eval(args: argparse.Namespace) -> int:
     from cornerpoint3d.metrics.loading import load_frameset
     from cornerpoint3d.metrics.report import format_markdown, format_table
 
-    config = _eval_config(args)
     frames = load_frameset(args.gt, args.pred, args.split)
+    config = _eval_config(args, frames)
     result = evaluate_frameset(frames, config)
     print(format_table(result), end="")
     report = result.to_json()
