@@ -261,6 +261,24 @@ def test_checkpoint_errors_say_what_is_wrong_in_one_line(tmp_path):
         load_trained_model(tmp_path / "shapes.pt", torch.device("cpu"))
 
 
+def test_split_all_is_offered_and_a_missing_imagesets_file_says_so(real_kitti, tmp_path, capsys):
+    for command in ("test", "eval"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        helptext = " ".join(capsys.readouterr().out.split())
+        split_help = helptext[helptext.rindex("--split"):].split(" --")[0]  # the option's own help
+        assert re.search(r"\ball\b", split_help), (command, split_help)
+    assert main(["test", "--ckpt", str(CENTERPOINT), "--data", str(real_kitti), "--split", "val", "--domain", "kitti",
+                 "--out", str(tmp_path / "out")]) == 1
+    assert f"no ImageSets/val.txt in {real_kitti}; use --split all for every frame" in capsys.readouterr().err
+    labels, pred = real_kitti / "training" / "label_2", tmp_path / "pred"
+    pred.mkdir()
+    for path in labels.glob("*.txt"):  # the labels as results, score 1
+        (pred / path.name).write_text("".join(f"{ln} 1.0\n" for ln in path.read_text().splitlines() if ln.strip()))
+    assert main(["eval", "--gt", str(labels), "--pred", str(pred), "--split", "all", "--classes", "Car"]) == 0
+    assert "Car" in capsys.readouterr().out
+
+
 # ---------------------------------------------------------------- 10. small CLI defects
 def test_small_cli_defects(tmp_path, capsys):
     with pytest.raises(SystemExit) as stop:

@@ -2,11 +2,11 @@
 
 Two forms::
 
-    cornerpoint3d eval --gt LABEL_DIR --pred RESULT_DIR [--split FILE] [--protocol kitti|overall]
+    cornerpoint3d eval --gt LABEL_DIR --pred RESULT_DIR [--split FILE|all] [--protocol kitti|overall]
                        [--classes Car,...] [--metrics bev,3d,cs_bev,cs_abs]
                        [--cs-definition paper|released] [--alpha A] [--threshold [CLASS:]METRIC=V ...]
                        [--bootstrap N [--seed S]] [--json OUT] [--markdown OUT]
-    cornerpoint3d eval compare A B --gt LABEL_DIR [--split FILE] [--out PNG] [--hist PNG] [--json OUT]
+    cornerpoint3d eval compare A B --gt LABEL_DIR [--split FILE|all] [--out PNG] [--hist PNG] [--json OUT]
                                [--name-a NAME] [--name-b NAME] [--bins N] [--interval LO,HI]
                                [--iou-gate V] [--min-score S] [--normalize interval|all]
                                [--bootstrap N [--seed S]]
@@ -86,7 +86,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("runs", nargs="*", metavar="RESULT_DIR", help="(compare) result directories A and B")
     parser.add_argument("--gt", required=True, metavar="LABEL_DIR", help="KITTI label directory (label_2)")
     parser.add_argument("--pred", metavar="RESULT_DIR", help="KITTI result directory (16 columns, score last)")
-    parser.add_argument("--split", metavar="FILE", help="frame ids, one per line (default: every GT file)")
+    parser.add_argument("--split", metavar="FILE", help="frame ids, one per line, or all: every GT file (the "
+                                                         "default)")
     parser.add_argument("--protocol", choices=["kitti", "overall"], default="kitti",
                         help="kitti: easy/moderate/hard; overall: no difficulty, range bands (default kitti)")
     parser.add_argument("--classes", type=_csv, default=None,

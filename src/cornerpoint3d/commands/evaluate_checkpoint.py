@@ -30,7 +30,9 @@ from cornerpoint3d.commands.arg_types import add_set_argument, int_at_least, non
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ckpt", required=True, help="a checkpoint written by `cornerpoint3d train`")
     parser.add_argument("--data", required=True, help="target dataset root (KITTI layout)")
-    parser.add_argument("--split", default=None, help="split name or frame-list file (default: the config's eval.split)")
+    parser.add_argument("--split", default=None,
+                        help="split name (ImageSets/SPLIT.txt), a frame-list file, or all (every velodyne/*.bin) "
+                             "(default: the config's eval.split)")
     parser.add_argument("--out", required=True,
                         help="output folder (predictions/, metrics.json, summary.json); an earlier "
                              "test output there is replaced as a whole")

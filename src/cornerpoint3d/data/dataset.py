@@ -136,6 +136,9 @@ class KittiLayoutDataset:
         split_str = str(split)
         is_path = isinstance(split, Path) or "/" in split_str or split_str.endswith(".txt")
         list_path = Path(split_str) if is_path else self.root / "ImageSets" / f"{split_str}.txt"
+        if not is_path and not list_path.is_file():
+            raise InputError(f"no ImageSets/{split_str}.txt in {self.root}; use --split all for every frame",
+                             list_path)
         return read_frame_list(list_path)
 
     def _check_files(self) -> None:

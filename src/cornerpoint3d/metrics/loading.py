@@ -18,6 +18,9 @@ from cornerpoint3d.metrics.label_names import warn_unknown_names
 
 PathLike = Union[str, Path]
 
+#: The ``split`` that means every ground-truth file (as no split).
+ALL_FRAMES = "all"
+
 
 def read_split(path: PathLike) -> List[Tuple[str, int]]:
     """Frame ids of a split file with their 1-based line numbers (blank lines skipped)."""
@@ -139,13 +142,14 @@ def _frame_file(root: Path, frame_id: str, names: set) -> Optional[str]:
 
 
 def _frame_paths(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike]):
-    """``(ids, gt paths, result paths or None)`` of the frames to evaluate (checks the split)."""
+    """``(ids, gt paths, result paths or None)`` of the frames to evaluate (checks the split; ``None`` or
+    ``"all"``: every GT file)."""
     gt_root = Path(gt_dir)
     if not gt_root.is_dir():
         raise InputError("label directory not found", gt_root)
     pred_root = result_directory(pred_dir)
     gt_files = frame_files(gt_root)
-    if split is not None:
+    if split is not None and str(split) != ALL_FRAMES:
         entries = read_split(split)
         gt_paths = []
         for frame_id, line in entries:
