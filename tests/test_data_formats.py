@@ -234,7 +234,7 @@ def test_pcd_bad_inputs(tmp_path):
         read_pcd(tmp_path / "a.pcd")
     assert e.value.line == 9
     (tmp_path / "b.pcd").write_text(head + "DATA ascii\n1 2 3\nnan 2 3\n")
-    with pytest.raises(InputError, match="NaN"):
+    with pytest.raises(InputError, match="NaN.*use --drop-non-finite to skip them"):
         read_pcd(tmp_path / "b.pcd")
     assert len(read_pcd(tmp_path / "b.pcd", drop_non_finite=True)[0]) == 1
     (tmp_path / "c.pcd").write_text(head + "DATA binary_compressed\n")

@@ -112,6 +112,6 @@ def read_pcd(path: PathLike, drop_non_finite: bool = False) -> Tuple[np.ndarray,
     if not finite.all():
         if not drop_non_finite:
             raise InputError(f"{int((~finite).sum())} point(s) have NaN or infinite values (first at point "
-                             f"index {int(np.flatnonzero(~finite)[0])}); pass drop_non_finite to skip them", path)
+                             f"index {int(np.flatnonzero(~finite)[0])}); use --drop-non-finite to skip them", path)
         points = points[finite]
     return points, names
