@@ -77,6 +77,18 @@ def test_no_car_is_detected_on_the_sensor_vehicle(capsys):
     assert np.hypot(dets[:, 1], dets[:, 2]).min() > 3.0
 
 
+def test_predict_prints_yaw_in_minus_pi_to_pi(capsys):
+    from cornerpoint3d.geometry.boxes import normalize_yaw
+
+    np.testing.assert_allclose(normalize_yaw(np.array([np.pi, -np.pi, 6.575, -4.0, 0.5])),
+                               [np.pi, np.pi, 6.575 - 2 * np.pi, 2 * np.pi - 4.0, 0.5])
+    sweep = next(NUSCENES.glob("*.pcd.bin"))  # SECOND's anchor decoding gives yaws up to about 6.9 here
+    assert main(["predict", "--ckpt", str(ROOT / "checkpoints" / "second_sim-waymo.pt"), "--domain", "nuscenes",
+                 "--score-threshold", "0", str(sweep)]) == 0
+    yaw = _detections(capsys.readouterr().out)[:, 7]
+    assert len(yaw) > 10 and np.all((yaw > -np.pi) & (yaw <= np.pi + 5e-4)), yaw[np.abs(yaw) > np.pi]
+
+
 def test_ego_filter_leaves_simulated_domains_alone():
     from cornerpoint3d.data.domain import DomainInfo
     from cornerpoint3d.data.integration import DataIntegration

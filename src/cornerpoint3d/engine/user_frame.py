@@ -10,7 +10,7 @@ the KITTI rows are exactly those ``test`` writes for that frame.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Optional, Sequence, Tuple, Union
 
@@ -25,6 +25,7 @@ from cornerpoint3d.engine.inference import FramePrediction, load_trained_model, 
 from cornerpoint3d.engine.samples import FrameSamples
 from cornerpoint3d.engine.target_eval import target_detections, target_protocol
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.geometry.boxes import normalize_yaw
 from cornerpoint3d.geometry.calib import KittiCalib
 
 
@@ -33,7 +34,8 @@ class UserFrameDetections:
     """A checkpoint's detections in one user frame.
 
     Attributes:
-        prediction: boxes ``(K, 7)`` in the frame of the input points, scores ``(K,)``, labels ``(K,)``.
+        prediction: boxes ``(K, 7)`` in the frame of the input points (yaw in ``(-pi, pi]``), scores
+            ``(K,)``, labels ``(K,)``.
         keep: ``(K,)`` bool, the detections the target's rules keep.
         objects: the kept detections as KITTI result rows (camera frame through the calib, else
             the pseudo-camera frame).
@@ -82,4 +84,7 @@ def detect_user_frame(ckpt: Union[str, Path], points: np.ndarray, points_path: P
     fov_rule = target_protocol(None, domain) == "kitti" and cfg.eval.fov_filter_predictions
     image_size: Tuple[int, int] = tuple(integration.image_size)
     keep, objects = target_detections(pred, cfg.data.class_names, fov_rule, image_size)
-    return UserFrameDetections(pred, keep, objects, cfg.data.class_names, cfg.grid.point_range)
+    boxes = pred.boxes.copy()
+    boxes[:, 6] = normalize_yaw(boxes[:, 6])  # a decoded yaw can leave (-pi, pi], e.g. 6.575
+    return UserFrameDetections(replace(pred, boxes=boxes), keep, objects, cfg.data.class_names,
+                               cfg.grid.point_range)

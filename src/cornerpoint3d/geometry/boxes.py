@@ -71,6 +71,11 @@ def wrap_angle(angle: np.ndarray, period: float = 2 * np.pi) -> np.ndarray:
     return (a + period / 2) % period - period / 2
 
 
+def normalize_yaw(angle: np.ndarray) -> np.ndarray:
+    """Map angles (radians) into ``(-pi, pi]``: the same heading, the printed convention."""
+    return -wrap_angle(-np.asarray(angle, dtype=np.float64))
+
+
 def rotation_2d(yaw: np.ndarray) -> np.ndarray:
     """Rotation matrices ``(N, 2, 2)`` turning local (along, left) into frame (x, y)."""
     c, s = np.cos(yaw), np.sin(yaw)
