@@ -186,3 +186,39 @@ def test_batched_reader_equals_strict_reader_and_falls_back(tmp_path, capsys):
     assert run_cli("--gt", EXAMPLE / "label_2", "--pred", sub, "--json", out_a) == 0
     assert run_cli("--gt", EXAMPLE / "label_2", "--pred", EXAMPLE / "pred_a", "--json", out_b) == 0
     assert json.loads(out_a.read_text())["results"] == json.loads(out_b.read_text())["results"]
+
+
+def test_a_class_name_typo_in_the_labels_gets_one_warning_line(tmp_path, capsys):
+    gt = tmp_path / "label_2"
+    shutil.copytree(EXAMPLE / "label_2", gt)
+    first = sorted(gt.glob("*.txt"))[:2]
+    for path in first:
+        path.write_text(path.read_text().replace("Car ", "Cra ", 1))
+    assert run_cli("--gt", gt, "--pred", EXAMPLE / "pred_a", "--json", tmp_path / "r.json") == 0
+    err = [line for line in capsys.readouterr().err.splitlines() if "class name" in line]
+    assert len(err) == 1 and str(gt) in err[0] and "'Cra' x2" in err[0]
+    assert main(["eval", "compare", str(EXAMPLE / "pred_a"), str(EXAMPLE / "pred_b"), "--gt", str(gt)]) == 0
+    assert sum("class name" in line for line in capsys.readouterr().err.splitlines()) == 1
+
+
+def test_an_empty_result_folder_gets_one_warning_line(tmp_path, capsys):
+    (tmp_path / "pred").mkdir()
+    assert run_cli("--gt", EXAMPLE / "label_2", "--pred", tmp_path / "pred", "--classes", "Car") == 0
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and str(tmp_path / "pred") in err[0] and "no detections" in err[0]
+
+
+def test_classes_default_to_those_the_predictions_hold(tmp_path, capsys):
+    pred = tmp_path / "pred"
+    pred.mkdir()
+    for path in (EXAMPLE / "pred_a").glob("*.txt"):  # a Car-only model
+        (pred / path.name).write_text("".join(ln + "\n" for ln in path.read_text().splitlines() if ln.startswith("Car ")))
+    out = tmp_path / "r.json"
+    assert run_cli("--gt", EXAMPLE / "label_2", "--pred", pred, "--json", out) == 0
+    assert set(json.loads(out.read_text())["results"]) == {"Car"}
+    assert run_cli("--gt", EXAMPLE / "label_2", "--pred", pred, "--json", out, "--classes", "Car,Cyclist") == 0
+    assert set(json.loads(out.read_text())["results"]) == {"Car", "Cyclist"}  # --classes wins
+    from cornerpoint3d.metrics.label_names import default_classes
+
+    assert default_classes(["Van", "Tram", "DontCare"]) == ("Tram", "Van") and default_classes([]) == (
+        "Car", "Pedestrian", "Cyclist")

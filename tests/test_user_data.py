@@ -59,6 +59,14 @@ def test_predict_writes_the_rows_test_writes_for_the_same_frame(real_kitti, tmp_
     assert summary["ego_radius"] == 2.5 and summary["fov_filtered"] is True
 
 
+def test_kitti_rows_without_a_calib_are_refused_before_any_work(tmp_path, capsys):
+    out = tmp_path / "000001.txt"
+    assert main(["predict", "--ckpt", str(CENTERPOINT), "--domain", "kitti", "--kitti-out", str(out),
+                 str(KITTI / "velodyne" / "000001.bin")]) == 1
+    err = capsys.readouterr().err
+    assert "needs --calib" in err and "0x0 2D boxes" in err and not out.exists()
+
+
 # ---------------------------------------------------------------- 2. ego points
 def test_no_car_is_detected_on_the_sensor_vehicle(capsys):
     sweep = next(NUSCENES.glob("*.pcd.bin"))
@@ -67,6 +75,18 @@ def test_no_car_is_detected_on_the_sensor_vehicle(capsys):
     dets = _detections(capsys.readouterr().out)
     assert len(dets) > 10
     assert np.hypot(dets[:, 1], dets[:, 2]).min() > 3.0
+
+
+def test_predict_prints_yaw_in_minus_pi_to_pi(capsys):
+    from cornerpoint3d.geometry.boxes import normalize_yaw
+
+    np.testing.assert_allclose(normalize_yaw(np.array([np.pi, -np.pi, 6.575, -4.0, 0.5])),
+                               [np.pi, np.pi, 6.575 - 2 * np.pi, 2 * np.pi - 4.0, 0.5])
+    sweep = next(NUSCENES.glob("*.pcd.bin"))  # SECOND's anchor decoding gives yaws up to about 6.9 here
+    assert main(["predict", "--ckpt", str(ROOT / "checkpoints" / "second_sim-waymo.pt"), "--domain", "nuscenes",
+                 "--score-threshold", "0", str(sweep)]) == 0
+    yaw = _detections(capsys.readouterr().out)[:, 7]
+    assert len(yaw) > 10 and np.all((yaw > -np.pi) & (yaw <= np.pi + 5e-4)), yaw[np.abs(yaw) > np.pi]
 
 
 def test_ego_filter_leaves_simulated_domains_alone():
@@ -116,12 +136,12 @@ def test_a_bad_frame_stops_test_in_one_line_and_leaves_no_folder(real_kitti, tmp
     else:
         bad = real_kitti / "training" / "label_2" / "000001.txt"
         bad.write_text(bad.read_text().splitlines()[0] + " 0.5 0.5\n")
-    out = tmp_path / "out"
+    out = tmp_path / "X" / "tests" / "out"  # the parents too are made by `test`, and removed again
     assert main(["test", "--ckpt", str(CENTERPOINT), "--data", str(real_kitti), "--split", "all",
                  "--domain", "kitti", "--out", str(out)]) == 1  # the shipped config loads in a worker process
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(bad) in err and "Traceback" not in err, err
-    assert not out.exists()
+    assert not (tmp_path / "X").exists()
 
 
 def test_a_bad_frame_stops_train_and_leaves_no_run_folder(tmp_path, capfd):
@@ -251,6 +271,24 @@ def test_checkpoint_errors_say_what_is_wrong_in_one_line(tmp_path):
     torch.save(ckpt, tmp_path / "shapes.pt")
     with pytest.raises(InputError, match=rf"1 missing .*1 of another shape \(first '{re.escape(key)}'"):
         load_trained_model(tmp_path / "shapes.pt", torch.device("cpu"))
+
+
+def test_split_all_is_offered_and_a_missing_imagesets_file_says_so(real_kitti, tmp_path, capsys):
+    for command in ("test", "eval"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        helptext = " ".join(capsys.readouterr().out.split())
+        split_help = helptext[helptext.rindex("--split"):].split(" --")[0]  # the option's own help
+        assert re.search(r"\ball\b", split_help), (command, split_help)
+    assert main(["test", "--ckpt", str(CENTERPOINT), "--data", str(real_kitti), "--split", "val", "--domain", "kitti",
+                 "--out", str(tmp_path / "out")]) == 1
+    assert f"no ImageSets/val.txt in {real_kitti}; use --split all for every frame" in capsys.readouterr().err
+    labels, pred = real_kitti / "training" / "label_2", tmp_path / "pred"
+    pred.mkdir()
+    for path in labels.glob("*.txt"):  # the labels as results, score 1
+        (pred / path.name).write_text("".join(f"{ln} 1.0\n" for ln in path.read_text().splitlines() if ln.strip()))
+    assert main(["eval", "--gt", str(labels), "--pred", str(pred), "--split", "all", "--classes", "Car"]) == 0
+    assert "Car" in capsys.readouterr().out
 
 
 # ---------------------------------------------------------------- 10. small CLI defects

@@ -2,11 +2,11 @@
 
 Two forms::
 
-    cornerpoint3d eval --gt LABEL_DIR --pred RESULT_DIR [--split FILE] [--protocol kitti|overall]
+    cornerpoint3d eval --gt LABEL_DIR --pred RESULT_DIR [--split FILE|all] [--protocol kitti|overall]
                        [--classes Car,...] [--metrics bev,3d,cs_bev,cs_abs]
                        [--cs-definition paper|released] [--alpha A] [--threshold [CLASS:]METRIC=V ...]
                        [--bootstrap N [--seed S]] [--json OUT] [--markdown OUT]
-    cornerpoint3d eval compare A B --gt LABEL_DIR [--split FILE] [--out PNG] [--hist PNG] [--json OUT]
+    cornerpoint3d eval compare A B --gt LABEL_DIR [--split FILE|all] [--out PNG] [--hist PNG] [--json OUT]
                                [--name-a NAME] [--name-b NAME] [--bins N] [--interval LO,HI]
                                [--iou-gate V] [--min-score S] [--normalize interval|all]
                                [--bootstrap N [--seed S]]
@@ -86,11 +86,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("runs", nargs="*", metavar="RESULT_DIR", help="(compare) result directories A and B")
     parser.add_argument("--gt", required=True, metavar="LABEL_DIR", help="KITTI label directory (label_2)")
     parser.add_argument("--pred", metavar="RESULT_DIR", help="KITTI result directory (16 columns, score last)")
-    parser.add_argument("--split", metavar="FILE", help="frame ids, one per line (default: every GT file)")
+    parser.add_argument("--split", metavar="FILE", help="frame ids, one per line, or all: every GT file (the "
+                                                         "default)")
     parser.add_argument("--protocol", choices=["kitti", "overall"], default="kitti",
                         help="kitti: easy/moderate/hard; overall: no difficulty, range bands (default kitti)")
     parser.add_argument("--classes", type=_csv, default=None,
-                        help="comma-separated classes (default Car,Pedestrian,Cyclist; compare: Car)")
+                        help="comma-separated classes (default: those of Car,Pedestrian,Cyclist the predictions "
+                             "hold, else every predicted class; compare: Car)")
     parser.add_argument("--metrics", type=_metrics, default=list(_METRICS),
                         help="comma-separated metrics from bev,3d,cs_bev,cs_abs (default all)")
     parser.add_argument("--cs-definition", choices=["paper", "released"], default="paper",
@@ -144,13 +146,17 @@ def run(args: argparse.Namespace) -> int:
     return _run_eval(args)
 
 
-def _eval_config(args: argparse.Namespace):
+def _eval_config(args: argparse.Namespace, frames=None):
+    """The evaluation settings of ``args``; without ``--classes``, the classes the predictions of
+    ``frames`` hold (``metrics.label_names.default_classes``)."""
     from cornerpoint3d.metrics.config import DEFAULT_CLASSES, EvalConfig, MatchThresholds
+    from cornerpoint3d.metrics.label_names import default_classes
 
     thresholds = MatchThresholds()
     for metric, cls, value in args.threshold:
         thresholds.set(metric, value, cls)
-    return EvalConfig(protocol=args.protocol, classes=tuple(args.classes or DEFAULT_CLASSES),
+    classes = args.classes or (default_classes(frames.det.name) if frames is not None else DEFAULT_CLASSES)
+    return EvalConfig(protocol=args.protocol, classes=tuple(classes),
                       metrics=tuple(dict.fromkeys(args.metrics)), cs_definition=args.cs_definition,
                       alpha=args.alpha, thresholds=thresholds, cs_gate_3d_iou=args.cs_gate_3d_iou)
 
@@ -182,8 +188,8 @@ def _run_eval(args: argparse.Namespace) -> int:
     from cornerpoint3d.metrics.loading import load_frameset
     from cornerpoint3d.metrics.report import format_markdown, format_table
 
-    config = _eval_config(args)
     frames = load_frameset(args.gt, args.pred, args.split)
+    config = _eval_config(args, frames)
     result = evaluate_frameset(frames, config)
     print(format_table(result), end="")
     report = result.to_json()

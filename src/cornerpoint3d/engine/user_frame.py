@@ -10,7 +10,7 @@ the KITTI rows are exactly those ``test`` writes for that frame.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Optional, Sequence, Tuple, Union
 
@@ -24,6 +24,8 @@ from cornerpoint3d.engine.distributed import resolve_device
 from cornerpoint3d.engine.inference import FramePrediction, load_trained_model, predict_frames
 from cornerpoint3d.engine.samples import FrameSamples
 from cornerpoint3d.engine.target_eval import target_detections, target_protocol
+from cornerpoint3d.errors import InputError
+from cornerpoint3d.geometry.boxes import normalize_yaw
 from cornerpoint3d.geometry.calib import KittiCalib
 
 
@@ -32,7 +34,8 @@ class UserFrameDetections:
     """A checkpoint's detections in one user frame.
 
     Attributes:
-        prediction: boxes ``(K, 7)`` in the frame of the input points, scores ``(K,)``, labels ``(K,)``.
+        prediction: boxes ``(K, 7)`` in the frame of the input points (yaw in ``(-pi, pi]``), scores
+            ``(K,)``, labels ``(K,)``.
         keep: ``(K,)`` bool, the detections the target's rules keep.
         objects: the kept detections as KITTI result rows (camera frame through the calib, else
             the pseudo-camera frame).
@@ -45,6 +48,20 @@ class UserFrameDetections:
     objects: KittiObjects
     class_names: Sequence[str]
     point_range: Sequence[float]
+
+
+def check_kitti_rows_can_be_evaluated(domain: Optional[str], has_calib: bool, writes_rows: bool) -> None:
+    """Refuse KITTI result rows for ``domain`` ``kitti`` without a calib.
+
+    Without a calib the rows are in the pseudo-camera frame with zero (0 x 0) 2D boxes: the
+    KITTI protocol drops detections whose 2D box is lower than 25 px (the devkit's
+    ``MIN_HEIGHT``), and the boxes are not in ``label_2``'s camera frame, so ``eval`` against
+    KITTI labels would give AP 0 without a word (docs/predict.md).
+    """
+    if writes_rows and domain == "kitti" and not has_calib:
+        raise InputError("--kitti-out with --domain kitti needs --calib: without it the rows are in the "
+                         "pseudo-camera frame with 0x0 2D boxes, which the KITTI protocol drops (AP 0 "
+                         "against label_2); give the frame's calib, or --z-shift for a sensor without a camera")
 
 
 def detect_user_frame(ckpt: Union[str, Path], points: np.ndarray, points_path: Path, device: str = "auto",
@@ -67,4 +84,7 @@ def detect_user_frame(ckpt: Union[str, Path], points: np.ndarray, points_path: P
     fov_rule = target_protocol(None, domain) == "kitti" and cfg.eval.fov_filter_predictions
     image_size: Tuple[int, int] = tuple(integration.image_size)
     keep, objects = target_detections(pred, cfg.data.class_names, fov_rule, image_size)
-    return UserFrameDetections(pred, keep, objects, cfg.data.class_names, cfg.grid.point_range)
+    boxes = pred.boxes.copy()
+    boxes[:, 6] = normalize_yaw(boxes[:, 6])  # a decoded yaw can leave (-pi, pi], e.g. 6.575
+    return UserFrameDetections(replace(pred, boxes=boxes), keep, objects, cfg.data.class_names,
+                               cfg.grid.point_range)

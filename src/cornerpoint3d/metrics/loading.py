@@ -14,8 +14,12 @@ from cornerpoint3d.data.formats.kitti import KittiObjects, parse_kitti_lines, re
 from cornerpoint3d.data.splits import read_frame_list_with_lines
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.metrics.frameset import FlatObjects, FrameSet
+from cornerpoint3d.metrics.label_names import warn_unknown_names
 
 PathLike = Union[str, Path]
+
+#: The ``split`` that means every ground-truth file (as no split).
+ALL_FRAMES = "all"
 
 
 def read_split(path: PathLike) -> List[Tuple[str, int]]:
@@ -138,13 +142,14 @@ def _frame_file(root: Path, frame_id: str, names: set) -> Optional[str]:
 
 
 def _frame_paths(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike]):
-    """``(ids, gt paths, result paths or None)`` of the frames to evaluate (checks the split)."""
+    """``(ids, gt paths, result paths or None)`` of the frames to evaluate (checks the split; ``None`` or
+    ``"all"``: every GT file)."""
     gt_root = Path(gt_dir)
     if not gt_root.is_dir():
         raise InputError("label directory not found", gt_root)
     pred_root = result_directory(pred_dir)
     gt_files = frame_files(gt_root)
-    if split is not None:
+    if split is not None and str(split) != ALL_FRAMES:
         entries = read_split(split)
         gt_paths = []
         for frame_id, line in entries:
@@ -182,7 +187,9 @@ def _check_unmatched(pred_root: Path, gt_root: Path, present: set, gt_ids: set,
                   f"{'have' if len(unmatched) != 1 else 'has'} no ground-truth frame in {gt_root} "
                   f"(not evaluated): {listed}", file=sys.stderr)
         return
-    if not present:  # no result file at all: a detector that found nothing (every frame empty)
+    if not present:  # no result file at all: a detector that found nothing (every frame empty), said once
+        print(f"warning: {pred_root}: no result file NNNNNN.txt; every frame is evaluated as having no "
+              f"detections (AP 0)", file=sys.stderr)
         return
     listed = ", ".join(sorted(name[:-4] for name in present)[:_LISTED_STRAYS])
     raise InputError(f"none of the {len(present)} result files matches a frame evaluated from {gt_root} "
@@ -253,16 +260,23 @@ def _read_flat(paths: List[Optional[str]], require_score: bool) -> FlatObjects:
 
 
 def load_frameset(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike] = None) -> FrameSet:
-    """The evaluation set as flat arrays (the fast route used by ``evaluate_kitti``)."""
+    """The evaluation set as flat arrays (the fast route used by ``evaluate_kitti``).
+
+    Label names that are not KITTI's get one warning line (:func:`warn_unknown_names`)."""
     ids, gt_paths, pred_paths = _frame_paths(gt_dir, pred_dir, split)
-    return FrameSet(ids, _read_flat(gt_paths, False), _read_flat(pred_paths, True))
+    gt = _read_flat(gt_paths, False)
+    warn_unknown_names(gt.name, gt_dir)
+    return FrameSet(ids, gt, _read_flat(pred_paths, True))
 
 
-def load_frames(gt_dir: PathLike, pred_dir: PathLike,
-                split: Optional[PathLike] = None) -> Tuple[List[str], List[KittiObjects], List[KittiObjects]]:
-    """``(frame_ids, gt, detections)`` for every frame of ``split`` (or of ``gt_dir``)."""
+def load_frames(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike] = None,
+                warn_names: bool = True) -> Tuple[List[str], List[KittiObjects], List[KittiObjects]]:
+    """``(frame_ids, gt, detections)`` for every frame of ``split`` (or of ``gt_dir``); label names
+    that are not KITTI's get one warning line unless not ``warn_names`` (the same labels read again)."""
     ids, gt_paths, pred_paths = _frame_paths(gt_dir, pred_dir, split)
     gts = [read_objects(p, require_score=False) for p in gt_paths]
+    if warn_names:
+        warn_unknown_names((n for g in gts for n in g.name), gt_dir)
     dets = [read_objects(p, require_score=True) if p is not None else KittiObjects.empty(with_score=True)
             for p in pred_paths]
     return ids, gts, dets
