@@ -4,6 +4,7 @@
 
     cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train] [--jobs N]
     cornerpoint3d study list SPEC --out DIR      # one self-contained command per missing step
+    cornerpoint3d study generate SPEC [--domain NAME ...]   # the spec's simulated domains
     cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE ...] [--partial]
     cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR]   # DIR/MANIFEST.json
     cornerpoint3d study publish SPEC --study DIR --tables PATTERN... [--checkpoints DIR] [--tolerance AP] [--jobs N] [--finished]
@@ -42,6 +43,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     lst = sub.add_parser("list", help="print one command per missing step (for a cluster scheduler)")
     lst.add_argument("spec")
     lst.add_argument("--out", required=True, help="study folder the commands write into")
+    gen = sub.add_parser("generate", help="generate (or resume) the spec's simulated domains, as `study run` does")
+    gen.add_argument("spec")
+    gen.add_argument("--domain", action="append", default=None, metavar="NAME",
+                     help="only this domain of the spec (repeatable; default: every simulated domain)")
     rep = sub.add_parser("report", help="tables (Markdown, CSV, JSON) and an HTML page of a study folder")
     rep.add_argument("folder", help="study folder written by `study run`")
     rep.add_argument("--out", required=True, help="report folder")
@@ -86,6 +91,12 @@ def run(args: argparse.Namespace) -> int:
         spec = load_study(args.spec)
         publish(spec, Path(args.study), Path(args.checkpoints), tables_matching(spec, args.tables),
                 tolerance=args.tolerance, jobs=args.jobs, finished_only=args.finished)
+        return 0
+    if args.study_command == "generate":
+        from cornerpoint3d.study.runner import generate_domains
+
+        spec = load_study(args.spec)
+        generate_domains(spec, args.domain or [d.name for d in spec.domains.values() if d.preset is not None])
         return 0
     shipped = None if args.no_shipped else Path(args.checkpoints)
     if args.study_command == "list":

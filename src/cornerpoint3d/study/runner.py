@@ -246,10 +246,13 @@ def test_command(spec: StudySpec, out: Path, run: PlannedRun, target: str) -> st
 
 
 def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints")) -> List[str]:
-    """One command per missing step, in an order that works (first stages before second stages,
-    training before testing); each can run on its own machine once the ones it needs are done."""
+    """One command per missing step, in an order that works: the missing simulated domains
+    first (:func:`domain_command`), then first stages before second stages, training before
+    testing; each can run on its own machine once the ones it needs are done."""
     planned = plan(spec, out, shipped)
-    lines, listed = [], set()
+    lines = [domain_command(spec, spec.domains[name]) for name in used_domains(spec, planned)
+             if domain_missing(spec.domains[name])]
+    listed = set()
     for name in spec.training_order():
         run = planned[name]
         if run.shipped is None and not run.trained and run.folder not in listed:
@@ -260,6 +263,57 @@ def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpo
         if not (test_folder(out, run, target) / "metrics.json").is_file():
             lines.append(test_command(spec, out, run, target))
     return lines
+
+
+def needed_runs(spec: StudySpec) -> List[str]:
+    """The runs the tables and sweeps test and the first stages they start from, in training order."""
+    needed = {name for name, _ in spec.evaluations()}
+    for name in list(needed):
+        first = spec.runs[name].first_stage
+        while first:
+            needed.add(first)
+            first = spec.runs[first].first_stage
+    return [n for n in spec.training_order() if n in needed]
+
+
+def used_domains(spec: StudySpec, planned: Mapping[str, PlannedRun]) -> List[str]:
+    """The domains a study needs now, sorted: the sources of the runs still to train and every target."""
+    used = {spec.runs[n].source for n in needed_runs(spec) if not planned[n].trained}
+    return sorted(used | {t for _, t in spec.evaluations()})
+
+
+def domain_missing(domain: DomainSpec) -> bool:
+    """Whether a simulated domain is not there as the spec describes it (no finished
+    ``domain.json``, or one of another frame count or seed); a real one is never generated."""
+    if domain.preset is None:
+        return False
+    record = Path(domain.root) / "domain.json"
+    if not record.is_file():
+        return True
+    try:
+        info = json.loads(record.read_text())
+        return sum(info["splits"].values()) != domain.frames or info["seed"] != domain.seed
+    except (ValueError, KeyError, TypeError, AttributeError):
+        return True
+
+
+def domain_command(spec: StudySpec, domain: DomainSpec) -> str:
+    """The command that generates a simulated domain: ``sim generate`` of its preset, or, when
+    the spec changes the preset (``set``), ``study generate SPEC --domain NAME``."""
+    if domain.overrides:
+        return shlex.join(["cornerpoint3d", "study", "generate", spec.path, "--domain", domain.name])
+    return shlex.join(["cornerpoint3d", "sim", "generate", "--domain", domain.preset, "--frames", str(domain.frames),
+                       "--seed", str(domain.seed), "--val-fraction", repr(domain.val_fraction), "--out", domain.root,
+                       "--no-progress"])
+
+
+def generate_domains(spec: StudySpec, names: Sequence[str], log=print) -> None:
+    """Generate (or resume) the simulated domains ``names`` of ``spec``; a real one must exist."""
+    for name in names:
+        if name not in spec.domains:
+            raise InputError(f"no domain {name} in the study (domains: {', '.join(spec.domains)})", spec.path)
+        log(f"study: domain {name} ({spec.domains[name].root})")
+        ensure_domain(spec.domains[name])
 
 
 def ensure_domain(domain: DomainSpec, workers: int = 2) -> None:
@@ -317,16 +371,8 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
     from cornerpoint3d.io_utils import atomic_write_json
 
     planned = plan(spec, out, shipped)
-    needed = {name for name, _ in spec.evaluations()}
-    for name in list(needed):  # a second stage needs its first stage's checkpoint
-        first = spec.runs[name].first_stage
-        while first:
-            needed.add(first)
-            first = spec.runs[first].first_stage
-    used_domains = {spec.runs[n].source for n in needed if not planned[n].trained} | {t for _, t in spec.evaluations()}
-    for name in sorted(used_domains):
-        log(f"study: domain {name} ({spec.domains[name].root})")
-        ensure_domain(spec.domains[name])
+    needed = set(needed_runs(spec))  # a second stage needs its first stage's checkpoint
+    generate_domains(spec, used_domains(spec, planned), log)
     atomic_write_json(out / STUDY_FILE, {"spec": spec.path, "name": spec.name,
                                          "runs": {n: {"id": r.run_id, "weights": r.weights_hash,
                                                       "checkpoint": str(r.checkpoint),

@@ -9,7 +9,9 @@ A study (``configs/studies/*.yaml``) names
 - ``runs``: each a base ``config`` plus a diff: the ``source`` domain it trains on, an optional
   ``augmentation``, ``set`` overrides, ``first_stage`` (the run whose checkpoint a two-stage
   config starts from) and ``test_set`` (test-time overrides, e.g. another decoding: runs that
-  differ only there share one training run);
+  differ only there share one training run) and ``seeds`` (training seeds: one run per seed,
+  ``NAME@seed<S>`` for each but the config's own seed, which keeps the name ``NAME``; the
+  tables show the seed mean and spread, docs/studies.md "Training seeds");
 - ``sweeps``: AP against a parameter of the target (e.g. the sensor's beam count): runs
   tested on several targets, each with the parameter's value;
 - ``tables``: what the report shows: rows of runs on one ``target`` domain, the metrics, the
@@ -69,6 +71,7 @@ class RunSpec:
     first_stage: Optional[str] = None
     iterations: Optional[int] = None
     test_overrides: Tuple[Override, ...] = ()
+    seed: Optional[int] = None  # the training seed a ``seeds`` run sets (None: the config's own)
 
 
 @dataclass(frozen=True)
@@ -150,13 +153,21 @@ class StudySpec:
     sweeps: Tuple[SweepSpec, ...] = ()
     heatmaps: Tuple[HeatmapSpec, ...] = ()
     gcs_panels: Tuple[GcsPanelsSpec, ...] = ()
+    seed_groups: Dict[str, Tuple[str, ...]] = field(default_factory=dict)
+
+    def members(self, name: str) -> Tuple[str, ...]:
+        """The runs (one per training seed) of the name a table row, sweep or heatmap gives:
+        ``(name,)`` for a run without ``seeds``."""
+        return self.seed_groups.get(name, (name,))
 
     def evaluations(self) -> List[Tuple[str, str]]:
-        """The (run, target) pairs the tables and sweeps need, each once, in spec order."""
+        """The (run, target) pairs the tables and sweeps need, each once, in spec order (a
+        row with several seeds: each seed's run)."""
         seen: Dict[Tuple[str, str], None] = {}
         for t in self.tables:
             for r in t.rows:
-                seen.setdefault((r, t.target), None)
+                for m in self.members(r):
+                    seen.setdefault((m, t.target), None)
         for sw in self.sweeps:
             for r in sw.runs:
                 for target in sw.targets:
@@ -245,6 +256,8 @@ def load_study(path: str | Path) -> StudySpec:
     top = _Reader(path, read_yaml_mapping(path), "")
     top.check_keys(("name", "description", "bootstrap", "domains", "augmentations", "runs", "tables", "sweeps",
                     "heatmaps", "gcs_panels"))
+    from cornerpoint3d.study.seeds import expand_seeds, read_seeds
+
     domains: Dict[str, DomainSpec] = {}
     for name, body in top.mapping("domains").items():
         check_plain_name(top, f"domains.{name}", name)
@@ -262,12 +275,15 @@ def load_study(path: str | Path) -> StudySpec:
     for name in aug_reader.data:
         augmentations[name] = _overrides(aug_reader, name)
     runs: Dict[str, RunSpec] = {}
+    seeds: Dict[str, Tuple[int, ...]] = {}
     for name, body in top.mapping("runs").items():
         check_plain_name(top, f"runs.{name}", name)
         r = _Reader(path, body if isinstance(body, dict) else {}, f"runs.{name}.")
         if not isinstance(body, dict):
             raise r.fail("", "must be a mapping")
-        r.check_keys(("config", "source", "augmentation", "set", "first_stage", "iterations", "test_set"))
+        r.check_keys(("config", "source", "augmentation", "set", "first_stage", "iterations", "test_set", "seeds"))
+        if "seeds" in r.data:
+            seeds[name] = read_seeds(r)
         run = RunSpec(name, r.get("config", str, required=True), r.get("source", str, required=True),
                       r.get("augmentation", str, None), _overrides(r, "set"), r.get("first_stage", str, None),
                       r.get("iterations", int, None), _overrides(r, "test_set"))
@@ -282,6 +298,8 @@ def load_study(path: str | Path) -> StudySpec:
         if run.first_stage is not None and run.first_stage not in runs:
             raise InputError(f"runs.{run.name}.first_stage: names no run of the study", path)
     _check_acyclic(runs, path)
+    runs, seed_groups = expand_seeds(runs, seeds, augmentations, path)
+    known = set(runs) | set(seed_groups)
     tables = []
     for i, body in enumerate(top.get("tables", list, [])):
         r = _Reader(path, body if isinstance(body, dict) else {}, f"tables[{i}].")
@@ -298,7 +316,7 @@ def load_study(path: str | Path) -> StudySpec:
         if table.target not in domains:
             raise r.fail("target", f"names no domain of the study ({', '.join(domains)})")
         for row in rows + tuple(table.baselines) + tuple(table.baselines.values()):
-            if row not in runs:
+            if row not in known:
                 raise r.fail("rows", f"{row!r} names no run of the study")
         for row, base in table.baselines.items():
             if row not in rows or base not in rows or rows.index(base) >= rows.index(row):
@@ -309,9 +327,10 @@ def load_study(path: str | Path) -> StudySpec:
         if not table.alpha > 0:
             raise r.fail("alpha", "must be > 0")
         tables.append(table)
-    sweeps = [_sweep(_Reader(path, body if isinstance(body, dict) else {}, f"sweeps[{i}]."), domains, runs)
+    one_seed = {n: run for n, run in runs.items() if n not in seed_groups}
+    sweeps = [_sweep(_Reader(path, body if isinstance(body, dict) else {}, f"sweeps[{i}]."), domains, one_seed)
               for i, body in enumerate(top.get("sweeps", list, []))]
-    heatmaps = [_heatmaps(_Reader(path, body if isinstance(body, dict) else {}, f"heatmaps[{i}]."), domains, runs)
+    heatmaps = [_heatmaps(_Reader(path, body if isinstance(body, dict) else {}, f"heatmaps[{i}]."), domains, known)
                 for i, body in enumerate(top.get("heatmaps", list, []))]
     gcs_panels = [_gcs_panels(_Reader(path, body if isinstance(body, dict) else {}, f"gcs_panels[{i}]."), tables)
                   for i, body in enumerate(top.get("gcs_panels", list, []))]
@@ -326,10 +345,10 @@ def load_study(path: str | Path) -> StudySpec:
         raise top.fail("bootstrap", "needs at least 2 replicates")
     return StudySpec(top.get("name", str, required=True), str(path), top.get("description", str, ""), domains,
                      augmentations, runs, tuple(tables), bootstrap, tuple(sweeps), tuple(heatmaps),
-                     tuple(gcs_panels))
+                     tuple(gcs_panels), seed_groups)
 
 
-def _heatmaps(r: _Reader, domains: Dict[str, DomainSpec], runs: Dict[str, RunSpec]) -> HeatmapSpec:
+def _heatmaps(r: _Reader, domains: Dict[str, DomainSpec], runs) -> HeatmapSpec:
     if not r.data:
         raise r.fail("", "must be a non-empty mapping")
     r.check_keys(("name", "title", "target", "runs", "frames", "labels"))
@@ -395,7 +414,7 @@ def _sweep(r: _Reader, domains: Dict[str, DomainSpec], runs: Dict[str, RunSpec])
                       tuple(r.get("metrics", list, list(METRICS))), r.get("alpha", float, 1.0), r.mapping("labels", {}))
     for run in sweep.runs:
         if run not in runs:
-            raise r.fail("runs", f"{run!r} names no run of the study")
+            raise r.fail("runs", f"{run!r} names no run of the study (a sweep takes runs of one training seed)")
     for m in sweep.metrics:
         if m not in METRICS:
             raise r.fail("metrics", f"unknown metric {m!r} (known: {', '.join(METRICS)})")
