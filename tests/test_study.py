@@ -514,7 +514,11 @@ def test_the_sensor_whatif_study_plans_its_sweeps(monkeypatch, tmp_path):
     differ from the KITTI preset only where the spec says."""
     monkeypatch.chdir(ROOT)
     spec = load_study("configs/studies/sensor_whatif.yaml")
-    assert [c.split()[1] for c in runner.commands(spec, tmp_path / "study")] == ["test"] * 12
+    listed = runner.commands(spec, tmp_path / "study")
+    # on a fresh clone the six targets are generated first: `study generate` where the spec changes the preset
+    missing = [d for d in spec.domains.values() if runner.domain_missing(d)]
+    assert [c.split()[1] for c in listed] == ["study" if d.overrides else "sim" for d in missing] + ["test"] * 12
+    assert all(c.split()[2] == "generate" for c in listed[:len(missing)])
     base = runner.domain_config(spec.domains["kitti-64-beams"])
     high = runner.domain_config(spec.domains["kitti-mount-2.5"])
     few = runner.domain_config(spec.domains["kitti-32-beams"])

@@ -168,10 +168,41 @@ def bootstrap_difference(frames_a: FrameSet, frames_b: FrameSet, config: EvalCon
     return _table(point, reps, confidence)
 
 
+def bootstrap_mean_difference(sets_b: Sequence[FrameSet], sets_a: Sequence[FrameSet], config: EvalConfig,
+                              replicates: int = 1000, seed: int = 0, confidence: float = 0.95,
+                              levels: Optional[Sequence[str]] = None) -> Table:
+    """``mean AP over sets_b - mean AP over sets_a`` (``sets_a`` empty: the mean of ``sets_b``),
+    the same frames drawn for every set in each replicate: the interval of the AP of several
+    trainings of one recipe averaged (their test outputs on one target), or of the difference
+    of two such means. Every set covers the same frames in the same order; ``levels`` as in
+    :func:`bootstrap_ap`. One set each gives :func:`bootstrap_ap` / :func:`bootstrap_difference`."""
+    if not sets_b:
+        raise ValueError("bootstrap_mean_difference needs at least one result set")
+    ids = list(sets_b[0].frame_ids)
+    if any(list(s.frame_ids) != ids for s in list(sets_b) + list(sets_a)):
+        raise ValueError("the result sets must cover the same frames, in the same order")
+    preps_b = [_only_levels(prepare_evaluation(s, config), levels) for s in sets_b]
+    preps_a = [_only_levels(prepare_evaluation(s, config), levels) for s in sets_a]
+
+    def mean_difference(aps_b, aps_a):
+        return {k: float(np.mean([ap[k] for ap in aps_b])) - (float(np.mean([ap[k] for ap in aps_a])) if aps_a else 0.0)
+                for k in aps_b[0]}
+
+    point = mean_difference([_all_ap(p) for p in preps_b], [_all_ap(p) for p in preps_a])
+    reps = {k: np.empty(replicates) for k in point}
+    for i, draw in enumerate(_draws(len(ids), replicates, seed)):
+        got = mean_difference([_all_ap(resample(p, draw)) for p in preps_b],
+                              [_all_ap(resample(p, draw)) for p in preps_a])
+        for k, v in got.items():
+            reps[k][i] = v
+    return _table(point, reps, confidence)
+
+
 def interval_table_json(table: Table) -> dict:
     """``table`` as plain data (``{"value", "low", "high", "std"}`` leaves)."""
     return {c: {m: {s: {lv: iv.to_json() for lv, iv in by_l.items()} for s, by_l in by_s.items()}
                 for m, by_s in by_m.items()} for c, by_m in table.items()}
 
 
-__all__ = ["Interval", "bootstrap_ap", "bootstrap_difference", "interval_table_json", "resample"]
+__all__ = ["Interval", "bootstrap_ap", "bootstrap_difference", "bootstrap_mean_difference", "interval_table_json",
+           "resample"]

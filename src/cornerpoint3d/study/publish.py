@@ -63,7 +63,7 @@ def runs_of_tables(spec: StudySpec, tables: Sequence[str]) -> List[str]:
     wanted = set()
     for t in spec.tables:
         if t.name in tables:
-            for name in t.rows:
+            for name in (m for row in t.rows for m in spec.members(row)):
                 while name:
                     wanted.add(name)
                     name = spec.runs[name].first_stage

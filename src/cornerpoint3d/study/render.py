@@ -54,10 +54,19 @@ def _fmt(cell: Optional[Dict[str, float]], signed: bool = False) -> str:
     return f"{v} [{lo}, {hi}]"
 
 
+def _seed_spread(row: Dict[str, Any], metric: str) -> str:
+    """`` seeds 3: 40.1-44.0`` for a row of several training seeds (their min and max), else ``""``."""
+    seeds = row.get("seeds")
+    if not seeds:
+        return ""
+    return f" seeds {len(seeds['runs'])}: {seeds['min'][metric]:.1f}-{seeds['max'][metric]:.1f}"
+
+
 def table_rows(table: Dict[str, Any]) -> List[List[str]]:
     """Header + rows of one table as text cells (Markdown, CSV and HTML share them).
 
-    A row shows each AP with its interval and the paper's value; a compared row is followed
+    A row shows each AP with its interval and the paper's value (a row of several training
+    seeds: their mean, its frame interval, then the seeds' min-max); a compared row is followed
     by its paired difference to the baseline (the paper's difference and relative
     improvement beside) and the change of the median G_cs of matched cars.
     """
@@ -66,7 +75,7 @@ def table_rows(table: Dict[str, Any]) -> List[List[str]]:
         cells = [row["label"]]
         for m in table["metrics"]:
             p = row["paper"].get(m)
-            cells.append(_fmt(row["sim"][m]) + ("" if p is None else f" (paper {p:.1f})"))
+            cells.append(_fmt(row["sim"][m]) + _seed_spread(row, m) + ("" if p is None else f" (paper {p:.1f})"))
         g = row.get("gcs", {})
         cells.append("" if row["gcs_median"] is None else f"{row['gcs_median']:.3f}")
         lines.append(cells)
@@ -360,8 +369,10 @@ def to_csv(table: Dict[str, Any]) -> str:
     buf = io.StringIO()
     writer = csv.writer(buf)
     head = ["model", "run_id", "frames"]
+    seeded = any("seeds" in row for row in table["rows"])  # then each metric's seed min and max too
     for m in table["metrics"]:
         head += [f"{m}_sim", f"{m}_low", f"{m}_high", f"{m}_paper", f"{m}_diff", f"{m}_diff_low", f"{m}_diff_high"]
+        head += [f"{m}_seeds_min", f"{m}_seeds_max"] if seeded else []
     error_keys = ["pairs"] + [key for key, _, _ in _ERROR_COLUMNS]
     writer.writerow(head + ["gcs_median"] + [f"matched_{key}" for key in error_keys])
     for row in table["rows"]:
@@ -370,6 +381,8 @@ def to_csv(table: Dict[str, Any]) -> str:
             s, d = row["sim"][m], row.get("difference", {}).get(m)
             cells += [s["value"], s["low"], s["high"], row["paper"].get(m, ""),
                       *(("", "", "") if d is None else (d["value"], d["low"], d["high"]))]
+            if seeded:
+                cells += [row["seeds"]["min"][m], row["seeds"]["max"][m]] if "seeds" in row else ["", ""]
         errors = row.get("errors") or {}
         cells += [row.get("gcs_median", "")] + ["" if errors.get(key) is None else errors[key] for key in error_keys]
         writer.writerow(cells)

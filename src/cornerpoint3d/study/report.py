@@ -95,6 +95,24 @@ class _Intervals:
         return self._done[key]
 
 
+    def seed_mean(self, base: Tuple[Path, ...], other: Tuple[Path, ...], table: TableSpec,
+                  level: str) -> Dict[str, Any]:
+        """``{metric: Interval}`` of the mean AP over the test outputs ``other`` (one per training
+        seed) minus that over ``base`` (empty: the mean itself), the same frames drawn for all
+        in each replicate, every output on the ground truth of the first of ``base + other``."""
+        from cornerpoint3d.metrics.bootstrap import bootstrap_mean_difference
+
+        key = ("seed_mean", base, other, table.alpha, tuple(table.metrics), level)
+        if key not in self._done:
+            gt = (base + other)[0] / "ground_truth"
+            first = self.load((base + other)[0])
+            got = bootstrap_mean_difference([self.load(f, gt).frames for f in other],
+                                            [self.load(f, gt).frames for f in base], _eval_config(first, table),
+                                            self.replicates, levels=[level])["Car"]
+            self._done[key] = {m: got[m]["R40"][level] for m in table.metrics}
+        return self._done[key]
+
+
 def _eval_config(loaded: _Loaded, table: TableSpec):
     from cornerpoint3d.metrics.config import EvalConfig
 
@@ -117,6 +135,27 @@ def _direction(paper_delta: float, diff: Dict[str, float]) -> str:
     return HOLDS if (diff["value"] > 0) == (paper_delta > 0) else OPPOSITE
 
 
+def seed_direction(paper_delta: float, diff: Dict[str, float], pairs: List[float]) -> str:
+    """:func:`_direction` of two rows of which one or both have several training seeds
+    (docs/studies.md, "Training seeds"): ``diff`` is the paired frame interval of the
+    difference of the seed means, ``pairs`` the difference of every (baseline seed, row seed)
+    pair on all frames. It holds (or goes the other way) only when the interval excludes 0
+    and every pair has the sign of the mean; otherwise the seeds disagree: within noise."""
+    outcome = _direction(paper_delta, diff)
+    if outcome == NOISE:
+        return NOISE
+    positive = diff["value"] > 0
+    return outcome if all(p != 0 and (p > 0) == positive for p in pairs) else NOISE
+
+
+def _point_aps(ld: _Loaded, table: TableSpec, level: str) -> Dict[str, float]:
+    """``{metric: AP}`` of one test output on all its frames (R40, ``level``)."""
+    from cornerpoint3d.metrics.evaluate import evaluate_frameset
+
+    ap = evaluate_frameset(ld.frames, _eval_config(ld, table)).ap["Car"]
+    return {m: float(ap[m]["R40"][level]) for m in table.metrics}
+
+
 def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str, PlannedRun],
                  figures: Optional[Path] = None, intervals: Optional[_Intervals] = None) -> Dict[str, Any]:
     """One table as plain data (module doc); ``figures``: where to draw the G_cs pictures;
@@ -124,7 +163,9 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
     from cornerpoint3d.metrics.evaluate import evaluate_frameset
 
     intervals = intervals or _Intervals(spec.bootstrap)
-    folders = {r: test_folder(out, planned[r], table.target) for r in table.rows}
+    members = {r: spec.members(r) for r in table.rows}  # a row's runs, one per training seed
+    seeded = {r: tuple(test_folder(out, planned[m], table.target) for m in members[r]) for r in table.rows}
+    folders = {r: seeded[r][0] for r in table.rows}  # the first seed's: errors and G_cs of a row
     loaded = {r: intervals.load(folders[r]) for r in table.rows}
     first = loaded[table.rows[0]]
     level = _level(table, first.protocol)
@@ -132,15 +173,24 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
     for r in table.rows:
         ld = loaded[r]
         gcs_median, errors = _matched(ld)
-        row: Dict[str, Any] = {"run": r, "label": table.labels.get(r, r), "run_id": planned[r].run_id,
-                               "frames": len(ld.frames.frame_ids),
-                               "sim": {m: _cell(iv) for m, iv in intervals.ap(folders[r], table, level).items()},
+        row: Dict[str, Any] = {"run": r, "label": table.labels.get(r, r), "run_id": planned[members[r][0]].run_id,
+                               "frames": len(ld.frames.frame_ids), "sim": {},
                                "paper": table.paper.get(r, {}), "gcs_median": gcs_median, "errors": errors}
-        curves = evaluate_frameset(ld.frames, _eval_config(ld, table)).precision["Car"]
-        row["precision"] = {m: [round(float(p), 5) for p in curves[m][level]] for m in table.metrics}
+        if len(members[r]) > 1:
+            _seed_cells(row, spec, members[r], seeded[r], table, level, intervals)
+        else:
+            row["sim"] = {m: _cell(iv) for m, iv in intervals.ap(folders[r], table, level).items()}
+            curves = evaluate_frameset(ld.frames, _eval_config(ld, table)).precision["Car"]
+            row["precision"] = {m: [round(float(p), 5) for p in curves[m][level]] for m in table.metrics}
         base = table.baselines.get(r)
-        if base is not None:
+        if base is not None and (len(members[r]) > 1 or len(members[base]) > 1):
+            diff = intervals.seed_mean(seeded[base], seeded[r], table, level)
+            aps_a = rows_by(rows, base).get("seed_aps") or [_point_aps(loaded[base], table, level)]
+            aps_b = row.get("seed_aps") or [_point_aps(ld, table, level)]
+            row["seed_pairs"] = {m: [round(b[m] - a[m], 2) for a in aps_a for b in aps_b] for m in table.metrics}
+        elif base is not None:
             diff = intervals.difference(folders[base], folders[r], table, level)
+        if base is not None:
             row["baseline"] = base
             row["baseline_label"] = table.labels.get(base, base)
             row["difference"] = {m: {**_cell(iv), "within_noise": iv.contains_zero} for m, iv in diff.items()}
@@ -152,12 +202,16 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
             row["sim_improvement_percent"] = {
                 m: round(100.0 * row["difference"][m]["value"] / base_sim[m]["value"], 1)
                 for m in table.metrics if base_sim[m]["value"] > 0}
-            row["claims"] = {m: _direction(paper_row[m] - paper_base[m], row["difference"][m])
+            pairs = row.get("seed_pairs")
+            row["claims"] = {m: _direction(paper_row[m] - paper_base[m], row["difference"][m]) if pairs is None
+                             else seed_direction(paper_row[m] - paper_base[m], row["difference"][m], pairs[m])
                              for m in table.metrics if m in paper_row and m in paper_base
                              and paper_row[m] != paper_base[m]}
             row["gcs"] = _gcs(loaded[base].frames, intervals.load(folders[r], folders[base] / "ground_truth").frames,
                               first.cs_definition, figures, table, base, r)
         rows.append(row)
+    for row in rows:
+        row.pop("seed_aps", None)
     result = {"name": table.name, "title": table.title, "target": table.target, "protocol": first.protocol,
               "level": level, "alpha": table.alpha, "metrics": list(table.metrics), "rows": rows,
               "replicates": spec.bootstrap}
@@ -170,6 +224,27 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
                               f"{table.target}, {level}: precision-recall", png)
         result["pr_figure"] = f"figures/{png.name}"
     return result
+
+
+def _seed_cells(row: Dict[str, Any], spec: StudySpec, members: Tuple[str, ...], folders: Tuple[Path, ...],
+                table: TableSpec, level: str, intervals: _Intervals) -> None:
+    """A row of several training seeds: ``sim`` becomes the seed mean with the frame interval
+    of the seed-averaged AP; ``seeds`` gives each seed's AP (all frames) and their min and max;
+    ``precision`` the seeds' mean curve (whose R40 mean is the mean AP)."""
+    from cornerpoint3d.metrics.evaluate import evaluate_frameset
+
+    gt = folders[0] / "ground_truth"
+    loaded = [intervals.load(f, gt) for f in folders]
+    aps = [_point_aps(ld, table, level) for ld in loaded]
+    row["sim"] = {m: _cell(iv) for m, iv in intervals.seed_mean((), folders, table, level).items()}
+    row["seeds"] = {"runs": list(members), "seeds": [spec.runs[m].seed for m in members],
+                    "ap": {m: [round(a[m], 2) for a in aps] for m in table.metrics},
+                    "min": {m: round(min(a[m] for a in aps), 2) for m in table.metrics},
+                    "max": {m: round(max(a[m] for a in aps), 2) for m in table.metrics}}
+    row["seed_aps"] = aps
+    curves = [evaluate_frameset(ld.frames, _eval_config(ld, table)).precision["Car"] for ld in loaded]
+    row["precision"] = {m: [round(float(sum(c[m][level][i] for c in curves) / len(curves)), 5)
+                            for i in range(len(curves[0][m][level]))] for m in table.metrics}
 
 
 def _matched(loaded: _Loaded) -> Tuple[Optional[float], Dict[str, Optional[float]]]:
@@ -263,7 +338,7 @@ def _what_is_done(spec: StudySpec, out: Path, planned: Dict[str, PlannedRun]):
     left_out: List[tuple] = []
     tables = []
     for t in spec.tables:
-        rows = tuple(r for r in t.rows if _tested(out, planned[r], t.target))
+        rows = tuple(r for r in t.rows if all(_tested(out, planned[m], t.target) for m in spec.members(r)))
         left_out += [(t.name, r) for r in t.rows if r not in rows]
         if rows:
             tables.append(dataclasses.replace(t, rows=rows, baselines={
@@ -276,7 +351,7 @@ def _what_is_done(spec: StudySpec, out: Path, planned: Dict[str, PlannedRun]):
             sweeps.append(dataclasses.replace(sw, runs=runs))
     heatmaps = []
     for h in spec.heatmaps:
-        runs = tuple(r for r in h.runs if planned[r].trained)
+        runs = tuple(r for r in h.runs if planned[spec.members(r)[0]].trained)
         left_out += [(h.name, r) for r in h.runs if r not in runs]
         if runs:
             heatmaps.append(dataclasses.replace(h, runs=runs))
@@ -378,11 +453,12 @@ def heatmap_result(spec: StudySpec, heat: HeatmapSpec, planned: Dict[str, Planne
     frames = read_frame_list(split)[:heat.frames]
     runs = []
     for r in heat.runs:
-        if not planned[r].trained:
+        run = planned[spec.members(r)[0]]  # a run of several training seeds: its first seed's
+        if not run.trained:
             raise InputError(f"heatmaps {heat.name}: run {r} is not trained yet (`cornerpoint3d study run`)",
-                             planned[r].checkpoint)
+                             run.checkpoint)
         label = heat.labels.get(r, r)
-        pictures = heatmap_pictures(planned[r].checkpoint, root, frames, figures, f"{heat.name}__{r}",
+        pictures = heatmap_pictures(run.checkpoint, root, frames, figures, f"{heat.name}__{r}",
                                     f"{label} on {heat.target}")
         runs.append({"run": r, "label": label, "pictures": [f"figures/{p.name}" for p in pictures]})
     return {"name": heat.name, "title": heat.title, "target": heat.target, "frames": frames, "runs": runs}
