@@ -516,7 +516,9 @@ def test_the_sensor_whatif_study_plans_its_sweeps(monkeypatch, tmp_path):
     spec = load_study("configs/studies/sensor_whatif.yaml")
     listed = runner.commands(spec, tmp_path / "study")
     # on a fresh clone the six targets are generated first: `study generate` where the spec changes the preset
-    missing = [d for d in spec.domains.values() if runner.domain_missing(d)]
+    used = runner.used_domains(spec, runner.plan(spec, tmp_path / "study"))
+    assert "sim-waymo" not in used  # the models' source: nothing trains on it
+    missing = [spec.domains[n] for n in used if runner.domain_missing(spec.domains[n])]
     assert [c.split()[1] for c in listed] == ["study" if d.overrides else "sim" for d in missing] + ["test"] * 12
     assert all(c.split()[2] == "generate" for c in listed[:len(missing)])
     base = runner.domain_config(spec.domains["kitti-64-beams"])

@@ -213,14 +213,15 @@ def test_the_listed_commands_run_in_order_on_a_fresh_folder(tmp_path, tiny_confi
                       "  - {name: e, title: edge, target: tgt, rows: [base, edge], baselines: {edge: base}}")
     spec_path.write_text(spec_path.read_text().replace("augmentations:", f"""  tgt_high: {{root: {tmp_path / 'high'}, preset: kitti, frames: 6, seed: 3, val_fraction: 0.5,
              set: {{sensor.mount_height: 2.4}}}}
-augmentations:""").replace("rows: [base, ros]", "rows: [base, ros]\n  - {name: h, title: h, target: tgt_high, "
-                                                  "rows: [base]}"))
+augmentations:""") + "  - {name: h, title: h, target: tgt_high, rows: [base]}\n")
     out = tmp_path / "study"
     exe = Path(sys.executable).parent / "cornerpoint3d"
-    printed = subprocess.run([str(exe), "study", "list", str(spec_path), "--out", str(out), "--no-shipped"],
-                             capture_output=True, text=True, check=True, cwd=tmp_path).stdout.splitlines()
+    listing = subprocess.run([str(exe), "study", "list", str(spec_path), "--out", str(out), "--no-shipped"],
+                             capture_output=True, text=True, cwd=tmp_path)
+    assert listing.returncode == 0, listing.stderr
+    printed = listing.stdout.splitlines()
     steps = [shlex.split(line) for line in printed]
-    assert [s[1] for s in steps] == ["sim", "sim", "study"] + ["train"] * 3 + ["test"] * 5
+    assert [s[1] for s in steps] == ["sim", "sim", "study"] + ["train"] * 3 + ["test"] * 4
     assert steps[5][steps[5].index("--out") + 1].startswith(str(out / "runs" / "edge-"))  # the second stage last
     for step in steps:
         step = [str(exe)] + step[1:] + (["--device", "cpu", "--threads", "1", "--processes", "1"]
@@ -228,3 +229,20 @@ augmentations:""").replace("rows: [base, ros]", "rows: [base, ros]\n  - {name: h
         done = subprocess.run(step, capture_output=True, text=True, cwd=tmp_path)
         assert done.returncode == 0, (step, done.stderr[-2000:])
     assert runner.commands(load_study(spec_path), out, shipped=None) == []
+
+
+def test_the_listed_commands_start_with_the_missing_domains(tmp_path, tiny_config):
+    """`study list` first generates every domain a listed step reads that is not there as the spec
+    describes it (frames and seed of its domain.json), `sim generate` of the spec's values."""
+    spec = load_study(_spec(tmp_path, tiny_config))
+    listed = runner.commands(spec, tmp_path / "out", shipped=None)
+    assert [shlex.split(c)[1:3] for c in listed[:2]] == [["sim", "generate"]] * 2
+    assert shlex.split(listed[0])[3:] == ["--domain", "waymo", "--frames", "6", "--seed", "4", "--val-fraction",
+                                          "0.5", "--out", str(tmp_path / "src"), "--no-progress"]
+    assert [c.split()[1] for c in listed[2:]] == ["train"] * 2 + ["test"] * 2
+    (tmp_path / "src").mkdir()
+    (tmp_path / "src" / "domain.json").write_text(json.dumps({"splits": {"train": 3, "val": 3}, "seed": 4}))
+    assert "--out " + str(tmp_path / "tgt") in runner.commands(spec, tmp_path / "out", shipped=None)[0]
+    assert sum("sim generate" in c for c in runner.commands(spec, tmp_path / "out", shipped=None)) == 1
+    (tmp_path / "src" / "domain.json").write_text(json.dumps({"splits": {"train": 3, "val": 3}, "seed": 5}))
+    assert sum("sim generate" in c for c in runner.commands(spec, tmp_path / "out", shipped=None)) == 2

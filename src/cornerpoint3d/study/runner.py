@@ -250,19 +250,21 @@ def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpo
     first (:func:`domain_command`), then first stages before second stages, training before
     testing; each can run on its own machine once the ones it needs are done."""
     planned = plan(spec, out, shipped)
-    lines = [domain_command(spec, spec.domains[name]) for name in used_domains(spec, planned)
-             if domain_missing(spec.domains[name])]
-    listed = set()
+    trains, tests, listed = [], [], set()
+    domains = set(used_domains(spec, planned))
     for name in spec.training_order():
         run = planned[name]
         if run.shipped is None and not run.trained and run.folder not in listed:
             listed.add(run.folder)
-            lines.append(train_command(spec, run, planned))
+            trains.append(train_command(spec, run, planned))
+            domains.add(run.spec.source)
     for name, target in spec.evaluations():
         run = planned[name]
         if not (test_folder(out, run, target) / "metrics.json").is_file():
-            lines.append(test_command(spec, out, run, target))
-    return lines
+            tests.append(test_command(spec, out, run, target))
+    generate = [domain_command(spec, spec.domains[name]) for name in sorted(domains)
+                if domain_missing(spec.domains[name])]
+    return generate + trains + tests
 
 
 def needed_runs(spec: StudySpec) -> List[str]:
