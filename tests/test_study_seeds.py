@@ -171,7 +171,8 @@ def test_the_report_of_a_study_of_several_seeds(tmp_path, tiny_config):
     # the comparisons: one seed against three (3 pairs), three against three (9 pairs)
     assert base["seed_pairs"]["bev"] == [round(aps[m] - aps["ros"], 2) for m in spec.members("base")]
     edge = rows["edge"]
-    assert len(edge["seed_pairs"]["bev"]) == 9 and min(edge["seed_pairs"]["bev"]) < 0  # edge seed 2 < base seed 2 (7 < 8 cars)
+    pairs = edge["seed_pairs"]["bev"]
+    assert len(pairs) == 9 and min(pairs) < 0  # edge's seed 2 finds fewer cars than base's seed 2 (7 < 8)
     edge_mean = np.mean([aps[m] for m in spec.members("edge")])
     assert edge["difference"]["bev"]["value"] == round(edge_mean - mean, 2)
     assert edge["claims"]["bev"] == NOISE  # one seed pair goes the other way
