@@ -7,11 +7,14 @@ bootstrap interval over the target frames, each row's paired difference to its b
 real-data value and relative improvement beside, and whether the direction of each of the
 paper's differences holds on the simulator; beside them, the errors of each row's matched
 cars (centre, heading, size: ``metrics.pair_errors``), which say where an AP difference
-comes from. The G_cs proportion-difference picture of every compared pair, each table's
-precision-recall curves (the evaluator's 41-point interpolated precision at the table's
-level; their R40 mean is the table's AP) and the heatmap pictures are drawn into
-``figures``. ``study.render`` turns the report into ``report.json``, ``report.md``, one CSV
-per table and ``index.html`` (a static page with every table and picture).
+comes from. A row of several training seeds shows the seed mean, the frame interval of the
+seed-averaged AP and the seeds' min-max, and its comparisons hold only where every seed pair
+agrees (:func:`seed_direction`; docs/studies.md, "Training seeds"). The G_cs
+proportion-difference picture of every compared pair, each table's precision-recall curves
+(the evaluator's 41-point interpolated precision at the table's level; their R40 mean is the
+table's AP) and the heatmap pictures are drawn into ``figures``. ``study.render`` turns the
+report into ``report.json``, ``report.md``, one CSV per table and ``index.html`` (a static
+page with every table and picture).
 
 Metrics come from the predictions and the labels as evaluated (``test``'s ``predictions/``
 and ``ground_truth/``), so a table with another ``alpha`` needs no new inference.

@@ -12,23 +12,15 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Dict, Mapping, Tuple
+from typing import Dict, Mapping, Tuple, TypeVar
 
 from cornerpoint3d.config_compose import Override
 from cornerpoint3d.errors import InputError
 
+#: a :class:`~cornerpoint3d.study.spec.RunSpec` (spec.py imports this module)
+Run = TypeVar("Run")
+
 SEED_KEY = ("train", "seed")
-
-
-def read_seeds(reader) -> Tuple[int, ...]:
-    """A run's ``seeds``: a non-empty list of distinct non-negative ints (``reader``: the run's
-    :class:`~cornerpoint3d.study.spec._Reader`)."""
-    values = reader.get("seeds", list)
-    if not values or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in values):
-        raise reader.fail("seeds", "must be a non-empty list of non-negative ints, e.g. [0, 1, 2]")
-    if len(set(values)) != len(values):
-        raise reader.fail("seeds", f"lists a seed twice: {values}")
-    return tuple(values)
 
 
 def member_name(name: str, seed: int, own_seed: int) -> str:
@@ -36,7 +28,7 @@ def member_name(name: str, seed: int, own_seed: int) -> str:
     return name if seed == own_seed else f"{name}@seed{seed}"
 
 
-def config_seed(run, augmentations: Mapping[str, Tuple[Override, ...]], path: Path) -> int:
+def config_seed(run: Run, augmentations: Mapping[str, Tuple[Override, ...]], path: Path) -> int:
     """``train.seed`` of a run's resolved config (base, augmentation, ``set``)."""
     from cornerpoint3d.engine.config import load_experiment
 
@@ -49,8 +41,9 @@ def config_seed(run, augmentations: Mapping[str, Tuple[Override, ...]], path: Pa
         raise InputError(f"runs.{run.name}: {e}", path) from None
 
 
-def expand_seeds(runs: Dict[str, "RunSpec"], seeds: Mapping[str, Tuple[int, ...]],  # noqa: F821
-                 augmentations: Mapping[str, Tuple[Override, ...]], path: Path):
+def expand_seeds(runs: Dict[str, Run], seeds: Mapping[str, Tuple[int, ...]],
+                 augmentations: Mapping[str, Tuple[Override, ...]],
+                 path: Path) -> Tuple[Dict[str, Run], Dict[str, Tuple[str, ...]]]:
     """``(runs, seed_groups)``: ``runs`` with each run that lists ``seeds`` replaced, in place,
     by its runs of each seed (module doc), and ``name -> its runs' names`` for those.
 
@@ -65,7 +58,7 @@ def expand_seeds(runs: Dict[str, "RunSpec"], seeds: Mapping[str, Tuple[int, ...]
         if name not in seeds or first not in seeds or seeds[name] != seeds[first]:
             raise InputError(f"runs.{name}.seeds: a second stage and its first stage ({first}) list the same "
                              f"seeds (here {list(seeds.get(name, ()))} and {list(seeds.get(first, ()))})", path)
-    expanded: Dict[str, object] = {}
+    expanded: Dict[str, Run] = {}
     groups: Dict[str, Tuple[str, ...]] = {}
     for name, run in runs.items():
         if name not in seeds:

@@ -38,6 +38,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 from cornerpoint3d.config_compose import Override, read_yaml_mapping
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.study.seeds import expand_seeds
 
 METRICS = ("bev", "3d", "cs_bev", "cs_abs")
 #: A name that is one file or folder name on every system: no separator, no leading dot.
@@ -239,6 +240,16 @@ def check_plain_name(reader: _Reader, key: str, name: Any) -> str:
     return text
 
 
+def read_seeds(reader: _Reader) -> Tuple[int, ...]:
+    """A run's ``seeds``: a non-empty list of distinct non-negative ints (``reader``: the run's mapping)."""
+    values = reader.get("seeds", list)
+    if not values or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in values):
+        raise reader.fail("seeds", "must be a non-empty list of non-negative ints, e.g. [0, 1, 2]")
+    if len(set(values)) != len(values):
+        raise reader.fail("seeds", f"lists a seed twice: {values}")
+    return tuple(values)
+
+
 def _overrides(reader: _Reader, key: str) -> Tuple[Override, ...]:
     """``{dotted.key: value}`` -> overrides (as ``--set dotted.key=value``), in file order."""
     out = []
@@ -256,7 +267,6 @@ def load_study(path: str | Path) -> StudySpec:
     top = _Reader(path, read_yaml_mapping(path), "")
     top.check_keys(("name", "description", "bootstrap", "domains", "augmentations", "runs", "tables", "sweeps",
                     "heatmaps", "gcs_panels"))
-    from cornerpoint3d.study.seeds import expand_seeds, read_seeds
 
     domains: Dict[str, DomainSpec] = {}
     for name, body in top.mapping("domains").items():
