@@ -165,8 +165,8 @@ augmentations:""")
     spec_path.write_text(text)
     out = tmp_path / "study"
     listed = runner.commands(load_study(spec_path), out, shipped=None)
-    assert [c.split()[1] for c in listed] == ["train"] * 3 + ["test"] * 5
-    assert "--init" in listed[1] or "--init" in listed[2]  # the second stage starts from base's checkpoint
+    assert [c.split()[1] for c in listed] == ["sim", "sim", "study"] + ["train"] * 3 + ["test"] * 5
+    assert "--init" in listed[5]  # the second stage, after its first stage, starts from base's checkpoint
 
     args = ["study", "run", str(spec_path), "--out", str(out), "--no-shipped", "--device", "cpu",
             "--processes", "1", "--threads", "1"]

@@ -267,7 +267,6 @@ def load_study(path: str | Path) -> StudySpec:
     top = _Reader(path, read_yaml_mapping(path), "")
     top.check_keys(("name", "description", "bootstrap", "domains", "augmentations", "runs", "tables", "sweeps",
                     "heatmaps", "gcs_panels"))
-
     domains: Dict[str, DomainSpec] = {}
     for name, body in top.mapping("domains").items():
         check_plain_name(top, f"domains.{name}", name)
