@@ -165,8 +165,8 @@ augmentations:""")
     spec_path.write_text(text)
     out = tmp_path / "study"
     listed = runner.commands(load_study(spec_path), out, shipped=None)
-    assert [c.split()[1] for c in listed] == ["train"] * 3 + ["test"] * 5
-    assert "--init" in listed[1] or "--init" in listed[2]  # the second stage starts from base's checkpoint
+    assert [c.split()[1] for c in listed] == ["sim", "sim", "study"] + ["train"] * 3 + ["test"] * 5
+    assert "--init" in listed[5]  # the second stage, after its first stage, starts from base's checkpoint
 
     args = ["study", "run", str(spec_path), "--out", str(out), "--no-shipped", "--device", "cpu",
             "--processes", "1", "--threads", "1"]
@@ -514,7 +514,13 @@ def test_the_sensor_whatif_study_plans_its_sweeps(monkeypatch, tmp_path):
     differ from the KITTI preset only where the spec says."""
     monkeypatch.chdir(ROOT)
     spec = load_study("configs/studies/sensor_whatif.yaml")
-    assert [c.split()[1] for c in runner.commands(spec, tmp_path / "study")] == ["test"] * 12
+    listed = runner.commands(spec, tmp_path / "study")
+    # on a fresh clone the six targets are generated first: `study generate` where the spec changes the preset
+    used = runner.used_domains(spec, runner.plan(spec, tmp_path / "study"))
+    assert "sim-waymo" not in used  # the models' source: nothing trains on it
+    missing = [spec.domains[n] for n in used if runner.domain_missing(spec.domains[n])]
+    assert [c.split()[1] for c in listed] == ["study" if d.overrides else "sim" for d in missing] + ["test"] * 12
+    assert all(c.split()[2] == "generate" for c in listed[:len(missing)])
     base = runner.domain_config(spec.domains["kitti-64-beams"])
     high = runner.domain_config(spec.domains["kitti-mount-2.5"])
     few = runner.domain_config(spec.domains["kitti-32-beams"])
