@@ -311,6 +311,26 @@ class HeatmapHeadConfig:
         post_centre_margin: decoded boxes whose centre lies more than this outside the point
             range (metres, on every axis) are dropped.
         hm_bias_init: initial bias of the heatmap output conv (-2.19: prior 0.1).
+        heading_coding: how the heading is regressed (``dense_heads.heading_coding``).
+            ``cos_sin`` (the default, CenterPoint's): ``(cos t, sin t)``. ``pi_periodic``:
+            ``(cos 2t, sin 2t)``, blind to a turn by pi, plus a 2-logit front/back classifier
+            (the ``dir`` branch, cross entropy at the regression cells, SECOND's direction bins)
+            that picks ``t`` or ``t + pi`` at decoding. The decoded rectangle does not depend on the
+            classifier, so a front/back mix-up no longer pulls the regressed heading towards a
+            sideways compromise.
+        direction_weight: weight of the front/back classifier's loss (``pi_periodic`` only; 0.2,
+            OpenPCDet's ``dir_weight``).
+        corner_loss_weight: weight of a loss on the decoded boxes' 4 BEV corners at the regression
+            cells (``losses.bev_corner_loss``: smooth L1 of the corner distances, the nearer of the
+            ground truth and its turn by pi); 0 = off (the default). It trains offset, size,
+            heading (and the corner head's vector) together through the box they build, where
+            the L1 on the codes weighs a heading error the same whatever it does to the box.
+        iou_score: add a 1-channel IoU branch (the ``iou`` branch, AFDetV2 / CIA-SSD): trained at
+            the regression cells by L1 towards ``2 IoU - 1``, IoU the rotated BEV IoU of the box
+            the cell's codes decode to with its ground truth; at decoding the score becomes
+            ``heatmap^(1 - iou_score_beta) * iou^iou_score_beta``. Off by default.
+        iou_score_beta: see ``iou_score``; None: 0.5 when it is on (only with ``iou_score``).
+        iou_weight: weight of the IoU branch's loss (1).
     """
 
     type: HeatmapHeadType
@@ -335,6 +355,12 @@ class HeatmapHeadConfig:
     corner_origin: Tuple[float, float] = (0.0, 0.0)
     post_centre_margin: float = 0.0
     hm_bias_init: float = -2.19
+    heading_coding: Literal["cos_sin", "pi_periodic"] = "cos_sin"
+    direction_weight: float = 0.2
+    corner_loss_weight: float = 0.0
+    iou_score: bool = False
+    iou_score_beta: Optional[float] = None
+    iou_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if self.type not in KEYPOINT_OF_TYPE:
@@ -364,6 +390,7 @@ class HeatmapHeadConfig:
             raise ValueError("cls_weight and loc_weight must be >= 0")
         if self.code_weights is not None and any(w < 0 for w in self.code_weights):
             raise ValueError(f"code_weights must be >= 0, got {self.code_weights}")
+        self._check_heading_and_score()
         keypoint = self.keypoint
         if self.peak_kernel is None:
             self.peak_kernel = DEFAULT_PEAK_KERNEL[keypoint]
@@ -386,6 +413,23 @@ class HeatmapHeadConfig:
             raise ValueError(f"code_weights needs {n_code} values for type {self.type!r}, "
                              f"got {len(self.code_weights)}")
 
+    def _check_heading_and_score(self) -> None:
+        """Validate (and fill in) the heading coding, corner loss and IoU score keys."""
+        if self.heading_coding not in ("cos_sin", "pi_periodic"):
+            raise ValueError(f"heading_coding must be 'cos_sin' or 'pi_periodic', got {self.heading_coding!r}")
+        for name in ("direction_weight", "corner_loss_weight", "iou_weight"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not isinstance(self.iou_score, bool):
+            raise ValueError(f"iou_score must be true or false, got {self.iou_score!r}")
+        if self.iou_score_beta is not None:
+            if not self.iou_score:
+                raise ValueError("iou_score_beta needs iou_score: true")
+            if not 0.0 <= self.iou_score_beta <= 1.0:
+                raise ValueError(f"iou_score_beta must be in [0, 1], got {self.iou_score_beta}")
+        elif self.iou_score:
+            self.iou_score_beta = DEFAULT_IOU_SCORE_BETA
+
     @property
     def keypoint(self) -> Keypoint:
         """The point of a box the heatmap marks: ``centre`` or ``corner``."""
@@ -400,6 +444,8 @@ DEFAULT_REGRESSION_RADIUS = {"centre": 0, "corner": 1}
 DEFAULT_YAW_FROM_VECTOR = {"centre": 0.0, "corner": 0.75}
 #: candidate boxes the corner-to-centre vector chooses from (see HeatmapHeadConfig.candidates)
 DEFAULT_CANDIDATES = "all"
+#: share of the predicted IoU in the score (see HeatmapHeadConfig.iou_score; OpenPCDet's IOU_RECTIFIER 0.5)
+DEFAULT_IOU_SCORE_BETA = 0.5
 
 @dataclass
 class AnchorClassConfig:

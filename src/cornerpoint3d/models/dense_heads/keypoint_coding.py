@@ -6,7 +6,9 @@ anchor boxes, ``models.ops.anchors``):
 
 - :class:`CentreCoder` (CenterPoint, keypoint ``centre``): the box centre. Code (8):
   ``offset (2)`` = keypoint - cell in feature cells, ``z (1)`` = centre z,
-  ``size (3)`` = log(l, w, h), ``rot (2)`` = (cos yaw, sin yaw).
+  ``size (3)`` = log(l, w, h), ``rot (2)`` = (cos yaw, sin yaw), or (cos 2 yaw, sin 2 yaw) with
+  the ``pi_periodic`` heading coding (:mod:`~cornerpoint3d.models.dense_heads.heading_coding`;
+  the front/back bin is then the head's separate ``dir`` branch, handed to :meth:`KeypointCoder.decode`).
 - :class:`NearestCornerCoder` (CornerPoint3D, keypoint ``corner``): the BEV corner nearest
   to the sensor (``geometry.boxes.nearest_corner_index`` semantics, measured from
   ``origin``, the frame origin by default; the data pipeline only shifts z, so the
@@ -33,12 +35,13 @@ so encoding then decoding reproduces the box.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, Sequence, Tuple
+from typing import Dict, Optional, Sequence, Tuple
 
 import torch
 
 from cornerpoint3d.models.bev_grid import BEVGrid
 from cornerpoint3d.models.dense_heads.corner_geometry import corners_bev, nearest_corner_index, place_from_corner
+from cornerpoint3d.models.dense_heads.heading_coding import apply_front_back, decode_heading, encode_heading
 
 #: log-size codes are clamped to this before exp at decoding (e^5 = 148 m: no overflow early in training)
 MAX_LOG_SIZE = 5.0
@@ -56,12 +59,19 @@ class EncodedBoxes:
 
 
 class KeypointCoder:
-    """Shared coding of offset / z / log size / (cos, sin) yaw; subclasses choose the keypoint."""
+    """Shared coding of offset / z / log size / heading; subclasses choose the keypoint.
+
+    Args:
+        origin: BEV point the nearest corner is measured from (the corner coder's).
+        heading: ``cos_sin`` or ``pi_periodic`` (``HeatmapHeadConfig.heading_coding``).
+    """
 
     branches: Dict[str, int] = {"offset": 2, "z": 1, "size": 3, "rot": 2}
 
-    def __init__(self, origin: Sequence[float] = (0.0, 0.0)):
+    def __init__(self, origin: Sequence[float] = (0.0, 0.0), heading: str = "cos_sin"):
         self.origin: Tuple[float, float] = (float(origin[0]), float(origin[1]))
+        encode_heading(torch.zeros(0), heading)  # checks the name
+        self.heading = heading
 
     @property
     def code_size(self) -> int:
@@ -90,16 +100,26 @@ class KeypointCoder:
         cells = torch.floor(uv)
         cells[:, 0] = cells[:, 0].clamp(0, grid.width - 1)
         cells[:, 1] = cells[:, 1].clamp(0, grid.height - 1)
-        codes = torch.cat([uv - cells, b[:, 2:3], torch.log(b[:, 3:6]), torch.cos(b[:, 6:7]),
-                           torch.sin(b[:, 6:7]), self.extra_codes(b, keypoints)], dim=1)
+        codes = torch.cat([uv - cells, b[:, 2:3], torch.log(b[:, 3:6]), encode_heading(b[:, 6], self.heading),
+                           self.extra_codes(b, keypoints)], dim=1)
         return EncodedBoxes(cells=cells.to(torch.int64), codes=codes.to(torch.float32))
 
-    def decode(self, cells: torch.Tensor, codes: torch.Tensor, grid: BEVGrid) -> torch.Tensor:
-        """Cells ``(K, 2)`` (x, y indices on ``grid``) and codes ``(K, R)`` -> boxes ``(K, 7)`` (dtype of ``codes``)."""
+    def decode(self, cells: torch.Tensor, codes: torch.Tensor, grid: BEVGrid,
+               front_back: Optional[torch.Tensor] = None) -> torch.Tensor:
+        """Cells ``(K, 2)`` (x, y indices on ``grid``) and codes ``(K, R)`` -> boxes ``(K, 7)`` (dtype of ``codes``).
+
+        ``front_back`` ``(K,)``: the front/back bins of the ``pi_periodic`` coding (the ``dir``
+        branch's argmax; :func:`~cornerpoint3d.models.dense_heads.heading_coding.apply_front_back`);
+        None leaves such a heading modulo pi. The BEV rectangle does not depend on it: both
+        coders' placements turn with the heading by pi (the corner coder's four candidate boxes
+        for ``t`` and ``t + pi`` are the same). Torch ops only, differentiable in ``codes``.
+        """
         keypoints = grid.to_metres(cells.to(codes.dtype) + codes[:, 0:2])
         dims = torch.exp(codes[:, 3:6].clamp(max=MAX_LOG_SIZE))
-        yaw = torch.atan2(codes[:, 7], codes[:, 6])
+        yaw = decode_heading(codes[:, 6:8], self.heading)
         centers, yaw = self.place(keypoints, dims[:, :2], yaw, codes[:, 8:])
+        if self.heading == "pi_periodic":
+            yaw = apply_front_back(yaw, front_back)
         return torch.cat([centers, codes[:, 2:3], dims, yaw[:, None]], dim=1)
 
 
@@ -127,8 +147,8 @@ class NearestCornerCoder(KeypointCoder):
         return boxes[:, 0:2] - keypoints
 
     def __init__(self, origin: Sequence[float] = (0.0, 0.0), yaw_from_vector: float = 0.0,
-                 nearest_only: bool = True):
-        super().__init__(origin)
+                 nearest_only: bool = True, heading: str = "cos_sin"):
+        super().__init__(origin, heading)
         self.yaw_from_vector = float(yaw_from_vector)
         self.nearest_only = bool(nearest_only)
 
@@ -145,14 +165,15 @@ CODERS = {"centre": CentreCoder, "corner": NearestCornerCoder}
 
 
 def make_coder(keypoint: str, origin: Sequence[float], yaw_from_vector: float = 0.0,
-               nearest_only: bool = True) -> KeypointCoder:
+               nearest_only: bool = True, heading: str = "cos_sin") -> KeypointCoder:
     """The coder of a heatmap head's keypoint (``centre`` or ``corner``, ``HeatmapHeadConfig.keypoint``).
 
     ``yaw_from_vector`` and ``nearest_only`` are the corner decoding's options (see
     ``HeatmapHeadConfig.yaw_from_vector`` and ``candidates``); the centre coder has none.
+    ``heading`` is ``HeatmapHeadConfig.heading_coding``, for both.
     """
     if keypoint not in CODERS:
         raise ValueError(f"unknown heatmap keypoint {keypoint!r}")
     if keypoint == "corner":
-        return NearestCornerCoder(origin, yaw_from_vector, nearest_only)
-    return CODERS[keypoint](origin)
+        return NearestCornerCoder(origin, yaw_from_vector, nearest_only, heading)
+    return CODERS[keypoint](origin, heading)

@@ -1,10 +1,13 @@
-"""Losses of the dense heads: CornerNet focal loss on heatmaps, masked L1 on regressions (heatmap
-heads); sigmoid focal loss and smooth L1 (the anchor head)."""
+"""Losses of the dense heads: CornerNet focal loss on heatmaps, masked L1 on regressions, the BEV
+corner loss of decoded boxes and the per-object cross entropy (heatmap heads); sigmoid focal loss
+and smooth L1 (the anchor head)."""
 
 from __future__ import annotations
 
 import torch
 import torch.nn.functional as F
+
+from cornerpoint3d.models.ops.corners import box_corners_bev
 
 from cornerpoint3d.models.shared_batch import batch_count, batch_total
 
@@ -69,3 +72,26 @@ def smooth_l1(diff: torch.Tensor, beta: float) -> torch.Tensor:
     """Elementwise smooth L1 of ``diff``: ``0.5 d^2 / beta`` below ``beta``, ``|d| - 0.5 beta`` above."""
     d = diff.abs()
     return torch.where(d < beta, 0.5 * d * d / beta, d - 0.5 * beta)
+
+
+def bev_corner_loss(pred_boxes: torch.Tensor, gt_boxes: torch.Tensor) -> torch.Tensor:
+    """Corner loss of decoded boxes, summed over the N objects and divided by ``max(#objects, 1)``.
+
+    Per object: smooth L1 (beta 1) of the distance of each of the 4 BEV corners of
+    ``pred_boxes`` ``(N, 7)`` to the same corner of ``gt_boxes`` ``(N, 7)`` or of the ground truth
+    turned by pi (the nearer of the two, corner by corner: a box and its turn by pi are the same
+    rectangle), averaged over the corners: OpenPCDet's ``get_corner_loss_lidar``
+    (``pcdet/utils/loss_utils.py`` at commit 9292e93) on BEV corners. ``#objects`` counts the
+    whole batch, also when processes share it. Differentiable in ``pred_boxes``; metres.
+    """
+    pred = box_corners_bev(pred_boxes)
+    gt = box_corners_bev(gt_boxes.to(pred.dtype))
+    flipped = torch.roll(gt, 2, dims=1)  # the corners of the box turned by pi, in the same order
+    dist = torch.minimum(torch.linalg.norm(pred - gt, dim=-1), torch.linalg.norm(pred - flipped, dim=-1))
+    return smooth_l1(dist, 1.0).mean(dim=1).sum() / max(batch_count(pred.shape[0]), 1.0)
+
+
+def object_cross_entropy(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Cross entropy of ``logits`` ``(N, C)`` against class indices ``target`` ``(N,)``, summed over
+    the N objects and divided by ``max(#objects, 1)`` (the whole batch, as :func:`masked_l1_loss`)."""
+    return F.cross_entropy(logits, target, reduction="sum") / max(batch_count(logits.shape[0]), 1.0)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import List
+from typing import List, Optional
 
 import torch
 
@@ -21,12 +21,15 @@ class HeadTargets:
         batch_index: ``(N,)`` int64 frame of each target object (all frames together).
         cells: ``(N, 2)`` int64 ``(x, y)`` keypoint cells.
         codes: ``(N, R)`` regression codes.
+        boxes: ``(N, 7)`` the ground-truth box of each target (metres, the frame of the grid), for
+            the losses on decoded boxes and the front/back classifier; None where not kept.
     """
 
     heatmap: torch.Tensor
     batch_index: torch.Tensor
     cells: torch.Tensor
     codes: torch.Tensor
+    boxes: Optional[torch.Tensor] = None
 
 
 def build_targets(coder: KeypointCoder, grid: BEVGrid, gt_boxes: List[torch.Tensor], gt_labels: List[torch.Tensor],
@@ -44,7 +47,7 @@ def build_targets(coder: KeypointCoder, grid: BEVGrid, gt_boxes: List[torch.Tens
     """
     bm = grid
     heatmap = torch.zeros((len(gt_boxes), num_classes, bm.height, bm.width), device=device)
-    batch_index, cells, codes = [], [], []
+    batch_index, cells, codes, kept = [], [], [], []
     for b, (boxes, labels) in enumerate(zip(gt_boxes, gt_labels)):
         boxes = boxes.to(device)
         labels = labels.to(device).long()
@@ -62,11 +65,12 @@ def build_targets(coder: KeypointCoder, grid: BEVGrid, gt_boxes: List[torch.Tens
         batch_index.append(torch.full((boxes.shape[0],), b, dtype=torch.int64, device=device))
         cells.append(enc.cells)
         codes.append(enc.codes)
+        kept.append(boxes.float())
     if not cells:
         return HeadTargets(heatmap, torch.zeros(0, dtype=torch.int64, device=device),
                            torch.zeros((0, 2), dtype=torch.int64, device=device),
-                           torch.zeros((0, coder.code_size), device=device))
-    return HeadTargets(heatmap, torch.cat(batch_index), torch.cat(cells), torch.cat(codes))
+                           torch.zeros((0, coder.code_size), device=device), torch.zeros((0, 7), device=device))
+    return HeadTargets(heatmap, torch.cat(batch_index), torch.cat(cells), torch.cat(codes), torch.cat(kept))
 
 
 def neighbourhood_targets(targets: HeadTargets, radius: int, width: int, height: int) -> HeadTargets:
@@ -89,7 +93,8 @@ def neighbourhood_targets(targets: HeadTargets, radius: int, width: int, height:
         width, height: W and H of the feature map.
 
     Returns:
-        The same heatmap with ``batch_index``, ``cells`` and ``codes`` for all the kept cells.
+        The same heatmap with ``batch_index``, ``cells``, ``codes`` (and ``boxes``, when given)
+        for all the kept cells.
     """
     if radius < 0:
         raise ValueError(f"radius must be >= 0, got {radius}")
@@ -104,10 +109,11 @@ def neighbourhood_targets(targets: HeadTargets, radius: int, width: int, height:
     codes[:, :, 0:2] -= shifts[None].to(codes.dtype)
     codes = codes.reshape(n * s, -1)
     batch_index = targets.batch_index[:, None].expand(n, s).reshape(-1)
+    owner = torch.arange(n, device=device)[:, None].expand(n, s).reshape(-1)  # the object of each cell
     # distance from the keypoint to the cell centre (keypoint = cell + offset)
     dist = (codes[:, 0:2] - 0.5).norm(dim=1)
     inside = (cells[:, 0] >= 0) & (cells[:, 0] < width) & (cells[:, 1] >= 0) & (cells[:, 1] < height)
-    cells, codes, batch_index, dist = cells[inside], codes[inside], batch_index[inside], dist[inside]
+    cells, codes, batch_index, dist, owner = cells[inside], codes[inside], batch_index[inside], dist[inside], owner[inside]
     # one target per cell: sort by distance (stable: earlier object first), then by cell key
     key = (batch_index * height + cells[:, 1]) * width + cells[:, 0]
     order = torch.argsort(dist, stable=True)
@@ -116,7 +122,8 @@ def neighbourhood_targets(targets: HeadTargets, radius: int, width: int, height:
     first = torch.ones_like(key_sorted, dtype=torch.bool)
     first[1:] = key_sorted[1:] != key_sorted[:-1]
     keep = order[first]
-    return HeadTargets(targets.heatmap, batch_index[keep], cells[keep], codes[keep])
+    boxes = None if targets.boxes is None else targets.boxes[owner[keep]]
+    return HeadTargets(targets.heatmap, batch_index[keep], cells[keep], codes[keep], boxes)
 
 
 def gather_codes(code_map: torch.Tensor, batch_index: torch.Tensor, cells: torch.Tensor) -> torch.Tensor:

@@ -76,6 +76,15 @@ def paired_bev_intersection(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return _polygon_area(points, valid)
 
 
+def paired_bev_iou(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Rotated BEV IoU ``(P,)`` of box pairs ``a[i]``, ``b[i]`` (both ``(P, 7)``), in ``a``'s dtype
+    (0 where the union is 0)."""
+    inter = paired_bev_intersection(a, b)
+    union = (a[:, 3] * a[:, 4]).double().abs() + (b[:, 3] * b[:, 4]).double().abs() - inter
+    iou = torch.where(union > 0, inter / torch.where(union > 0, union, torch.ones_like(union)), torch.zeros_like(union))
+    return iou.to(a.dtype)
+
+
 def _overlapping_pairs(a: torch.Tensor, b: torch.Tensor):
     """Index pairs ``(ia, ib)`` of boxes whose BEV bounding circles overlap (the others have area 0)."""
     ra = torch.linalg.norm(a[:, 3:5].double(), dim=1) / 2
