@@ -279,7 +279,7 @@ def test_a_few_training_steps_with_each_option(name, option):
     opt = torch.optim.AdamW(model.parameters(), lr=3e-3, weight_decay=0.0)
     model.train()
     history = []
-    for step in range(6):
+    for step in range(8):
         losses = model(batch)
         assert torch.isfinite(losses["loss"]) and torch.isfinite(losses[loss_name])
         assert set(losses) == {"loss", "hm_loss", "loc_loss", loss_name}
