@@ -26,7 +26,7 @@ from cornerpoint3d.models.dense_heads.losses import bev_corner_loss, smooth_l1
 from cornerpoint3d.models.dense_heads.targets import build_targets, neighbourhood_targets
 from cornerpoint3d.models.ops.iou import bev_iou, paired_bev_iou
 
-from test_models_heads import BEV, assert_same_boxes, random_boxes
+from test_models_heads import BEV, assert_same_boxes, random_boxes, separated_frames
 
 HEAD_TYPES = ["centre_heatmap", "corner_heatmap"]
 RANGE = [-10, -50, -10, 80, 50, 10]
@@ -103,22 +103,10 @@ def _perfect_outputs(head: HeatmapHead, frames, labels):
     return out
 
 
-def _separated_frames(rng, n_frames=2):
-    frames = []
-    for _ in range(n_frames):
-        b = random_boxes(rng, 40)
-        keep = [0]
-        for i in range(1, 40):
-            if np.all(np.hypot(*(b[keep, :2] - b[i, :2]).T) > 8) and len(keep) < 6:
-                keep.append(i)
-        frames.append(torch.from_numpy(b[keep]).float())
-    return frames, [torch.from_numpy(rng.integers(0, 2, len(f))) for f in frames]
-
-
 @pytest.mark.parametrize("head_type", HEAD_TYPES)
 def test_pi_periodic_head_decodes_perfect_outputs_into_the_ground_truth(head_type):
     rng = np.random.default_rng(7)
-    frames, labels = _separated_frames(rng)
+    frames, labels = separated_frames(rng)
     head = _head(head_type, heading_coding="pi_periodic", vote_radius=0,
                  postprocess=PostProcessConfig(score_threshold=0.99, iou_threshold=0.1))
     dets = head.decode(_perfect_outputs(head, frames, labels), BEV)
@@ -196,7 +184,7 @@ def test_rescore_blends_the_heatmap_score_with_the_predicted_iou():
 def test_iou_branch_targets_the_iou_of_the_decoded_box(head_type):
     """Perfect codes: target 2 * 1 - 1 = 1 at every regression cell; a prediction of -1 costs 2."""
     rng = np.random.default_rng(7)
-    frames, labels = _separated_frames(rng, 1)
+    frames, labels = separated_frames(rng, 1)
     head = _head(head_type, iou_score=True, postprocess=PostProcessConfig(score_threshold=0.5, iou_threshold=0.1))
     assert head.cfg.iou_score_beta == 0.5
     t = build_targets(head.coder, BEV, frames, labels, 2, 0.1, 2, 500, torch.device("cpu"))

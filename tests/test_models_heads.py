@@ -29,6 +29,20 @@ def random_boxes(rng: np.random.Generator, n: int) -> np.ndarray:
     ])
 
 
+def separated_frames(rng: np.random.Generator, n_frames: int = 2):
+    """Per frame up to 6 boxes (``random_boxes``) more than 8 m apart, so that no two share a cell,
+    as float32 ``(M_i, 7)``, and their class indices in {0, 1}."""
+    frames = []
+    for _ in range(n_frames):
+        b = random_boxes(rng, 40)
+        keep = [0]
+        for i in range(1, 40):
+            if np.all(np.hypot(*(b[keep, :2] - b[i, :2]).T) > 8) and len(keep) < 6:
+                keep.append(i)
+        frames.append(torch.from_numpy(b[keep]).float())
+    return frames, [torch.from_numpy(rng.integers(0, 2, len(f))) for f in frames]
+
+
 def assert_same_boxes(decoded: torch.Tensor, boxes: np.ndarray, atol: float = 1e-4) -> None:
     d = decoded.double().numpy()
     np.testing.assert_allclose(d[:, :6], boxes[:, :6], atol=atol, rtol=1e-5)
@@ -238,15 +252,7 @@ def test_dense_head_decodes_perfect_outputs_into_the_ground_truth(head_type):
     from cornerpoint3d.models.dense_heads.heatmap_head import HeatmapHead
 
     rng = np.random.default_rng(7)
-    frames = []
-    for _ in range(2):  # well separated boxes, so that no two share a cell
-        b = random_boxes(rng, 40)
-        keep = [0]
-        for i in range(1, 40):
-            if np.all(np.hypot(*(b[keep, :2] - b[i, :2]).T) > 8) and len(keep) < 6:
-                keep.append(i)
-        frames.append(torch.from_numpy(b[keep]).float())
-    labels = [torch.from_numpy(rng.integers(0, 2, len(f))) for f in frames]
+    frames, labels = separated_frames(rng)
     cfg = HeatmapHeadConfig(type=head_type, vote_radius=0, postprocess=PostProcessConfig(score_threshold=0.99,
                                                                                         iou_threshold=0.1))
     head = HeatmapHead(8, 2, cfg, [-10, -50, -10, 80, 50, 10])
