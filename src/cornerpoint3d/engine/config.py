@@ -80,6 +80,7 @@ TEST_TIME_KEYS = (
     "eval", "data.max_voxels_test",
     "model.head.top_k", "model.head.peak_kernel", "model.head.vote_radius", "model.head.vote_gate",
     "model.head.yaw_from_vector", "model.head.candidates", "model.head.post_centre_margin",
+    "model.head.iou_score_beta",
     "model.head.postprocess", "model.roi_head.postprocess",
     *(f"model.roi_head.proposals.{k}" for k in ("score_threshold", "iou_threshold", "pre_max", "post_max",
                                                 "per_class")),
