@@ -168,6 +168,7 @@ def test_train_cli_refuses_a_malformed_set(tmp_path, capsys):
     ("model.head.score_threshold", True), ("model.head.nms_post_max", True),  # older spellings, checked as today's
     ("data.max_voxels_test", True), ("model.head.head_channels", False), ("model.backbone_3d.channels", False),
     ("model.head", False), ("grid.voxel_size", False), ("data.class_names", False), ("evaluation.x", False),
+    ("model.head.iou_score_beta", True), ("model.head.iou_score", False), ("model.head.heading_coding", False),
 ])
 def test_test_time_overrides_are_limited_to_what_acts_after_the_weights(key, allowed):
     sets = [parse_set(f"{key}=1")]
