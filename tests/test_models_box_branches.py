@@ -156,6 +156,18 @@ def test_decoding_is_differentiable_for_the_corner_loss(head_type, heading):
     assert bev_corner_loss(exact, boxes).item() == pytest.approx(0.0, abs=1e-4)
 
 
+def test_box_losses_decode_half_precision_codes_in_float32():
+    """Under float16 autocast the codes come as float16; the boxes are decoded in float32."""
+    from cornerpoint3d.models.dense_heads.box_branches import box_losses
+
+    head = _head("corner_heatmap", corner_loss_weight=1.0)
+    frames, labels = separated_frames(np.random.default_rng(3), 1)
+    t = build_targets(head.coder, BEV, frames, labels, 2, 0.1, 2, 500, torch.device("cpu"))
+    reg = neighbourhood_targets(t, 1, BEV.width, BEV.height)
+    loss = box_losses(head.cfg, head.coder, {}, reg, reg.codes.half(), BEV)["corner_loss"]
+    assert loss.dtype == torch.float32 and loss.item() < 1e-4
+
+
 # --- the IoU-aware score --------------------------------------------------------------------
 
 def test_paired_bev_iou_is_the_diagonal_of_bev_iou():

@@ -51,23 +51,27 @@ def box_losses(cfg: HeatmapHeadConfig, coder: KeypointCoder, outputs: Dict[str, 
     Args:
         outputs: the head's outputs (``dir`` ``(B, 2, H, W)`` and ``iou`` ``(B, 1, H, W)`` when on).
         reg: the regression targets (with ``boxes``, the ground truth of each cell).
-        pred: ``(N, R)`` the codes at ``reg``'s cells.
+        pred: ``(N, R)`` the codes at ``reg``'s cells; decoded in float32 at least (the cast is
+            differentiable; under float16 autocast the metres of a box would round to ~5 cm).
         grid: the BEV grid of the codes.
     """
     losses: Dict[str, torch.Tensor] = {}
     if not (DIRECTION in outputs or IOU in outputs or cfg.corner_loss_weight > 0):
         return losses
-    gt = reg.boxes.to(pred.dtype)
+    if reg.boxes is None:
+        raise ValueError("the losses on decoded boxes need the targets' ground-truth boxes (build_targets)")
+    codes = pred if pred.dtype == torch.float64 else pred.float()
+    gt = reg.boxes.to(codes.dtype)
     if DIRECTION in outputs:
         logits = gather_codes(outputs[DIRECTION], reg.batch_index, reg.cells)
         losses["dir_loss"] = object_cross_entropy(logits, front_back_targets(gt[:, 6]))
     decoded: Optional[torch.Tensor] = None
     if cfg.corner_loss_weight > 0:
-        decoded = coder.decode(reg.cells, pred, grid)
+        decoded = coder.decode(reg.cells, codes, grid)
         losses["corner_loss"] = bev_corner_loss(decoded, gt)
     if IOU in outputs:
         with torch.no_grad():
-            boxes = coder.decode(reg.cells, pred.detach(), grid) if decoded is None else decoded.detach()
+            boxes = coder.decode(reg.cells, codes.detach(), grid) if decoded is None else decoded.detach()
             target = 2 * paired_bev_iou(boxes, gt) - 1
         iou_pred = gather_codes(outputs[IOU], reg.batch_index, reg.cells)
         losses["iou_loss"] = masked_l1_loss(iou_pred, target[:, None].to(iou_pred.dtype),
