@@ -60,7 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "all: every ground-truth object")
     add_set_argument(parser, "the checkpoint's stored config, at test time: eval.* (the flags above still win), "
                              "data.max_voxels_test and the head's decoding (model.head.top_k, peak_kernel, "
-                             "vote_radius, vote_gate, yaw_from_vector, candidates, post_centre_margin, "
+                             "vote_radius, vote_gate, yaw_from_vector, candidates, post_centre_margin, iou_score_beta, "
                              "postprocess.*; model.roi_head.postprocess.*, proposals.*); keys that shape the "
                              "weights are refused")
 
