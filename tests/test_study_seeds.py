@@ -23,7 +23,10 @@ from test_study import ROOT, _spec, tiny_config  # noqa: F401  (fixture)
 
 def test_a_spec_without_seeds_plans_the_paper_study_as_before(monkeypatch):
     """configs/studies/paper.yaml: the same runs, ids, overrides and train / test commands as the
-    plan recorded before training seeds existed (tests/data/paper_study_plan.json)."""
+    plan recorded without training seeds (tests/data/paper_study_plan.json). A run id ends in the
+    hash of the run's whole effective config, so a new config key (even at its default) changes
+    the ids planned without checkpoints and the record is then written anew; with the shipped
+    checkpoints every run still takes its checkpoint's id (the test below)."""
     monkeypatch.chdir(ROOT)
     before = json.loads((ROOT / "tests" / "data" / "paper_study_plan.json").read_text())
     spec = load_study("configs/studies/paper.yaml")
@@ -37,6 +40,14 @@ def test_a_spec_without_seeds_plans_the_paper_study_as_before(monkeypatch):
     assert [c for c in runner.commands(spec, out, shipped=None) if c.split()[1] in ("train", "test")] == \
         before["commands"]
 
+
+
+def test_every_run_of_the_paper_study_is_a_shipped_checkpoint(monkeypatch):
+    """The published checkpoints stay the paper study's runs whatever keys the config schema gains
+    (their stored configs are read through today's schema, as the spec's runs are)."""
+    monkeypatch.chdir(ROOT)
+    planned = runner.plan(load_study("configs/studies/paper.yaml"), Path("runs/study_paper"), Path("checkpoints"))
+    assert [n for n, p in planned.items() if p.shipped is None] == []
 
 def _seeded_spec(tmp_path: Path, config: Path, base_seeds: str = "[0, 1, 2]", edge_seeds: str = "[0, 1, 2]") -> Path:
     from test_engine_stage_two import _stage_two_config
