@@ -17,15 +17,16 @@ ROOT = Path(__file__).resolve().parents[1]
 SCANNED = ("src", "configs", "benchmarks", ".ci", "Makefile")
 TEXT_SUFFIXES = {".py", ".yaml", ".yml", ".md", ".txt", ".toml", ".cfg", ".json", ".sh", ""}
 
-#: phrases that point at documents outside the repository
+#: phrases that point at documents outside the repository (written with character classes so
+#: that this list does not match itself)
 OUTSIDE_DOCUMENTS = re.compile("|".join([
-    r"\bteam contracts?\b",
+    r"\bteam contract[s]?\b",
     r"\bcontract [0-9]",
-    r"\bpeers?'?s?'? facts?\b",
-    r"\.\./shared\b",
-    r"\bshared/(?:reference|paper|data|DESIGN)",
+    r"\bpeers?'?s?'? fact[s]?\b",
+    r"\.\./[s]hared\b",
+    r"\b[s]hared/(?:reference|paper|data|DESIGN)",
     r"\breference/[\w.-]+\.md\b",
-    r"\bDESIGN\.md\b",
+    r"\bDESIG[N]\.md\b",
     r"\bedgehead_released_code\b",
     r"\bpeer_facts\b",
     r"\[OPCD\]",
