@@ -215,6 +215,7 @@ def test_a_rulebook_naming_rows_outside_the_tensors_is_refused():
     idx = random_voxels(11)
     _, pairs, num = fsc.rulebook(idx, 2, SHAPE, [3, 3, 3], [2, 2, 2], [1, 1, 1], [1, 1, 1], False)
     bad = num.clone()
+    pairs[:, 0, int(num[0])] = -1  # spconv's filler past the counts (ours leaves it unwritten)
     bad[0] += 1  # one pair more than it holds: the next entry is -1
     with pytest.raises(ValueError, match="invalid rulebook at kernel offset 0"):
         fsc.build_pair_lists(pairs, bad, idx.shape[0], False, 10**6)

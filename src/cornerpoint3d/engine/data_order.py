@@ -89,14 +89,23 @@ class DataOrder:
                 "world_size": self.world_size, "shuffle": self.shuffle}
 
 
-class EpochBatches:
-    """An iterable of batches of sample keys for one epoch (a DataLoader ``batch_sampler``)."""
+class RunBatches:
+    """The batches of sample keys of iterations ``start`` to ``stop - 1``, across epochs (a DataLoader
+    ``batch_sampler``): one loader, and so one set of workers, serves a whole run instead of one
+    per epoch. Each epoch's order is drawn when the sampler reaches it."""
 
-    def __init__(self, order: DataOrder, epoch: int, start_batch: int = 0):
-        self.batches = order.batch_keys(epoch, start_batch)
+    def __init__(self, order: DataOrder, start: int, stop: int):
+        if not 0 <= start <= stop:
+            raise ValueError(f"iterations {start}..{stop} are not a range")
+        self.order, self.start, self.stop = order, start, stop
 
     def __iter__(self) -> Iterator[List[SampleKey]]:
-        return iter(self.batches)
+        iteration = self.start
+        while iteration < self.stop:
+            epoch, batch = self.order.position(iteration)
+            for keys in self.order.batch_keys(epoch, batch)[:self.stop - iteration]:
+                yield keys
+                iteration += 1
 
     def __len__(self) -> int:
-        return len(self.batches)
+        return self.stop - self.start

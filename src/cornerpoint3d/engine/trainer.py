@@ -7,7 +7,9 @@ it so:
 
 - the data order of iteration ``k`` is a function of ``(seed, k)`` (``data_order``);
 - each frame's augmentation generator is a function of ``(seed, epoch, index)``;
-- DataLoader workers are seeded from ``(seed, epoch)``, never from the global RNG;
+- one DataLoader serves every iteration from the start (or resume) point to the end, so its
+  workers start once per run, not once per epoch; they are seeded from ``(seed, first
+  iteration)``, never from the global RNG (and transforms draw from the sample's own generator);
 - a checkpoint holds model, optimiser, schedule, AMP scaler, the iteration and
   every global RNG state, and is written atomically after a completed iteration.
 
@@ -39,7 +41,7 @@ from cornerpoint3d.engine.checkpoint import (CheckpointDirectory, capture_rng_st
                                              restore_rng_state)
 from cornerpoint3d.engine.collate import collate_voxel_samples
 from cornerpoint3d.engine.config_diff import first_difference
-from cornerpoint3d.engine.data_order import DataOrder, EpochBatches
+from cornerpoint3d.engine.data_order import DataOrder, RunBatches
 from cornerpoint3d.process_lifetime import worker_dies_with
 from cornerpoint3d.engine.initial_weights import load_initial_weights, require_first_stage
 from cornerpoint3d.engine.provenance import training_data_provenance
@@ -115,11 +117,12 @@ def _worker_init(worker_id: int) -> None:
     random.seed(seed)
 
 
-def _epoch_loader(samples: FrameSamples, order: DataOrder, epoch: int, start_batch: int,
-                  num_workers: int, pin_memory: bool) -> DataLoader:
+def _run_loader(samples: FrameSamples, order: DataOrder, start: int, stop: int, num_workers: int,
+                pin_memory: bool) -> DataLoader:
+    """The loader of iterations ``start`` to ``stop - 1`` (see the module doc)."""
     generator = torch.Generator()
-    generator.manual_seed(int(np.random.default_rng([order.seed, 2, epoch]).integers(2**62)))
-    return DataLoader(samples, batch_sampler=EpochBatches(order, epoch, start_batch),
+    generator.manual_seed(int(np.random.default_rng([order.seed, 2, start]).integers(2**62)))
+    return DataLoader(samples, batch_sampler=RunBatches(order, start, stop),
                       collate_fn=collate_voxel_samples, num_workers=num_workers,
                       pin_memory=pin_memory, generator=generator,
                       worker_init_fn=worker_dies_with(os.getpid(), _worker_init))
@@ -188,53 +191,52 @@ def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool
     loss_scale = float(ctx.world_size) if ctx.shares_batch else None
     try:
         with shared_batch(sum_reducer(ctx) if ctx.shares_batch else None), disk_full_as_input_error(run_dir):
-            while iteration < total:
-                epoch, start_batch = order.position(iteration)
-                loader = _epoch_loader(job.samples, order, epoch, start_batch, train.num_workers,
-                                       pin_memory=ctx.device.type == "cuda")
-                for collated in loader:
-                    lr, beta1 = schedule.apply(iteration)
-                    batch = collated.batch.to(ctx.device)
-                    model.train()
-                    with torch.autocast(device_type=ctx.device.type, dtype=torch.float16, enabled=use_amp):
-                        losses = model(batch)
-                    loss = losses["loss"]
-                    if not use_amp and not torch.isfinite(loss.detach()):
-                        raise TrainingDiverged(f"the loss is {float(loss)} at iteration {iteration} "
-                                               f"(lr {lr:.3g}); lower train.optimizer.lr")
-                    optimizer.zero_grad(set_to_none=True)
-                    scaler.scale(loss if loss_scale is None else loss * loss_scale).backward()
-                    scaler.unscale_(optimizer)
-                    grad_norm = clip_gradients(params, train.grad_clip_norm)
-                    scaler.step(optimizer)
-                    scaler.update()
-                    iteration += 1
-                    logger.advance()
-                    next_epoch = order.position(iteration)[0]
-                    if iteration % train.log_every == 0 or iteration == total:
-                        logger.log(iteration, epoch, lr, beta1, grad_norm,
-                                   {k: float(batch_total(v.detach())) for k, v in losses.items()})
-                    if iteration % train.checkpoint_every == 0 or iteration == total:
-                        rng_states = all_gather_objects(ctx, capture_rng_state())  # collective: every rank
-                        if ctx.is_main:
-                            logger.flush()
-                            final_path = checkpoints.save({
-                                "model": unwrap_model(model).state_dict(),
-                                "optimizer": optimizer.state_dict(),
-                                "schedule": schedule.state_dict(),
-                                "scaler": scaler.state_dict() if use_amp else None,
-                                "iteration": iteration,
-                                "epoch": next_epoch,
-                                "total_iterations": total,
-                                "data_order": order.state_dict(),
-                                "rng": rng_states,
-                                "config": job.config,
-                                "training_data": training_data_provenance(
-                                    getattr(job.samples.dataset, "domain", None),
-                                    getattr(job.samples.dataset, "root", "")),
-                            }, iteration)
-                    if iteration >= total:
-                        break
+            loader = _run_loader(job.samples, order, iteration, total, train.num_workers,
+                                 pin_memory=ctx.device.type == "cuda")
+            for collated in loader:
+                epoch = order.position(iteration)[0]
+                lr, beta1 = schedule.apply(iteration)
+                batch = collated.batch.to(ctx.device)
+                model.train()
+                with torch.autocast(device_type=ctx.device.type, dtype=torch.float16, enabled=use_amp):
+                    losses = model(batch)
+                loss = losses["loss"]
+                if not use_amp and not torch.isfinite(loss.detach()):
+                    raise TrainingDiverged(f"the loss is {float(loss)} at iteration {iteration} "
+                                           f"(lr {lr:.3g}); lower train.optimizer.lr")
+                optimizer.zero_grad(set_to_none=True)
+                scaler.scale(loss if loss_scale is None else loss * loss_scale).backward()
+                scaler.unscale_(optimizer)
+                grad_norm = clip_gradients(params, train.grad_clip_norm)
+                scaler.step(optimizer)
+                scaler.update()
+                iteration += 1
+                logger.advance()
+                next_epoch = order.position(iteration)[0]
+                if iteration % train.log_every == 0 or iteration == total:
+                    logger.log(iteration, epoch, lr, beta1, grad_norm,
+                               {k: float(batch_total(v.detach())) for k, v in losses.items()})
+                if iteration % train.checkpoint_every == 0 or iteration == total:
+                    rng_states = all_gather_objects(ctx, capture_rng_state())  # collective: every rank
+                    if ctx.is_main:
+                        logger.flush()
+                        final_path = checkpoints.save({
+                            "model": unwrap_model(model).state_dict(),
+                            "optimizer": optimizer.state_dict(),
+                            "schedule": schedule.state_dict(),
+                            "scaler": scaler.state_dict() if use_amp else None,
+                            "iteration": iteration,
+                            "epoch": next_epoch,
+                            "total_iterations": total,
+                            "data_order": order.state_dict(),
+                            "rng": rng_states,
+                            "config": job.config,
+                            "training_data": training_data_provenance(
+                                getattr(job.samples.dataset, "domain", None),
+                                getattr(job.samples.dataset, "root", "")),
+                        }, iteration)
+                if iteration >= total:
+                    break
     finally:
         logger.close()
     barrier(ctx)

@@ -22,9 +22,10 @@ then ``F.batch_norm`` and :func:`batch_total` is the identity.
 from __future__ import annotations
 
 from contextlib import contextmanager
-from typing import Callable, Iterator, List, Optional, Tuple
+from typing import Callable, Iterator, Optional, Tuple
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 #: Sums a tensor over the processes sharing the batch (returns a new tensor, same shape).
@@ -57,55 +58,76 @@ def batch_count(count: int) -> float:
     return float(_reducer(torch.tensor([float(count)], dtype=torch.float64))[0])
 
 
-def _reduce_dims(x: torch.Tensor) -> List[int]:
-    return [0] + list(range(2, x.dim()))
-
-
 def _channel_view(v: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
     """``(C,)`` -> broadcastable against ``x`` ``(N, C, ...)``."""
     return v.reshape([1, -1] + [1] * (x.dim() - 2))
 
 
 class _SharedBatchNormFunction(torch.autograd.Function):
-    """Batch normalisation with the statistics and gradient sums of the whole shared batch."""
+    """Batch normalisation with the statistics and gradient sums of the whole shared batch.
+
+    Forward: each process takes its rows' mean and variance in one pass (BatchNorm's own kernel),
+    shares ``n (mean - s)`` and ``n (var + (mean - s)^2)`` (float64) for a shift ``s`` every
+    process holds (the running mean: close to the batch mean once training is under way, so
+    the variance does not come from the difference of two large numbers), and normalises in one
+    fused pass (``F.batch_norm`` with the whole batch's statistics). Backward: the gradient sums
+    over the process's rows in one fused pass (the eval-mode BatchNorm backward), then
+    ``dx = g w invstd + x a + c`` with per-channel ``a, c`` from the whole batch's sums."""
 
     @staticmethod
-    def forward(ctx, x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, eps: float,
+    def forward(ctx, x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, shift: torch.Tensor, eps: float,
                 reducer: Reducer) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        dims = _reduce_dims(x)
-        x64 = x.detach().double()
-        local = torch.cat([x64.sum(dims), (x64 * x64).sum(dims),
-                           torch.tensor([x.numel() / x.shape[1]], dtype=torch.float64)])
-        total = reducer(local)
         c = x.shape[1]
+        rows = x.numel() // c if c else 0
+        shift64 = shift.detach().double()
+        if rows:
+            # this process's mean and biased variance in one pass (torch.var_mean is several times
+            # slower over the rows of an (N, C) tensor): the training-mode kernel's saved statistics
+            _, mean_l, invstd_l = torch.native_batch_norm(x.detach(), None, None, None, None, True, 0.0, eps)
+            var_l = (invstd_l.double() ** -2 - eps).clamp(min=0.0)
+            d = mean_l.double() - shift64
+            local = torch.cat([rows * d, rows * (var_l + d * d),
+                               torch.tensor([float(rows)], dtype=torch.float64)])
+        else:  # no row here (e.g. a process without RoIs): it adds nothing to the sums
+            local = torch.zeros(2 * c + 1, dtype=torch.float64)
+        total = reducer(local)
         n = total[2 * c]
-        mean = total[:c] / n
-        var = (total[c:2 * c] / n - mean * mean).clamp(min=0.0)
-        invstd = torch.rsqrt(var + eps)
-        xhat = (x - _channel_view(mean.to(x.dtype), x)) * _channel_view(invstd.to(x.dtype), x)
-        ctx.save_for_backward(xhat, weight, invstd.to(x.dtype))
-        ctx.reducer, ctx.count = reducer, n
-        mean, unbiased_var = mean.detach(), (var * (n / max(float(n) - 1.0, 1.0))).detach()
-        n = n.detach().clone()
+        d_mean = total[:c] / n.clamp(min=1.0)
+        var = (total[c:2 * c] / n.clamp(min=1.0) - d_mean * d_mean).clamp(min=0.0)
+        mean = shift64 + d_mean
+        mean_x, var_x = mean.to(x.dtype), var.to(x.dtype)
+        y = F.batch_norm(x, mean_x, var_x, weight, bias, training=False, eps=eps)
+        invstd = torch.rsqrt(var + eps).to(x.dtype)
+        ctx.save_for_backward(x, weight, mean_x, var_x, invstd)
+        ctx.reducer, ctx.count, ctx.eps = reducer, n, eps
+        unbiased_var = (var * (n / max(float(n) - 1.0, 1.0))).detach()
+        mean, n = mean.detach(), n.detach().clone()
         ctx.mark_non_differentiable(mean, unbiased_var, n)
-        y = xhat * _channel_view(weight, x) + _channel_view(bias, x)
         return y, mean, unbiased_var, n
 
     @staticmethod
     def backward(ctx, grad_y: torch.Tensor, _gm, _gv, _gn):
-        xhat, weight, invstd = ctx.saved_tensors
-        dims = _reduce_dims(grad_y)
-        local_b = grad_y.sum(dims)
-        local_w = (grad_y * xhat).sum(dims)
-        total = ctx.reducer(torch.cat([local_b, local_w]).double())
+        x, weight, mean, var, invstd = ctx.saved_tensors
+        grad_y = grad_y.contiguous()
         c = grad_y.shape[1]
+        if grad_y.numel():
+            # eval-mode backward with the whole batch's statistics: sum(g * xhat) and sum(g) over these rows
+            _, local_w, local_b = torch.ops.aten.native_batch_norm_backward(
+                grad_y, x, weight, mean, var, None, None, False, ctx.eps, [False, True, True])
+        else:
+            local_w = local_b = grad_y.new_zeros(c)
+        total = ctx.reducer(torch.cat([local_b, local_w]).double())
         count = max(float(ctx.count), 1.0)  # no row anywhere: the sums are 0, and so is the gradient
         mean_b = (total[:c] / count).to(grad_y.dtype)
         mean_w = (total[c:] / count).to(grad_y.dtype)
-        grad_x = (grad_y - _channel_view(mean_b, grad_y) - xhat * _channel_view(mean_w, grad_y)) \
-            * _channel_view(weight * invstd, grad_y)
+        # dx = (g - mean_b - xhat mean_w) w invstd, xhat = (x - mean) invstd: per channel, g s + x a + k
+        s = weight * invstd
+        a = -s * invstd * mean_w
+        k = -s * mean_b - a * mean
+        grad_x = torch.addcmul(_channel_view(k, x), x, _channel_view(a, x))
+        grad_x.addcmul_(grad_y, _channel_view(s, x))
         # parameter gradients stay local: DDP averages them and the loss carries the world size
-        return grad_x, local_w, local_b, None, None
+        return grad_x, local_w, local_b, None, None, None
 
 
 class SharedBatchNorm(nn.modules.batchnorm._BatchNorm):
@@ -121,7 +143,8 @@ class SharedBatchNorm(nn.modules.batchnorm._BatchNorm):
         if _reducer is None or not self.training or not self.affine or not self.track_running_stats:
             return super().forward(x)
         self._check_input_dim(x)
-        y, mean, unbiased_var, count = _SharedBatchNormFunction.apply(x, self.weight, self.bias, self.eps, _reducer)
+        y, mean, unbiased_var, count = _SharedBatchNormFunction.apply(x, self.weight, self.bias, self.running_mean,
+                                                                         self.eps, _reducer)
         if float(count) == 0.0:  # no row in the whole batch (e.g. no RoI): no statistics to track
             return y
         with torch.no_grad():

@@ -287,7 +287,8 @@ def rulebook(indices: torch.Tensor, batch_size: int, spatial_shape: Sequence[int
     Returns:
         ``(out_indices (N_out, 4) int32, indice_pairs (2, K, N) int32, indice_pair_num (K,) int32)``, as
         ``spconv.pytorch.ops.get_indice_pairs`` returns them (for a submanifold convolution, ``indices``
-        itself is the output indices).
+        itself is the output indices), except that entries past ``indice_pair_num[k]`` are left
+        unwritten where spconv fills them with -1 (no reader looks past the counts).
     """
     lib = load_kernels()
     if lib is None:
@@ -304,7 +305,8 @@ def rulebook(indices: torch.Tensor, batch_size: int, spatial_shape: Sequence[int
     if any(v <= 0 for v in out_shape):
         raise ValueError(f"the convolution's output shape {out_shape} is empty (input {list(spatial_shape)})")
     kvol = int(np.prod(ksize))
-    pairs = torch.full((2, kvol, n), -1, dtype=torch.int32)
+    # only the first counts[k] pairs of offset k are written and read: no fill (8.6 MB for 40k voxels)
+    pairs = torch.empty((2, kvol, n), dtype=torch.int32)
     counts = torch.zeros(kvol, dtype=torch.int32)
     capacity = n if subm else n * int(np.prod([_outputs_per_input(k, s, d) for k, s, d in zip(ksize, stride, dilation)]))
     out_idx = torch.empty((0 if subm else capacity, 4), dtype=torch.int32)

@@ -26,6 +26,14 @@ namespace {
 // vectorises across pairs with gathers, which is several times slower.
 typedef float v8 __attribute__((vector_size(32)));
 typedef float v4 __attribute__((vector_size(16)));
+typedef float v16 __attribute__((vector_size(64)));
+
+// Vector registers the kernels plan with: AVX-512 has 32 (and 16-lane rows), AVX2 16.
+#ifdef __AVX512F__
+constexpr int VECTOR_REGISTERS = 32;
+#else
+constexpr int VECTOR_REGISTERS = 16;
+#endif
 
 template <typename V>
 inline V load(const float* p) {
@@ -117,11 +125,11 @@ void pair_product_any(int A, int B, const float* a, const float* w, const int32_
 }
 
 // The most rows of dW_k whose accumulators (rows x nv vectors) fit in registers beside a
-// row of g (nv vectors) and a broadcast, that divide a: AVX2 has 16 vector registers.
+// row of g (nv vectors) and a broadcast, that divide a (one register left for the compiler).
 constexpr int rows_per_pass(int a, int nv) {
     int best = 1;
     for (int r = 1; r <= a; ++r)
-        if (a % r == 0 && r * nv + nv + 1 <= 15) best = r;
+        if (a % r == 0 && r * nv + nv + 1 <= VECTOR_REGISTERS - 1) best = r;
     return best;
 }
 
@@ -209,8 +217,14 @@ void weight_grad_any(int A, int B, const float* x, const float* g, const int32_t
     X(3, 8) X(3, 16) X(4, 4) X(4, 8) X(4, 16) X(8, 4) X(8, 8) X(8, 16) X(8, 32) X(16, 4) X(16, 8) X(16, 16)   \
     X(16, 32) X(16, 64) X(32, 8) X(32, 16) X(32, 32) X(32, 64) X(64, 16) X(64, 32) X(64, 64)
 
-// the vector type of a B-channel row: 8 lanes where B allows, else 4
+// the vector type of a B-channel row: 16 lanes where B and the CPU (AVX-512) allow, else 8, else 4.
+// The width changes which elements share an instruction, not the order of any element's sums:
+// the results are the same bit for bit.
+#ifdef __AVX512F__
+#define VEC(b_) std::conditional_t<(b_) % 16 == 0, v16, std::conditional_t<(b_) % 8 == 0, v8, v4>>
+#else
 #define VEC(b_) std::conditional_t<(b_) % 8 == 0, v8, v4>
+#endif
 
 // Runs Kernel::run<A, B> when (A, B) is a listed size; false otherwise.
 template <typename Kernel, typename... Args>

@@ -15,7 +15,8 @@ relative positions and max-pools. Here:
 
   the released head's feature and position MLPs (without the position branch's BatchNorm);
   because ``W (c_v - p) = W c_v - W p``, the max is taken over ``BN(A f_v) + W c_v`` and
-  ``W p - b`` subtracted afterwards, so only one ``(points, 27, C)`` tensor is gathered.
+  ``W p - b`` subtracted afterwards, so the max runs over the voxels' rows alone
+  (``ops.gather_max``, which never builds the ``(points, 27, C)`` tensor).
   A grid point with no voxel around it pools zeros (an empty ball in OpenPCDet).
 
 Voxel centres follow OpenPCDet's ``get_voxel_centers``: ``min + (index + 0.5) * voxel * stride``.
@@ -25,11 +26,41 @@ from __future__ import annotations
 
 from typing import Sequence
 
+import numba
+import numpy as np
 import torch
 from torch import nn
 
+from cornerpoint3d.models.ops.gather_max import gather_max
+
 #: the 27 neighbour offsets ``(dx, dy, dz)`` of the voxel query, in voxels of the source stage
 NEIGHBOUR_OFFSETS = torch.stack(torch.meshgrid(*[torch.arange(-1, 2)] * 3, indexing="ij"), dim=-1).reshape(-1, 3)
+
+
+@numba.njit(cache=True)
+def _neighbour_rows(sorted_keys: np.ndarray, rows: np.ndarray, cells: np.ndarray, offsets: np.ndarray,
+                    d: int, h: int, w: int, missing: int, out: np.ndarray) -> None:
+    """``out[u, j]``: row of voxel ``cells[u] + (0, offsets[j])``, ``missing`` if empty or outside."""
+    n = sorted_keys.shape[0]
+    for u in range(cells.shape[0]):
+        b = cells[u, 0]
+        for j in range(offsets.shape[0]):
+            z = cells[u, 1] + offsets[j, 0]
+            y = cells[u, 2] + offsets[j, 1]
+            x = cells[u, 3] + offsets[j, 2]
+            out[u, j] = missing
+            if z < 0 or z >= d or y < 0 or y >= h or x < 0 or x >= w:
+                continue
+            key = ((b * d + z) * h + y) * w + x
+            lo, hi = 0, n  # the first position whose key is >= key (torch.searchsorted's left side)
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if sorted_keys[mid] < key:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            if lo < n and sorted_keys[lo] == key:
+                out[u, j] = rows[lo]
 
 
 class SparseVoxelLookup:
@@ -60,6 +91,21 @@ class SparseVoxelLookup:
         pos = torch.searchsorted(self.sorted_keys, keys).clamp(max=self.sorted_keys.numel() - 1)
         hit = inside & (self.sorted_keys[pos] == keys)
         return torch.where(hit, self.rows[pos], torch.full_like(pos, -1))
+
+    def neighbours(self, cells: torch.Tensor, offsets: torch.Tensor, missing: int = -1) -> torch.Tensor:
+        """``(U, J)`` rows of the voxels ``cells (U, 4) (batch, z, y, x) + (0, offsets (J, 3) (dz, dy, dx))``,
+        ``missing`` where empty or outside: :meth:`find` of those indices, without building them
+        (one loop on CPU)."""
+        if cells.device.type != "cpu":
+            query = torch.cat([cells[:, None, :1].expand(-1, offsets.shape[0], 1),
+                               cells[:, None, 1:] + offsets.to(cells)[None]], dim=-1)
+            rows = self.find(query)
+            return torch.where(rows >= 0, rows, torch.full_like(rows, missing))
+        out = torch.empty((cells.shape[0], offsets.shape[0]), dtype=torch.int64)
+        d, h, w = self.shape
+        _neighbour_rows(self.sorted_keys.numpy(), self.rows.numpy(), cells.long().contiguous().numpy(),
+                        offsets.long().contiguous().numpy(), d, h, w, int(missing), out.numpy())
+        return out
 
 
 class VoxelGridPool(nn.Module):
@@ -110,11 +156,9 @@ class VoxelGridPool(nn.Module):
         # the neighbourhood depends only on the grid point's cell: pool once per distinct cell
         cells, inverse = self._distinct_cells(flat_points, batch_index.long()[:, None].expand(r, g).reshape(-1),
                                               stage.spatial_shape)
-        neighbours = cells[:, None, 1:] + NEIGHBOUR_OFFSETS.flip(-1).to(cells.device)[None]  # (U, 27, 3) z, y, x
-        query = torch.cat([cells[:, None, :1].expand(-1, neighbours.shape[1], 1), neighbours], dim=-1)
-        rows = SparseVoxelLookup(indices, stage.spatial_shape).find(query)  # (U, 27)
-        rows = torch.where(rows >= 0, rows, torch.full_like(rows, per_voxel.shape[0] - 1))
-        best = per_voxel[rows].amax(dim=1)[inverse]  # (R*G, C)
+        rows = SparseVoxelLookup(indices, stage.spatial_shape).neighbours(  # (U, 27), offsets (dz, dy, dx)
+            cells, NEIGHBOUR_OFFSETS.flip(-1), missing=per_voxel.shape[0] - 1)
+        best = gather_max(per_voxel, rows)[inverse]  # (R*G, C)
         offset = flat_points @ self.position.weight.t() - self.position.bias
         pooled = torch.relu(best - offset)  # -inf (no voxel around) -> 0
         return self.out(pooled).reshape(r, g, self.out_channels)
