@@ -60,40 +60,44 @@ struct Row {
     static_assert(B % lanes == 0, "a row must be whole vectors");
 };
 
+// Pairs run together per step: each pair's accumulation (over the A input channels, in order)
+// is one chain of dependent multiply-adds, so a lone narrow row waits on the multiply-add
+// latency; several pairs give the core independent chains. Within one kernel offset no two
+// pairs share an output row (a voxel has one neighbour per offset), so the pairs of a step
+// never write the same row, and every element's sum runs in the same order as pair by pair.
+template <int NV>
+constexpr int pairs_per_step() {
+    return NV >= 4 ? 1 : (NV >= 2 ? 2 : 4);
+}
+
 template <int A, int B, typename V>
 void pair_product_fixed(const float* __restrict a, const float* __restrict w, const int32_t* __restrict rows_a,
                         const int32_t* __restrict rows_b, const int64_t* __restrict start, int64_t kernel_volume,
                         float* __restrict out) {
     constexpr int LANES = Row<B, V>::lanes, NV = Row<B, V>::vectors;
+    constexpr int P = pairs_per_step<NV>();
     for (int64_t k = 0; k < kernel_volume; ++k) {
         V wk[A][NV];  // offset k's kernel, held (in registers where it fits) across its pairs
         for (int i = 0; i < A; ++i)
             for (int n = 0; n < NV; ++n) wk[i][n] = load<V>(w + (k * A + i) * B + n * LANES);
         int64_t p = start[k];
         const int64_t end = start[k + 1];
-        if (NV >= 2) {  // wide rows: two pairs per load of the kernel (which is not in registers then)
-            for (; p + 2 <= end; p += 2) {
-                const float* __restrict a0 = a + static_cast<int64_t>(rows_a[p]) * A;
-                const float* __restrict a1 = a + static_cast<int64_t>(rows_a[p + 1]) * A;
-                float* __restrict o0 = out + static_cast<int64_t>(rows_b[p]) * B;
-                float* __restrict o1 = out + static_cast<int64_t>(rows_b[p + 1]) * B;
-                V acc0[NV], acc1[NV];
-                for (int n = 0; n < NV; ++n) {
-                    acc0[n] = load<V>(o0 + n * LANES);
-                    acc1[n] = load<V>(o1 + n * LANES);
-                }
-                for (int i = 0; i < A; ++i) {
-                    const V v0 = splat<V>(a0[i]), v1 = splat<V>(a1[i]);
-                    for (int n = 0; n < NV; ++n) {
-                        acc0[n] += v0 * wk[i][n];
-                        acc1[n] += v1 * wk[i][n];
-                    }
-                }
-                for (int n = 0; n < NV; ++n) {
-                    store<V>(o0 + n * LANES, acc0[n]);
-                    store<V>(o1 + n * LANES, acc1[n]);
-                }
+        for (; p + P <= end; p += P) {
+            const float* __restrict ar[P];
+            float* __restrict orow[P];
+            V acc[P][NV];
+            for (int q = 0; q < P; ++q) {
+                ar[q] = a + static_cast<int64_t>(rows_a[p + q]) * A;
+                orow[q] = out + static_cast<int64_t>(rows_b[p + q]) * B;
+                for (int n = 0; n < NV; ++n) acc[q][n] = load<V>(orow[q] + n * LANES);
             }
+            for (int i = 0; i < A; ++i)
+                for (int q = 0; q < P; ++q) {
+                    const V v = splat<V>(ar[q][i]);
+                    for (int n = 0; n < NV; ++n) acc[q][n] += v * wk[i][n];
+                }
+            for (int q = 0; q < P; ++q)
+                for (int n = 0; n < NV; ++n) store<V>(orow[q] + n * LANES, acc[q][n]);
         }
         for (; p < end; ++p) {
             const float* __restrict ar = a + static_cast<int64_t>(rows_a[p]) * A;
