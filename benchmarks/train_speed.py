@@ -217,7 +217,8 @@ def print_breakdown(recipe: Path, med: Dict[str, float]) -> None:
 
 def print_side_by_side(recipe: Path, a: argparse.Namespace) -> None:
     """Median s/iteration of this checkout's train command (and of ``--baseline``'s, alternating
-    ``--rounds`` times so that both see the same machine load), and their ratio. Each side
+    ``--rounds`` times, after ``--warmup-runs`` uncounted runs of each, so that both see the same
+    machine load), and their ratio. Each side
     trains its own version of the recipe (``configs/...`` of its tree)."""
     total = a.warmup + a.window
     new: List[float] = []
@@ -228,11 +229,15 @@ def print_side_by_side(recipe: Path, a: argparse.Namespace) -> None:
         config = timing_config(Path(a.src), recipe, a.data, Path(tmp) / f"new_{recipe.name}")
         if tree is not None:
             old_config = timing_config(tree / "src", tree / rel, a.data, Path(tmp) / f"old_{recipe.name}")
-        for _ in range(a.rounds):
-            new += time_train_command(Path(a.src), config, total, a.warmup, a.args.split())
+        for round_index in range(a.warmup_runs + a.rounds):
+            # the first runs of each side only warm the machine up (page cache, compiled kernels)
+            keep = round_index >= a.warmup_runs
+            times = time_train_command(Path(a.src), config, total, a.warmup, a.args.split())
+            new += times if keep else []
             if tree is not None:
-                old += time_train_command(tree / "src", old_config, total, a.warmup, a.baseline_args.split(),
-                                          dict(v.split("=", 1) for v in a.baseline_env))
+                times = time_train_command(tree / "src", old_config, total, a.warmup, a.baseline_args.split(),
+                                           dict(v.split("=", 1) for v in a.baseline_env))
+                old += times if keep else []
     line = f"{recipe.name}: {statistics.median(new):.3f} s/it ({a.args or 'defaults'})"
     if old:
         ratio = statistics.median(old) / statistics.median(new)
@@ -256,7 +261,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--baseline-env", action="append", default=[], metavar="KEY=VALUE",
                    help="environment for the baseline train command (e.g. CORNERPOINT3D_SPARSE_CONV=spconv "
                         "with --baseline HEAD: this code with spconv's loop)")
-    p.add_argument("--rounds", type=int, default=2, help="alternating runs of each side (default 2)")
+    p.add_argument("--rounds", type=int, default=3, help="alternating runs of each side (default 3)")
+    p.add_argument("--warmup-runs", type=int, default=1,
+                   help="runs of each side before the rounds, not counted (default 1)")
     a = p.parse_args(argv)
     for recipe in map(Path, a.recipes):
         recipe = recipe if recipe.is_absolute() else ROOT / recipe

@@ -7,7 +7,7 @@ The two "ranks" run in two threads of this process with a reducer that sums over
 from __future__ import annotations
 
 import threading
-from typing import Dict, List
+from typing import Dict, List, Optional
 
 import numpy as np
 import pytest
@@ -115,8 +115,9 @@ def _check_shared_batch_gradient(name: str, msgm: bool) -> None:
             assert torch.allclose(m.state_dict()[k].float(), v.float(), rtol=1e-3, atol=1e-5), k
 
 
-def _shared_norm_on_ranks(inputs: List[torch.Tensor]):
-    """Run one SharedBatchNorm1d step per rank (threads) on ``inputs[r]``; outputs, grads, modules."""
+def _shared_norm_on_ranks(inputs: List[torch.Tensor], loss_weights: Optional[List[torch.Tensor]] = None):
+    """Run one SharedBatchNorm1d step per rank (threads) on ``inputs[r]``, the loss
+    ``sum(y * loss_weights[r])`` (default: ``y`` times 1, 2, 3 per channel); outputs, grads, modules."""
     norms = [convert_to_shared_batchnorm(torch.nn.Sequential(torch.nn.BatchNorm1d(3)))[0].train() for _ in inputs]
     reducer, outs, grads, errors = ThreadSum(len(inputs)), [None] * len(inputs), [None] * len(inputs), []
 
@@ -125,7 +126,7 @@ def _shared_norm_on_ranks(inputs: List[torch.Tensor]):
             reducer.local.rank = r
             x = inputs[r].clone().requires_grad_(True)
             y = norms[r](x)
-            (y * torch.arange(1.0, 4.0)).sum().backward()
+            (y * (torch.arange(1.0, 4.0) if loss_weights is None else loss_weights[r])).sum().backward()
             outs[r], grads[r] = y.detach(), x.grad
         except BaseException as e:  # noqa: BLE001 - re-raised in the test thread
             errors.append(e)
@@ -233,3 +234,19 @@ def test_shared_memory_sum_adds_in_rank_order_in_chunks(tmp_path):
                 assert got.dtype == a.dtype and torch.equal(got, a + b)
     finally:
         path.unlink()
+
+
+def test_shared_batch_norm_is_exact_for_features_far_from_zero():
+    """Channels whose mean is far larger than their spread (a BatchNorm after a ReLU, a biased
+    layer): the whole batch's output and input gradient match a float64 reference to what float32
+    inputs hold (the statistics are shifted by the running mean: no cancellation in the variance)."""
+    g = torch.Generator().manual_seed(4)
+    xs = [torch.randn(400, 3, generator=g) * torch.tensor([1.0, 0.5, 2.0]) + torch.tensor([1000.0, -200.0, 0.0])
+          for _ in range(2)]
+    weights = [torch.randn(400, 3, generator=g) for _ in range(2)]
+    outs, grads, _ = _shared_norm_on_ranks(xs, weights)
+    x64 = torch.cat(xs).double().requires_grad_(True)
+    ref = torch.nn.functional.batch_norm(x64, None, None, training=True, eps=1e-5)
+    (ref * torch.cat(weights).double()).sum().backward()
+    torch.testing.assert_close(torch.cat(outs).double(), ref.detach(), rtol=0, atol=2e-4)
+    torch.testing.assert_close(torch.cat(grads).double(), x64.grad, rtol=0, atol=1e-3 * float(x64.grad.abs().max()))

@@ -121,6 +121,8 @@ class _SharedBatchNormFunction(torch.autograd.Function):
         mean_b = (total[:c] / count).to(grad_y.dtype)
         mean_w = (total[c:] / count).to(grad_y.dtype)
         # dx = (g - mean_b - xhat mean_w) w invstd, xhat = (x - mean) invstd: per channel, g s + x a + k
+        # (x a and the mean's share of k nearly cancel when |mean| >> std, but x itself carries that
+        # rounding already: float32 x has no more digits of x - mean than this keeps)
         s = weight * invstd
         a = -s * invstd * mean_w
         k = -s * mean_b - a * mean
