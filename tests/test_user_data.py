@@ -400,3 +400,24 @@ def test_every_flag_has_help_and_is_in_the_command_reference():
                 missing_doc.append(f"{path} {flag}")
     assert not missing_help, f"flags without help text: {missing_help}"
     assert not missing_doc, f"commands or flags missing from their section of docs/commands.md: {missing_doc}"
+
+
+# ---------------------------------------------------------------- training on a real KITTI folder
+def test_train_on_real_kitti_names_its_kind_and_records_it(real_kitti, tmp_path):
+    run = tmp_path / "run"
+    assert main(["train", str(ROOT / "configs/cpu/centerpoint_sim-waymo.yaml"), "--data", str(real_kitti),
+                 "--domain", "kitti", "--set", "data.split=all", "--iterations", "1", "--processes", "1",
+                 "--threads", "1", "--out", str(run)]) == 0
+    (ckpt,) = sorted((run / "checkpoints").glob("iter_*.pt"))
+    stored = torch.load(ckpt, map_location="cpu", weights_only=True)
+    assert stored["training_data"]["domain"] == "kitti"
+    assert stored["training_data"]["simulator_version"] is None
+
+
+def test_train_without_the_kind_of_a_real_folder_says_so_once(real_kitti, tmp_path, capfd):
+    run = tmp_path / "run"
+    code = main(["train", str(ROOT / "configs/cpu/centerpoint_sim-waymo.yaml"), "--data", str(real_kitti),
+                 "--set", "data.split=all", "--iterations", "1", "--processes", "2", "--out", str(run)])
+    err = capfd.readouterr().err
+    assert code != 0 and not run.exists()
+    assert err.count("no domain.json") == 1 and "--domain kitti" in err

@@ -44,6 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--iterations", type=positive_int, default=None,
                         help="train this many iterations instead of the config's epochs")
     parser.add_argument("--data", default=None, help="source dataset root (overrides data.root)")
+    parser.add_argument("--domain", choices=["kitti", "nuscenes", "waymo"], default=None,
+                        help="the source's kind when it has no domain.json (a real dataset in the KITTI "
+                             "layout; overrides data.domain): its height, field of view and point features")
     parser.add_argument("--init", default=None, metavar="CKPT",
                         help="start from this checkpoint's weights (overrides train.init_from); a two-stage "
                              "config (model.roi_head) needs its trained first stage here")
@@ -70,7 +73,8 @@ def request_from_args(args: argparse.Namespace) -> "TrainRequest":
     from cornerpoint3d.engine.api import TrainRequest
 
     return TrainRequest(config=args.config, out=args.out, overrides=tuple(args.set), resume=args.resume,
-                        iterations=args.iterations, data=args.data, init=args.init, device=args.device,
+                        iterations=args.iterations, data=args.data, domain=args.domain, init=args.init,
+                        device=args.device,
                         processes=args.processes, threads=args.threads, export=args.export,
                         export_storage=args.export_storage)
 

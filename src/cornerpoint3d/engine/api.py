@@ -40,7 +40,7 @@ from cornerpoint3d.config_schema import to_dict
 from cornerpoint3d.data.domain import DOMAIN_FILE, DomainInfo
 from cornerpoint3d.engine.checkpoint import export_model_checkpoint
 from cornerpoint3d.engine.config import ExperimentConfig, load_experiment
-from cornerpoint3d.engine.data_setup import training_samples
+from cornerpoint3d.engine.data_setup import check_source, training_samples
 from cornerpoint3d.engine.distributed import init_distributed, resolve_device, shutdown
 from cornerpoint3d.engine.inference import load_trained_checkpoint
 from cornerpoint3d.engine.initial_weights import check_initial_config, require_first_stage
@@ -99,6 +99,8 @@ def resolve_train(request: TrainRequest) -> ResolvedTrain:
         cfg.train.iterations = request.iterations
     if request.data is not None:
         cfg.data.root = request.data
+    if request.domain is not None:
+        cfg.data.domain = request.domain
     if request.init is not None:
         cfg.train.init_from = request.init
     return ResolvedTrain(request, cfg, RunFolder.at(out, latest))
@@ -135,6 +137,7 @@ def _launch(run: ResolvedTrain) -> int:
             check_initial_config(plain, cfg.train.init_from)
     processes = local_process_count(run.request, cfg.train.batch_size_per_gpu, folder=run.folder)
     if processes > 1:
+        check_source(cfg.data, cfg.grid)  # a bad source is one message, not one per process
         return launch(processes, launched_process, run)
     return train_here(run)
 

@@ -103,6 +103,15 @@ def open_source(data: DataConfig) -> Tuple[Sequence[FrameSample], Optional[Domai
     return NuScenesDataset(nusc, tokens[::data.sampled_interval]), None
 
 
+def check_source(data: DataConfig, grid: GridConfig) -> None:
+    """Raise the :class:`InputError` :func:`training_samples` would, for a KITTI-layout source, without
+    reading a frame: a launcher checks once before it starts its processes (each would say it)."""
+    if data.format != "kitti_layout":
+        return
+    _, domain = open_source(data)
+    resolve_integration(data, grid, domain, data.domain, data.root)
+
+
 def training_samples(data: DataConfig, grid: GridConfig, seed: int) -> FrameSamples:
     """The source training frames: integration + augmentation + voxelization."""
     dataset, domain = open_source(data)

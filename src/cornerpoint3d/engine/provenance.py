@@ -27,9 +27,10 @@ def simulator_version(domain: Optional[DomainInfo]) -> Optional[int]:
     return version if isinstance(version, int) and not isinstance(version, bool) else None
 
 
-def training_data_provenance(domain: Optional[DomainInfo], root: str) -> Dict[str, Any]:
-    """The ``training_data`` entry of a checkpoint (plain data)."""
-    return {"domain": domain.name if domain is not None else None,
+def training_data_provenance(domain: Optional[DomainInfo], root: str, kind: Optional[str] = None) -> Dict[str, Any]:
+    """The ``training_data`` entry of a checkpoint (plain data): the ``domain.json``'s name, else
+    ``kind`` (``data.domain``, e.g. ``kitti`` for a real KITTI folder)."""
+    return {"domain": domain.name if domain is not None else kind,
             "simulator_version": simulator_version(domain), "root": str(root)}
 
 

@@ -25,6 +25,8 @@ class TrainRequest:
         resume: ``auto`` continues the run in ``out``; ``never`` refuses a folder with checkpoints.
         iterations: train this many iterations instead of the config's.
         data: source dataset root (overrides ``data.root``).
+        domain: the source's kind (``kitti``, ``nuscenes``, ``waymo``) where it has no
+            ``domain.json`` (overrides ``data.domain``).
         init: initial weights (overrides ``train.init_from``; a two-stage config's first stage).
         device: ``auto`` (CUDA when available), ``cpu`` or ``cuda``.
         processes: CPU training processes sharing the batch, ``auto`` or a count as text.
@@ -40,6 +42,7 @@ class TrainRequest:
     resume: str = "auto"
     iterations: Optional[int] = None
     data: Optional[str] = None
+    domain: Optional[str] = None
     init: Optional[str] = None
     device: str = "auto"
     processes: str = "auto"

@@ -231,7 +231,8 @@ def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool
                                 "config": job.config,
                                 "training_data": training_data_provenance(
                                     getattr(job.samples.dataset, "domain", None),
-                                    getattr(job.samples.dataset, "root", "")),
+                                    getattr(job.samples.dataset, "root", ""),
+                                    (job.config.get("data") or {}).get("domain")),
                             }, iteration)
                     if iteration >= total:
                         break
