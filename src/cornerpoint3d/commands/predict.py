@@ -114,8 +114,9 @@ def run(args: argparse.Namespace) -> int:
         points[:, 3] /= np.float32(args.intensity_scale)
     calib = KittiCalib.from_file(args.calib) if args.calib else None
 
+    fov_only = _fov_only(args, calib is not None)
     result = detect_user_frame(args.ckpt, points, points_path, args.device, args.domain, args.z_shift,
-                               args.ego_radius, calib, _fov_only(args, calib is not None))
+                               args.ego_radius, calib, fov_only)
     pred, keep = result.prediction, result.keep
     shown = np.flatnonzero(keep & (pred.scores >= args.score_threshold))
     names = [result.class_names[i] for i in pred.labels]
@@ -129,8 +130,13 @@ def run(args: argparse.Namespace) -> int:
 
         write_kitti_file(args.kitti_out, result.objects)
     if args.png:
-        from cornerpoint3d.viz.bev import render_bev
+        from cornerpoint3d.data.integration import FOV_ONLY_DATASETS
+        from cornerpoint3d.viz.bev import camera_fov_polygon, render_bev
+        from cornerpoint3d.viz.frame_pictures import FOV_REACH
 
+        # the camera's view where the model was limited to it (KITTI's rule, with a calib)
+        fov = camera_fov_polygon(calib, FOV_REACH) \
+            if calib is not None and fov_only is None and args.domain in FOV_ONLY_DATASETS else None
         render_bev(args.png, points, None, pred.boxes[shown], pred.scores[shown], model_range=result.point_range,
-                   title=f"{points_path.name}, score >= {args.score_threshold:g}")
+                   title=f"{points_path.name}, score >= {args.score_threshold:g}", fov=fov)
     return 0

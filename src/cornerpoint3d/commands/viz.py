@@ -11,7 +11,9 @@ Every picture of a frame has the same view, with or without ``--heatmap``: the
 points' extent, bounded by the model's range when ``--ckpt`` is given (drawn as
 a rectangle; the model ignores the points beyond it). Ground truth is coloured by
 class (Car green, Pedestrian purple, Cyclist orange, other classes blue dotted);
-the title counts what lies in the view.
+the title counts what lies in the view. Predictions scoring under ``--score-threshold`` are
+not drawn. Where the labels exist only in the camera's view (KITTI) and a frame has a calib,
+the view is drawn and the picture fits the points inside it.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ import argparse
 from pathlib import Path
 from typing import List
 
+from cornerpoint3d.commands.arg_types import non_negative_float
+from cornerpoint3d.commands.predict import DEFAULT_SCORE_THRESHOLD
 from cornerpoint3d.errors import InputError
 
 
@@ -33,6 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="real-data preset for --ckpt when DATA has no domain.json")
     parser.add_argument("--device", choices=["auto", "cpu", "cuda"], default="cpu",
                         help="where --ckpt's model runs (default cpu)")
+    parser.add_argument("--score-threshold", type=non_negative_float, default=DEFAULT_SCORE_THRESHOLD, metavar="S",
+                        help=f"draw the predictions scoring >= S (default {DEFAULT_SCORE_THRESHOLD:g}, as predict)")
     parser.add_argument("--out", required=True, help="output folder for the PNGs")
 
 
@@ -55,6 +61,6 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("prediction folder not found", pred_dir)
     ids = _frame_ids(args.frames)
     draw_frames(args.data, ids, args.out, pred_dir=pred_dir, ckpt=args.ckpt, heatmap=args.heatmap,
-                domain=args.domain, device=args.device)
+                domain=args.domain, device=args.device, score_threshold=args.score_threshold)
     print(f"viz: {len(ids)} picture(s) in {Path(args.out)}")
     return 0

@@ -14,6 +14,7 @@ from typing import List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from cornerpoint3d.geometry.boxes import as_boxes, corners_bev
+from cornerpoint3d.geometry.calib import KITTI_IMAGE_SIZE, KittiCalib
 from cornerpoint3d.io_utils import atomic_save_with
 
 PathLike = Union[str, Path]
@@ -41,17 +42,55 @@ CLASS_COLOURS = {"Car": GT_COLOUR, "Pedestrian": "#7b3294", "Cyclist": "#e66101"
 OTHER_COLOUR = "#4393c3"
 #: Margin around the view, as a share of its larger side (at least 1 m).
 VIEW_MARGIN = 0.05
+#: With at least this many points the view spans their 0.2-99.8 % quantiles, not the extremes:
+#: a few returns 80 m away do not shrink the scene to a corner of the picture.
+ROBUST_VIEW_POINTS = 1000
+FOV_COLOUR = "#2b83ba"
 
 
-def bev_view(points: np.ndarray, model_range: Optional[Sequence[float]] = None) -> Tuple[float, float, float, float]:
+def camera_fov_polygon(calib: KittiCalib, reach: float, image_size: Tuple[int, int] = KITTI_IMAGE_SIZE
+                       ) -> np.ndarray:
+    """``(3, 2)`` LiDAR-frame ``(x, y)`` of the image_2 camera's horizontal field of view: the camera
+    centre, then the left and right image edges ``reach`` metres ahead (depth in the camera frame)."""
+    p2 = calib.P2
+    fx, cx, bx = p2[0, 0], p2[0, 2], p2[0, 3]
+    width = float(image_size[0])
+    # u = (fx X + cx Z + bx) / Z in the rectified frame, so the edge pixel u at depth Z has X = ((u - cx) Z - bx) / fx
+    rect = np.array([[-bx / fx, 0.0, 0.0],
+                     [((0.0 - cx) * reach - bx) / fx, 0.0, reach],
+                     [((width - cx) * reach - bx) / fx, 0.0, reach]])
+    return calib.rect_to_lidar(rect)[:, :2]
+
+
+def inside_polygon(xy: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """``(N,)`` bool: the points ``(N, 2)`` inside the convex ``polygon`` ``(K, 2)`` (either orientation)."""
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    cross = edges[None, :, 0] * (xy[:, None, 1] - polygon[None, :, 1]) \
+        - edges[None, :, 1] * (xy[:, None, 0] - polygon[None, :, 0])
+    return np.all(cross >= 0, axis=1) | np.all(cross <= 0, axis=1)
+
+
+def bev_view(points: np.ndarray, model_range: Optional[Sequence[float]] = None,
+             fov: Optional[np.ndarray] = None) -> Tuple[float, float, float, float]:
     """``(x_min, y_min, x_max, y_max)`` of a picture: the points' BEV extent, clipped to the model's range.
 
     With ``model_range`` (a 6-value point range) the view never reaches further
     than that range plus a small margin, so the part the model sees fills the
-    picture and the points beyond it show at the edge.
+    picture and the points beyond it show at the edge. With ``fov`` (a polygon, e.g.
+    :func:`camera_fov_polygon`) only the points inside it count: a 360-degree scan of which the
+    model sees the camera's view is drawn around that view. Dense clouds
+    (:data:`ROBUST_VIEW_POINTS`) span their 0.2-99.8 % quantiles.
     """
     xy = np.asarray(points, dtype=np.float64).reshape(len(points), -1)[:, :2]
-    lo, hi = (xy.min(axis=0), xy.max(axis=0)) if len(xy) else (np.full(2, -1.0), np.full(2, 1.0))
+    if fov is not None:
+        xy = xy[inside_polygon(xy, fov)]
+    if len(xy) >= ROBUST_VIEW_POINTS:
+        lo, hi = np.quantile(xy, 0.002, axis=0), np.quantile(xy, 0.998, axis=0)
+    else:
+        lo, hi = (xy.min(axis=0), xy.max(axis=0)) if len(xy) else (np.full(2, -1.0), np.full(2, 1.0))
+    if fov is not None:  # the camera itself stays in view
+        lo, hi = np.minimum(lo, fov[0]), np.maximum(hi, fov[0])
     if model_range is not None:
         r = np.asarray(model_range, dtype=np.float64)
         lo, hi = np.maximum(lo, r[[0, 1]]), np.minimum(hi, r[[3, 4]])
@@ -68,8 +107,18 @@ def in_view(boxes: np.ndarray, view: Sequence[float]) -> np.ndarray:
     return (b[:, 0] >= x0) & (b[:, 0] <= x1) & (b[:, 1] >= y0) & (b[:, 1] <= y1)
 
 
+def _label_position(x: float, y: float, view: Sequence[float]) -> Tuple[float, float, str, str]:
+    """Where a score label at ``(x, y)`` goes so that it stays inside ``view``: the point, moved
+    inwards by a small inset where it is near an edge, and the alignment that keeps the text in."""
+    x0, y0, x1, y1 = view
+    inset = 0.01 * max(x1 - x0, y1 - y0)
+    ha = "right" if x > x1 - 6 * inset else "left"
+    va = "top" if y > y1 - 2 * inset else "bottom"
+    return (min(max(x, x0 + inset), x1 - inset), min(max(y, y0 + inset), y1 - inset), ha, va)
+
+
 def _draw_boxes(ax, boxes: np.ndarray, colour: str, scores: Optional[np.ndarray] = None,
-                linestyle: str = "-") -> None:
+                linestyle: str = "-", view: Optional[Sequence[float]] = None) -> None:
     from matplotlib import patheffects
 
     b = as_boxes(boxes)
@@ -82,9 +131,11 @@ def _draw_boxes(ax, boxes: np.ndarray, colour: str, scores: Optional[np.ndarray]
         ax.plot(ring[:, 0], ring[:, 1], color=colour, linewidth=1.0, linestyle=linestyle)
         front = corners[k][[0, 3]].mean(axis=0)  # mid-point of the front edge shows the heading
         ax.plot([b[k, 0], front[0]], [b[k, 1], front[1]], color=colour, linewidth=1.0)
-        if scores is not None:
-            ax.text(corners[k][0, 0], corners[k][0, 1], f"{scores[k]:.2f}", color=colour, fontsize=6,
-                    clip_on=True, path_effects=halo)
+        if scores is not None and (view is None or in_view(b[k:k + 1], view)[0]):
+            x, y, ha, va = (corners[k][0, 0], corners[k][0, 1], "left", "bottom") if view is None \
+                else _label_position(corners[k][0, 0], corners[k][0, 1], view)
+            ax.text(x, y, f"{scores[k]:.2f}", color=colour, fontsize=6, ha=ha, va=va, clip_on=True,
+                    path_effects=halo)
 
 
 def _draw_ground_truth(ax, boxes: np.ndarray, names: Optional[Sequence[str]], view: Sequence[float]) -> List:
@@ -125,7 +176,7 @@ def render_bev(path: PathLike, points: np.ndarray, gt_boxes: Optional[np.ndarray
                pred_boxes: Optional[np.ndarray] = None, pred_scores: Optional[np.ndarray] = None,
                view_range: Optional[Sequence[float]] = None, heatmap: Optional[HeatmapLayer] = None,
                title: str = "", dpi: int = 150, gt_names: Optional[Sequence[str]] = None,
-               model_range: Optional[Sequence[float]] = None) -> None:
+               model_range: Optional[Sequence[float]] = None, fov: Optional[np.ndarray] = None) -> None:
     """Write a BEV PNG.
 
     Args:
@@ -138,6 +189,11 @@ def render_bev(path: PathLike, points: np.ndarray, gt_boxes: Optional[np.ndarray
         title: picture title; the counts of what is in view are appended.
         model_range: the model's 6-value point range: drawn as a dashed rectangle (the model
             ignores the points beyond it) and bounding the default view.
+        fov: the camera field of view the model was limited to (:func:`camera_fov_polygon`):
+            drawn as two rays, and the default view fits the points inside it.
+
+    Score labels are kept inside the picture; boxes whose centre lies outside the view are
+    drawn (clipped) without a label.
     """
     import matplotlib
 
@@ -145,7 +201,7 @@ def render_bev(path: PathLike, points: np.ndarray, gt_boxes: Optional[np.ndarray
     import matplotlib.pyplot as plt
 
     if view_range is None:
-        view = bev_view(points, model_range)
+        view = bev_view(points, model_range, fov)
     else:
         r = list(view_range)
         view = (r[0], r[1], r[3], r[4]) if len(r) == 6 else tuple(r)
@@ -166,11 +222,17 @@ def render_bev(path: PathLike, points: np.ndarray, gt_boxes: Optional[np.ndarray
                                        linestyle="-.", linewidth=0.8))
             handles.append(plt.Line2D([], [], color="#888888", linestyle="-.",
                                       label="model range (points beyond are ignored)"))
+        if fov is not None:
+            apex = fov[0]
+            for edge in fov[1:]:
+                ax.plot([apex[0], edge[0]], [apex[1], edge[1]], color=FOV_COLOUR, linestyle=":", linewidth=1.0)
+            handles.append(plt.Line2D([], [], color=FOV_COLOUR, linestyle=":",
+                                      label="camera field of view (the model sees only this)"))
         if gt_boxes is not None:
             handles += _draw_ground_truth(ax, gt_boxes, gt_names, view)
         if pred_boxes is not None:
             _draw_boxes(ax, pred_boxes, PRED_COLOUR,
-                        None if pred_scores is None else np.asarray(pred_scores).reshape(-1), "--")
+                        None if pred_scores is None else np.asarray(pred_scores).reshape(-1), "--", view)
             handles.append(plt.Line2D([], [], color=PRED_COLOUR, linestyle="--", label="prediction"))
         ax.set_xlim(view[0], view[2])
         ax.set_ylim(view[1], view[3])

@@ -18,6 +18,8 @@ import numpy as np
 from cornerpoint3d.geometry.calib import KittiCalib
 
 PathLike = Union[str, Path]
+#: Metres ahead to which the camera's field of view is drawn (beyond any model range).
+FOV_REACH = 200.0
 
 
 def read_result_boxes(pred_dir: Path, frame_id: str, calib: KittiCalib) -> Tuple[np.ndarray, np.ndarray]:
@@ -36,16 +38,21 @@ def read_result_boxes(pred_dir: Path, frame_id: str, calib: KittiCalib) -> Tuple
 
 def draw_frames(data: PathLike, frame_ids: Sequence[str], out: PathLike, pred_dir: Optional[Path] = None,
                 ckpt: Optional[PathLike] = None, heatmap: bool = False, domain: Optional[str] = None,
-                device: str = "cpu") -> List[Path]:
+                device: str = "cpu", score_threshold: float = 0.0) -> List[Path]:
     """Write ``out/<frame id>.png`` for each frame of the KITTI-layout folder ``data``; returns the paths.
 
-    The boxes drawn are those of ``pred_dir`` when given, else the checkpoint's; ``heatmap``
-    (needs ``ckpt``) draws the checkpoint's dense-head heatmap under the points.
+    The boxes drawn are those of ``pred_dir`` when given, else the checkpoint's, scoring at least
+    ``score_threshold``; ``heatmap`` (needs ``ckpt``) draws the checkpoint's dense-head heatmap
+    under the points. Where the data's labels exist only in the camera's view (KITTI: its
+    ``domain.json``, or ``domain``) and a frame has a calib, that view is drawn and the picture
+    fits it.
     """
     from cornerpoint3d.data.dataset import KittiLayoutDataset
-    from cornerpoint3d.viz.bev import render_bev
+    from cornerpoint3d.data.integration import FOV_ONLY_DATASETS
+    from cornerpoint3d.viz.bev import camera_fov_polygon, render_bev
 
     dataset = KittiLayoutDataset(str(data), split=None, frames=list(frame_ids))
+    fov_only = dataset.domain.labels_fov_only if dataset.domain is not None else domain in FOV_ONLY_DATASETS
     model_outputs: Dict[str, tuple] = {}
     model_range = None
     if ckpt:
@@ -63,8 +70,12 @@ def draw_frames(data: PathLike, frame_ids: Sequence[str], out: PathLike, pred_di
             m_boxes, m_scores, heat = model_outputs[fid]
             if pred_dir is None:
                 boxes, scores = m_boxes, m_scores
+        shown = np.asarray(scores).reshape(-1) >= score_threshold
+        fov = camera_fov_polygon(frame.calib, FOV_REACH) if fov_only and frame.calib is not None else None
         path = Path(out) / f"{fid}.png"
-        render_bev(path, frame.points, frame.gt_boxes, boxes, scores, model_range=model_range,
-                   heatmap=heat if heatmap else None, gt_names=frame.gt_names, title=f"{Path(data).name} {fid}")
+        title = f"{Path(data).name} {fid}" + (f", score >= {score_threshold:g}" if score_threshold > 0 else "")
+        render_bev(path, frame.points, frame.gt_boxes, np.asarray(boxes).reshape(-1, 7)[shown],
+                   np.asarray(scores).reshape(-1)[shown], model_range=model_range,
+                   heatmap=heat if heatmap else None, gt_names=frame.gt_names, title=title, fov=fov)
         paths.append(path)
     return paths
