@@ -233,7 +233,7 @@ augmentations:""") + "  - {name: h, title: h, target: tgt_high, rows: [base]}\n"
     assert listing.returncode == 0, listing.stderr
     printed = listing.stdout.splitlines()
     steps = [shlex.split(line) for line in printed]
-    assert [s[1] for s in steps] == ["sim", "sim", "study"] + ["train"] * 3 + ["test"] * 4
+    assert [s[1] for s in steps] == ["sim", "sim", "study"] + ["train"] * 3 + ["test"] * 4 + ["study"]
     assert steps[5][steps[5].index("--out") + 1].startswith(str(out / "runs" / "edge-"))  # the second stage last
     for step in steps:
         step = [str(exe)] + step[1:] + (["--device", "cpu", "--threads", "1", "--processes", "1"]

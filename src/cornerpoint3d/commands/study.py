@@ -2,8 +2,8 @@
 
 ::
 
-    cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train] [--jobs N]
-    cornerpoint3d study list SPEC --out DIR      # one self-contained command per missing step
+    cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train] [--jobs N] [--root NAME=PATH]
+    cornerpoint3d study list SPEC --out DIR [--root NAME=PATH]   # one self-contained command per missing step
     cornerpoint3d study generate SPEC [--domain NAME ...]   # the spec's simulated domains
     cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE ...] [--partial]
     cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR]   # DIR/MANIFEST.json
@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="steps (trainings, tests) run side by side, each in its own process with its "
                           "share of the cores and its output in DIR/logs/ (default 1: one after the other, "
                           "here; on a CPU, 2 jobs of one process each train sooner than 1 job of 2)")
-    lst = sub.add_parser("list", help="print one command per missing step (for a cluster scheduler)")
+    lst = sub.add_parser("list", help="print one command per missing step (for a cluster scheduler), the report last")
     lst.add_argument("spec")
     lst.add_argument("--out", required=True, help="study folder the commands write into")
     gen = sub.add_parser("generate", help="generate (or resume) the spec's simulated domains, as `study run` does")
@@ -74,6 +74,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     pub.add_argument("--finished", action="store_true",
                      help="publish the runs that are finished and leave those still training for a later call "
                           "(default: every run of the tables must be finished)")
+    for p in (run, lst, rep):
+        p.add_argument("--root", action="append", default=None, metavar="NAME=PATH",
+                       help="the folder of the spec's domain NAME instead of the spec's root (repeatable; "
+                            "e.g. --root kitti=/data/kitti for a real dataset)")
     for p in (run, lst, rep, man):
         group = p.add_mutually_exclusive_group()
         group.add_argument("--checkpoints", default="checkpoints",
@@ -83,6 +87,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from cornerpoint3d.study.domain_roots import parse_roots
     from cornerpoint3d.study.spec import load_study
 
     if args.study_command == "publish":
@@ -100,9 +105,11 @@ def run(args: argparse.Namespace) -> int:
         return 0
     shipped = None if args.no_shipped else Path(args.checkpoints)
     if args.study_command == "list":
-        from cornerpoint3d.study.runner import commands
+        from cornerpoint3d.study.runner import commands, report_command
 
-        for line in commands(load_study(args.spec), Path(args.out), shipped):
+        roots = parse_roots(args.root)
+        spec = load_study(args.spec, roots)
+        for line in commands(spec, Path(args.out), shipped) + [report_command(spec, Path(args.out), roots)]:
             print(line)
         return 0
     if args.study_command == "manifest":
@@ -116,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
     if args.study_command == "run":
         from cornerpoint3d.study.runner import run_study
 
-        run_study(load_study(args.spec), Path(args.out), shipped, train=not args.no_train, jobs=args.jobs,
+        run_study(load_study(args.spec, parse_roots(args.root)), Path(args.out), shipped, train=not args.no_train, jobs=args.jobs,
                   device=args.device, processes=args.processes, threads=args.threads)
         print(f"study: done -> {args.out} (report: cornerpoint3d study report {args.out} --out REPORT_DIR)")
         return 0
@@ -132,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     for readme in args.readme or []:
         if not Path(readme).is_file():
             raise InputError("no such file", readme)
-    report = write_report(load_study(spec_path), Path(args.folder), Path(args.out), shipped, partial=args.partial)
+    report = write_report(load_study(spec_path, parse_roots(args.root)), Path(args.folder), Path(args.out), shipped, partial=args.partial)
     if args.readme:
         update_readme([Path(r) for r in args.readme], report)
         print(f"study report: tables written into {', '.join(args.readme)}")

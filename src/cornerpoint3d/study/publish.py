@@ -30,7 +30,8 @@ from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 from cornerpoint3d.errors import InputError
-from cornerpoint3d.study.runner import LOGS_DIR, PlannedRun, plan, run_tests, shipped_run_ids, test_folder
+from cornerpoint3d.study.runner import (LOGS_DIR, PlannedRun, evaluation_request, plan, run_tests, shipped_run_ids,
+                                        test_folder)
 from cornerpoint3d.study.spec import METRICS, StudySpec
 
 PUBLISH_DIR = "publish"  # inside the study folder: float16 candidates and their tests
@@ -136,7 +137,6 @@ def publish(spec: StudySpec, study_dir: Path, checkpoints: Path, tables: Sequenc
     A run without a checkpoint is an error, unless ``finished_only``: then it is named in the
     log and left for a later call.
     """
-    from cornerpoint3d.engine.requests import TestRequest
     from cornerpoint3d.study.manifest import write_manifest
 
     study_dir, checkpoints = Path(study_dir), Path(checkpoints)
@@ -172,8 +172,7 @@ def publish(spec: StudySpec, study_dir: Path, checkpoints: Path, tables: Sequenc
                 for ckpt, folder, kind in ((run.checkpoint, full, "float32"), (candidate, stored, storage)):
                     if not (folder / "metrics.json").is_file():
                         tests.append((f"test {name} ({kind}) on {target}",
-                                      TestRequest(ckpt=str(ckpt), data=spec.domains[target].root, out=str(folder),
-                                                  overrides=run.spec.test_overrides)))
+                                      evaluation_request(spec, run, target, folder, ckpt)))
         run_tests(tests, jobs, study_dir / LOGS_DIR, log)
         for name, measured in pairs.items():
             changes[name][storage] = round(max(

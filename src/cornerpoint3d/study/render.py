@@ -139,6 +139,24 @@ def resolution(table: Dict[str, Any]) -> Optional[tuple]:
     return (min(half), max(half), statistics.median(half)) if half else None
 
 
+def is_real(table: Dict[str, Any]) -> bool:
+    """Whether a table's target is a real dataset (``target_data``; a report without it: simulated)."""
+    return table.get("target_data") == "real"
+
+
+def measured_word(table: Dict[str, Any]) -> str:
+    """What a table's measured APs are called: ``real`` on a real target, ``sim`` on a simulated one."""
+    return "real" if is_real(table) else "sim"
+
+
+def compared_on(report: Dict[str, Any]) -> str:
+    """Where the report's comparisons are measured: on the simulator, the real data or both."""
+    real = [is_real(t) for t in report["tables"]]
+    if real and all(real):
+        return "on the real data"
+    return "on the simulator and the real data" if any(real) else "on the simulator"
+
+
 def claim_lines(report: Dict[str, Any]) -> List[str]:
     """One line per paper comparison: table, rows, metric, paper's sign, outcome."""
     lines = []
@@ -148,14 +166,14 @@ def claim_lines(report: Dict[str, Any]) -> List[str]:
                 paper = row["paper"][m] - rows_by(t["rows"], row["baseline"])["paper"][m]
                 d = row["difference"][m]
                 lines.append(f"{t['name']}: {row['label']} vs {row['baseline_label']}, {METRIC_NAMES[m]}: paper "
-                             f"{paper:+.1f}, sim {d['value']:+.1f} [{d['low']:+.1f}, {d['high']:+.1f}] -> {outcome}")
+                             f"{paper:+.1f}, {measured_word(t)} {d['value']:+.1f} [{d['low']:+.1f}, {d['high']:+.1f}] -> {outcome}")
     return lines
 
 
 def summary_line(report: Dict[str, Any]) -> str:
     c = report["claims"]
     total = sum(c.values())
-    return (f"The paper's comparisons on the simulator: {c[HOLDS]} of {total} hold (same sign, beyond the noise), "
+    return (f"The paper's comparisons {compared_on(report)}: {c[HOLDS]} of {total} hold (same sign, beyond the noise), "
             f"{c[NOISE]} within the noise, {c[OPPOSITE]} the other way.")
 
 
@@ -167,8 +185,8 @@ def _markdown_table(rows: List[List[str]]) -> List[str]:
 def _table_markdown(t: Dict[str, Any], heading: str, figures: bool, errors: bool = True) -> List[str]:
     level = "Moderate" if t["level"] == "moderate" else t["level"]
     out = [f"{heading} {t['title']}", "",
-           f"Target {t['target']} ({t['protocol']} protocol, {level}, R40, Car, alpha {t['alpha']:g}); "
-           f"sim: AP [95 % bootstrap interval over {t['rows'][0]['frames']} frames, {t['replicates']} "
+           f"Target {t['target']} ({'real data, ' if is_real(t) else ''}{t['protocol']} protocol, {level}, R40, Car, "
+           f"alpha {t['alpha']:g}); {measured_word(t)}: AP [95 % bootstrap interval over {t['rows'][0]['frames']} frames, {t['replicates']} "
            f"replicates]; paper: the paper's real-data AP.", ""]
     out += _markdown_table(table_rows(t))
     res = resolution(t)
@@ -221,7 +239,7 @@ def to_markdown(report: Dict[str, Any]) -> str:
         if g.get("figure"):
             out += [f"![{g['title']}]({g['figure']})", ""]
     if any(t["rows"] for t in report["tables"]):
-        out += ["## The paper's comparisons on the simulator", ""] + [f"- {line}" for line in claim_lines(report)]
+        out += [f"## The paper's comparisons {compared_on(report)}", ""] + [f"- {line}" for line in claim_lines(report)]
     return "\n".join(out) + "\n"
 
 
@@ -261,7 +279,7 @@ def readme_section(report: Dict[str, Any]) -> str:
     for sw in report.get("sweeps", []):
         out += _sweep_markdown(sw, "####", figures=False)
     if any(t["rows"] for t in report["tables"]):
-        out += ["The paper's comparisons on the simulator:", ""] + [f"- {line}" for line in claim_lines(report)]
+        out += [f"The paper's comparisons {compared_on(report)}:", ""] + [f"- {line}" for line in claim_lines(report)]
     return "\n".join(out).rstrip() + "\n"
 
 
@@ -408,7 +426,8 @@ def to_html(report: Dict[str, Any]) -> str:
              f"<p id='training'>{esc(training_line(report))}</p>" if training_line(report) else ""]
     for t in report["tables"]:
         rows = table_rows(t)
-        parts.append(f"<h2>{esc(t['title'])}</h2><p>Target {esc(t['target'])}, {esc(t['protocol'])} protocol, "
+        parts.append(f"<h2>{esc(t['title'])}</h2><p>Target {esc(t['target'])}, {'real data, ' if is_real(t) else ''}"
+                     f"{esc(t['protocol'])} protocol, "
                      f"{esc(t['level'])}, R40, alpha {t['alpha']:g}.</p>")
         parts.append(_html_table(t["name"], rows))
         err = error_rows(t)
@@ -440,7 +459,7 @@ def to_html(report: Dict[str, Any]) -> str:
         parts.append(f"<h2>{esc(g['title'])}</h2><p>{esc(panels_caption(g))}</p>")
         if g.get("figure"):
             parts.append(f"<img class='wide' src='{esc(g['figure'])}' alt='{esc(g['title'])}'>")
-    parts.append("<h2>The paper's comparisons on the simulator</h2><ul>")
+    parts.append(f"<h2>The paper's comparisons {compared_on(report)}</h2><ul>")
     parts += [f"<li>{esc(line)}</li>" for line in claim_lines(report)]
     # marks every picture that loaded (data-loaded), so a headless browser can check the page
     parts.append("</ul><script>window.addEventListener('load', () => document.querySelectorAll('img').forEach("

@@ -217,7 +217,7 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
         row.pop("seed_aps", None)
     result = {"name": table.name, "title": table.title, "target": table.target, "protocol": first.protocol,
               "level": level, "alpha": table.alpha, "metrics": list(table.metrics), "rows": rows,
-              "replicates": spec.bootstrap}
+              "replicates": spec.bootstrap, "target_data": "real" if spec.domains[table.target].real else "simulated"}
     if figures is not None:
         from cornerpoint3d.viz.pr_curves import plot_precision_recall
 

@@ -112,6 +112,8 @@ def resolved_config(spec: StudySpec, run: RunSpec) -> Tuple[Dict[str, Any], Tupl
     if run.iterations is not None:
         cfg.train.iterations = run.iterations
     cfg.data.root = spec.domains[run.source].root
+    if spec.domains[run.source].domain is not None:  # a real source's kind, as ``train --domain`` sets it
+        cfg.data.domain = spec.domains[run.source].domain
     return to_dict(cfg), overrides
 
 
@@ -220,14 +222,16 @@ def train_request(spec: StudySpec, run: PlannedRun, planned: Mapping[str, Planne
 
     init = first_stage_checkpoint(run, planned)
     return TrainRequest(config=run.spec.config, out=str(run.folder), overrides=run.overrides,
-                        iterations=run.spec.iterations, data=spec.domains[run.spec.source].root, init=init,
-                        export=str(run.folder / MODEL_FILE), **options)
+                        iterations=run.spec.iterations, data=spec.domains[run.spec.source].root,
+                        domain=spec.domains[run.spec.source].domain, init=init, export=str(run.folder / MODEL_FILE), **options)
 
 
 def train_command(spec: StudySpec, run: PlannedRun, planned: Mapping[str, PlannedRun]) -> str:
     """The self-contained ``cornerpoint3d train`` command of one run (for a scheduler)."""
     req = train_request(spec, run, planned)
     args = ["cornerpoint3d", "train", req.config, "--out", req.out, "--export", str(req.export), "--data", req.data]
+    if req.domain is not None:
+        args += ["--domain", req.domain]
     for o in req.overrides:
         args += ["--set", override_text(o)]
     if req.iterations is not None:
@@ -237,9 +241,21 @@ def train_command(spec: StudySpec, run: PlannedRun, planned: Mapping[str, Planne
     return shlex.join(args)
 
 
+def evaluation_request(spec: StudySpec, run: PlannedRun, target: str, folder: Path, ckpt: Optional[Path] = None):
+    """The :class:`~cornerpoint3d.engine.api.TestRequest` of ``run`` (or of ``ckpt``, another
+    storage of its weights) on ``target``, written into ``folder``; a real target's kind as ``domain``."""
+    from cornerpoint3d.engine.requests import TestRequest
+
+    return TestRequest(ckpt=str(run.checkpoint if ckpt is None else ckpt), data=spec.domains[target].root,
+                       out=str(folder), domain=spec.domains[target].domain, overrides=run.spec.test_overrides)
+
+
 def test_command(spec: StudySpec, out: Path, run: PlannedRun, target: str) -> str:
-    args = ["cornerpoint3d", "test", "--ckpt", str(run.checkpoint), "--data", spec.domains[target].root,
-            "--out", str(test_folder(out, run, target))]
+    """The self-contained ``cornerpoint3d test`` command of ``run`` on ``target``."""
+    req = evaluation_request(spec, run, target, test_folder(out, run, target))
+    args = ["cornerpoint3d", "test", "--ckpt", req.ckpt, "--data", req.data, "--out", req.out]
+    if req.domain is not None:
+        args += ["--domain", req.domain]
     for o in run.spec.test_overrides:
         args += ["--set", override_text(o)]
     return shlex.join(args)
@@ -265,6 +281,15 @@ def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpo
     generate = [domain_command(spec, spec.domains[name]) for name in sorted(domains)
                 if domain_missing(spec.domains[name])]
     return generate + trains + tests
+
+
+def report_command(spec: StudySpec, out: Path, roots: Optional[Mapping[str, str]] = None) -> str:
+    """The ``study report`` command that ends a listed study: it reads ``OUT`` with this spec
+    and the same ``--root`` options (``roots``), into ``OUT/report``."""
+    args = ["cornerpoint3d", "study", "report", str(out), "--out", str(Path(out) / "report"), "--spec", spec.path]
+    for name, root in (roots or {}).items():
+        args += ["--root", f"{name}={root}"]
+    return shlex.join(args)
 
 
 def needed_runs(spec: StudySpec) -> List[str]:
@@ -369,7 +394,6 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
 def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool, log, jobs: int,
                **train_options: Any) -> Dict[str, PlannedRun]:
     """:func:`run_study`'s body, run while holding the study folder's lock."""
-    from cornerpoint3d.engine.requests import TestRequest
     from cornerpoint3d.io_utils import atomic_write_json
 
     planned = plan(spec, out, shipped)
@@ -393,11 +417,6 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
         if not (folder / "metrics.json").is_file() and all(folder != f for _, _, f in to_test):
             to_test.append((name, target, folder))
 
-    def test_request(name: str, target: str, folder: Path) -> TestRequest:
-        run = planned[name]
-        return TestRequest(ckpt=str(run.checkpoint), data=spec.domains[target].root, out=str(folder),
-                           overrides=run.spec.test_overrides)
-
     if jobs <= 1:
         from cornerpoint3d.engine.api import train as train_run
 
@@ -405,7 +424,8 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
             log(f"study: train {name} -> {planned[name].folder}")
             if train_run(train_request(spec, planned[name], planned, **train_options)) != 0:
                 raise InputError(f"training run {name} failed ({planned[name].folder})")
-        run_tests([(f"test {n} on {t}", test_request(n, t, f)) for n, t, f in to_test], 1, out / LOGS_DIR, log)
+        run_tests([(f"test {n} on {t}", evaluation_request(spec, planned[n], t, f)) for n, t, f in to_test], 1,
+                  out / LOGS_DIR, log)
         return planned
 
     from cornerpoint3d.engine.local_launch import usable_cpus
@@ -418,7 +438,8 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
     for name, target, folder in to_test:
         needs = tuple(folder_job[planned[n].folder] for n in _stages(spec, name) if planned[n].folder in folder_job)
         tests.setdefault(needs[0] if needs else "", []).append(
-            parallel.Job(f"test {name} on {target}", _test_step, test_request(name, target, folder),
+            parallel.Job(f"test {name} on {target}", _test_step,
+                         evaluation_request(spec, planned[name], target, folder),
                          logs / f"{folder.name}.log", needs, threads=share))
     # each test right after its run's training in the queue: results come in while the study trains
     steps: List[parallel.Job] = list(tests.get("", []))
