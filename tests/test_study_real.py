@@ -10,6 +10,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+import torch
 
 from cornerpoint3d.commands.main import main
 from cornerpoint3d.errors import InputError
@@ -89,7 +90,7 @@ def test_list_passes_the_kind_and_the_root_option(tmp_path, capsys):
     for step in steps[:2]:
         assert step[step.index("--data") + 1] == str(tmp_path / "kitti")
         assert step[step.index("--domain") + 1] == "kitti"
-    assert steps[2][2:] == ["report", str(out), "--out", str(out / "report"), "--spec", str(path),
+    assert steps[2][2:] == ["report", str(out), "--out", str(out / "report"), "--spec", str(path), "--no-shipped",
                             "--root", f"real={tmp_path / 'kitti'}"]
 
 
@@ -153,7 +154,6 @@ def test_the_report_labels_a_real_target_real():
 
 
 # ---------------------------------------------------------------- end to end on real KITTI frames
-@pytest.mark.slow
 def test_a_small_study_trains_and_tests_on_real_kitti_frames(tmp_path, capsys):
     data = tmp_path / "kitti"
     for sub in ("velodyne", "calib", "label_2"):
@@ -172,13 +172,11 @@ def test_a_small_study_trains_and_tests_on_real_kitti_frames(tmp_path, capsys):
                  "--processes", "1", "--threads", "1"] + root) == 0
     for run in ("base", "edge"):
         (folder,) = (out / "runs").glob(f"{run}-*")
-        import torch
-
         stored = torch.load(folder / "model.pt", map_location="cpu", weights_only=True)
         assert stored["training_data"]["domain"] == "kitti"
     assert main(["study", "report", str(out), "--out", str(out / "report"), "--no-shipped"] + root) == 0
     report = json.loads((out / "report" / "report.json").read_text())
     assert report["tables"][0]["target_data"] == "real"
     text = (out / "report" / "report.md").read_text()
-    assert "Target real (real data, KITTI protocol" in text and "; real: AP [" in text
+    assert "Target real (real data, kitti protocol" in text and "; real: AP [" in text
     assert "sim: AP" not in text

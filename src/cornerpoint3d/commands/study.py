@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
 
         roots = parse_roots(args.root)
         spec = load_study(args.spec, roots)
-        for line in commands(spec, Path(args.out), shipped) + [report_command(spec, Path(args.out), roots)]:
+        for line in commands(spec, Path(args.out), shipped) + [report_command(spec, Path(args.out), roots, shipped)]:
             print(line)
         return 0
     if args.study_command == "manifest":

@@ -283,10 +283,15 @@ def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpo
     return generate + trains + tests
 
 
-def report_command(spec: StudySpec, out: Path, roots: Optional[Mapping[str, str]] = None) -> str:
-    """The ``study report`` command that ends a listed study: it reads ``OUT`` with this spec
-    and the same ``--root`` options (``roots``), into ``OUT/report``."""
+def report_command(spec: StudySpec, out: Path, roots: Optional[Mapping[str, str]] = None,
+                   shipped: Optional[Path] = Path("checkpoints")) -> str:
+    """The ``study report`` command that ends a listed study: it reads ``OUT`` with this spec,
+    the same release checkpoints (``shipped``) and ``--root`` options (``roots``), into ``OUT/report``."""
     args = ["cornerpoint3d", "study", "report", str(out), "--out", str(Path(out) / "report"), "--spec", spec.path]
+    if shipped is None:
+        args.append("--no-shipped")
+    elif Path(shipped) != Path("checkpoints"):
+        args += ["--checkpoints", str(shipped)]
     for name, root in (roots or {}).items():
         args += ["--root", f"{name}={root}"]
     return shlex.join(args)
