@@ -43,7 +43,7 @@ runs:
 # ---------------------------------------------------------------- the spec's keys
 def test_a_real_domain_names_its_kind(tmp_path):
     spec = load_study(_spec(tmp_path, f"{{root: {tmp_path / 'kitti'}, domain: kitti}}"))
-    assert spec.domains["real"].domain == "kitti" and spec.domains["real"].real
+    assert spec.domains["real"].domain == "kitti" and not runner.simulated(spec.domains["real"])
 
 
 def test_a_kind_beside_a_preset_is_refused(tmp_path):

@@ -123,8 +123,8 @@ def run(args: argparse.Namespace) -> int:
     if args.study_command == "run":
         from cornerpoint3d.study.runner import run_study
 
-        run_study(load_study(args.spec, parse_roots(args.root)), Path(args.out), shipped, train=not args.no_train, jobs=args.jobs,
-                  device=args.device, processes=args.processes, threads=args.threads)
+        run_study(load_study(args.spec, parse_roots(args.root)), Path(args.out), shipped, train=not args.no_train,
+                  jobs=args.jobs, device=args.device, processes=args.processes, threads=args.threads)
         print(f"study: done -> {args.out} (report: cornerpoint3d study report {args.out} --out REPORT_DIR)")
         return 0
     from cornerpoint3d.study.render import summary_line, update_readme, write_report
@@ -139,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
     for readme in args.readme or []:
         if not Path(readme).is_file():
             raise InputError("no such file", readme)
-    report = write_report(load_study(spec_path, parse_roots(args.root)), Path(args.folder), Path(args.out), shipped, partial=args.partial)
+    report = write_report(load_study(spec_path, parse_roots(args.root)), Path(args.folder), Path(args.out), shipped,
+                          partial=args.partial)
     if args.readme:
         update_readme([Path(r) for r in args.readme], report)
         print(f"study report: tables written into {', '.join(args.readme)}")

@@ -166,14 +166,16 @@ def claim_lines(report: Dict[str, Any]) -> List[str]:
                 paper = row["paper"][m] - rows_by(t["rows"], row["baseline"])["paper"][m]
                 d = row["difference"][m]
                 lines.append(f"{t['name']}: {row['label']} vs {row['baseline_label']}, {METRIC_NAMES[m]}: paper "
-                             f"{paper:+.1f}, {measured_word(t)} {d['value']:+.1f} [{d['low']:+.1f}, {d['high']:+.1f}] -> {outcome}")
+                             f"{paper:+.1f}, {measured_word(t)} {d['value']:+.1f} [{d['low']:+.1f}, "
+                             f"{d['high']:+.1f}] -> {outcome}")
     return lines
 
 
 def summary_line(report: Dict[str, Any]) -> str:
     c = report["claims"]
     total = sum(c.values())
-    return (f"The paper's comparisons {compared_on(report)}: {c[HOLDS]} of {total} hold (same sign, beyond the noise), "
+    return (f"The paper's comparisons {compared_on(report)}: {c[HOLDS]} of {total} hold (same sign, beyond the "
+            f"noise), "
             f"{c[NOISE]} within the noise, {c[OPPOSITE]} the other way.")
 
 
@@ -186,8 +188,8 @@ def _table_markdown(t: Dict[str, Any], heading: str, figures: bool, errors: bool
     level = "Moderate" if t["level"] == "moderate" else t["level"]
     out = [f"{heading} {t['title']}", "",
            f"Target {t['target']} ({'real data, ' if is_real(t) else ''}{t['protocol']} protocol, {level}, R40, Car, "
-           f"alpha {t['alpha']:g}); {measured_word(t)}: AP [95 % bootstrap interval over {t['rows'][0]['frames']} frames, {t['replicates']} "
-           f"replicates]; paper: the paper's real-data AP.", ""]
+           f"alpha {t['alpha']:g}); {measured_word(t)}: AP [95 % bootstrap interval over {t['rows'][0]['frames']} "
+           f"frames, {t['replicates']} replicates]; paper: the paper's real-data AP.", ""]
     out += _markdown_table(table_rows(t))
     res = resolution(t)
     if res is not None:
@@ -239,7 +241,8 @@ def to_markdown(report: Dict[str, Any]) -> str:
         if g.get("figure"):
             out += [f"![{g['title']}]({g['figure']})", ""]
     if any(t["rows"] for t in report["tables"]):
-        out += [f"## The paper's comparisons {compared_on(report)}", ""] + [f"- {line}" for line in claim_lines(report)]
+        out += [f"## The paper's comparisons {compared_on(report)}", ""] + [f"- {line}"
+                                                                             for line in claim_lines(report)]
     return "\n".join(out) + "\n"
 
 

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from cornerpoint3d.errors import InputError
-from cornerpoint3d.study.runner import STUDY_FILE, PlannedRun, plan, test_folder
+from cornerpoint3d.study.runner import STUDY_FILE, PlannedRun, plan, simulated, test_folder
 from cornerpoint3d.study.spec import METRIC_NAMES, GcsPanelsSpec, HeatmapSpec, StudySpec, SweepSpec, TableSpec
 
 #: outcome of one of the paper's comparisons on the simulator
@@ -217,7 +217,8 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
         row.pop("seed_aps", None)
     result = {"name": table.name, "title": table.title, "target": table.target, "protocol": first.protocol,
               "level": level, "alpha": table.alpha, "metrics": list(table.metrics), "rows": rows,
-              "replicates": spec.bootstrap, "target_data": "real" if spec.domains[table.target].real else "simulated"}
+              "replicates": spec.bootstrap,
+              "target_data": "simulated" if simulated(spec.domains[table.target]) else "real"}
     if figures is not None:
         from cornerpoint3d.viz.pr_curves import plot_precision_recall
 

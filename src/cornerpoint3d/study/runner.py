@@ -223,7 +223,8 @@ def train_request(spec: StudySpec, run: PlannedRun, planned: Mapping[str, Planne
     init = first_stage_checkpoint(run, planned)
     return TrainRequest(config=run.spec.config, out=str(run.folder), overrides=run.overrides,
                         iterations=run.spec.iterations, data=spec.domains[run.spec.source].root,
-                        domain=spec.domains[run.spec.source].domain, init=init, export=str(run.folder / MODEL_FILE), **options)
+                        domain=spec.domains[run.spec.source].domain, init=init,
+                        export=str(run.folder / MODEL_FILE), **options)
 
 
 def train_command(spec: StudySpec, run: PlannedRun, planned: Mapping[str, PlannedRun]) -> str:
@@ -312,6 +313,17 @@ def used_domains(spec: StudySpec, planned: Mapping[str, PlannedRun]) -> List[str
     """The domains a study needs now, sorted: the sources of the runs still to train and every target."""
     used = {spec.runs[n].source for n in needed_runs(spec) if not planned[n].trained}
     return sorted(used | {t for _, t in spec.evaluations()})
+
+
+def simulated(domain: DomainSpec) -> bool:
+    """Whether a domain is the simulator's: it names a ``preset``, or its ``domain.json`` says the
+    simulator generated it (``generator``, docs/simulator.md); else it is a real dataset."""
+    if domain.preset is not None:
+        return True
+    try:
+        return json.loads((Path(domain.root) / "domain.json").read_text()).get("generator") == "cornerpoint3d.sim"
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 def domain_missing(domain: DomainSpec) -> bool:
