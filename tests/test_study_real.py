@@ -46,6 +46,15 @@ def test_a_real_domain_names_its_kind(tmp_path):
     assert spec.domains["real"].domain == "kitti" and not runner.simulated(spec.domains["real"])
 
 
+def test_a_root_the_simulator_wrote_is_simulated_without_a_preset(tmp_path):
+    (tmp_path / "sim").mkdir()
+    (tmp_path / "sim" / "domain.json").write_text(json.dumps({"generator": "cornerpoint3d.sim"}))
+    spec = load_study(_spec(tmp_path, f"{{root: {tmp_path / 'sim'}}}"))
+    assert runner.simulated(spec.domains["real"])
+    (tmp_path / "sim" / "domain.json").write_text(json.dumps({"name": "my-lidar"}))  # a user's own data
+    assert not runner.simulated(spec.domains["real"])
+
+
 def test_a_kind_beside_a_preset_is_refused(tmp_path):
     path = _spec(tmp_path, f"{{root: {tmp_path / 'sim'}, preset: kitti, domain: kitti}}")
     with pytest.raises(InputError, match=r"real\.yaml.*domains\.real\.domain: .*one of preset and domain"):
