@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from cornerpoint3d.errors import InputError
-from cornerpoint3d.study.runner import STUDY_FILE, PlannedRun, plan, simulated, test_folder
+from cornerpoint3d.study.runner import STUDY_FILE, TESTS_DIR, PlannedRun, plan, simulated, test_folder
 from cornerpoint3d.study.spec import METRIC_NAMES, GcsPanelsSpec, HeatmapSpec, StudySpec, SweepSpec, TableSpec
 
 #: outcome of one of the paper's comparisons on the simulator
@@ -370,8 +370,9 @@ def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
     tested; a comparison only where both rows are), listing the rest under ``left_out``;
     otherwise a missing test output is an error."""
     out = Path(out)
-    if not (out / STUDY_FILE).is_file():
-        raise InputError(f"not a study folder (no {STUDY_FILE}): run `cornerpoint3d study run` first", out)
+    if not (out / STUDY_FILE).is_file() and not (out / TESTS_DIR).is_dir():  # TESTS_DIR: `study list`'s tests
+        raise InputError(f"not a study folder (no {STUDY_FILE} or {TESTS_DIR}/): run `cornerpoint3d study run` "
+                         "(or the commands of `study list`) first", out)
     planned = plan(spec, out, shipped)
     left_out: List[tuple] = []
     if partial:
