@@ -113,7 +113,7 @@ tables:
 - name: main_w2k_second
   title: 'Main comparison, SECOND, W->K (real data; paper: Table Main comparisons)'
   target: kitti
-  rows: &id001 [second_w, second_w-edge, second_w_ros-w2k, second_w_ros-w2k-edge, second_w_sn-w2k,
+  rows: &main_second_w2k [second_w, second_w-edge, second_w_ros-w2k, second_w_ros-w2k-edge, second_w_sn-w2k,
     second_w_sn-w2k-edge]
   baselines: {second_w-edge: second_w, second_w_ros-w2k: second_w, second_w_ros-w2k-edge: second_w_ros-w2k,
     second_w_sn-w2k: second_w, second_w_sn-w2k-edge: second_w_sn-w2k}
@@ -129,7 +129,8 @@ tables:
   target: kitti
   rows: [centerpoint_w, centerpoint_w-edge, centerpoint_w_ros-w2k, centerpoint_w_ros-w2k-edge, centerpoint_w_sn-w2k,
     centerpoint_w_sn-w2k-edge]
-  baselines: {centerpoint_w-edge: centerpoint_w, centerpoint_w_ros-w2k: centerpoint_w, centerpoint_w_ros-w2k-edge: centerpoint_w_ros-w2k,
+  baselines: {centerpoint_w-edge: centerpoint_w, centerpoint_w_ros-w2k: centerpoint_w,
+              centerpoint_w_ros-w2k-edge: centerpoint_w_ros-w2k,
     centerpoint_w_sn-w2k: centerpoint_w, centerpoint_w_sn-w2k-edge: centerpoint_w_sn-w2k}
   paper:
     centerpoint_w: [51.3, 13.1, 18.2, 9.5]
@@ -156,7 +157,8 @@ tables:
   target: nuscenes-kitti
   rows: [centerpoint_w, centerpoint_w-edge, centerpoint_w_ros-w2n, centerpoint_w_ros-w2n-edge, centerpoint_w_sn-w2n,
     centerpoint_w_sn-w2n-edge]
-  baselines: {centerpoint_w-edge: centerpoint_w, centerpoint_w_ros-w2n: centerpoint_w, centerpoint_w_ros-w2n-edge: centerpoint_w_ros-w2n,
+  baselines: {centerpoint_w-edge: centerpoint_w, centerpoint_w_ros-w2n: centerpoint_w,
+              centerpoint_w_ros-w2n-edge: centerpoint_w_ros-w2n,
     centerpoint_w_sn-w2n: centerpoint_w, centerpoint_w_sn-w2n-edge: centerpoint_w_sn-w2n}
   paper:
     centerpoint_w: [30.4, 16.7, 19.9, 12.3]
@@ -183,7 +185,8 @@ tables:
   target: kitti
   rows: [centerpoint_n, centerpoint_n-edge, centerpoint_n_ros-n2k, centerpoint_n_ros-n2k-edge, centerpoint_n_sn-n2k,
     centerpoint_n_sn-n2k-edge]
-  baselines: {centerpoint_n-edge: centerpoint_n, centerpoint_n_ros-n2k: centerpoint_n, centerpoint_n_ros-n2k-edge: centerpoint_n_ros-n2k,
+  baselines: {centerpoint_n-edge: centerpoint_n, centerpoint_n_ros-n2k: centerpoint_n,
+              centerpoint_n_ros-n2k-edge: centerpoint_n_ros-n2k,
     centerpoint_n_sn-n2k: centerpoint_n, centerpoint_n_sn-n2k-edge: centerpoint_n_sn-n2k}
   paper:
     centerpoint_n: [34.6, 8.3, 13.1, 5.8]
@@ -197,7 +200,8 @@ tables:
   target: kitti
   rows: [centerpoint_w, cornerpoint3d_w, centerpoint_w-edge, cornerpoint3d_w-edge, centerpoint_w_ros-w2k,
     cornerpoint3d_w_ros-w2k, centerpoint_w_ros-w2k-edge, cornerpoint3d_w_ros-w2k-edge]
-  baselines: {cornerpoint3d_w: centerpoint_w, cornerpoint3d_w-edge: centerpoint_w-edge, cornerpoint3d_w_ros-w2k: centerpoint_w_ros-w2k,
+  baselines: {cornerpoint3d_w: centerpoint_w, cornerpoint3d_w-edge: centerpoint_w-edge,
+              cornerpoint3d_w_ros-w2k: centerpoint_w_ros-w2k,
     cornerpoint3d_w_ros-w2k-edge: centerpoint_w_ros-w2k-edge}
   paper:
     centerpoint_w: [51.3, 13.1, 18.2, 9.5]
@@ -213,7 +217,8 @@ tables:
   target: nuscenes-kitti
   rows: [centerpoint_w, cornerpoint3d_w, centerpoint_w-edge, cornerpoint3d_w-edge, centerpoint_w_ros-w2n,
     cornerpoint3d_w_ros-w2n, centerpoint_w_ros-w2n-edge, cornerpoint3d_w_ros-w2n-edge]
-  baselines: {cornerpoint3d_w: centerpoint_w, cornerpoint3d_w-edge: centerpoint_w-edge, cornerpoint3d_w_ros-w2n: centerpoint_w_ros-w2n,
+  baselines: {cornerpoint3d_w: centerpoint_w, cornerpoint3d_w-edge: centerpoint_w-edge,
+              cornerpoint3d_w_ros-w2n: centerpoint_w_ros-w2n,
     cornerpoint3d_w_ros-w2n-edge: centerpoint_w_ros-w2n-edge}
   paper:
     centerpoint_w: [30.4, 16.7, 19.9, 12.3]
@@ -229,7 +234,8 @@ tables:
   target: kitti
   rows: [centerpoint_n, cornerpoint3d_n, centerpoint_n-edge, cornerpoint3d_n-edge, centerpoint_n_ros-n2k,
     cornerpoint3d_n_ros-n2k, centerpoint_n_ros-n2k-edge, cornerpoint3d_n_ros-n2k-edge]
-  baselines: {cornerpoint3d_n: centerpoint_n, cornerpoint3d_n-edge: centerpoint_n-edge, cornerpoint3d_n_ros-n2k: centerpoint_n_ros-n2k,
+  baselines: {cornerpoint3d_n: centerpoint_n, cornerpoint3d_n-edge: centerpoint_n-edge,
+              cornerpoint3d_n_ros-n2k: centerpoint_n_ros-n2k,
     cornerpoint3d_n_ros-n2k-edge: centerpoint_n_ros-n2k-edge}
   paper:
     centerpoint_n: [34.6, 8.3, 13.1, 5.8]
@@ -245,8 +251,9 @@ tables:
   target: kitti
   alpha: 0.5
   metrics: [cs_bev, cs_abs]
-  rows: *id001
-  baselines: &id002 {second_w-edge: second_w, second_w_ros-w2k-edge: second_w_ros-w2k, second_w_sn-w2k-edge: second_w_sn-w2k}
+  rows: *main_second_w2k
+  baselines: &alpha_baselines {second_w-edge: second_w, second_w_ros-w2k-edge: second_w_ros-w2k,
+                               second_w_sn-w2k-edge: second_w_sn-w2k}
   paper:
     second_w: [63.8, 70.5]
     second_w-edge: [69.0, 74.8]
@@ -259,8 +266,8 @@ tables:
   target: kitti
   alpha: 1.0
   metrics: [cs_bev, cs_abs]
-  rows: *id001
-  baselines: *id002
+  rows: *main_second_w2k
+  baselines: *alpha_baselines
   paper:
     second_w: [19.0, 10.9]
     second_w-edge: [23.7, 14.7]
@@ -273,8 +280,8 @@ tables:
   target: kitti
   alpha: 1.5
   metrics: [cs_bev, cs_abs]
-  rows: *id001
-  baselines: *id002
+  rows: *main_second_w2k
+  baselines: *alpha_baselines
   paper:
     second_w: [3.8, 1.0]
     second_w-edge: [4.8, 1.4]
@@ -300,21 +307,29 @@ tables:
     cornerpoint3d_n-edge: [49.7, 18.5, 32.5, 21.9]
 
 gcs_panels:
-- name: gcs_edgehead
-  title: 'G_cs proportion difference before and after EdgeHead (paper: Figure Gcs)'
-  columns: 3
-  panels:
-  - [main_w2k_second, second_w-edge]
-  - [main_w2k_second, second_w_ros-w2k-edge]
-  - [main_w2k_second, second_w_sn-w2k-edge]
-  - [main_w2n_centerpoint, centerpoint_w-edge]
-  - [main_w2n_centerpoint, centerpoint_w_ros-w2n-edge]
-  - [main_w2n_centerpoint, centerpoint_w_sn-w2n-edge]
-  - [main_n2k_second, second_n-edge]
-  - [main_n2k_second, second_n_ros-n2k-edge]
-  - [main_n2k_second, second_n_sn-n2k-edge]
-  labels: {main_w2k_second/second_w-edge: SECOND W->K, main_w2k_second/second_w_ros-w2k-edge: 'SECOND
-      W->K, ROS', main_w2k_second/second_w_sn-w2k-edge: 'SECOND W->K, SN', main_w2n_centerpoint/centerpoint_w-edge: CenterPoint
-      W->N, main_w2n_centerpoint/centerpoint_w_ros-w2n-edge: 'CenterPoint W->N, ROS', main_w2n_centerpoint/centerpoint_w_sn-w2n-edge: 'CenterPoint
-      W->N, SN', main_n2k_second/second_n-edge: SECOND N->K, main_n2k_second/second_n_ros-n2k-edge: 'SECOND
-      N->K, ROS', main_n2k_second/second_n_sn-n2k-edge: 'SECOND N->K, SN'}
+  # the paper's Figure "Gcs": rows SECOND W->K, CenterPoint W->N, SECOND N->K (the paper's
+  # third row is its point-based EdgeHead variant; here the voxel EdgeHead), columns without
+  # augmentation, with ROS, with SN; each panel EdgeHead (B) against its first stage (A)
+  - name: gcs_edgehead
+    title: "G_cs proportion difference before and after EdgeHead (real data; paper: Figure Gcs)"
+    columns: 3
+    panels:
+      - [main_w2k_second, second_w-edge]
+      - [main_w2k_second, second_w_ros-w2k-edge]
+      - [main_w2k_second, second_w_sn-w2k-edge]
+      - [main_w2n_centerpoint, centerpoint_w-edge]
+      - [main_w2n_centerpoint, centerpoint_w_ros-w2n-edge]
+      - [main_w2n_centerpoint, centerpoint_w_sn-w2n-edge]
+      - [main_n2k_second, second_n-edge]
+      - [main_n2k_second, second_n_ros-n2k-edge]
+      - [main_n2k_second, second_n_sn-n2k-edge]
+    labels:
+      main_w2k_second/second_w-edge: "SECOND W->K"
+      main_w2k_second/second_w_ros-w2k-edge: "SECOND W->K, ROS"
+      main_w2k_second/second_w_sn-w2k-edge: "SECOND W->K, SN"
+      main_w2n_centerpoint/centerpoint_w-edge: "CenterPoint W->N"
+      main_w2n_centerpoint/centerpoint_w_ros-w2n-edge: "CenterPoint W->N, ROS"
+      main_w2n_centerpoint/centerpoint_w_sn-w2n-edge: "CenterPoint W->N, SN"
+      main_n2k_second/second_n-edge: "SECOND N->K"
+      main_n2k_second/second_n_ros-n2k-edge: "SECOND N->K, ROS"
+      main_n2k_second/second_n_sn-n2k-edge: "SECOND N->K, SN"
