@@ -112,6 +112,8 @@ def resolved_config(spec: StudySpec, run: RunSpec) -> Tuple[Dict[str, Any], Tupl
     if run.iterations is not None:
         cfg.train.iterations = run.iterations
     cfg.data.root = spec.domains[run.source].root
+    if spec.domains[run.source].domain is not None:  # a real source's kind, as ``train --domain`` sets it
+        cfg.data.domain = spec.domains[run.source].domain
     return to_dict(cfg), overrides
 
 
@@ -220,7 +222,8 @@ def train_request(spec: StudySpec, run: PlannedRun, planned: Mapping[str, Planne
 
     init = first_stage_checkpoint(run, planned)
     return TrainRequest(config=run.spec.config, out=str(run.folder), overrides=run.overrides,
-                        iterations=run.spec.iterations, data=spec.domains[run.spec.source].root, init=init,
+                        iterations=run.spec.iterations, data=spec.domains[run.spec.source].root,
+                        domain=spec.domains[run.spec.source].domain, init=init,
                         export=str(run.folder / MODEL_FILE), **options)
 
 
@@ -228,6 +231,8 @@ def train_command(spec: StudySpec, run: PlannedRun, planned: Mapping[str, Planne
     """The self-contained ``cornerpoint3d train`` command of one run (for a scheduler)."""
     req = train_request(spec, run, planned)
     args = ["cornerpoint3d", "train", req.config, "--out", req.out, "--export", str(req.export), "--data", req.data]
+    if req.domain is not None:
+        args += ["--domain", req.domain]
     for o in req.overrides:
         args += ["--set", override_text(o)]
     if req.iterations is not None:
@@ -237,9 +242,21 @@ def train_command(spec: StudySpec, run: PlannedRun, planned: Mapping[str, Planne
     return shlex.join(args)
 
 
+def evaluation_request(spec: StudySpec, run: PlannedRun, target: str, folder: Path, ckpt: Optional[Path] = None):
+    """The :class:`~cornerpoint3d.engine.api.TestRequest` of ``run`` (or of ``ckpt``, another
+    storage of its weights) on ``target``, written into ``folder``; a real target's kind as ``domain``."""
+    from cornerpoint3d.engine.requests import TestRequest
+
+    return TestRequest(ckpt=str(run.checkpoint if ckpt is None else ckpt), data=spec.domains[target].root,
+                       out=str(folder), domain=spec.domains[target].domain, overrides=run.spec.test_overrides)
+
+
 def test_command(spec: StudySpec, out: Path, run: PlannedRun, target: str) -> str:
-    args = ["cornerpoint3d", "test", "--ckpt", str(run.checkpoint), "--data", spec.domains[target].root,
-            "--out", str(test_folder(out, run, target))]
+    """The self-contained ``cornerpoint3d test`` command of ``run`` on ``target``."""
+    req = evaluation_request(spec, run, target, test_folder(out, run, target))
+    args = ["cornerpoint3d", "test", "--ckpt", req.ckpt, "--data", req.data, "--out", req.out]
+    if req.domain is not None:
+        args += ["--domain", req.domain]
     for o in run.spec.test_overrides:
         args += ["--set", override_text(o)]
     return shlex.join(args)
@@ -267,6 +284,20 @@ def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpo
     return generate + trains + tests
 
 
+def report_command(spec: StudySpec, out: Path, roots: Optional[Mapping[str, str]] = None,
+                   shipped: Optional[Path] = Path("checkpoints")) -> str:
+    """The ``study report`` command that ends a listed study: it reads ``OUT`` with this spec,
+    the same release checkpoints (``shipped``) and ``--root`` options (``roots``), into ``OUT/report``."""
+    args = ["cornerpoint3d", "study", "report", str(out), "--out", str(Path(out) / "report"), "--spec", spec.path]
+    if shipped is None:
+        args.append("--no-shipped")
+    elif Path(shipped) != Path("checkpoints"):
+        args += ["--checkpoints", str(shipped)]
+    for name, root in (roots or {}).items():
+        args += ["--root", f"{name}={root}"]
+    return shlex.join(args)
+
+
 def needed_runs(spec: StudySpec) -> List[str]:
     """The runs the tables and sweeps test and the first stages they start from, in training order."""
     needed = {name for name, _ in spec.evaluations()}
@@ -282,6 +313,17 @@ def used_domains(spec: StudySpec, planned: Mapping[str, PlannedRun]) -> List[str
     """The domains a study needs now, sorted: the sources of the runs still to train and every target."""
     used = {spec.runs[n].source for n in needed_runs(spec) if not planned[n].trained}
     return sorted(used | {t for _, t in spec.evaluations()})
+
+
+def simulated(domain: DomainSpec) -> bool:
+    """Whether a domain is the simulator's: it names a ``preset``, or its ``domain.json`` says the
+    simulator generated it (``generator``, docs/simulator.md); else it is a real dataset."""
+    if domain.preset is not None:
+        return True
+    try:
+        return json.loads((Path(domain.root) / "domain.json").read_text()).get("generator") == "cornerpoint3d.sim"
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 def domain_missing(domain: DomainSpec) -> bool:
@@ -369,7 +411,6 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
 def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool, log, jobs: int,
                **train_options: Any) -> Dict[str, PlannedRun]:
     """:func:`run_study`'s body, run while holding the study folder's lock."""
-    from cornerpoint3d.engine.requests import TestRequest
     from cornerpoint3d.io_utils import atomic_write_json
 
     planned = plan(spec, out, shipped)
@@ -393,11 +434,6 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
         if not (folder / "metrics.json").is_file() and all(folder != f for _, _, f in to_test):
             to_test.append((name, target, folder))
 
-    def test_request(name: str, target: str, folder: Path) -> TestRequest:
-        run = planned[name]
-        return TestRequest(ckpt=str(run.checkpoint), data=spec.domains[target].root, out=str(folder),
-                           overrides=run.spec.test_overrides)
-
     if jobs <= 1:
         from cornerpoint3d.engine.api import train as train_run
 
@@ -405,7 +441,8 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
             log(f"study: train {name} -> {planned[name].folder}")
             if train_run(train_request(spec, planned[name], planned, **train_options)) != 0:
                 raise InputError(f"training run {name} failed ({planned[name].folder})")
-        run_tests([(f"test {n} on {t}", test_request(n, t, f)) for n, t, f in to_test], 1, out / LOGS_DIR, log)
+        run_tests([(f"test {n} on {t}", evaluation_request(spec, planned[n], t, f)) for n, t, f in to_test], 1,
+                  out / LOGS_DIR, log)
         return planned
 
     from cornerpoint3d.engine.local_launch import usable_cpus
@@ -418,7 +455,8 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
     for name, target, folder in to_test:
         needs = tuple(folder_job[planned[n].folder] for n in _stages(spec, name) if planned[n].folder in folder_job)
         tests.setdefault(needs[0] if needs else "", []).append(
-            parallel.Job(f"test {name} on {target}", _test_step, test_request(name, target, folder),
+            parallel.Job(f"test {name} on {target}", _test_step,
+                         evaluation_request(spec, planned[name], target, folder),
                          logs / f"{folder.name}.log", needs, threads=share))
     # each test right after its run's training in the queue: results come in while the study trains
     steps: List[parallel.Job] = list(tests.get("", []))

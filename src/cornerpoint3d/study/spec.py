@@ -2,9 +2,11 @@
 
 A study (``configs/studies/*.yaml``) names
 
-- ``domains``: datasets by name, each a ``root`` folder (KITTI layout); a simulated one also
+- ``domains``: datasets by name, each a ``root`` folder (KITTI layout; ``${NAME}`` in it is the
+  environment variable ``NAME``, :mod:`cornerpoint3d.study.domain_roots`); a simulated one also
   names its ``preset`` (``kitti``, ``nuscenes``, ``waymo`` or a domain YAML), ``frames`` and
-  ``seed``, so ``study run`` can generate it when it is missing;
+  ``seed``, so ``study run`` can generate it when it is missing; a real one may name its kind
+  (``domain``: ``kitti``, ``nuscenes`` or ``waymo``), which its trainings and tests are given;
 - ``augmentations``: named config diffs (``--set`` keys), e.g. ROS or SN with a task's settings;
 - ``runs``: each a base ``config`` plus a diff: the ``source`` domain it trains on, an optional
   ``augmentation``, ``set`` overrides, ``first_stage`` (the run whose checkpoint a two-stage
@@ -38,6 +40,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 from cornerpoint3d.config_compose import Override, read_yaml_mapping
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.study.domain_roots import check_root_names, expand_root
 from cornerpoint3d.study.seeds import expand_seeds
 
 METRICS = ("bev", "3d", "cs_bev", "cs_abs")
@@ -45,11 +48,14 @@ METRICS = ("bev", "3d", "cs_bev", "cs_abs")
 _PLAIN_NAME = re.compile(r"^[A-Za-z0-9_+\-][A-Za-z0-9_.+\-]*$")
 _MAX_NAME = 128
 METRIC_NAMES = {"bev": "AP_BEV", "3d": "AP_3D", "cs_bev": "AP_CS-BEV", "cs_abs": "AP_CS-ABS"}
+#: the kinds of real dataset a domain may name (``domain``), as ``train --domain`` and ``test --domain``
+REAL_KINDS = ("kitti", "nuscenes", "waymo")
 
 
 @dataclass(frozen=True)
 class DomainSpec:
-    """A dataset of the study. ``preset`` set: simulated, generated on demand."""
+    """A dataset of the study. ``preset`` set: simulated, generated on demand; else a real
+    dataset, ``domain`` its kind (``kitti``, ``nuscenes``, ``waymo``) when it has no ``domain.json``."""
 
     name: str
     root: str
@@ -58,6 +64,7 @@ class DomainSpec:
     seed: int = 0
     val_fraction: float = 200 / 1200
     overrides: Tuple[Override, ...] = ()  # changes to the preset (``set``), e.g. its sensor
+    domain: Optional[str] = None
 
 
 @dataclass(frozen=True)
@@ -261,24 +268,21 @@ def _overrides(reader: _Reader, key: str) -> Tuple[Override, ...]:
     return tuple(out)
 
 
-def load_study(path: str | Path) -> StudySpec:
-    """Read and check a study YAML (module doc). Raises :class:`InputError` naming file and key."""
+def load_study(path: str | Path, roots: Optional[Mapping[str, str]] = None) -> StudySpec:
+    """Read and check a study YAML (module doc). Raises :class:`InputError` naming file and key.
+
+    ``roots``: domain name -> the root to use instead of the spec's (``study --root NAME=PATH``)."""
     path = Path(path)
     top = _Reader(path, read_yaml_mapping(path), "")
     top.check_keys(("name", "description", "bootstrap", "domains", "augmentations", "runs", "tables", "sweeps",
                     "heatmaps", "gcs_panels"))
     domains: Dict[str, DomainSpec] = {}
+    roots = dict(roots or {})
+    check_root_names(roots, list(top.mapping("domains")), path)
     for name, body in top.mapping("domains").items():
         check_plain_name(top, f"domains.{name}", name)
-        r = _Reader(path, body if isinstance(body, dict) else {}, f"domains.{name}.")
-        if not isinstance(body, dict):
-            raise r.fail("", "must be a mapping")
-        r.check_keys(("root", "preset", "frames", "seed", "val_fraction", "set"))
-        domains[name] = DomainSpec(name, r.get("root", str, required=True), r.get("preset", str, None),
-                                   r.get("frames", int, 1200), r.get("seed", int, 0),
-                                   r.get("val_fraction", float, 200 / 1200), _overrides(r, "set"))
-        if domains[name].overrides and domains[name].preset is None:
-            raise r.fail("set", "changes a simulated domain's preset: name the preset")
+        domains[name] = _domain(_Reader(path, body if isinstance(body, dict) else {}, f"domains.{name}."), name,
+                                isinstance(body, dict), roots.get(name))
     augmentations = {}
     aug_reader = _Reader(path, top.mapping("augmentations", {}), "augmentations.")
     for name in aug_reader.data:
@@ -355,6 +359,25 @@ def load_study(path: str | Path) -> StudySpec:
     return StudySpec(top.get("name", str, required=True), str(path), top.get("description", str, ""), domains,
                      augmentations, runs, tuple(tables), bootstrap, tuple(sweeps), tuple(heatmaps),
                      tuple(gcs_panels), seed_groups)
+
+
+def _domain(r: _Reader, name: str, is_mapping: bool, root: Optional[str]) -> DomainSpec:
+    """One domain of ``domains`` (``root``: the ``--root`` given for it, else the spec's, expanded)."""
+    if not is_mapping:
+        raise r.fail("", "must be a mapping")
+    r.check_keys(("root", "preset", "domain", "frames", "seed", "val_fraction", "set"))
+    written = r.get("root", str, required=True)
+    domain = DomainSpec(name, root if root is not None else expand_root(written, f"{r.where}root", r.path),
+                        r.get("preset", str, None), r.get("frames", int, 1200), r.get("seed", int, 0),
+                        r.get("val_fraction", float, 200 / 1200), _overrides(r, "set"), r.get("domain", str, None))
+    if domain.overrides and domain.preset is None:
+        raise r.fail("set", "changes a simulated domain's preset: name the preset")
+    if domain.domain is not None and domain.preset is not None:
+        raise r.fail("domain", "is the kind of a real dataset: a simulated domain (preset) has its kind in "
+                               "its domain.json; give one of preset and domain")
+    if domain.domain is not None and domain.domain not in REAL_KINDS:
+        raise r.fail("domain", f"unknown kind {domain.domain!r} (known: {', '.join(REAL_KINDS)})")
+    return domain
 
 
 def _heatmaps(r: _Reader, domains: Dict[str, DomainSpec], runs) -> HeatmapSpec:
