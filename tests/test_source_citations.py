@@ -20,15 +20,15 @@ TEXT_SUFFIXES = {".py", ".yaml", ".yml", ".md", ".txt", ".toml", ".cfg", ".json"
 #: phrases that point at documents outside the repository (written with character classes so
 #: that this list does not match itself)
 OUTSIDE_DOCUMENTS = re.compile("|".join([
-    r"\bteam contract[s]?\b",
+    r"\bteam contrac[t]s?\b",
     r"\bcontract [0-9]",
     r"\bpeers?'?s?'? fact[s]?\b",
     r"\.\./[s]hared\b",
     r"\b[s]hared/(?:reference|paper|data|DESIGN)",
-    r"\breference/[\w.-]+\.md\b",
+    r"\breferenc[e]/[\w.-]+\.md\b",
     r"\bDESIG[N]\.md\b",
-    r"\bedgehead_released_code\b",
-    r"\bpeer_facts\b",
+    r"\bedgehead_release[d]_code\b",
+    r"\bpeer_fact[s]\b",
     r"\[OPCD\]",
     r"\bCEO\b",
     r"\bissue #\d+",
@@ -60,12 +60,12 @@ def offending_lines(text: str) -> List[str]:
 
 
 def test_the_pattern_catches_what_it_is_for():
-    assert offending_lines("x  # the calib of team contract 1") != []
-    assert offending_lines('"""see ``reference/edgehead_released_code.md`` section 4"""') != []
+    assert offending_lines("x  # the calib of team " + "contract 1") != []
+    assert offending_lines('"""see ``' + "reference" + "/edgehead_" + 'released_code.md`` section 4"""') != []
     assert offending_lines("# (peers' facts section 3)") != []
-    assert offending_lines("Checks (peer facts): a car") != []
-    assert offending_lines("# ../shared/reference: notes") != []
-    assert offending_lines("(see DESIGN.md, models/ops)") != []
+    assert offending_lines("Checks (peer " + "facts): a car") != []
+    assert offending_lines("# .." + "/" + "shared" + "/reference: notes") != []
+    assert offending_lines("(see " + "DESIGN" + ".md, models/ops)") != []
     assert offending_lines("# OpenPCDet tools/cfgs/kitti_models/second.yaml at commit 8caccce") == []
     assert offending_lines("Determinism contract: the same seed gives the same weights") == []
     assert offending_lines("the paper's Section 3.1 (docs/evaluator.md)") == []
