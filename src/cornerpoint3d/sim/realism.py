@@ -22,9 +22,8 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from cornerpoint3d.data.formats.kitti import read_kitti_file
 from cornerpoint3d.geometry.boxes import points_in_boxes
-from cornerpoint3d.geometry.calib import KittiCalib
+from cornerpoint3d.sim.realism_frames import LabelledFrame, read_kitti_frame, simulated_frame
 from cornerpoint3d.sim.stats import BOX_POINT_MARGIN
 
 Z_PERCENTILES = (5, 25, 50, 75, 95)
@@ -87,29 +86,19 @@ def frame_metrics(points: np.ndarray, boxes: np.ndarray, names: Sequence[str],
     )
 
 
+def labelled_frame_metrics(frame: LabelledFrame) -> FrameMetrics:
+    """Metrics of one :class:`~cornerpoint3d.sim.realism_frames.LabelledFrame`."""
+    return frame_metrics(frame.points, frame.boxes, frame.names, frame.sensor_xy, frame.occluded)
+
+
 def kitti_frame_metrics(root: Path, frame_id: str) -> FrameMetrics:
     """Metrics of one frame of a dataset in the KITTI layout (``root/training/...``)."""
-    root = Path(root)
-    pts = np.fromfile(root / "training" / "velodyne" / f"{frame_id}.bin", dtype="<f4").reshape(-1, 4)
-    objs = read_kitti_file(root / "training" / "label_2" / f"{frame_id}.txt")
-    objs = objs.select(objs.name != "DontCare")
-    calib = KittiCalib.from_file(root / "training" / "calib" / f"{frame_id}.txt")
-    boxes = calib.camera_boxes_to_lidar(objs.camera_boxes()) if len(objs) else np.zeros((0, 7))
-    return frame_metrics(pts, boxes, objs.name, occluded=objs.occluded)
+    return labelled_frame_metrics(read_kitti_frame(root, frame_id))
 
 
 def simulated_frame_metrics(cfg, seed: int, index: int) -> FrameMetrics:
     """Metrics of simulated frame ``index`` with its *labelled* cars (as written to label_2)."""
-    from cornerpoint3d.sim.calib import domain_calib
-    from cornerpoint3d.sim.frame import frame_rng, simulate_frame
-    from cornerpoint3d.sim.labels import frame_labels
-
-    frame = simulate_frame(cfg, frame_rng(seed, index))
-    calib = domain_calib(cfg.camera)
-    objs = frame_labels(cfg, calib, frame)
-    objs = objs.select(objs.name != "DontCare")
-    boxes = calib.camera_boxes_to_lidar(objs.camera_boxes()) if len(objs) else np.zeros((0, 7))
-    return frame_metrics(frame.points, boxes, objs.name, frame.sensor_position[:2], objs.occluded)
+    return labelled_frame_metrics(simulated_frame(cfg, seed, index))
 
 
 @dataclass

@@ -110,7 +110,7 @@ def frame_ids(root: Path) -> List[str]:
     return sorted(p.stem for p in label_dir.glob("*.txt"))
 
 
-def _domain_facts(root: Path) -> Tuple[Optional[str], np.ndarray]:
+def domain_facts(root: Path) -> Tuple[Optional[str], np.ndarray]:
     """The domain name and sensor BEV position from ``domain.json`` (``None`` and the origin without one)."""
     dj = root / "domain.json"
     if not dj.exists():
@@ -139,7 +139,7 @@ def dataset_stats(root: Path, max_frames: Optional[int] = None, vehicle_class: O
         ids = ids[:max_frames]
     if not ids:
         raise InputError("the dataset has no frames", root)
-    domain, sensor_xy = _domain_facts(root)
+    domain, sensor_xy = domain_facts(root)
     published = PUBLISHED_VEHICLE_STATS.get(domain or "")
     if vehicle_class is None:
         vehicle_class = published.label if published else "Car"
