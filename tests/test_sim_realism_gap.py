@@ -12,7 +12,7 @@ from cornerpoint3d.sim.config import load_domain
 from cornerpoint3d.sim.generate import SIMULATOR_VERSION
 from cornerpoint3d.sim.realism_cars import (car_parts, car_points_local, corner_sharpness, face_coverage,
                                             sensor_local)
-from cornerpoint3d.sim.realism_clusters import above_ground_clusters, connected_cells, local_ground
+from cornerpoint3d.sim.realism_clusters import above_ground_clusters, connected_cells, local_ground, voxel_scattering
 from cornerpoint3d.sim.realism_frames import existing_roots, read_kitti_frames, simulated_frame
 from cornerpoint3d.sim.realism_gap import (EXPECTED_FAILURES, FIGURES, GapFrame, compare_gap, gap_frame_metrics,
                                            mean_and_se)
@@ -150,6 +150,8 @@ def test_clusters_tell_a_wall_from_foliage():
     assert w.points == len(wall) and w.length == pytest.approx(4.0, abs=0.01)
     assert w.height == pytest.approx(np.percentile(wall[:, 2] + 1.7, 95), abs=0.01)
     assert w.scattering < 0.01 < 0.1 < t.scattering
+    assert voxel_scattering(wall[:, :3]) < 0.01 < 0.1 < voxel_scattering(tree[:, :3])
+    assert np.isnan(voxel_scattering(wall[:7, :3]))
     # a labelled box over the wall takes its points out
     box = np.array([[15.0, 0.0, -0.55, 1.0, 5.0, 2.0, 0.0]])
     assert len(above_ground_clusters(pts, height, box)) == 1

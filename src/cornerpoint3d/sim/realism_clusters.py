@@ -131,14 +131,21 @@ def cluster_stats(xyz: np.ndarray, height: np.ndarray, label: np.ndarray) -> Lis
         xy = p[:, :2] - p[:, :2].mean(axis=0)
         axis = np.linalg.eigh(xy.T @ xy)[1][:, -1]
         along = xy @ axis
-        vox = np.floor(p / VOXEL).astype(np.int64)
-        _, group = np.unique(vox, axis=0, return_inverse=True)
-        group = group.reshape(-1)
-        sc = _scattering(p, group, int(group.max()) + 1)
-        sc = sc[~np.isnan(sc)]
         out.append(Cluster(int(m.sum()), float(along.max() - along.min()), float(np.percentile(hk, 95)),
-                           float(np.median(sc)) if len(sc) else float("nan")))
+                           voxel_scattering(p)))
     return out
+
+
+def voxel_scattering(xyz: np.ndarray) -> float:
+    """The median over the 1 m voxels holding at least :data:`MIN_VOXEL_POINTS` of the points
+    ``xyz`` ``(N, 3)`` of ``lambda_3 / lambda_1`` (nan when no voxel holds that many)."""
+    if len(xyz) < MIN_VOXEL_POINTS:
+        return float("nan")
+    _, group = np.unique(np.floor(xyz / VOXEL).astype(np.int64), axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    sc = _scattering(xyz, group, int(group.max()) + 1)
+    sc = sc[~np.isnan(sc)]
+    return float(np.median(sc)) if len(sc) else float("nan")
 
 
 def above_ground_clusters(points: np.ndarray, height: np.ndarray, boxes: np.ndarray,

@@ -21,6 +21,7 @@ cluster log10 points            cluster                                    mean 
 cluster BEV length (m)          cluster                                    mean         0.50
 cluster height (m)              cluster                                    mean         0.20
 cluster scattering              cluster with a voxel of >= 8 points        mean         0.02
+car scattering                  car with >= 30 points (and such a voxel)   mean         0.02
 intensity <category> p25/p50/p75  frame with >= 20 points of the category  mean         0.03
 ==============================  =========================================  ===========  =====
 
@@ -50,7 +51,7 @@ import numpy as np
 from cornerpoint3d.sim.realism import Check
 from cornerpoint3d.sim.realism_cars import (COVERAGE_RANGE, CarParts, CornerSharpness, FaceCoverage, car_parts,
                                             car_points_local, corner_sharpness, face_coverage, sensor_local)
-from cornerpoint3d.sim.realism_clusters import Cluster, above_ground_clusters, local_ground
+from cornerpoint3d.sim.realism_clusters import Cluster, above_ground_clusters, local_ground, voxel_scattering
 from cornerpoint3d.sim.realism_frames import LabelledFrame
 from cornerpoint3d.sim.realism_intensity import CATEGORIES, QUARTILES, intensity_masks, intensity_quartiles
 
@@ -63,6 +64,7 @@ class GapFrame:
     coverage: List[FaceCoverage] = field(default_factory=list)
     corners: List[CornerSharpness] = field(default_factory=list)
     clusters: List[Cluster] = field(default_factory=list)
+    car_scattering: List[float] = field(default_factory=list)
     intensity: Dict[str, np.ndarray] = field(
         default_factory=lambda: {c: np.full(len(QUARTILES), np.nan) for c in CATEGORIES})
 
@@ -79,6 +81,7 @@ def gap_frame_metrics(frame: LabelledFrame) -> GapFrame:
         if parts is None:
             continue
         out.parts.append(parts)
+        out.car_scattering.append(voxel_scattering(local))
         if level == 0 and len(local) >= COVERAGE_MIN_POINTS and np.hypot(*sensor) <= COVERAGE_RANGE:
             cov = face_coverage(local, box, sensor)
             if cov is not None:
@@ -120,13 +123,16 @@ FIGURES: List[Tuple[str, Samples, float, str]] = [
     ("cluster BEV length (m)", _per("clusters", "length"), 0.50, ".2f"),
     ("cluster height (m)", _per("clusters", "height"), 0.20, ".2f"),
     ("cluster scattering", _per("clusters", "scattering"), 0.02, ".3f"),
+    ("car scattering", lambda frames: np.array([v for f in frames for v in f.car_scattering], dtype=np.float64),
+     0.02, ".3f"),
 ] + [(f"intensity {c} p{q}", _intensity(c, k), 0.03, ".3f") for c in CATEGORIES for k, q in enumerate(QUARTILES)]
 
 #: The figures the simulated ``kitti`` domain of each simulator version fails (see the module doc).
 EXPECTED_FAILURES: Dict[int, FrozenSet[str]] = {
     2: frozenset({
-        # box-shaped cars: flat ends flush with the label, a cabin that returns as much as the body
-        "car end share", "car upper share", "car upper/lower density", "face coverage upper",
+        # box-shaped cars: flat ends flush with the label, an upright cabin set back from the ends
+        # that returns as much as the body, plane faces
+        "car end share", "car upper share", "car upper/lower density", "face coverage upper", "car scattering",
         # sharp plan-view corners on the label's corner
         "corner end offset (m)", "corner side offset (m)", "corner rounding (m)", "corner gap to label (m)",
         # box and cylinder scenery: fewer, larger, lower and flatter clusters
