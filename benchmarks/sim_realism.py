@@ -34,6 +34,14 @@ FIXTURES = Path(__file__).resolve().parents[1] / "tests/data/real"
 REAL_ROOTS = (FIXTURES / "kitti_object_vis/data/object", FIXTURES / "kitti_tiny_3d")
 
 
+def _shown(root: Path) -> str:
+    """A root as the user knows it: below tests/data/real for a fixture, else as given."""
+    try:
+        return str(root.resolve().relative_to(FIXTURES))
+    except ValueError:
+        return str(root)
+
+
 def _quartiles(values: np.ndarray) -> str:
     v = values[np.isfinite(values)]
     return " ".join(f"{q:7.2f}" for q in np.percentile(v, (25, 50, 75))) if len(v) else "      -"
@@ -66,7 +74,7 @@ def main() -> int:
         cfg = load_domain("kitti")
         sim = [simulated_frame(cfg, args.seed, i) for i in range(args.frames)]
         sim_what = f"frames 0-{args.frames - 1} of seed {args.seed}"
-    print(f"real KITTI frames: {len(real)} from {', '.join(r.name for r in roots)}; "
+    print(f"real KITTI frames: {len(real)} from {', '.join(_shown(r) for r in roots)}; "
           f"simulated kitti ({sim_what}): {len(sim)}")
     real_m, sim_m = [labelled_frame_metrics(f) for f in real], [labelled_frame_metrics(f) for f in sim]
     print(format_checks(compare(real_m, sim_m)))
@@ -83,6 +91,9 @@ def main() -> int:
     print("\nwhere the simulation differs from real KITTI (cornerpoint3d.sim.realism_gap)")
     print(format_checks(checks))
     print_cluster_distributions(real_g, sim_g)
+    print("\nfailing figures, largest gap (|sim - real| / tolerance) first")
+    for c in sorted((c for c in checks if not c.ok and np.isfinite(c.gap)), key=lambda c: -c.gap / c.tolerance):
+        print(f"  {c.gap / c.tolerance:5.1f}  {c.name}")
     failed = sorted(c.name for c in checks if not c.ok)
     known = sorted(EXPECTED_FAILURES.get(SIMULATOR_VERSION, frozenset()))
     print(f"\nfailing: {len(failed)} of {len(checks)}; simulator version {SIMULATOR_VERSION} is known to fail "

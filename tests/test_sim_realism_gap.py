@@ -188,8 +188,9 @@ def test_compare_gap_tolerance():
     assert same["car end share"].ok and same["car upper share"].ok
     assert not same["corner fill"].ok and same["corner fill"].band == "no sample"  # nothing to check: fails
     near = {c.name: c.ok for c in compare_gap(_frames(shares), _frames(shares + 0.04))}
-    far = {c.name: c.ok for c in compare_gap(_frames(shares), _frames(shares + 0.2))}
-    assert near["car end share"] and not far["car end share"]
+    far = {c.name: c for c in compare_gap(_frames(shares), _frames(shares + 0.2))}
+    assert near["car end share"] and not far["car end share"].ok
+    assert far["car end share"].gap == pytest.approx(0.2) and far["car end share"].tolerance == 0.05
     # few real samples widen the band beyond the floor: 2 standard errors of the difference
     few = {c.name: c for c in compare_gap(_frames(shares[:3]), _frames(shares + 0.06))}
     m, se, n = mean_and_se(shares[:3])

@@ -10,5 +10,8 @@ Pipeline of one frame (all seeded by ``frame.frame_rng(seed, index)``):
 - ``labels`` + ``calib``: KITTI label rows through the domain's calib;
 - ``generate``: the KITTI layout on disk (resumable, parallel); ``stats``: dataset statistics;
 - ``default_set``: the three domains the recipes train on (``cornerpoint3d sim default``);
-- ``realism``: metrics that compare a domain with real frames.
+- ``realism``: metrics that compare a domain with real frames (``realism_frames``: the labelled
+  frames, real or simulated); ``realism_gap``: where a domain differs from real KITTI, from the
+  car shapes (``realism_cars``), the above-ground clusters (``realism_clusters``) and the
+  intensities (``realism_intensity``).
 """

@@ -147,6 +147,8 @@ class Check:
     sim: str
     band: str
     ok: bool
+    gap: float = float("nan")  # |sim - real| where the band is real +- tolerance
+    tolerance: float = float("nan")
 
 
 def compare(real_frames: Sequence[FrameMetrics], sim_frames: Sequence[FrameMetrics]) -> List[Check]:

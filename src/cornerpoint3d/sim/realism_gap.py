@@ -1,6 +1,6 @@
 """Where a simulated domain differs from real KITTI: the shape figures of cars, the above-ground
 clusters and the intensities, each real figure beside its simulated counterpart with a tolerance
-(used by ``benchmarks/sim_realism.py --gap`` and ``tests/test_sim_realism_gap.py``).
+(printed by ``benchmarks/sim_realism.py``, checked by ``tests/test_sim_realism_gap.py``).
 
 The figures (definitions in :mod:`~cornerpoint3d.sim.realism_cars`,
 :mod:`~cornerpoint3d.sim.realism_clusters` and :mod:`~cornerpoint3d.sim.realism_intensity`):
@@ -22,14 +22,14 @@ cluster BEV length (m)          cluster                                    mean 
 cluster height (m)              cluster                                    mean         0.20
 cluster scattering              cluster with a voxel of >= 8 points        mean         0.02
 car scattering                  car with >= 30 points (and such a voxel)   mean         0.02
-intensity <category> p25/p50/p75  frame with >= 20 points of the category  mean         0.03
+intensity <cat> p25/p50/p75     frame with >= 20 points of the category    mean         0.03
 ==============================  =========================================  ===========  =====
 
 **Tolerance.** A figure is the mean of its samples; the real and the simulated means agree when
 they differ by at most ``max(floor, 2 sqrt(se_real^2 + se_sim^2))``, ``se`` the standard error of
 a mean (sample standard deviation / sqrt(n)). Twice the standard error of the difference is the
-95 % range of two means drawn from one population, so with ~15 real frames (~30-40 cars, ~10
-cars seen as an L) a figure fails only for a gap the few real samples can resolve; the floor is
+95 % range of two means drawn from one population, so with the 14 real frames (17 cars with 30
+points or more, 8 of them seen as an L) a figure fails only for a gap the few real samples resolve; the floor is
 the difference that does not matter for a detector (a cell of the 0.5 m grid, a labelling error
 of a few cm, the simulator's intensity noise of 0.03, 5 % of a car's points). A figure with no
 sample on either side fails (it cannot be checked).
@@ -164,5 +164,6 @@ def compare_gap(real: Sequence[GapFrame], sim: Sequence[GapFrame]) -> List[Check
             continue
         tol = max(floor, 2.0 * float(np.hypot(r_se, s_se)))
         band = f"[{r - tol:{fmt}}, {r + tol:{fmt}}]" if np.isfinite(tol) else "any"
-        checks.append(Check(name, f"{r:{fmt}} (n={r_n})", f"{s:{fmt}} (n={s_n})", band, bool(abs(s - r) <= tol)))
+        checks.append(Check(name, f"{r:{fmt}} (n={r_n})", f"{s:{fmt}} (n={s_n})", band, bool(abs(s - r) <= tol),
+                            abs(s - r), tol))
     return checks
