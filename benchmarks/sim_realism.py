@@ -24,6 +24,7 @@ from typing import List, Sequence
 
 import numpy as np
 
+from cornerpoint3d.errors import InputError
 from cornerpoint3d.sim.config import load_domain
 from cornerpoint3d.sim.generate import SIMULATOR_VERSION
 from cornerpoint3d.sim.realism import compare, format_checks, labelled_frame_metrics, summarize
@@ -63,12 +64,18 @@ def main() -> int:
                     help="a real dataset in the KITTI layout (repeatable; default: the fixtures present)")
     ap.add_argument("--sim-root", type=Path, default=None, help="a simulated dataset written by `sim generate`")
     args = ap.parse_args()
+    missing = [r for r in args.real_root or () if r not in existing_roots([r])]
+    if missing:
+        ap.error(f"{missing[0]}: no training/label_2 folder: not a dataset in the KITTI layout")
     roots = existing_roots(args.real_root or REAL_ROOTS)
     if not roots:
         ap.error("no real dataset with training/label_2 among the real roots")
     real: List[LabelledFrame] = read_kitti_frames(roots)
     if args.sim_root is not None:
-        sim = read_kitti_frames([args.sim_root])
+        try:
+            sim = read_kitti_frames([args.sim_root])
+        except InputError as e:
+            ap.error(str(e))
         sim_what = f"every frame of {args.sim_root}"
     else:
         cfg = load_domain("kitti")
@@ -97,7 +104,8 @@ def main() -> int:
     failed = sorted(c.name for c in checks if not c.ok)
     known = sorted(EXPECTED_FAILURES.get(SIMULATOR_VERSION, frozenset()))
     print(f"\nfailing: {len(failed)} of {len(checks)}; simulator version {SIMULATOR_VERSION} is known to fail "
-          f"{len(known)} (realism_gap.EXPECTED_FAILURES)")
+          f"{len(known)} (realism_gap.EXPECTED_FAILURES, measured on the 14 real fixture frames against "
+          f"frames 0-39 of seed 0)")
     for name in sorted(set(failed) ^ set(known)):
         print(f"  {'newly failing' if name in failed else 'now passing'}: {name}")
     return 0

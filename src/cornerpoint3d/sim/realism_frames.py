@@ -16,6 +16,7 @@ import numpy as np
 
 from cornerpoint3d.data.formats.kitti import read_kitti_file
 from cornerpoint3d.geometry.calib import KittiCalib
+from cornerpoint3d.sim.config import DomainConfig
 from cornerpoint3d.sim.stats import domain_facts, frame_ids
 
 
@@ -47,7 +48,7 @@ def read_kitti_frames(roots: Iterable[Path]) -> List[LabelledFrame]:
     return [read_kitti_frame(Path(r), i) for r in roots for i in frame_ids(Path(r))]
 
 
-def simulated_frame(cfg, seed: int, index: int) -> LabelledFrame:
+def simulated_frame(cfg: DomainConfig, seed: int, index: int) -> LabelledFrame:
     """Simulated frame ``index`` with its *labelled* objects, as ``sim generate`` writes them."""
     from cornerpoint3d.sim.calib import domain_calib
     from cornerpoint3d.sim.frame import frame_rng, simulate_frame
