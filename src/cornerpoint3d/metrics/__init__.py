@@ -21,6 +21,9 @@ Modules (one concept each):
   detections) for tests, the example and benchmarks; ``synthetic_set`` writes them in the
   KITTI layout (``benchmarks/kitti_synth.py`` is its command line).
 - ``compare``: two result folders compared by G_cs (what ``cornerpoint3d eval compare`` prints).
+- ``greedy_match``: one-to-one matching of detections to labels in score order.
+- ``distance_bands``: recall of labelled objects and false positives per frame by distance band
+  (``benchmarks/sim_to_real.py``).
 
 Typical use::
 

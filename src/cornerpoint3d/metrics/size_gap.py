@@ -22,6 +22,7 @@ import numpy as np
 from cornerpoint3d.data.formats.kitti import KittiObjects
 from cornerpoint3d.geometry.frames import camera_bev_boxes
 from cornerpoint3d.geometry.iou import bev_iou
+from cornerpoint3d.metrics.greedy_match import greedy_matches
 
 #: Camera-box columns of length, height and width.
 _L, _H, _W = 3, 4, 5
@@ -46,16 +47,11 @@ def matched_sizes(gts: Iterable[KittiObjects], dets: Iterable[KittiObjects], gt_
         d = d_obj.camera_boxes()
         if not len(g) or not len(d):
             continue
-        iou = bev_iou(camera_bev_boxes(d), camera_bev_boxes(g))
-        free = np.ones(len(g), dtype=bool)
+        matched = greedy_matches(bev_iou(camera_bev_boxes(d), camera_bev_boxes(g)), d_obj.score, min_iou)
         for i in np.argsort(-np.asarray(d_obj.score), kind="stable"):
-            cand = np.where(free & (iou[i] >= min_iou), iou[i], -1.0)
-            j = int(np.argmax(cand))
-            if cand[j] < 0:
-                continue
-            free[j] = False
-            gt_rows.append(g[j, [_L, _W, _H]])
-            det_rows.append(d[i, [_L, _W, _H]])
+            if matched[i] >= 0:
+                gt_rows.append(g[matched[i], [_L, _W, _H]])
+                det_rows.append(d[i, [_L, _W, _H]])
     shape = (-1, 3)
     return np.asarray(gt_rows, dtype=np.float64).reshape(shape), np.asarray(det_rows, dtype=np.float64).reshape(shape)
 
