@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
+from cornerpoint3d.commands.arg_types import int_at_least, non_negative_float, positive_int
 from cornerpoint3d.commands.predict import DEFAULT_SCORE_THRESHOLD
 from cornerpoint3d.data.formats.kitti import read_kitti_file
 from cornerpoint3d.engine.api import TestRequest, test
@@ -52,6 +53,7 @@ DEFAULT_CHECKPOINTS = ("second_k.pt", "second_k-edge.pt", "centerpoint_k.pt", "c
 METRICS = (("bev", "AP_BEV"), ("3d", "AP_3D"), ("cs_bev", "AP_CS-BEV"), ("cs_abs", "AP_CS-ABS"))
 RECALL_IOUS = (0.5, 0.7)
 FP_IOU = 0.5
+DONTCARE_OVERLAP = 0.5
 STAGED = "real_kitti"
 
 
@@ -118,6 +120,14 @@ def _bands_json(bands: List[BandCount], per_frame: bool) -> dict:
     return {"bands": [b.to_json() for b in bands], "all": {**every.to_json(), "band": "all"}}
 
 
+def _shown(path: Path) -> str:
+    """``path`` relative to the checkout when it lies inside it (the JSON file names no home folder)."""
+    try:
+        return str(path.resolve().relative_to(ROOT))
+    except ValueError:
+        return str(path)
+
+
 def model_figures(ckpt: Path, data: Path, ids: Sequence[str], out: Path, args: argparse.Namespace) -> dict:
     """Test ``ckpt`` on the staged frames and count; the model's entry of the JSON file."""
     run_dir = out / "runs" / ckpt.stem
@@ -130,12 +140,12 @@ def model_figures(ckpt: Path, data: Path, ids: Sequence[str], out: Path, args: a
     frames = counted_frames(run_dir, data, ids, summary["model_point_range"])
     recall = {f"{iou:g}": _bands_json(recall_by_band(frames, iou, args.score_threshold), per_frame=False)
               for iou in RECALL_IOUS}
-    fp = _bands_json(false_positives_by_band(frames, FP_IOU, args.fp_score_threshold), per_frame=True)
+    fp = _bands_json(false_positives_by_band(frames, FP_IOU, args.fp_score_threshold, DONTCARE_OVERLAP), per_frame=True)
     pictures: List[Path] = []
     if not args.no_pictures:
         pictures = draw_frames(data, ids, out / "pictures" / ckpt.stem, pred_dir=run_dir / "predictions",
                                domain="kitti", score_threshold=args.score_threshold)
-    return {"model": ckpt.stem, "checkpoint": str(ckpt), "frames": len(ids), "detections": summary["detections"],
+    return {"model": ckpt.stem, "checkpoint": _shown(ckpt), "frames": len(ids), "detections": summary["detections"],
             "moderate_cars": report["num_gt"]["Car"]["moderate"], "model_point_range": summary["model_point_range"],
             "ap_car_moderate_r40": ap, "recall": recall, "false_positives_per_frame": fp,
             "run": str(run_dir), "pictures": [str(p) for p in pictures]}
@@ -184,23 +194,18 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     ap.add_argument("--source", action="append", choices=sources, default=None,
                     help="only the frames of this folder of tests/data/real (repeat; default: all of "
                          + ", ".join(sources) + ")")
-    ap.add_argument("--limit", type=int, default=None, metavar="N", help="only the first N frames")
-    ap.add_argument("--bootstrap", type=int, default=1000, metavar="N",
-                    help="bootstrap replicates of the AP intervals (default 1000)")
-    ap.add_argument("--score-threshold", type=float, default=DEFAULT_SCORE_THRESHOLD, metavar="S",
+    ap.add_argument("--limit", type=positive_int, default=None, metavar="N", help="only the first N frames")
+    ap.add_argument("--bootstrap", type=int_at_least(2), default=1000, metavar="N",
+                    help="bootstrap replicates of the AP intervals, >= 2 (default 1000)")
+    ap.add_argument("--score-threshold", type=non_negative_float, default=DEFAULT_SCORE_THRESHOLD, metavar="S",
                     help="recall counts the detections scoring >= S, and the pictures draw them (default "
                          f"{DEFAULT_SCORE_THRESHOLD:g}, as `cornerpoint3d predict`; 0: every detection)")
-    ap.add_argument("--fp-score-threshold", type=float, default=0.3, metavar="S",
+    ap.add_argument("--fp-score-threshold", type=non_negative_float, default=0.3, metavar="S",
                     help="false positives are counted among the detections scoring >= S (default 0.3)")
     ap.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto",
                     help="where the models run (default auto: cuda when available)")
     ap.add_argument("--no-pictures", action="store_true", help="draw no BEV pictures")
-    args = ap.parse_args(argv)
-    if args.bootstrap < 2:
-        ap.error("--bootstrap must be >= 2")
-    if args.limit is not None and args.limit < 1:
-        ap.error("--limit must be >= 1")
-    return args
+    return ap.parse_args(argv)
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -225,7 +230,7 @@ def run(args: argparse.Namespace) -> dict:
         "settings": {"protocol": "kitti", "class": "Car", "level": "moderate", "sampling": "R40",
                      "eval_range": "all", "bootstrap": args.bootstrap, "bootstrap_seed": 0, "confidence": 0.95,
                      "score_threshold": args.score_threshold, "recall_ious": list(RECALL_IOUS),
-                     "fp_score_threshold": args.fp_score_threshold, "fp_iou": FP_IOU, "dontcare_overlap": 0.5},
+                     "fp_score_threshold": args.fp_score_threshold, "fp_iou": FP_IOU, "dontcare_overlap": DONTCARE_OVERLAP},
         "models": models,
     }
     atomic_write_json(out / "sim_to_real.json", result)
