@@ -222,3 +222,19 @@ def test_classes_default_to_those_the_predictions_hold(tmp_path, capsys):
 
     assert default_classes(["Van", "Tram", "DontCare"]) == ("Tram", "Van") and default_classes([]) == (
         "Car", "Pedestrian", "Cyclist")
+
+
+def test_labels_without_a_ground_truth_object_of_any_evaluated_class_are_an_error(tmp_path, capsys):
+    gt = tmp_path / "label_2"
+    shutil.copytree(EXAMPLE / "label_2", gt)
+    for path in gt.glob("*.txt"):  # Waymo's naming: every car a "Vehicle"
+        path.write_text(path.read_text().replace("Car ", "Vehicle "))
+    out = tmp_path / "r.json"
+    assert run_cli("--gt", gt, "--pred", EXAMPLE / "pred_a", "--classes", "Car", "--json", out) == 1
+    err = capsys.readouterr().err
+    assert "no ground-truth object of Car" in err and str(gt) in err and "Traceback" not in err
+    assert not out.exists()
+    assert main(["eval", "compare", str(EXAMPLE / "pred_a"), str(EXAMPLE / "pred_b"), "--gt", str(gt)]) == 1
+    assert "no ground-truth object of Car" in capsys.readouterr().err
+    # one class with ground truth is enough: the others are evaluated (and are 0) as before
+    assert run_cli("--gt", gt, "--pred", EXAMPLE / "pred_a", "--classes", "Car,Pedestrian", "--json", out) == 0

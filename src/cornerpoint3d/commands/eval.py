@@ -20,7 +20,7 @@ marking a difference whose interval contains 0 as within the noise. Nothing here
 from __future__ import annotations
 
 import argparse
-from typing import List, Optional, Tuple
+from typing import Dict, List, Optional, Tuple
 
 from cornerpoint3d.commands.arg_types import non_negative_float, positive_int
 
@@ -146,6 +146,16 @@ def run(args: argparse.Namespace) -> int:
     return _run_eval(args)
 
 
+def _require_ground_truth(counts: Dict[str, int], gt: str) -> None:
+    """Refuse an evaluation in which no evaluated class has a ground-truth object: its APs would
+    all be 0 (labels with another naming, e.g. Waymo's ``Vehicle``, are counted under no class)."""
+    from cornerpoint3d.errors import InputError
+
+    if counts and not any(counts.values()):
+        raise InputError(f"no ground-truth object of {', '.join(counts)} in the evaluated frames, so every AP "
+                         f"would be 0; the labels must use KITTI's class names (--classes picks the classes)", gt)
+
+
 def _eval_config(args: argparse.Namespace, frames=None):
     """The evaluation settings of ``args``; without ``--classes``, the classes the predictions of
     ``frames`` hold (``metrics.label_names.default_classes``)."""
@@ -191,6 +201,7 @@ def _run_eval(args: argparse.Namespace) -> int:
     frames = load_frameset(args.gt, args.pred, args.split)
     config = _eval_config(args, frames)
     result = evaluate_frameset(frames, config)
+    _require_ground_truth({cls: max(levels.values(), default=0) for cls, levels in result.num_gt.items()}, args.gt)
     print(format_table(result), end="")
     report = result.to_json()
     if args.bootstrap:
@@ -216,6 +227,7 @@ def _run_compare(args: argparse.Namespace) -> int:
     name_a, name_b = run_names(run_a, run_b, args.name_a, args.name_b)
     comparison = compare_results(args.gt, run_a, run_b, args.split, classes, args.cs_definition, args.iou_gate,
                                  args.min_score, args.bins, args.interval, args.normalize)
+    _require_ground_truth({cls: c.num_gt for cls, c in comparison.classes.items()}, args.gt)
     report = {"cs_definition": args.cs_definition, "iou_gate": args.iou_gate, "min_score": args.min_score,
               "interval": list(args.interval), "bins": args.bins, "a": str(run_a), "b": str(run_b),
               "name_a": name_a, "name_b": name_b,
