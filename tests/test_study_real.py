@@ -103,6 +103,53 @@ def test_list_passes_the_kind_and_the_root_option(tmp_path, capsys):
                             "--root", f"real={tmp_path / 'kitti'}"]
 
 
+@pytest.mark.parametrize("action", ["generate", "manifest", "publish"])
+def test_every_action_that_reads_the_spec_takes_root_as_list_does(tmp_path, monkeypatch, capsys, action):
+    """``--root`` on generate, manifest and publish: the variable need not be set, the root is the
+    one given, a name that is no domain of the spec is the same one line as on list and run."""
+    monkeypatch.delenv("CP3D_TEST_UNSET", raising=False)
+    path = _spec(tmp_path, "{root: '${CP3D_TEST_UNSET}', domain: kitti}")
+    data = tmp_path / "kitti"
+    data.mkdir()
+    ckpts = tmp_path / "ckpts"
+    ckpts.mkdir()
+    argv = {"generate": ["study", "generate", str(path), "--domain", "real"],
+            "manifest": ["study", "manifest", str(path), "--checkpoints", str(ckpts)],
+            "publish": ["study", "publish", str(path), "--study", str(tmp_path / "study"), "--tables", "k",
+                        "--checkpoints", str(ckpts)]}[action]
+    assert main(argv) == 1
+    assert "CP3D_TEST_UNSET is not set" in capsys.readouterr().err
+    assert main(argv + ["--root", f"nope={data}"]) == 1
+    assert "--root nope=...: names no domain of the study (domains: real)" in capsys.readouterr().err
+    assert main(argv + ["--root", "real"]) == 1
+    assert "--root real: give DOMAIN=PATH" in capsys.readouterr().err
+    code = main(argv + ["--root", f"real={data}"])
+    said = capsys.readouterr()
+    if action == "generate":  # a real domain is checked where --root says it is
+        assert code == 0 and f"study: domain real ({data})" in said.out
+        assert main(argv + ["--root", f"real={tmp_path / 'none'}"]) == 1
+        assert f"domain real: no dataset at {tmp_path / 'none'}" in capsys.readouterr().err
+    elif action == "manifest":
+        assert code == 0 and json.loads((ckpts / "MANIFEST.json").read_text())["checkpoints"] == []
+    else:  # the spec is read; its one run is not trained
+        assert code == 1 and "1 runs have no checkpoint yet: base" in said.err
+
+
+def test_a_listed_study_generate_carries_the_roots_and_generates_there(tmp_path, monkeypatch, capsys):
+    """A simulated domain the spec changes is listed as ``study generate``, which reads the spec
+    again: with the ``--root``s of the list it needs no variable and writes where they say."""
+    monkeypatch.delenv("CP3D_TEST_UNSET", raising=False)
+    path = _spec(tmp_path, "{root: '${CP3D_TEST_UNSET}', preset: kitti, frames: 2, seed: 1, val_fraction: 0.5, "
+                           "set: {sensor.mount_height: 2.0}}")
+    where = tmp_path / "generated"
+    assert main(["study", "list", str(path), "--out", str(tmp_path / "study"), "--no-shipped",
+                 "--root", f"real={where}"]) == 0
+    first = shlex.split(capsys.readouterr().out.splitlines()[0])
+    assert first == ["cornerpoint3d", "study", "generate", str(path), "--domain", "real", "--root", f"real={where}"]
+    assert main(first[1:]) == 0
+    assert sum(json.loads((where / "domain.json").read_text())["splits"].values()) == 2
+
+
 def test_a_real_source_kind_is_part_of_the_run_id(tmp_path):
     """The kind sets the integration (height, field of view, point features): other weights."""
     with_kind = runner.plan(load_study(_spec(tmp_path, f"{{root: {tmp_path}, domain: kitti}}")), tmp_path, None)

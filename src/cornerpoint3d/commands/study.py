@@ -4,10 +4,11 @@
 
     cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train] [--jobs N] [--root NAME=PATH]
     cornerpoint3d study list SPEC --out DIR [--root NAME=PATH]   # one self-contained command per missing step
-    cornerpoint3d study generate SPEC [--domain NAME ...]   # the spec's simulated domains
-    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE ...] [--partial]
-    cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR]   # DIR/MANIFEST.json
-    cornerpoint3d study publish SPEC --study DIR --tables PATTERN... [--checkpoints DIR] [--tolerance AP] [--jobs N] [--finished]
+    cornerpoint3d study generate SPEC [--domain NAME ...] [--root NAME=PATH]   # the spec's simulated domains
+    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE ...] [--partial] [--root NAME=PATH]
+    cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR] [--root NAME=PATH]   # DIR/MANIFEST.json
+    cornerpoint3d study publish SPEC --study DIR --tables PATTERN... [--checkpoints DIR] [--tolerance AP] [--jobs N]
+                                [--finished] [--root NAME=PATH]
 
 ``run`` generates missing simulated domains, trains the runs without a checkpoint (a finished
 run in DIR or a matching release checkpoint is reused; a killed run resumes with the same
@@ -74,7 +75,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     pub.add_argument("--finished", action="store_true",
                      help="publish the runs that are finished and leave those still training for a later call "
                           "(default: every run of the tables must be finished)")
-    for p in (run, lst, rep):
+    for p in (run, lst, gen, rep, man, pub):
         p.add_argument("--root", action="append", default=None, metavar="NAME=PATH",
                        help="the folder of the spec's domain NAME instead of the spec's root (repeatable; "
                             "e.g. --root kitti=/data/kitti for a real dataset)")
@@ -90,26 +91,27 @@ def run(args: argparse.Namespace) -> int:
     from cornerpoint3d.study.domain_roots import parse_roots
     from cornerpoint3d.study.spec import load_study
 
+    roots = parse_roots(args.root)
     if args.study_command == "publish":
         from cornerpoint3d.study.publish import publish, tables_matching
 
-        spec = load_study(args.spec)
+        spec = load_study(args.spec, roots)
         publish(spec, Path(args.study), Path(args.checkpoints), tables_matching(spec, args.tables),
                 tolerance=args.tolerance, jobs=args.jobs, finished_only=args.finished)
         return 0
     if args.study_command == "generate":
         from cornerpoint3d.study.runner import generate_domains
 
-        spec = load_study(args.spec)
+        spec = load_study(args.spec, roots)
         generate_domains(spec, args.domain or [d.name for d in spec.domains.values() if d.preset is not None])
         return 0
     shipped = None if args.no_shipped else Path(args.checkpoints)
     if args.study_command == "list":
         from cornerpoint3d.study.runner import commands, report_command
 
-        roots = parse_roots(args.root)
         spec = load_study(args.spec, roots)
-        for line in commands(spec, Path(args.out), shipped) + [report_command(spec, Path(args.out), roots, shipped)]:
+        for line in commands(spec, Path(args.out), shipped, roots) + [report_command(spec, Path(args.out), roots,
+                                                                                      shipped)]:
             print(line)
         return 0
     if args.study_command == "manifest":
@@ -117,13 +119,13 @@ def run(args: argparse.Namespace) -> int:
 
         if shipped is None:
             raise InputError("manifest describes a folder of release checkpoints: drop --no-shipped")
-        path = write_manifest(load_study(args.spec), Path(args.study) if args.study else None, shipped)
+        path = write_manifest(load_study(args.spec, roots), Path(args.study) if args.study else None, shipped)
         print(f"study manifest: {path}")
         return 0
     if args.study_command == "run":
         from cornerpoint3d.study.runner import run_study
 
-        run_study(load_study(args.spec, parse_roots(args.root)), Path(args.out), shipped, train=not args.no_train,
+        run_study(load_study(args.spec, roots), Path(args.out), shipped, train=not args.no_train,
                   jobs=args.jobs, device=args.device, processes=args.processes, threads=args.threads)
         print(f"study: done -> {args.out} (report: cornerpoint3d study report {args.out} --out REPORT_DIR)")
         return 0
@@ -139,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
     for readme in args.readme or []:
         if not Path(readme).is_file():
             raise InputError("no such file", readme)
-    report = write_report(load_study(spec_path, parse_roots(args.root)), Path(args.folder), Path(args.out), shipped,
+    report = write_report(load_study(spec_path, roots), Path(args.folder), Path(args.out), shipped,
                           partial=args.partial)
     if args.readme:
         update_readme([Path(r) for r in args.readme], report)

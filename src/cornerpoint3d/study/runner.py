@@ -262,10 +262,12 @@ def test_command(spec: StudySpec, out: Path, run: PlannedRun, target: str) -> st
     return shlex.join(args)
 
 
-def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints")) -> List[str]:
+def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints"),
+             roots: Optional[Mapping[str, str]] = None) -> List[str]:
     """One command per missing step, in an order that works: the missing simulated domains
-    first (:func:`domain_command`), then first stages before second stages, training before
-    testing; each can run on its own machine once the ones it needs are done."""
+    first (:func:`domain_command`, given the ``--root`` options ``roots``), then first stages
+    before second stages, training before testing; each can run on its own machine once the
+    ones it needs are done."""
     planned = plan(spec, out, shipped)
     trains, tests, listed = [], [], set()
     domains = set(used_domains(spec, planned))
@@ -279,7 +281,7 @@ def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpo
         run = planned[name]
         if not (test_folder(out, run, target) / "metrics.json").is_file():
             tests.append(test_command(spec, out, run, target))
-    generate = [domain_command(spec, spec.domains[name]) for name in sorted(domains)
+    generate = [domain_command(spec, spec.domains[name], roots) for name in sorted(domains)
                 if domain_missing(spec.domains[name])]
     return generate + trains + tests
 
@@ -293,9 +295,12 @@ def report_command(spec: StudySpec, out: Path, roots: Optional[Mapping[str, str]
         args.append("--no-shipped")
     elif Path(shipped) != Path("checkpoints"):
         args += ["--checkpoints", str(shipped)]
-    for name, root in (roots or {}).items():
-        args += ["--root", f"{name}={root}"]
-    return shlex.join(args)
+    return shlex.join(args + root_options(roots))
+
+
+def root_options(roots: Optional[Mapping[str, str]]) -> List[str]:
+    """``--root NAME=PATH`` arguments of a listed command, one pair per domain of ``roots``."""
+    return [arg for name, root in (roots or {}).items() for arg in ("--root", f"{name}={root}")]
 
 
 def needed_runs(spec: StudySpec) -> List[str]:
@@ -341,11 +346,13 @@ def domain_missing(domain: DomainSpec) -> bool:
         return True
 
 
-def domain_command(spec: StudySpec, domain: DomainSpec) -> str:
+def domain_command(spec: StudySpec, domain: DomainSpec, roots: Optional[Mapping[str, str]] = None) -> str:
     """The command that generates a simulated domain: ``sim generate`` of its preset, or, when
-    the spec changes the preset (``set``), ``study generate SPEC --domain NAME``."""
+    the spec changes the preset (``set``), ``study generate SPEC --domain NAME`` with the
+    ``--root`` options ``roots`` (the spec is read again, its roots as the study's)."""
     if domain.overrides:
-        return shlex.join(["cornerpoint3d", "study", "generate", spec.path, "--domain", domain.name])
+        return shlex.join(["cornerpoint3d", "study", "generate", spec.path, "--domain", domain.name]
+                          + root_options(roots))
     return shlex.join(["cornerpoint3d", "sim", "generate", "--domain", domain.preset, "--frames", str(domain.frames),
                        "--seed", str(domain.seed), "--val-fraction", repr(domain.val_fraction), "--out", domain.root,
                        "--no-progress"])
