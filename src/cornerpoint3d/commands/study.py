@@ -3,6 +3,7 @@
 ::
 
     cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train] [--jobs N] [--root NAME=PATH]
+                            [--executor local|slurm] [--slurm-partition P] [--slurm-time MIN] [--slurm-cpus N] ...
     cornerpoint3d study list SPEC --out DIR [--root NAME=PATH]   # one self-contained command per missing step
     cornerpoint3d study generate SPEC [--domain NAME ...] [--root NAME=PATH]   # the spec's simulated domains
     cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE ...] [--partial] [--root NAME=PATH]
@@ -12,7 +13,8 @@
 
 ``run`` generates missing simulated domains, trains the runs without a checkpoint (a finished
 run in DIR or a matching release checkpoint is reused; a killed run resumes with the same
-command) and tests every run the tables need. ``report`` writes ``report.md``, ``report.json``,
+command) and tests every run the tables need; with ``--executor slurm`` each of those steps is a
+SLURM job instead (``study.slurm``), submitted with its dependencies. ``report`` writes ``report.md``, ``report.json``,
 a CSV per table, the G_cs pictures and ``index.html``.
 """
 
@@ -21,10 +23,12 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Optional
 
-from cornerpoint3d.commands.arg_types import positive_int
+from cornerpoint3d.commands.arg_types import int_at_least, positive_int
 from cornerpoint3d.commands.train import processes_arg
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.study.slurm import SlurmOptions
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,6 +45,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="steps (trainings, tests) run side by side, each in its own process with its "
                           "share of the cores and its output in DIR/logs/ (default 1: one after the other, "
                           "here; on a CPU, 2 jobs of one process each train sooner than 1 job of 2)")
+    run.add_argument("--executor", choices=["local", "slurm"], default="local",
+                     help="local: the steps run here (default); slurm: each training and test is submitted "
+                          "as a SLURM job (through submitit, pip install 'cornerpoint3d[cluster]'), a second "
+                          "stage after its first stage, a test after its run; submitit's files in DIR/slurm/")
+    run.add_argument("--slurm-partition", default=None, metavar="NAME",
+                     help="SLURM partition of the jobs (default: the cluster's)")
+    run.add_argument("--slurm-time", type=positive_int, default=None, metavar="MINUTES",
+                     help=f"time limit of each job, minutes (default {SlurmOptions.minutes}); a training cut "
+                          "there is requeued and resumes")
+    run.add_argument("--slurm-cpus", type=positive_int, default=None, metavar="N",
+                     help=f"CPUs of each job (default {SlurmOptions.cpus})")
+    run.add_argument("--slurm-gpus", type=int_at_least(0), default=None, metavar="N",
+                     help=f"GPUs of each job (default {SlurmOptions.gpus}; --device cuda needs at least 1)")
+    run.add_argument("--slurm-mem", type=positive_int, default=None, metavar="GIB",
+                     help="memory of each job, GiB (default: the partition's)")
     lst = sub.add_parser("list", help="print one command per missing step (for a cluster scheduler), the report last")
     lst.add_argument("spec")
     lst.add_argument("--out", required=True, help="study folder the commands write into")
@@ -125,8 +144,13 @@ def run(args: argparse.Namespace) -> int:
     if args.study_command == "run":
         from cornerpoint3d.study.runner import run_study
 
+        slurm = _slurm_options(args)
         run_study(load_study(args.spec, roots), Path(args.out), shipped, train=not args.no_train,
-                  jobs=args.jobs, device=args.device, processes=args.processes, threads=args.threads)
+                  jobs=args.jobs, slurm=slurm, device=args.device, processes=args.processes, threads=args.threads)
+        if slurm is not None:
+            print(f"study: queued -> {args.out} (squeue shows the jobs; once they have ended: cornerpoint3d study "
+                  f"report {args.out} --out REPORT_DIR, and this same command submits what did not finish)")
+            return 0
         print(f"study: done -> {args.out} (report: cornerpoint3d study report {args.out} --out REPORT_DIR)")
         return 0
     from cornerpoint3d.study.render import summary_line, update_readme, write_report
@@ -150,3 +174,29 @@ def run(args: argparse.Namespace) -> int:
         print(summary_line(report))
     print(f"study report: {args.out}/report.md, {args.out}/index.html")
     return 0
+
+
+#: ``study run``'s flags of ``--executor slurm`` -> the :class:`SlurmOptions` field each sets
+_SLURM_FLAGS = {"slurm_partition": "partition", "slurm_time": "minutes", "slurm_cpus": "cpus", "slurm_gpus": "gpus",
+                "slurm_mem": "mem_gb"}
+
+
+def _slurm_options(args: argparse.Namespace) -> Optional[SlurmOptions]:
+    """The jobs' resources of ``study run --executor slurm`` (``None`` for ``local``).
+
+    Raises:
+        InputError: a ``--slurm-*`` flag without ``--executor slurm``, ``--jobs`` with it, or
+            ``--device cuda`` on jobs without a GPU.
+    """
+    given = {field: getattr(args, flag) for flag, field in _SLURM_FLAGS.items() if getattr(args, flag) is not None}
+    if args.executor != "slurm":
+        if given:
+            flags = ", ".join("--" + f.replace("_", "-") for f in _SLURM_FLAGS if getattr(args, f) is not None)
+            raise InputError(f"{flags}: the resources of SLURM jobs, for --executor slurm")
+        return None
+    if args.jobs != 1:
+        raise InputError("--jobs is for --executor local: on SLURM every step is a job of its own")
+    options = SlurmOptions(**given)
+    if args.device == "cuda" and options.gpus == 0:
+        raise InputError("--device cuda with --executor slurm needs --slurm-gpus N (the GPUs of each job)")
+    return options

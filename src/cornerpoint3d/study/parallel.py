@@ -70,11 +70,7 @@ def _job_entry(target: Callable[[Any], int], payload: Any, log: str, threads: Op
     os.dup2(fd, 1)  # at the descriptor level: the C++ code's and child processes' output too
     os.dup2(fd, 2)
     os.close(fd)
-    if threads is not None:
-        os.environ["OMP_NUM_THREADS"] = str(threads)
-        import torch
-
-        torch.set_num_threads(threads)
+    use_threads(threads)
     status = 1
     try:
         status = int(target(payload) or 0)
@@ -85,6 +81,15 @@ def _job_entry(target: Callable[[Any], int], payload: Any, log: str, threads: Op
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(status)  # no interpreter teardown (see engine.local_launch: Gloo's threads at exit)
+
+
+def use_threads(threads: Optional[int]) -> None:
+    """A job's torch CPU threads, for torch and for the processes it starts (``None``: torch's choice)."""
+    if threads is not None:
+        os.environ["OMP_NUM_THREADS"] = str(threads)
+        import torch
+
+        torch.set_num_threads(threads)
 
 
 def _ready(job: Job, status: Dict[str, int]) -> Optional[bool]:

@@ -6,6 +6,7 @@ Layout of a study folder ``OUT``::
     OUT/runs/<run id>/                  a training run (resumable), its release checkpoint model.pt
     OUT/tests/<run id>__<target>/       ``test`` output: predictions/, ground_truth/, metrics.json
     OUT/logs/                           each step's output when steps run side by side (``jobs``)
+    OUT/slurm/<job id>/                 a SLURM job's sbatch file and output (``study.slurm``)
 
 A run's id is its name plus the hash of what determines its weights: the resolved config
 (base + augmentation + overrides + iterations, without the data root and the initial-weights
@@ -23,11 +24,15 @@ import json
 import shlex
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from cornerpoint3d.config_compose import Override, override_text
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.study.spec import DomainSpec, RunSpec, StudySpec
+
+if TYPE_CHECKING:
+    from cornerpoint3d.study.parallel import Job
+    from cornerpoint3d.study.slurm import SlurmOptions
 
 RUNS_DIR, TESTS_DIR, LOGS_DIR, STUDY_FILE, MODEL_FILE = "runs", "tests", "logs", "study.json", "model.pt"
 
@@ -394,7 +399,8 @@ def domain_config(domain: DomainSpec):
 
 
 def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints"), train: bool = True,
-              log=print, jobs: int = 1, **train_options: Any) -> Dict[str, PlannedRun]:
+              log=print, jobs: int = 1, slurm: Optional["SlurmOptions"] = None,
+              **train_options: Any) -> Dict[str, PlannedRun]:
     """Carry out ``spec`` into ``out``: domains, then training (unless ``train`` is false, when a
     missing checkpoint is an error), then every test the tables need. Every step that finished
     before is skipped, so a killed study resumes with the same call.
@@ -405,42 +411,42 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
     keeps its count). ``train_options``: fields of :class:`~cornerpoint3d.engine.api.TrainRequest`
     for every training run (``device``, ``processes``, ``threads``). The study folder's lock is held
     throughout (:mod:`cornerpoint3d.folder_lock`): a second ``study run`` on it fails at once;
-    each run's and test's folder has a lock of its own."""
+    each run's and test's folder has a lock of its own.
+
+    ``slurm``: instead of running the steps here, submit each as a SLURM job with these resources
+    (:mod:`cornerpoint3d.study.slurm`: the domains are made here first, the call returns once
+    every job is queued; the same call later submits what is still missing)."""
     from cornerpoint3d.folder_lock import hold_folder
     from cornerpoint3d.io_utils import remove_temporaries
 
     out = Path(out)
     with hold_folder(out, "study folder"):
         remove_temporaries(out)
-        return _run_study(spec, out, shipped, train, log, jobs, **train_options)
+        return _run_study(spec, out, shipped, train, log, jobs, slurm, **train_options)
 
 
 def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool, log, jobs: int,
-               **train_options: Any) -> Dict[str, PlannedRun]:
+               slurm: Optional["SlurmOptions"], **train_options: Any) -> Dict[str, PlannedRun]:
     """:func:`run_study`'s body, run while holding the study folder's lock."""
     from cornerpoint3d.io_utils import atomic_write_json
 
+    if slurm is not None:
+        from cornerpoint3d.study.slurm import load_submitit
+
+        load_submitit()  # before any work: without submitit nothing can be submitted
     planned = plan(spec, out, shipped)
-    needed = set(needed_runs(spec))  # a second stage needs its first stage's checkpoint
     generate_domains(spec, used_domains(spec, planned), log)
     atomic_write_json(out / STUDY_FILE, {"spec": spec.path, "name": spec.name,
                                          "runs": {n: {"id": r.run_id, "weights": r.weights_hash,
                                                       "checkpoint": str(r.checkpoint),
                                                       "shipped": r.shipped is not None} for n, r in planned.items()}})
-    to_train: List[str] = []
-    for name in spec.training_order():
-        run = planned[name]
-        if name not in needed or run.trained or any(planned[n].folder == run.folder for n in to_train):
-            continue
-        if not train:
-            raise InputError(f"run {name} has no checkpoint ({run.checkpoint}) and training is off")
-        to_train.append(name)
-    to_test: List[Tuple[str, str, Path]] = []
-    for name, target in spec.evaluations():
-        folder = test_folder(out, planned[name], target)
-        if not (folder / "metrics.json").is_file() and all(folder != f for _, _, f in to_test):
-            to_test.append((name, target, folder))
+    to_train, to_test = missing_steps(spec, planned, out, train)
+    if slurm is not None:  # every step a job of the cluster, each after the jobs it needs
+        from cornerpoint3d.study.slurm import submit_study
 
+        submit_study(spec, study_jobs(spec, planned, to_train, to_test, out / LOGS_DIR, None, **train_options),
+                     out, slurm, log)
+        return planned
     if jobs <= 1:
         from cornerpoint3d.engine.api import train as train_run
 
@@ -457,28 +463,79 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
 
     share = max(1, usable_cpus() // jobs)  # the cores each side-by-side step may use
     logs = out / LOGS_DIR
-    folder_job = {planned[n].folder: f"train {n}" for n in to_train}
-    tests: Dict[str, List[parallel.Job]] = {}  # by the last training each needs ("" for none)
-    for name, target, folder in to_test:
-        needs = tuple(folder_job[planned[n].folder] for n in _stages(spec, name) if planned[n].folder in folder_job)
-        tests.setdefault(needs[0] if needs else "", []).append(
-            parallel.Job(f"test {name} on {target}", _test_step,
-                         evaluation_request(spec, planned[name], target, folder),
-                         logs / f"{folder.name}.log", needs, threads=share))
-    # each test right after its run's training in the queue: results come in while the study trains
-    steps: List[parallel.Job] = list(tests.get("", []))
-    for name in to_train:
-        request = _sharing_cores(train_request(spec, planned[name], planned, **train_options), share)
-        first = spec.runs[name].first_stage
-        needs = (folder_job[planned[first].folder],) if first and planned[first].folder in folder_job else ()
-        steps.append(parallel.Job(f"train {name}", _train_step, request, logs / f"{planned[name].run_id}.log",
-                                  needs, threads=request.threads))
-        steps += tests.get(f"train {name}", [])
-    status = parallel.run_jobs(steps, jobs, log)
+    status = parallel.run_jobs(study_jobs(spec, planned, to_train, to_test, logs, share, **train_options), jobs, log)
     failed = [name for name, code in status.items() if code != 0]
     if failed:
         raise InputError(f"{len(failed)} study steps did not complete: {', '.join(failed)} (logs in {logs})")
     return planned
+
+
+#: a test still to run: the run's name, the target domain, the test's folder
+TestStep = Tuple[str, str, Path]
+
+
+def missing_steps(spec: StudySpec, planned: Mapping[str, PlannedRun], out: Path,
+                  train: bool = True) -> Tuple[List[str], List[TestStep]]:
+    """What a study still has to do: the runs to train (the runs the tables need and the first
+    stages they start from, without a checkpoint, in training order, one per run folder) and
+    the tests to run (each evaluation without its ``metrics.json``).
+
+    Raises:
+        InputError: a run to train while ``train`` is false.
+    """
+    needed = set(needed_runs(spec))  # a second stage needs its first stage's checkpoint
+    to_train: List[str] = []
+    for name in spec.training_order():
+        run = planned[name]
+        if name not in needed or run.trained or any(planned[n].folder == run.folder for n in to_train):
+            continue
+        if not train:
+            raise InputError(f"run {name} has no checkpoint ({run.checkpoint}) and training is off")
+        to_train.append(name)
+    to_test: List[TestStep] = []
+    for name, target in spec.evaluations():
+        folder = test_folder(out, planned[name], target)
+        if not (folder / "metrics.json").is_file() and all(folder != f for _, _, f in to_test):
+            to_test.append((name, target, folder))
+    return to_train, to_test
+
+
+def study_jobs(spec: StudySpec, planned: Mapping[str, PlannedRun], to_train: Sequence[str],
+               to_test: Sequence[TestStep], logs: Path, share: Optional[int] = None,
+               **train_options: Any) -> List["Job"]:
+    """The jobs (:class:`~cornerpoint3d.study.parallel.Job`) of :func:`missing_steps`' steps:
+    a second stage needs its first stage's training, a test needs the training of its run and
+    of the run's first stages, where those are still to train. Each test comes right after its
+    run's training and every job after the jobs it needs; a job's target is a module-level
+    function of its request, the same call whether it runs in a process here
+    (:func:`cornerpoint3d.study.parallel.run_jobs`) or on a cluster node
+    (:func:`cornerpoint3d.study.slurm.submit_jobs`).
+
+    ``share``: the cores each job may use where the jobs share one machine (a new CPU run's
+    processes, one thread each, and the tests' threads); ``None``: each job has a machine's
+    allocation of its own and the trainings' options as given. ``train_options``: fields of
+    :class:`~cornerpoint3d.engine.api.TrainRequest` for every training (``device``, ...)."""
+    from cornerpoint3d.study.parallel import Job
+
+    folder_job = {planned[n].folder: f"train {n}" for n in to_train}
+    tests: Dict[str, List[Job]] = {}  # by the last training each needs ("" for none)
+    for name, target, folder in to_test:
+        needs = tuple(folder_job[planned[n].folder] for n in _stages(spec, name) if planned[n].folder in folder_job)
+        tests.setdefault(needs[0] if needs else "", []).append(
+            Job(f"test {name} on {target}", _test_step, evaluation_request(spec, planned[name], target, folder),
+                Path(logs) / f"{folder.name}.log", needs, threads=share))
+    # each test right after its run's training in the queue: results come in while the study trains
+    jobs: List[Job] = list(tests.get("", []))
+    for name in to_train:
+        request = train_request(spec, planned[name], planned, **train_options)
+        if share is not None:
+            request = _sharing_cores(request, share)
+        first = spec.runs[name].first_stage
+        needs = (folder_job[planned[first].folder],) if first and planned[first].folder in folder_job else ()
+        jobs.append(Job(f"train {name}", _train_step, request, Path(logs) / f"{planned[name].run_id}.log", needs,
+                        threads=request.threads))
+        jobs += tests.get(f"train {name}", [])
+    return jobs
 
 
 def _stages(spec: StudySpec, name: str) -> List[str]:
@@ -492,14 +549,14 @@ def _stages(spec: StudySpec, name: str) -> List[str]:
 def _sharing_cores(request, cores: int):
     """``request`` for a run that shares the machine: ``processes`` resolved against ``cores``
     (a resumed run keeps its count) and one thread per process unless set."""
-    import dataclasses
-
     from cornerpoint3d.engine.api import local_process_count
     from cornerpoint3d.engine.config import load_experiment
 
     batch = load_experiment(request.config, request.overrides).train.batch_size_per_gpu
     processes = local_process_count(request, batch, cpus=cores)
     threads = request.threads if request.threads is not None else max(1, cores // processes)
+    import dataclasses
+
     return dataclasses.replace(request, processes=str(processes), threads=threads)
 
 
