@@ -204,6 +204,9 @@ def test_a_tiny_study_carried_out_by_submitit_jobs_matches_the_one_by_one_study(
         m2 = json.loads((runner.test_folder(out, two[name], target) / "metrics.json").read_text())
         assert m1 == m2, (name, target)
     assert any((out / "slurm").glob("*/*_log.out"))  # submitit's output under the study folder
+    said: List[str] = []  # done: submitting again submits nothing
+    runner.run_study(spec, out, None, log=said.append, slurm=SlurmOptions(), device="cpu")
+    assert said[-1] == "study: nothing to submit: every step is done"
 
 
 _SBATCH = """#!/bin/sh
@@ -254,7 +257,7 @@ def test_study_run_submits_every_step_to_slurm_after_the_steps_it_needs(tmp_path
         assert (f["partition"], f["time"], f["cpus-per-task"], f["gpus-per-node"], f["mem"]) == \
             ("gpu", "90", "8", "1", "32GB")
         assert f.get("kill-on-invalid-dep") == ("yes" if f.get("dependency") else None)
-        assert f["job-name"] == f"'tiny {name}'" and f["output"] == f"{out}/slurm/%j/%j_0_log.out"
+        assert f["job-name"] == "tiny:" + name.replace(" ", "_") and f["output"] == f"{out}/slurm/%j/%j_0_log.out"
     # the pickled call of a job is the local runner's step on the same request
     from cornerpoint3d.study.slurm import ClusterStep
 
@@ -265,8 +268,17 @@ def test_study_run_submits_every_step_to_slurm_after_the_steps_it_needs(tmp_path
     assert delayed.args[1].out == str(planned["edge"].folder) and delayed.args[1].device == "cuda"
     requeued = delayed.function.checkpoint(*delayed.args)  # at the time limit: the same call again
     assert isinstance(requeued.function, ClusterStep) and requeued.args == delayed.args
+    # submitted again once the first stage is trained: what is missing, no longer waiting for it
+    planned["base"].folder.mkdir(parents=True)
+    planned["base"].checkpoint.write_bytes(b"")
+    assert main(argv + ["--slurm-partition", "gpu"]) == 0
+    again = json.loads((out / "slurm" / "submitted.json").read_text())["jobs"]
+    assert list(again) == ["test base on tgt", "train ros", "test ros on tgt", "train edge", "test edge on tgt"]
+    assert "dependency" not in (fake / f"{again['train edge']}.sh").read_text()
+    assert "dependency" not in (fake / f"{again['test base on tgt']}.sh").read_text()
+    capsys.readouterr()
     # a refused submission: one line naming the job and sbatch's reason
     assert main(argv + ["--slurm-partition", "nope"]) == 1
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "could not submit train base: sbatch: error: invalid partition specified: nope" \
+    assert err.count("\n") == 1 and "could not submit test base on tgt: sbatch: error: invalid partition specified: nope" \
         " (submitted before it: none)" in err

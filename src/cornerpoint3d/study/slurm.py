@@ -70,6 +70,12 @@ def job_parameters(options: SlurmOptions, name: str, after: Sequence[str]) -> Di
             "additional_parameters": {"kill-on-invalid-dep": "yes"} if after else {}}
 
 
+def job_name(spec: StudySpec, job: Job) -> str:
+    """A job's SLURM name, ``STUDY:train_RUN`` or ``STUDY:test_RUN_on_TARGET`` (no spaces: what
+    ``squeue`` shows and an ``#SBATCH`` line holds unquoted)."""
+    return f"{spec.name}:{job.name}".replace(" ", "_")
+
+
 class ClusterStep:
     """A job's body on a node: ``target(payload)`` with ``threads`` torch CPU threads; a status
     other than 0 fails the job (so that the jobs that need it never start)."""
@@ -163,8 +169,8 @@ def submit_study(spec: StudySpec, jobs: Sequence[Job], out: Path, options: Slurm
         executor = submitit.SlurmExecutor(folder=str(Path(out) / SLURM_DIR / "%j"))
     except RuntimeError as e:  # submitit looks for srun first
         raise InputError(f"--executor slurm: no SLURM here ({e})") from None
-    submitted = submit_jobs(jobs, executor, lambda job, after: job_parameters(options, f"{spec.name} {job.name}",
-                                                                              after), log)
+    submitted = submit_jobs(jobs, executor, lambda job, after: job_parameters(options, job_name(spec, job), after),
+                            log)
     from cornerpoint3d.io_utils import atomic_write_json
 
     ids = {name: str(job.job_id) for name, job in submitted.items()}
