@@ -280,5 +280,5 @@ def test_study_run_submits_every_step_to_slurm_after_the_steps_it_needs(tmp_path
     # a refused submission: one line naming the job and sbatch's reason
     assert main(argv + ["--slurm-partition", "nope"]) == 1
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "could not submit test base on tgt: sbatch: error: invalid partition specified: nope" \
-        " (submitted before it: none)" in err
+    assert err.count("\n") == 1 and "could not submit test base on tgt: sbatch: error: invalid partition " \
+        "specified: nope (submitted before it: none)" in err

@@ -13,9 +13,9 @@
 
 ``run`` generates missing simulated domains, trains the runs without a checkpoint (a finished
 run in DIR or a matching release checkpoint is reused; a killed run resumes with the same
-command) and tests every run the tables need; with ``--executor slurm`` each of those steps is a
-SLURM job instead (``study.slurm``), submitted with its dependencies. ``report`` writes ``report.md``, ``report.json``,
-a CSV per table, the G_cs pictures and ``index.html``.
+command) and tests every run the tables need; with ``--executor slurm`` each training and test
+is a SLURM job instead (``study.slurm``), submitted after the jobs it needs. ``report`` writes
+``report.md``, ``report.json``, a CSV per table, the G_cs pictures and ``index.html``.
 """
 
 from __future__ import annotations
