@@ -3,16 +3,19 @@
 ::
 
     cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train] [--jobs N] [--root NAME=PATH]
+                            [--executor local|slurm] [--slurm-partition P] [--slurm-time MIN] [--slurm-cpus N] ...
     cornerpoint3d study list SPEC --out DIR [--root NAME=PATH]   # one self-contained command per missing step
-    cornerpoint3d study generate SPEC [--domain NAME ...]   # the spec's simulated domains
-    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE ...] [--partial]
-    cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR]   # DIR/MANIFEST.json
-    cornerpoint3d study publish SPEC --study DIR --tables PATTERN... [--checkpoints DIR] [--tolerance AP] [--jobs N] [--finished]
+    cornerpoint3d study generate SPEC [--domain NAME ...] [--root NAME=PATH]   # the spec's simulated domains
+    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE ...] [--partial] [--root NAME=PATH]
+    cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR] [--root NAME=PATH]   # DIR/MANIFEST.json
+    cornerpoint3d study publish SPEC --study DIR --tables PATTERN... [--checkpoints DIR] [--tolerance AP] [--jobs N]
+                                [--finished] [--root NAME=PATH]
 
 ``run`` generates missing simulated domains, trains the runs without a checkpoint (a finished
 run in DIR or a matching release checkpoint is reused; a killed run resumes with the same
-command) and tests every run the tables need. ``report`` writes ``report.md``, ``report.json``,
-a CSV per table, the G_cs pictures and ``index.html``.
+command) and tests every run the tables need; with ``--executor slurm`` each training and test
+is a SLURM job instead (``study.slurm``), submitted after the jobs it needs. ``report`` writes
+``report.md``, ``report.json``, a CSV per table, the G_cs pictures and ``index.html``.
 """
 
 from __future__ import annotations
@@ -20,10 +23,12 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Optional
 
-from cornerpoint3d.commands.arg_types import positive_int
+from cornerpoint3d.commands.arg_types import int_at_least, positive_int
 from cornerpoint3d.commands.train import processes_arg
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.study.slurm import SlurmOptions
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,6 +45,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="steps (trainings, tests) run side by side, each in its own process with its "
                           "share of the cores and its output in DIR/logs/ (default 1: one after the other, "
                           "here; on a CPU, 2 jobs of one process each train sooner than 1 job of 2)")
+    run.add_argument("--executor", choices=["local", "slurm"], default="local",
+                     help="local: the steps run here (default); slurm: each training and test is submitted "
+                          "as a SLURM job (through submitit, pip install 'cornerpoint3d[cluster]'), a second "
+                          "stage after its first stage, a test after its run; submitit's files in DIR/slurm/")
+    run.add_argument("--slurm-partition", default=None, metavar="NAME",
+                     help="SLURM partition of the jobs (default: the cluster's)")
+    run.add_argument("--slurm-time", type=positive_int, default=None, metavar="MINUTES",
+                     help=f"time limit of each job, minutes (default {SlurmOptions.minutes}); a training cut "
+                          "there is requeued and resumes")
+    run.add_argument("--slurm-cpus", type=positive_int, default=None, metavar="N",
+                     help=f"CPUs of each job (default {SlurmOptions.cpus})")
+    run.add_argument("--slurm-gpus", type=int_at_least(0), default=None, metavar="N",
+                     help=f"GPUs of each job (default {SlurmOptions.gpus}; --device cuda needs at least 1)")
+    run.add_argument("--slurm-mem", type=positive_int, default=None, metavar="GIB",
+                     help="memory of each job, GiB (default: the partition's)")
     lst = sub.add_parser("list", help="print one command per missing step (for a cluster scheduler), the report last")
     lst.add_argument("spec")
     lst.add_argument("--out", required=True, help="study folder the commands write into")
@@ -74,7 +94,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     pub.add_argument("--finished", action="store_true",
                      help="publish the runs that are finished and leave those still training for a later call "
                           "(default: every run of the tables must be finished)")
-    for p in (run, lst, rep):
+    for p in (run, lst, gen, rep, man, pub):
         p.add_argument("--root", action="append", default=None, metavar="NAME=PATH",
                        help="the folder of the spec's domain NAME instead of the spec's root (repeatable; "
                             "e.g. --root kitti=/data/kitti for a real dataset)")
@@ -90,26 +110,27 @@ def run(args: argparse.Namespace) -> int:
     from cornerpoint3d.study.domain_roots import parse_roots
     from cornerpoint3d.study.spec import load_study
 
+    roots = parse_roots(args.root)
     if args.study_command == "publish":
         from cornerpoint3d.study.publish import publish, tables_matching
 
-        spec = load_study(args.spec)
+        spec = load_study(args.spec, roots)
         publish(spec, Path(args.study), Path(args.checkpoints), tables_matching(spec, args.tables),
                 tolerance=args.tolerance, jobs=args.jobs, finished_only=args.finished)
         return 0
     if args.study_command == "generate":
         from cornerpoint3d.study.runner import generate_domains
 
-        spec = load_study(args.spec)
+        spec = load_study(args.spec, roots)
         generate_domains(spec, args.domain or [d.name for d in spec.domains.values() if d.preset is not None])
         return 0
     shipped = None if args.no_shipped else Path(args.checkpoints)
     if args.study_command == "list":
         from cornerpoint3d.study.runner import commands, report_command
 
-        roots = parse_roots(args.root)
         spec = load_study(args.spec, roots)
-        for line in commands(spec, Path(args.out), shipped) + [report_command(spec, Path(args.out), roots, shipped)]:
+        for line in commands(spec, Path(args.out), shipped, roots) + [report_command(spec, Path(args.out), roots,
+                                                                                      shipped)]:
             print(line)
         return 0
     if args.study_command == "manifest":
@@ -117,14 +138,19 @@ def run(args: argparse.Namespace) -> int:
 
         if shipped is None:
             raise InputError("manifest describes a folder of release checkpoints: drop --no-shipped")
-        path = write_manifest(load_study(args.spec), Path(args.study) if args.study else None, shipped)
+        path = write_manifest(load_study(args.spec, roots), Path(args.study) if args.study else None, shipped)
         print(f"study manifest: {path}")
         return 0
     if args.study_command == "run":
         from cornerpoint3d.study.runner import run_study
 
-        run_study(load_study(args.spec, parse_roots(args.root)), Path(args.out), shipped, train=not args.no_train,
-                  jobs=args.jobs, device=args.device, processes=args.processes, threads=args.threads)
+        slurm = _slurm_options(args)
+        run_study(load_study(args.spec, roots), Path(args.out), shipped, train=not args.no_train,
+                  jobs=args.jobs, slurm=slurm, device=args.device, processes=args.processes, threads=args.threads)
+        if slurm is not None:
+            print(f"study: queued -> {args.out} (squeue shows the jobs; once they have ended: cornerpoint3d study "
+                  f"report {args.out} --out REPORT_DIR, and this same command submits what did not finish)")
+            return 0
         print(f"study: done -> {args.out} (report: cornerpoint3d study report {args.out} --out REPORT_DIR)")
         return 0
     from cornerpoint3d.study.render import summary_line, update_readme, write_report
@@ -139,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
     for readme in args.readme or []:
         if not Path(readme).is_file():
             raise InputError("no such file", readme)
-    report = write_report(load_study(spec_path, parse_roots(args.root)), Path(args.folder), Path(args.out), shipped,
+    report = write_report(load_study(spec_path, roots), Path(args.folder), Path(args.out), shipped,
                           partial=args.partial)
     if args.readme:
         update_readme([Path(r) for r in args.readme], report)
@@ -148,3 +174,29 @@ def run(args: argparse.Namespace) -> int:
         print(summary_line(report))
     print(f"study report: {args.out}/report.md, {args.out}/index.html")
     return 0
+
+
+#: ``study run``'s flags of ``--executor slurm`` -> the :class:`SlurmOptions` field each sets
+_SLURM_FLAGS = {"slurm_partition": "partition", "slurm_time": "minutes", "slurm_cpus": "cpus", "slurm_gpus": "gpus",
+                "slurm_mem": "mem_gb"}
+
+
+def _slurm_options(args: argparse.Namespace) -> Optional[SlurmOptions]:
+    """The jobs' resources of ``study run --executor slurm`` (``None`` for ``local``).
+
+    Raises:
+        InputError: a ``--slurm-*`` flag without ``--executor slurm``, ``--jobs`` with it, or
+            ``--device cuda`` on jobs without a GPU.
+    """
+    given = {field: getattr(args, flag) for flag, field in _SLURM_FLAGS.items() if getattr(args, flag) is not None}
+    if args.executor != "slurm":
+        if given:
+            flags = ", ".join("--" + f.replace("_", "-") for f in _SLURM_FLAGS if getattr(args, f) is not None)
+            raise InputError(f"{flags}: the resources of SLURM jobs, for --executor slurm")
+        return None
+    if args.jobs != 1:
+        raise InputError("--jobs is for --executor local: on SLURM every step is a job of its own")
+    options = SlurmOptions(**given)
+    if args.device == "cuda" and options.gpus == 0:
+        raise InputError("--device cuda with --executor slurm needs --slurm-gpus N (the GPUs of each job)")
+    return options
