@@ -1,56 +1,75 @@
 """Simulator speed: frames/s per domain, one process, scene + ray cast + sensor effects + labels.
 
     .venv/bin/python benchmarks/sim_speed.py [--frames 30] [--domains kitti nuscenes waymo] [--write DIR]
+                                             [--vehicles boxes meshes]
 
 Prints, per domain, the median time per frame and its inverse (frames/s), the
 points per frame, and the split between ray casting and the rest. With
 ``--write DIR`` the frames are also written in the KITTI layout (``sim.generate.write_frame``)
 and the disk footprint per frame is printed. The first frame (numba load) is not timed.
+``--vehicles`` names the vehicle models to time (``vehicles.model``; ``meshes`` needs
+``embreex``); with several, the models take turns frame by frame, so a load on the machine
+weighs on each alike.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
+from typing import Dict, List, Tuple
 
 import numpy as np
 
 from cornerpoint3d.sim.calib import domain_calib, domain_calib_text
-from cornerpoint3d.sim.config import PRESET_NAMES, load_domain
+from cornerpoint3d.sim.config import PRESET_NAMES, DomainConfig, load_domain, replace
 from cornerpoint3d.sim.frame import frame_rng, simulate_scene
 from cornerpoint3d.sim.generate import frame_paths, write_frame
 from cornerpoint3d.sim.labels import frame_labels
 from cornerpoint3d.sim.layout import generate_scene
 
 
-def bench(domain: str, frames: int, write_dir: Path | None) -> dict:
-    cfg = load_domain(domain)
-    calib = domain_calib(cfg.camera)
-    text = domain_calib_text(cfg.camera)
-    total, scene_t, points = [], [], []
-    for i in range(frames + 1):
-        t0 = time.perf_counter()
-        if write_dir is not None:
-            n = write_frame(cfg, write_dir, 0, i, calib, text)
-            t1 = t0
-        else:
-            rng = frame_rng(0, i)
-            scene = generate_scene(cfg, rng)
-            t1 = time.perf_counter()
-            frame = simulate_scene(cfg, scene, rng)
-            frame_labels(cfg, calib, frame)
-            n = len(frame.points)
-        t2 = time.perf_counter()
-        if i:
-            total.append(t2 - t0)
-            scene_t.append(t1 - t0)
-            points.append(n)
-    out = {"domain": domain, "median_s": float(np.median(total)), "fps": 1.0 / float(np.median(total)),
-           "scene_s": float(np.median(scene_t)), "points": float(np.mean(points))}
+def _frame(cfg: DomainConfig, calib, text: str, i: int, write_dir: Path | None) -> Tuple[float, float, int]:
+    """(total s, scene s, points) of frame ``i``."""
+    t0 = time.perf_counter()
     if write_dir is not None:
-        size = sum(p.stat().st_size for i in range(1, frames + 1) for p in frame_paths(write_dir, i))
-        out["bytes_per_frame"] = size / frames
+        n = write_frame(cfg, write_dir, 0, i, calib, text)
+        t1 = t0
+    else:
+        rng = frame_rng(0, i)
+        scene = generate_scene(cfg, rng)
+        t1 = time.perf_counter()
+        frame = simulate_scene(cfg, scene, rng)
+        frame_labels(cfg, calib, frame)
+        n = len(frame.points)
+    t2 = time.perf_counter()
+    return t2 - t0, t1 - t0, n
+
+
+def bench(domain: str, frames: int, write_dir: Path | None, models: Tuple[str, ...] = ("boxes",)) -> List[dict]:
+    base = load_domain(domain)
+    cfgs = {m: replace(base, vehicles=dataclasses.replace(base.vehicles, model=m)) for m in models}
+    calib = domain_calib(base.camera)
+    text = domain_calib_text(base.camera)
+    runs: Dict[str, List[Tuple[float, float, int]]] = {m: [] for m in models}
+    for i in range(frames + 1):
+        for m in models:
+            wd = None if write_dir is None else (write_dir / m if len(models) > 1 else write_dir)
+            r = _frame(cfgs[m], calib, text, i, wd)
+            if i:
+                runs[m].append(r)
+    out = []
+    for m in models:
+        total, scene_t, points = (np.array(v) for v in zip(*runs[m]))
+        r = {"domain": domain, "vehicles": m, "median_s": float(np.median(total)),
+             "fps": 1.0 / float(np.median(total)), "scene_s": float(np.median(scene_t)),
+             "points": float(np.mean(points))}
+        if write_dir is not None:
+            wd = write_dir / m if len(models) > 1 else write_dir
+            size = sum(p.stat().st_size for i in range(1, frames + 1) for p in frame_paths(wd, i))
+            r["bytes_per_frame"] = size / frames
+        out.append(r)
     return out
 
 
@@ -59,15 +78,18 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=30)
     ap.add_argument("--domains", nargs="+", default=list(PRESET_NAMES))
     ap.add_argument("--write", metavar="DIR", help="also write the frames (KITTI layout) under DIR")
+    ap.add_argument("--vehicles", nargs="+", choices=("boxes", "meshes"), default=["boxes"],
+                    help="vehicle models to time (vehicles.model)")
     args = ap.parse_args()
     print("note: wall-clock on a shared machine; rerun for stable figures")
-    print(f"{'domain':<10} {'frames/s':>9} {'ms/frame':>9} {'scene ms':>9} {'points':>8} {'MB/frame':>9}")
+    print(f"{'domain':<10} {'vehicles':<8} {'frames/s':>9} {'ms/frame':>9} {'scene ms':>9} {'points':>8} {'MB/frame':>9}")
     for d in args.domains:
         wd = Path(args.write) / d if args.write else None
-        r = bench(d, args.frames, wd)
-        mb = f"{r['bytes_per_frame'] / 1e6:9.2f}" if "bytes_per_frame" in r else f"{'-':>9}"
-        scene = f"{r['scene_s'] * 1e3:9.1f}" if not args.write else f"{'-':>9}"
-        print(f"{d:<10} {r['fps']:>9.1f} {r['median_s'] * 1e3:>9.1f} {scene} {r['points']:>8.0f} {mb}")
+        for r in bench(d, args.frames, wd, tuple(dict.fromkeys(args.vehicles))):
+            mb = f"{r['bytes_per_frame'] / 1e6:9.2f}" if "bytes_per_frame" in r else f"{'-':>9}"
+            scene = f"{r['scene_s'] * 1e3:9.1f}" if not args.write else f"{'-':>9}"
+            print(f"{d:<10} {r['vehicles']:<8} {r['fps']:>9.1f} {r['median_s'] * 1e3:>9.1f} {scene} "
+                  f"{r['points']:>8.0f} {mb}")
     return 0
 
 

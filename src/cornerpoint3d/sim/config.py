@@ -63,6 +63,22 @@ YAML fields::
           count_mean: float         # Poisson mean of instances per frame (whole ring)
           parked_fraction: float    # share placed in parked rows (vehicles) ...
           reflectivity: [min, max]  # paint / clothing reflectivity range
+    vehicles:                       # how cars, vans and trucks are ray cast (opt-in meshes)
+      model: boxes | meshes         # unions of boxes (default) or triangle meshes (sim.vehicle_mesh)
+      corner_radius_scale: [min, max]   # meshes: plan-view corner radius x the family's, per vehicle
+      families:                     # meshes: family weights per object entry key or shape
+        car: {sedan: 0.5, hatchback: 0.3, suv: 0.2}
+      materials:                    # meshes: per surface (body, glass, wheel, light), laid over the defaults
+        glass: {drop: 0.3, transmit: 0.5, reflectivity: 0.45}
+
+With ``vehicles.model: meshes`` (it needs the ray tracer: ``pip install 'cornerpoint3d[sim3]'``)
+every car, van and truck is a triangle mesh of a family (:data:`vehicle_mesh.FAMILIES`): the
+entry's key in ``vehicles.families`` picks the weights, else an entry whose key names a family
+(``suv``, ``pickup``, ``bus`` ...) is that family, else its shape's weights
+(:data:`DEFAULT_FAMILIES`, or ``vehicles.families[shape]``). A return on a surface is lost with
+probability ``drop``; with probability ``transmit`` the ray goes through it (glass) and on to
+what lies behind; the surface's reflectivity is the paint's times ``reflectivity``. The
+layout, the sizes and the labels are those of ``boxes`` for the same seed.
 
 The one required key is ``scene.objects`` (at least one entry); a ``sensor``
 section, when given, must have exactly one of ``elevation_deg`` and
@@ -83,8 +99,9 @@ from typing import Dict, List, Literal, Optional, Tuple, Union
 
 import numpy as np
 
-from cornerpoint3d.config_schema import load_yaml, to_dict
+from cornerpoint3d.config_schema import load_yaml, section, to_dict
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.sim.vehicle_mesh import FAMILIES, MATERIALS
 
 PRESET_NAMES = ("kitti", "nuscenes", "waymo")
 SHAPES = ("car", "van", "truck", "pedestrian", "cyclist")
@@ -219,6 +236,72 @@ class SceneConfig:
 
 
 @dataclass
+class MaterialConfig:
+    """What a vehicle surface does to a return (``vehicles.materials``; meshes only)."""
+
+    drop: float = 0.0
+    transmit: float = 0.0
+    reflectivity: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.drop < 0 or self.transmit < 0 or self.drop + self.transmit > 1:
+            raise ValueError("need drop >= 0, transmit >= 0 and drop + transmit <= 1")
+        if self.reflectivity < 0:
+            raise ValueError("reflectivity must be >= 0")
+
+
+#: The surfaces of a vehicle mesh. Glass: a 905 nm beam mostly passes through a car window
+#: (returns from the interior or what lies behind) and the rest is a weak return; tyres are
+#: dark; light covers hold retro-reflectors. The factors of the box model's cabin (0.45) and
+#: tyres (0.15) are kept (``sim/shapes.py``).
+DEFAULT_MATERIALS: Dict[str, MaterialConfig] = {
+    "body": MaterialConfig(),
+    "glass": MaterialConfig(drop=0.3, transmit=0.5, reflectivity=0.45),
+    "wheel": MaterialConfig(reflectivity=0.15),
+    "light": MaterialConfig(reflectivity=1.5),
+}
+
+#: Family weights of the vehicle shapes (an entry whose key names a family is that family).
+DEFAULT_FAMILIES: Dict[str, Dict[str, float]] = {
+    "car": {"sedan": 0.5, "hatchback": 0.3, "suv": 0.2}, "van": {"van": 1.0}, "truck": {"truck": 1.0},
+}
+VEHICLE_SHAPES = tuple(DEFAULT_FAMILIES)
+
+
+@dataclass
+class VehicleConfig:
+    """How vehicles are ray cast: ``boxes`` (``sim.shapes``) or ``meshes`` (``sim.vehicle_mesh``)."""
+
+    model: Literal["boxes", "meshes"] = "boxes"
+    corner_radius_scale: Tuple[float, float] = (0.8, 1.2)
+    families: Dict[str, Dict[str, float]] = field(default_factory=dict)
+    materials: Dict[str, MaterialConfig] = section(lambda: dict(DEFAULT_MATERIALS))
+
+    def __post_init__(self) -> None:
+        _check_range("corner_radius_scale", self.corner_radius_scale)
+        for key, weights in self.families.items():
+            unknown = sorted(set(weights) - set(FAMILIES))
+            if unknown:
+                raise ValueError(f"families.{key}: unknown family {unknown[0]!r} (known: {', '.join(FAMILIES)})")
+            if min(weights.values(), default=0.0) < 0 or sum(weights.values()) <= 0:
+                raise ValueError(f"families.{key}: weights must be >= 0 with a positive sum")
+        unknown = sorted(set(self.materials) - set(MATERIALS))
+        if unknown:
+            raise ValueError(f"materials: unknown material {unknown[0]!r} (known: {', '.join(MATERIALS)})")
+
+    def families_of(self, key: str, shape: str) -> Dict[str, float]:
+        """Family weights of object entry ``key`` of ``shape`` (see the module docstring)."""
+        if key in self.families:
+            return self.families[key]
+        if key.lower() in FAMILIES:
+            return {key.lower(): 1.0}
+        return self.families.get(shape, DEFAULT_FAMILIES[shape])
+
+    def material(self, name: str) -> MaterialConfig:
+        return self.materials.get(name, DEFAULT_MATERIALS[name])
+
+
+@dataclass
 class DomainConfig:
     name: str = "custom"
     eval_protocol: Literal["kitti", "overall"] = "overall"
@@ -228,6 +311,7 @@ class DomainConfig:
     sensor: SensorConfig = field(default_factory=lambda: SensorConfig(elevation_blocks=[(32, 10.0, -30.0)]))
     labels: LabelConfig = field(default_factory=LabelConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
+    vehicles: VehicleConfig = field(default_factory=VehicleConfig)
 
     def __post_init__(self) -> None:
         if not self.name or any(c in self.name for c in "/\\\n"):
@@ -272,7 +356,12 @@ class DomainConfig:
         return out
 
     def to_dict(self) -> dict:
-        return to_dict(self)
+        """Plain data; without ``vehicles`` when it is the default (the records of box-model
+        generations stay those of the versions before it)."""
+        out = to_dict(self)
+        if self.vehicles == VehicleConfig():
+            del out["vehicles"]
+        return out
 
 
 def preset_path(name: str) -> Path:

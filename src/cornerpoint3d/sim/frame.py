@@ -14,6 +14,12 @@ Sensor effects, applied to the first hit of every ray:
 
 The azimuth of the first firing is a random phase of one step, so the rings
 do not hit the same places in every frame.
+
+With vehicle meshes (``scene.meshes``, ``vehicles.model: meshes``) the vehicles' hits come
+from :func:`cornerpoint3d.sim.mesh_raycast.cast_meshes` (a ray keeps the nearer of its two
+first hits; a vehicle surface's reflectivity is the paint's times its material's factor, and
+a return a surface drops is lost), with the draws of the materials from a generator spawned
+from the frame's; the sensor effects and their draws are the same.
 """
 
 from __future__ import annotations
@@ -24,8 +30,10 @@ import numpy as np
 
 from cornerpoint3d.sim.config import DomainConfig
 from cornerpoint3d.sim.layout import generate_scene
+from cornerpoint3d.sim.mesh_raycast import cast_meshes
 from cornerpoint3d.sim.raycast import GROUND_HIT, NO_HIT, cast, unoccluded_counts
 from cornerpoint3d.sim.scene import Scene
+from cornerpoint3d.sim.vehicle_mesh import MATERIALS
 
 
 @dataclass
@@ -62,15 +70,20 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
     az = -np.pi + (np.arange(n_az) + rng.random()) * (2 * np.pi / n_az)
     el = np.radians(sensor.elevations_deg())
     prims = scene.primitives
+    mesh_rng = rng.spawn(1)[0] if scene.meshes is not None else None
     t, hit, cosi = cast(prims, scene.ground.packed(), az, el, h, sensor.max_range)
 
     t, hit, cosi = t.ravel(), hit.ravel(), cosi.ravel()
-    valid = (hit != NO_HIT) & (t >= sensor.min_range)
     refl_all = np.concatenate([prims.reflectivity, [scene.ground.reflectivity]])
     owner_all = np.concatenate([prims.owner, [-1]])
+    n_obj = len(scene.boxes)
+    lost, alone_meshes = None, np.zeros(n_obj, dtype=np.int64)
+    if scene.meshes is not None:
+        t, hit, cosi, lost, refl_all, owner_all, alone_meshes = _with_meshes(
+            cfg, scene, az, el, (t, hit, cosi), refl_all, owner_all, mesh_rng)
+    valid = (hit != NO_HIT) & (t >= sensor.min_range)
     prim_idx = np.where(hit == GROUND_HIT, len(prims), hit)
     refl = refl_all[np.where(valid, prim_idx, len(prims))]
-    n_obj = len(scene.boxes)
     ray_owner = np.where(valid, owner_all[np.where(valid, prim_idx, len(prims))], -1)
     first_hits = np.bincount(ray_owner[ray_owner >= 0], minlength=n_obj)[:n_obj]
 
@@ -78,6 +91,8 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
     fade = np.minimum((t / sensor.dark_range) ** 2, 1.0)
     p_lost = sensor.dropout + sensor.dropout_dark * (1.0 - refl) * fade
     keep = valid & (rng.random(len(t)) >= p_lost)
+    if lost is not None:
+        keep &= ~lost
     idx = np.flatnonzero(keep)
     r = t[idx] + rng.normal(0.0, sensor.range_noise_std, len(idx))
     n_el = len(el)
@@ -95,6 +110,7 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
     kept_owner = ray_owner[idx]
     num_points = np.bincount(kept_owner[kept_owner >= 0], minlength=n_obj)[:n_obj]
     alone = unoccluded_counts(prims, n_obj, az, el, h, sensor.min_range, sensor.max_range)
+    alone = alone + alone_meshes
     visible = np.where(alone > 0, first_hits / np.maximum(alone, 1), 0.0)
 
     offset = np.asarray(sensor.position_in_points_frame, dtype=np.float64) - np.array([0.0, 0.0, h])
@@ -105,6 +121,28 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
                     visible_fraction=np.clip(visible, 0.0, 1.0), unoccluded_rays=alone,
                     point_owner=kept_owner.astype(np.int32),
                     sensor_position=np.asarray(sensor.position_in_points_frame, dtype=np.float64))
+
+
+def _with_meshes(cfg: DomainConfig, scene: Scene, az: np.ndarray, el: np.ndarray, hits: tuple,
+                 refl_all: np.ndarray, owner_all: np.ndarray, rng: np.random.Generator) -> tuple:
+    """The box caster's ``hits`` (flattened) merged with the vehicle meshes' (see the module
+    docstring): hit indices past the ground's are surfaces, ``len(prims) + 1 + surface``."""
+    t, hit, cosi = hits
+    meshes = scene.meshes
+    sensor = cfg.sensor
+    m = cast_meshes(meshes, cfg.vehicles, az, el, sensor.mount_height, np.where(hit == NO_HIT, -1.0, t),
+                    sensor.min_range, sensor.max_range, rng)
+    on_mesh = m.surface >= 0
+    first = len(refl_all)
+    t = np.where(on_mesh, m.t, t)
+    hit = np.where(on_mesh, first + m.surface, hit)
+    cosi = np.where(on_mesh, m.cosi, cosi)
+    factor = np.array([cfg.vehicles.material(name).reflectivity for name in MATERIALS])
+    surface_refl = np.clip(meshes.surface_reflectivity * np.tile(factor, len(meshes)), 0.0, 1.0)
+    alone = np.zeros(len(scene.boxes), dtype=np.int64)
+    np.add.at(alone, meshes.surface_owner[::len(MATERIALS)], m.alone)
+    return (t, hit, cosi, m.lost, np.concatenate([refl_all, surface_refl]),
+            np.concatenate([owner_all, meshes.surface_owner]), alone)
 
 
 def simulate_frame(cfg: DomainConfig, rng: np.random.Generator) -> SimFrame:

@@ -42,6 +42,7 @@ from cornerpoint3d.sim.calib import domain_calib, domain_calib_text
 from cornerpoint3d.sim.config import DomainConfig, load_domain
 from cornerpoint3d.sim.frame import frame_rng, simulate_frame
 from cornerpoint3d.sim.labels import OCCLUSION_THRESHOLDS, frame_labels
+from cornerpoint3d.sim.mesh_raycast import require_embree
 
 FORMAT_VERSION = 1
 RECORD_NAME = "sim_generate.json"
@@ -72,6 +73,8 @@ def frame_paths(out: Path, index: int) -> Tuple[Path, Path, Path]:
 #: seed (geometry, sensor model, label rules, presets). Recorded in ``domain.json`` and, through
 #: the training data, in every checkpoint; ``test`` warns when the two differ.
 #: 1: the first release. 2: dataset taxonomies and size mixtures, side mirrors (issue 10).
+#: ``vehicles.model: meshes`` (opt-in, recorded as ``vehicle_model`` in ``domain.json``) is the
+#: groundwork of version 3; the default (``boxes``) writes version 2 unchanged.
 SIMULATOR_VERSION = 2
 
 
@@ -112,6 +115,7 @@ def domain_json(cfg: DomainConfig, seed: int, frames: int, val_fraction: float) 
         "occlusion_thresholds": list(OCCLUSION_THRESHOLDS),
         "generator": "cornerpoint3d.sim",
         "simulator_version": SIMULATOR_VERSION,
+        **({"vehicle_model": cfg.vehicles.model} if cfg.vehicles.model != "boxes" else {}),
     }
 
 
@@ -220,6 +224,8 @@ def generate(domain: Union[str, Path, DomainConfig], out: Union[str, Path], fram
         raise InputError(f"--val-fraction must lie in [0, 1], got {val_fraction}")
     if workers < 1:
         raise InputError(f"--workers must be >= 1, got {workers}")
+    if cfg.vehicles.model == "meshes":
+        require_embree()
     out = Path(out)
     with hold_folder(out, "dataset folder"), disk_full_as_input_error(out):
         return _generate(cfg, out, frames, seed, val_fraction, workers, progress)

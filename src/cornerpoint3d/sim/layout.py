@@ -17,6 +17,10 @@ side mirrors, which the label includes or not (``labels.mirrors``): with
 ``exclude`` (nuScenes, KITTI) the body is the label and the mirrors stand out.
 Each object is labelled with its entry's ``label`` (several entries may share
 one, e.g. every Waymo vehicle is ``Vehicle``).
+With ``vehicles.model: meshes`` cars, vans and trucks become triangle meshes
+(:mod:`cornerpoint3d.sim.vehicle_mesh`) of the same pose, body size and mirrors; their
+family and corner radius come from a generator spawned from the one passed in, so the layout
+is that of ``boxes`` for the same seed.
 All randomness comes from the ``numpy.random.Generator`` passed in.
 """
 
@@ -27,9 +31,10 @@ from typing import List, Tuple
 
 import numpy as np
 
-from cornerpoint3d.sim.config import DomainConfig, ObjectClassConfig
-from cornerpoint3d.sim.scene import Ground, PrimitiveBuilder, Scene
+from cornerpoint3d.sim.config import VEHICLE_SHAPES, DomainConfig, ObjectClassConfig
+from cornerpoint3d.sim.scene import Ground, PrimitiveBuilder, Scene, VehicleMeshBuilder
 from cornerpoint3d.sim.shapes import MIRROR_OVERHANG, shape_parts
+from cornerpoint3d.sim.vehicle_mesh import default_corner_radius, vehicle_mesh
 
 #: Ego vehicle footprint kept free of objects (world AABB, x_min, x_max, y_min, y_max).
 EGO_AABB = (-3.0, 2.5, -1.2, 1.2)
@@ -293,8 +298,25 @@ def _pose(shape: str, parked: bool, size: np.ndarray, streets: List[Street], row
     return x, y, float(np.arctan2(np.sin(yaw), np.cos(yaw)))
 
 
+def _add_vehicle_mesh(cfg: DomainConfig, key: str, shape: str, size: Tuple[float, float, float], mirror: float,
+                      pose: Tuple[float, float, float, float], reflectivity: float, owner: int,
+                      meshes: VehicleMeshBuilder, rng: np.random.Generator) -> None:
+    """One vehicle as a mesh: its family drawn from the entry's weights, its corner radius scaled."""
+    weights = cfg.vehicles.families_of(key, shape)
+    names = sorted(weights)
+    p = np.array([weights[n] for n in names], dtype=np.float64)
+    family = names[int(rng.choice(len(names), p=p / p.sum()))]
+    l, w, h = size
+    radius = default_corner_radius(family, l, w) * float(rng.uniform(*cfg.vehicles.corner_radius_scale))
+    x, y, z0, yaw = pose
+    meshes.add(vehicle_mesh(family, l, w, h, radius, mirror), x, y, z0, yaw, reflectivity, owner)
+
+
 def generate_scene(cfg: DomainConfig, rng: np.random.Generator) -> Scene:
     """Sample one frame's world (see the module docstring)."""
+    use_meshes = cfg.vehicles.model == "meshes"
+    mesh_rng = rng.spawn(1)[0] if use_meshes else None
+    meshes = VehicleMeshBuilder()
     builder = PrimitiveBuilder()
     occupancy = _Occupancy()
     ground = make_ground(cfg, rng)
@@ -326,9 +348,14 @@ def generate_scene(cfg: DomainConfig, rng: np.random.Generator) -> Scene:
             continue
         z0 = float(ground.height(x, y))
         owner = len(boxes)
-        builder.add_parts(shape_parts(cls_cfg.shape, l, body_w, h, mirror), x, y, z0, yaw,
-                          float(rng.uniform(*cls_cfg.reflectivity)), owner)
+        reflectivity = float(rng.uniform(*cls_cfg.reflectivity))
+        if use_meshes and cls_cfg.shape in VEHICLE_SHAPES:
+            _add_vehicle_mesh(cfg, name, cls_cfg.shape, (l, body_w, h), mirror, (x, y, z0, yaw), reflectivity,
+                              owner, meshes, mesh_rng)
+        else:
+            builder.add_parts(shape_parts(cls_cfg.shape, l, body_w, h, mirror), x, y, z0, yaw, reflectivity, owner)
         boxes.append([x, y, z0 + h / 2, l, w, h, yaw])
         names.append(cfg.label_of(name))
     return Scene(primitives=builder.build(), ground=ground,
-                 boxes=np.array(boxes, dtype=np.float64).reshape(-1, 7), names=np.array(names, dtype=object))
+                 boxes=np.array(boxes, dtype=np.float64).reshape(-1, 7), names=np.array(names, dtype=object),
+                 meshes=meshes.build() if use_meshes else None)

@@ -12,14 +12,20 @@ Primitives are stored as flat arrays for the numba ray caster:
   cylinder ``(cx, cy, z_bottom, z_top, radius, 0, 0, 0)``;
 - ``reflectivity (P,)`` in [0, 1];
 - ``owner (P,)`` int32: index of the labelled object the primitive belongs to, or -1.
+
+With ``vehicles.model: meshes`` the vehicles are not primitives but :class:`VehicleMeshes`:
+the triangles of every vehicle of the frame (:mod:`cornerpoint3d.sim.vehicle_mesh`), ray cast
+by :mod:`cornerpoint3d.sim.mesh_raycast`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import List
+from typing import List, Optional
 
 import numpy as np
+
+from cornerpoint3d.sim.vehicle_mesh import MATERIALS, VehicleMesh
 
 BOX = 0
 CYLINDER = 1
@@ -120,6 +126,84 @@ class Primitives:
 
 
 @dataclass
+class VehicleMeshes:
+    """The vehicle triangles of one frame, world frame.
+
+    A *surface* is one material of one vehicle: surface ``4 * i + m`` is material ``m``
+    (:data:`vehicle_mesh.MATERIALS`) of the i-th vehicle added.
+
+    Attributes:
+        vertices: ``(V, 3)`` float32.
+        faces: ``(F, 3)`` int32.
+        surface: ``(F,)`` int64, the surface of each triangle.
+        surface_reflectivity: ``(4 N,)`` the vehicle's paint reflectivity (material factors
+            are applied by the ray caster).
+        surface_owner: ``(4 N,)`` int32, the labelled object of each surface.
+        circles: ``(N, 3)`` BEV bounding circles (cx, cy, r) of the vehicles.
+        z_range: ``(N, 2)`` bottom and top of each vehicle.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    surface: np.ndarray
+    surface_reflectivity: np.ndarray
+    surface_owner: np.ndarray
+    circles: np.ndarray
+    z_range: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.circles)
+
+    @property
+    def material(self) -> np.ndarray:
+        """``(F,)`` material id of each triangle."""
+        return self.surface % len(MATERIALS)
+
+    @property
+    def vehicle(self) -> np.ndarray:
+        """``(F,)`` index (order added) of the vehicle of each triangle."""
+        return self.surface // len(MATERIALS)
+
+
+class VehicleMeshBuilder:
+    """Collects placed vehicle meshes, then concatenates them (:meth:`build`)."""
+
+    def __init__(self) -> None:
+        self._verts: List[np.ndarray] = []
+        self._faces: List[np.ndarray] = []
+        self._surface: List[np.ndarray] = []
+        self._refl: List[float] = []
+        self._owner: List[int] = []
+        self._circles: List[List[float]] = []
+        self._z: List[List[float]] = []
+        self._count = 0
+
+    def add(self, mesh: VehicleMesh, x: float, y: float, z_bottom: float, yaw: float, reflectivity: float,
+            owner: int) -> None:
+        verts = mesh.placed(x, y, z_bottom, yaw)
+        slot = len(self._owner)
+        self._verts.append(verts)
+        self._faces.append(mesh.faces + self._count)
+        self._surface.append(slot * len(MATERIALS) + mesh.material.astype(np.int64))
+        self._count += len(verts)
+        self._refl.append(reflectivity)
+        self._owner.append(owner)
+        self._circles.append([x, y, float(np.hypot(verts[:, 0] - x, verts[:, 1] - y).max())])
+        self._z.append([float(verts[:, 2].min()), float(verts[:, 2].max())])
+
+    def build(self) -> VehicleMeshes:
+        n = len(self._owner)
+        cat = (lambda parts, shape, dtype: np.concatenate(parts).astype(dtype) if parts else np.zeros(shape, dtype))
+        return VehicleMeshes(
+            vertices=cat(self._verts, (0, 3), np.float32), faces=cat(self._faces, (0, 3), np.int32),
+            surface=cat(self._surface, (0,), np.int64),
+            surface_reflectivity=np.repeat(np.array(self._refl, dtype=np.float64), len(MATERIALS)),
+            surface_owner=np.repeat(np.array(self._owner, dtype=np.int32), len(MATERIALS)),
+            circles=np.array(self._circles, dtype=np.float64).reshape(n, 3),
+            z_range=np.array(self._z, dtype=np.float64).reshape(n, 2))
+
+
+@dataclass
 class Scene:
     """One frame's world.
 
@@ -128,9 +212,12 @@ class Scene:
         ground: the ground height field.
         boxes: ``(M, 7)`` tight label boxes of the objects, world frame.
         names: ``(M,)`` class names.
+        meshes: the vehicles as triangle meshes (``vehicles.model: meshes``), else None (the
+            vehicles are primitives).
     """
 
     primitives: Primitives
     ground: Ground
     boxes: np.ndarray
     names: np.ndarray
+    meshes: Optional[VehicleMeshes] = None

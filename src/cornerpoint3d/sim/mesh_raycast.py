@@ -1,0 +1,239 @@
+"""First hits of the LiDAR rays on vehicle meshes (Embree, through ``embreex``), merged with the
+hits of the box caster on everything else.
+
+The structures, the pedestrians, the cyclists and the ground stay with
+:func:`cornerpoint3d.sim.raycast.cast` (numba, exact ground); the vehicle triangles
+(:class:`cornerpoint3d.sim.scene.VehicleMeshes`) go into one Embree scene. Only the rays
+inside a vehicle's window (the azimuths of its BEV bounding circle, the elevations of its
+height range) are cast against it; a ray keeps the nearer of its two first hits. The choice
+of Embree, and its speed against the box caster and Open3D, are in docs/simulator.md
+("Ray tracing against meshes"; ``benchmarks/mesh_raycast_speed.py``).
+
+Materials (``vehicles.materials``): a ray whose first hit is a surface with ``transmit`` /
+``drop`` > 0 draws one uniform number u: u < transmit passes it through (the ray goes on from
+just behind the hit, up to :data:`MAX_PASSES` times), transmit <= u < transmit + drop loses the
+return (the ray still counts as hitting the object for the visible fraction). The draws come
+from the generator passed in, in ray order, so a frame is deterministic per seed.
+
+The rays an object would receive alone (the occlusion label) are counted by walking each
+window ray through the other vehicles: from every hit on another vehicle the ray goes on
+until it meets the object, nothing, or :data:`WALK_PASSES` hits.
+
+Embree casts in single precision (vertices and ray in float32): first hits agree with the
+box caster's float64 slab test to about 1e-5 m at 40 m (benchmarks/mesh_raycast_speed.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Dict, List, Tuple
+
+import numpy as np
+
+from cornerpoint3d.errors import InputError
+from cornerpoint3d.sim.config import VehicleConfig
+from cornerpoint3d.sim.scene import VehicleMeshes
+from cornerpoint3d.sim.vehicle_mesh import MATERIALS
+
+#: How often a ray goes on through a surface (glass).
+MAX_PASSES = 8
+#: How many vehicle surfaces a ray is walked through to count the rays an object gets alone.
+WALK_PASSES = 16
+#: How far behind a hit a ray that goes on restarts (m).
+STEP = 1e-3
+
+_DEVICE: Dict[str, object] = {}
+
+
+def _embree():
+    """The ``embreex`` modules, imported on first use (one clear line when it is missing)."""
+    try:
+        from embreex import rtcore, rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+    except ImportError:
+        raise InputError("vehicles.model: meshes needs the Embree ray tracer: "
+                         "pip install 'cornerpoint3d[sim3]' (or: pip install embreex)") from None
+    return rtcore, rtcore_scene, TriangleMesh
+
+
+def require_embree() -> None:
+    """Raise the :class:`InputError` of :func:`_embree` when ``embreex`` does not import."""
+    _embree()
+
+
+class MeshScene:
+    """One Embree scene of a frame's vehicle triangles; :meth:`first_hits` casts rays."""
+
+    def __init__(self, meshes: VehicleMeshes) -> None:
+        rtcore, rtcore_scene, triangle_mesh = _embree()
+        if "device" not in _DEVICE:
+            _DEVICE["device"] = rtcore.EmbreeDevice()
+        self.meshes = meshes
+        self.empty = len(meshes.faces) == 0
+        if not self.empty:
+            self._scene = rtcore_scene.EmbreeScene(_DEVICE["device"])
+            triangle_mesh(self._scene, np.ascontiguousarray(meshes.vertices, np.float32),
+                          np.ascontiguousarray(meshes.faces, np.int32))
+
+    def first_hits(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray
+                   ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Distance (float64, inf = none), triangle (-1 = none) and |cos incidence| of each ray."""
+        n = len(origins)
+        if self.empty or n == 0:
+            return np.full(n, np.inf), np.full(n, -1, np.int64), np.zeros(n)
+        out = self._scene.run(np.ascontiguousarray(origins, np.float32), np.ascontiguousarray(directions, np.float32),
+                              dists=np.ascontiguousarray(tfar, np.float32).copy(), output=1)
+        tri = out["primID"].astype(np.int64)
+        hit = tri >= 0
+        t = np.where(hit, out["tfar"].astype(np.float64), np.inf)
+        ng = out["Ng"].astype(np.float64)
+        norm = np.maximum(np.linalg.norm(ng, axis=1), 1e-30)
+        cosi = np.where(hit, np.abs(np.einsum("ij,ij->i", ng, directions)) / norm, 0.0)
+        return t, tri, cosi
+
+
+def ray_windows(meshes: VehicleMeshes, az: np.ndarray, el: np.ndarray, sensor_z: float
+                ) -> List[Tuple[np.ndarray, int, int]]:
+    """Per vehicle, the rays that can reach it (a conservative window): azimuth indices and the
+    elevation index range ``[lo, hi)`` (``az`` evenly spaced and increasing, ``el`` decreasing)."""
+    n_az = len(az)
+    step = 2 * np.pi / n_az
+    out = []
+    for (cx, cy, r), (z0, z1) in zip(meshes.circles, meshes.z_range):
+        d = float(np.hypot(cx, cy))
+        if d <= r + 1e-6:
+            out.append((np.arange(n_az), 0, len(el)))
+            continue
+        half = float(np.arcsin(min(r / d, 1.0)))
+        centre = float(np.arctan2(cy, cx))
+        first = int(np.floor((centre - half - az[0]) / step)) - 1
+        last = int(np.ceil((centre + half - az[0]) / step)) + 1
+        idx = np.arange(first, last + 1) % n_az
+        near, far = d - r, d + r
+        angles = [np.arctan2(z - sensor_z, dist) for z in (z0, z1) for dist in (near, far)]
+        inside = np.flatnonzero((el >= min(angles) - 1e-9) & (el <= max(angles) + 1e-9))
+        lo, hi = (int(inside[0]), int(inside[-1]) + 1) if len(inside) else (0, 0)
+        out.append((np.unique(idx), lo, hi))
+    return out
+
+
+@dataclass
+class MeshHits:
+    """Per ray (flattened ``(n_az * n_el,)``): the vehicle hit that replaces the box caster's, if any.
+
+    Attributes:
+        t: range of the final hit on a vehicle (inf where the box caster's hit stands).
+        surface: the surface hit (-1 where none).
+        cosi: |cos incidence| of that hit.
+        lost: rays whose return a surface dropped (``drop``).
+        alone: ``(N,)`` rays that would hit each vehicle if it stood alone.
+    """
+
+    t: np.ndarray
+    surface: np.ndarray
+    cosi: np.ndarray
+    lost: np.ndarray
+    alone: np.ndarray
+
+
+def _material_table(vehicles: VehicleConfig) -> Tuple[np.ndarray, np.ndarray]:
+    mats = [vehicles.material(m) for m in MATERIALS]
+    return np.array([m.transmit for m in mats]), np.array([m.drop for m in mats])
+
+
+def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, el: np.ndarray, sensor_z: float,
+                t_other: np.ndarray, min_range: float, max_range: float, rng: np.random.Generator) -> MeshHits:
+    """Vehicle hits of every ray nearer than the box caster's ``t_other`` (flattened, -1 = none).
+
+    See the module docstring for the materials and the counts of rays an object would get alone.
+    """
+    n_el = len(el)
+    n_rays = len(az) * n_el
+    t_out = np.full(n_rays, np.inf)
+    surf_out = np.full(n_rays, -1, np.int64)
+    cos_out = np.zeros(n_rays)
+    lost = np.zeros(n_rays, dtype=bool)
+    alone = np.zeros(len(meshes), dtype=np.int64)
+    if len(meshes) == 0:
+        return MeshHits(t_out, surf_out, cos_out, lost, alone)
+    scene = MeshScene(meshes)
+    windows = ray_windows(meshes, az, el, sensor_z)
+    grid = np.zeros((len(az), n_el), dtype=bool)
+    for idx, lo, hi in windows:
+        grid[idx, lo:hi] = True
+    rays = np.flatnonzero(grid.ravel())
+    a, e = az[rays // n_el], el[rays % n_el]
+    dirs = np.column_stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    sensor = np.array([0.0, 0.0, sensor_z])
+    t, tri, cosi = scene.first_hits(np.broadcast_to(sensor, dirs.shape), dirs, np.full(len(rays), max_range))
+    alone[:] = _alone_counts(scene, windows, n_el, rays, dirs, t, tri, sensor, min_range, max_range)
+
+    limit = np.where(t_other[rays] >= 0, t_other[rays], max_range)
+    transmit, drop = _material_table(vehicles)
+    base = np.zeros(len(rays))  # distance walked so far along each ray
+    active = np.arange(len(rays))
+    for _ in range(MAX_PASSES):
+        near = np.isfinite(t) & (base[active] + t < limit[active])
+        active, t, tri, cosi = active[near], t[near], tri[near], cosi[near]
+        if len(active) == 0:
+            break
+        surface = meshes.surface[tri]
+        mat = surface % len(MATERIALS)
+        total = base[active] + t
+        ray = rays[active]
+        t_out[ray], surf_out[ray], cos_out[ray] = total, surface, cosi
+        chance = (transmit[mat] + drop[mat]) > 0
+        u = np.ones(len(active))
+        u[chance] = rng.random(int(chance.sum()))
+        lost[ray] = (u >= transmit[mat]) & (u < transmit[mat] + drop[mat])
+        goes_on = u < transmit[mat]
+        t_out[ray[goes_on]], surf_out[ray[goes_on]], cos_out[ray[goes_on]] = np.inf, -1, 0.0
+        active = active[goes_on]
+        if len(active) == 0:
+            break
+        base[active] = total[goes_on] + STEP
+        d = dirs[active]
+        t, tri, cosi = scene.first_hits(sensor + base[active, None] * d, d, limit[active] - base[active])
+    return MeshHits(t_out, surf_out, cos_out, lost, alone)
+
+
+def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], n_el: int, rays: np.ndarray,
+                  dirs: np.ndarray, t: np.ndarray, tri: np.ndarray, sensor: np.ndarray, min_range: float,
+                  max_range: float) -> np.ndarray:
+    """Rays ``(N,)`` that would hit each vehicle alone: first hits on it, plus the window rays that
+    reach it behind other vehicles (walked through them, see the module docstring)."""
+    n = len(windows)
+    veh = np.where(tri >= 0, scene.meshes.vehicle[np.maximum(tri, 0)], -1)
+    slot = np.full(int(rays.max()) + 1 if len(rays) else 0, -1, dtype=np.int64)
+    slot[rays] = np.arange(len(rays))  # ray id -> position among the cast rays
+    counts = np.zeros(n, dtype=np.int64)
+    in_range = (t >= min_range) & (t < max_range)
+    walk_v, walk_r = [], []
+    for k, (idx, lo, hi) in enumerate(windows):
+        if hi <= lo:
+            continue
+        pos = slot[(idx[:, None] * n_el + np.arange(lo, hi)[None, :]).ravel()]
+        hv = veh[pos]
+        counts[k] = int(((hv == k) & in_range[pos]).sum())
+        other = pos[(hv >= 0) & (hv != k)]
+        walk_v.append(np.full(len(other), k, dtype=np.int64))
+        walk_r.append(other)
+    if not walk_v:
+        return counts
+    pv, pr = np.concatenate(walk_v), np.concatenate(walk_r)
+    base = t[pr]
+    for _ in range(WALK_PASSES):
+        if len(pv) == 0:
+            break
+        base = base + STEP
+        d = dirs[pr]
+        tt, tr, _ = scene.first_hits(sensor + base[:, None] * d, d, np.maximum(max_range - base, 1e-6))
+        found = tr >= 0
+        hv = np.where(found, scene.meshes.vehicle[np.maximum(tr, 0)], -1)
+        total = base + tt
+        mine = found & (hv == pv)
+        ok = mine & (total >= min_range) & (total < max_range)
+        np.add.at(counts, pv[ok], 1)
+        more = found & ~mine
+        pv, pr, base = pv[more], pr[more], total[more]
+    return counts
