@@ -92,11 +92,13 @@ def frame_rays(domain: str) -> Tuple[np.ndarray, np.ndarray, float]:
 
 # ------------------------------------------------------------------ one library per child process
 def _embreex(verts: np.ndarray, faces: np.ndarray, threads: int) -> Tuple[Callable, Callable]:
-    from embreex import rtcore_scene
+    from embreex import rtcore, rtcore_scene
     from embreex.mesh_construction import TriangleMesh
 
+    device = rtcore.EmbreeDevice()  # one per process, as sim.mesh_raycast keeps it
+
     def build():
-        scene = rtcore_scene.EmbreeScene()
+        scene = rtcore_scene.EmbreeScene(device)
         TriangleMesh(scene, verts, faces)
         scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))  # commits the BVH
         return scene
@@ -218,8 +220,13 @@ def package_facts(name: str) -> dict:
                if Path(dist.locate_file(f)).is_file())
     lic = dist.metadata.get("License-Expression") or dist.metadata.get("License") or ""
     classifiers = [c.split("::")[-1].strip() for c in dist.metadata.get_all("Classifier") or () if "License" in c]
-    return {"installed": True, "version": dist.version, "mb": size / 1e6,
-            "licence": (classifiers[0] if classifiers else lic.splitlines()[0] if lic else "?")[:40]}
+    if classifiers:
+        name = classifiers[0]
+    elif "Redistribution and use in source and binary forms" in lic and "Neither the name" not in lic:
+        name = "BSD-2-Clause (its licence text)"
+    else:
+        name = lic.splitlines()[0] if lic else "?"
+    return {"installed": True, "version": dist.version, "mb": size / 1e6, "licence": name[:40]}
 
 
 def _spawn(lib: str, threads: int, args: argparse.Namespace) -> dict | None:

@@ -77,6 +77,11 @@ def test_meshes_are_closed_and_deterministic(family):
     edges = np.sort(np.concatenate([m.faces[:, [0, 1]], m.faces[:, [1, 2]], m.faces[:, [2, 0]]]), axis=1)
     _, count = np.unique(edges, axis=0, return_counts=True)
     assert (count == 2).all()  # every edge between exactly two triangles: no hole for a ray to slip through
+    directed = np.concatenate([m.faces[:, [0, 1]], m.faces[:, [1, 2]], m.faces[:, [2, 0]]])
+    assert len(np.unique(directed, axis=0)) == len(directed)  # consistently wound ...
+    tri = m.vertices[m.faces]
+    volume = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6
+    assert 0.3 * 4.6 * 1.9 * 1.6 < volume < 4.6 * 1.9 * 1.6  # ... with the normals outward
     assert 600 < len(m.faces) < 3000
     again = vehicle_mesh(family, 4.6, 1.9, 1.6, mirror_overhang=0.12)
     for a, b in ((m.vertices, again.vertices), (m.faces, again.faces), (m.material, again.material)):

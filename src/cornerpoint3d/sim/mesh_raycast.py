@@ -15,9 +15,9 @@ just behind the hit, up to :data:`MAX_PASSES` times), transmit <= u < transmit +
 return (the ray still counts as hitting the object for the visible fraction). The draws come
 from the generator passed in, in ray order, so a frame is deterministic per seed.
 
-The rays an object would receive alone (the occlusion label) are counted by walking each
-window ray through the other vehicles: from every hit on another vehicle the ray goes on
-until it meets the object, nothing, or :data:`WALK_PASSES` hits.
+The rays an object would receive alone (the occlusion label): its first hits, plus each
+window ray whose first hit is another vehicle cast again from where it enters the object's
+bounding box (see :func:`_alone_counts`).
 
 Embree casts in single precision (vertices and ray in float32): first hits agree with the
 box caster's float64 slab test to about 1e-5 m at 40 m (benchmarks/mesh_raycast_speed.py).
@@ -37,7 +37,7 @@ from cornerpoint3d.sim.vehicle_mesh import MATERIALS
 
 #: How often a ray goes on through a surface (glass).
 MAX_PASSES = 8
-#: How many vehicle surfaces a ray is walked through to count the rays an object gets alone.
+#: How many other vehicles' surfaces a ray is walked through inside an object's bounding box.
 WALK_PASSES = 16
 #: How far behind a hit a ray that goes on restarts (m).
 STEP = 1e-3
@@ -94,23 +94,22 @@ class MeshScene:
 
 def ray_windows(meshes: VehicleMeshes, az: np.ndarray, el: np.ndarray, sensor_z: float
                 ) -> List[Tuple[np.ndarray, int, int]]:
-    """Per vehicle, the rays that can reach it (a conservative window): azimuth indices and the
-    elevation index range ``[lo, hi)`` (``az`` evenly spaced and increasing, ``el`` decreasing)."""
+    """Per vehicle, the rays that can reach it: azimuth indices (its azimuth range, one firing
+    wider each side) and the elevation index range ``[lo, hi)`` of its bounding circle and height
+    (``az`` evenly spaced and increasing, ``el`` decreasing)."""
     n_az = len(az)
     step = 2 * np.pi / n_az
     out = []
-    for (cx, cy, r), (z0, z1) in zip(meshes.circles, meshes.z_range):
+    for (cx, cy, r), (a0, a1), bounds in zip(meshes.circles, meshes.azimuths, meshes.bounds):
         d = float(np.hypot(cx, cy))
         if d <= r + 1e-6:
             out.append((np.arange(n_az), 0, len(el)))
             continue
-        half = float(np.arcsin(min(r / d, 1.0)))
-        centre = float(np.arctan2(cy, cx))
-        first = int(np.floor((centre - half - az[0]) / step)) - 1
-        last = int(np.ceil((centre + half - az[0]) / step)) + 1
+        first = int(np.floor((a0 - az[0]) / step)) - 1
+        last = int(np.ceil((a1 - az[0]) / step)) + 1
         idx = np.arange(first, last + 1) % n_az
         near, far = d - r, d + r
-        angles = [np.arctan2(z - sensor_z, dist) for z in (z0, z1) for dist in (near, far)]
+        angles = [np.arctan2(z - sensor_z, dist) for z in bounds[:, 2] for dist in (near, far)]
         inside = np.flatnonzero((el >= min(angles) - 1e-9) & (el <= max(angles) + 1e-9))
         lo, hi = (int(inside[0]), int(inside[-1]) + 1) if len(inside) else (0, 0)
         out.append((np.unique(idx), lo, hi))
@@ -124,6 +123,7 @@ class MeshHits:
     Attributes:
         t: range of the final hit on a vehicle (inf where the box caster's hit stands).
         surface: the surface hit (-1 where none).
+        triangle: the triangle hit (-1 where none).
         cosi: |cos incidence| of that hit.
         lost: rays whose return a surface dropped (``drop``).
         alone: ``(N,)`` rays that would hit each vehicle if it stood alone.
@@ -131,6 +131,7 @@ class MeshHits:
 
     t: np.ndarray
     surface: np.ndarray
+    triangle: np.ndarray
     cosi: np.ndarray
     lost: np.ndarray
     alone: np.ndarray
@@ -151,11 +152,12 @@ def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, 
     n_rays = len(az) * n_el
     t_out = np.full(n_rays, np.inf)
     surf_out = np.full(n_rays, -1, np.int64)
+    tri_out = np.full(n_rays, -1, np.int64)
     cos_out = np.zeros(n_rays)
     lost = np.zeros(n_rays, dtype=bool)
     alone = np.zeros(len(meshes), dtype=np.int64)
     if len(meshes) == 0:
-        return MeshHits(t_out, surf_out, cos_out, lost, alone)
+        return MeshHits(t_out, surf_out, tri_out, cos_out, lost, alone)
     scene = MeshScene(meshes)
     windows = ray_windows(meshes, az, el, sensor_z)
     grid = np.zeros((len(az), n_el), dtype=bool)
@@ -181,29 +183,41 @@ def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, 
         mat = surface % len(MATERIALS)
         total = base[active] + t
         ray = rays[active]
-        t_out[ray], surf_out[ray], cos_out[ray] = total, surface, cosi
+        t_out[ray], surf_out[ray], tri_out[ray], cos_out[ray] = total, surface, tri, cosi
         chance = (transmit[mat] + drop[mat]) > 0
         u = np.ones(len(active))
         u[chance] = rng.random(int(chance.sum()))
         lost[ray] = (u >= transmit[mat]) & (u < transmit[mat] + drop[mat])
         goes_on = u < transmit[mat]
-        t_out[ray[goes_on]], surf_out[ray[goes_on]], cos_out[ray[goes_on]] = np.inf, -1, 0.0
+        t_out[ray[goes_on]], surf_out[ray[goes_on]], tri_out[ray[goes_on]], cos_out[ray[goes_on]] = np.inf, -1, -1, 0.0
         active = active[goes_on]
         if len(active) == 0:
             break
         base[active] = total[goes_on] + STEP
         d = dirs[active]
         t, tri, cosi = scene.first_hits(sensor + base[active, None] * d, d, limit[active] - base[active])
-    return MeshHits(t_out, surf_out, cos_out, lost, alone)
+    return MeshHits(t_out, surf_out, tri_out, cos_out, lost, alone)
+
+
+def _slab(lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, d: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Entry and exit distances of rays ``origin + t d`` through axis-aligned boxes ``[lo, hi]`` (rows)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d
+        t1, t2 = (lo - origin) * inv, (hi - origin) * inv
+    t1, t2 = np.nan_to_num(t1, nan=-np.inf), np.nan_to_num(t2, nan=np.inf)
+    return np.minimum(t1, t2).max(axis=1), np.maximum(t1, t2).min(axis=1)
 
 
 def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], n_el: int, rays: np.ndarray,
                   dirs: np.ndarray, t: np.ndarray, tri: np.ndarray, sensor: np.ndarray, min_range: float,
                   max_range: float) -> np.ndarray:
-    """Rays ``(N,)`` that would hit each vehicle alone: first hits on it, plus the window rays that
-    reach it behind other vehicles (walked through them, see the module docstring)."""
+    """Rays ``(N,)`` that would hit each vehicle alone: its first hits, plus the window rays that
+    reach it behind other vehicles. Those are cast again from where they enter the vehicle's
+    axis-aligned bounding box, which holds no other vehicle when the boxes are apart (the layout's
+    occupancy keeps them apart); a hit on another vehicle inside it is walked through."""
+    meshes = scene.meshes
     n = len(windows)
-    veh = np.where(tri >= 0, scene.meshes.vehicle[np.maximum(tri, 0)], -1)
+    veh = np.where(tri >= 0, meshes.vehicle[np.maximum(tri, 0)], -1)
     slot = np.full(int(rays.max()) + 1 if len(rays) else 0, -1, dtype=np.int64)
     slot[rays] = np.arange(len(rays))  # ray id -> position among the cast rays
     counts = np.zeros(n, dtype=np.int64)
@@ -221,19 +235,22 @@ def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], 
     if not walk_v:
         return counts
     pv, pr = np.concatenate(walk_v), np.concatenate(walk_r)
-    base = t[pr]
+    box = meshes.bounds[pv]
+    enter, leave = _slab(box[:, 0] - STEP, box[:, 1] + STEP, sensor[None, :], dirs[pr])
+    keep = leave > np.maximum(enter, 0.0)
+    pv, pr = pv[keep], pr[keep]
+    base, end = np.maximum(enter[keep], 0.0), leave[keep]
     for _ in range(WALK_PASSES):
         if len(pv) == 0:
             break
-        base = base + STEP
         d = dirs[pr]
-        tt, tr, _ = scene.first_hits(sensor + base[:, None] * d, d, np.maximum(max_range - base, 1e-6))
+        tt, tr, _ = scene.first_hits(sensor + base[:, None] * d, d, np.maximum(end - base, 1e-6))
         found = tr >= 0
-        hv = np.where(found, scene.meshes.vehicle[np.maximum(tr, 0)], -1)
+        hv = np.where(found, meshes.vehicle[np.maximum(tr, 0)], -1)
         total = base + tt
         mine = found & (hv == pv)
         ok = mine & (total >= min_range) & (total < max_range)
         np.add.at(counts, pv[ok], 1)
         more = found & ~mine
-        pv, pr, base = pv[more], pr[more], total[more]
+        pv, pr, base, end = pv[more], pr[more], total[more] + STEP, end[more]
     return counts

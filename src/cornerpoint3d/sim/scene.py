@@ -140,7 +140,10 @@ class VehicleMeshes:
             are applied by the ray caster).
         surface_owner: ``(4 N,)`` int32, the labelled object of each surface.
         circles: ``(N, 3)`` BEV bounding circles (cx, cy, r) of the vehicles.
-        z_range: ``(N, 2)`` bottom and top of each vehicle.
+        bounds: ``(N, 2, 3)`` the axis-aligned bounding box (lower, upper corner) of each vehicle.
+        azimuths: ``(N, 2)`` the azimuth range seen from the sensor's axis (from its vertices:
+            the azimuth is monotonic along a straight edge), lower end first; ``(-pi, pi)``
+            when the vehicle stands around the axis.
     """
 
     vertices: np.ndarray
@@ -149,7 +152,8 @@ class VehicleMeshes:
     surface_reflectivity: np.ndarray
     surface_owner: np.ndarray
     circles: np.ndarray
-    z_range: np.ndarray
+    bounds: np.ndarray
+    azimuths: np.ndarray
 
     def __len__(self) -> int:
         return len(self.circles)
@@ -175,7 +179,8 @@ class VehicleMeshBuilder:
         self._refl: List[float] = []
         self._owner: List[int] = []
         self._circles: List[List[float]] = []
-        self._z: List[List[float]] = []
+        self._bounds: List[np.ndarray] = []
+        self._azimuths: List[List[float]] = []
         self._count = 0
 
     def add(self, mesh: VehicleMesh, x: float, y: float, z_bottom: float, yaw: float, reflectivity: float,
@@ -188,8 +193,15 @@ class VehicleMeshBuilder:
         self._count += len(verts)
         self._refl.append(reflectivity)
         self._owner.append(owner)
-        self._circles.append([x, y, float(np.hypot(verts[:, 0] - x, verts[:, 1] - y).max())])
-        self._z.append([float(verts[:, 2].min()), float(verts[:, 2].max())])
+        r = float(np.hypot(verts[:, 0] - x, verts[:, 1] - y).max())
+        self._circles.append([x, y, r])
+        self._bounds.append(np.stack([verts.min(axis=0), verts.max(axis=0)]))
+        if np.hypot(x, y) <= r:
+            self._azimuths.append([-np.pi, np.pi])
+        else:
+            centre = float(np.arctan2(y, x))
+            rel = (np.arctan2(verts[:, 1], verts[:, 0]) - centre + np.pi) % (2 * np.pi) - np.pi
+            self._azimuths.append([centre + float(rel.min()), centre + float(rel.max())])
 
     def build(self) -> VehicleMeshes:
         n = len(self._owner)
@@ -200,7 +212,8 @@ class VehicleMeshBuilder:
             surface_reflectivity=np.repeat(np.array(self._refl, dtype=np.float64), len(MATERIALS)),
             surface_owner=np.repeat(np.array(self._owner, dtype=np.int32), len(MATERIALS)),
             circles=np.array(self._circles, dtype=np.float64).reshape(n, 3),
-            z_range=np.array(self._z, dtype=np.float64).reshape(n, 2))
+            bounds=np.array(self._bounds, dtype=np.float64).reshape(n, 2, 3),
+            azimuths=np.array(self._azimuths, dtype=np.float64).reshape(n, 2))
 
 
 @dataclass

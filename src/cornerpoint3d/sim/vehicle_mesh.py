@@ -18,6 +18,7 @@ parts:
   (the label rule decides whether the label includes them, see ``layout.generate_scene``).
 
 So the mesh spans exactly ``[-l/2, l/2] x [-w/2, w/2] x [0, h]`` (plus the mirrors in y).
+Each part is closed (every edge joins two triangles) and wound with its normals outward.
 Every triangle carries a material id (:data:`MATERIALS`): ``glass`` on the windscreen, the
 side windows (between the pillars) and the rear window, ``light`` on the light band around
 the four corners, ``wheel`` on the wheels, ``body`` elsewhere. Seven families
@@ -40,6 +41,8 @@ BODY, GLASS, WHEEL, LIGHT = range(len(MATERIALS))
 
 _SECTION = 10  # vertices per body cross-section (see the module docstring)
 _WHEEL_SEGMENTS = 12
+_ARC_SIN = np.sin(np.linspace(0.0, np.pi / 2, 6))  # loft stations on a plan-view corner arc
+_ARCH_COS = np.cos(np.linspace(0.0, np.pi, 9))  # loft stations over a wheel arch
 
 
 @dataclass(frozen=True)
@@ -150,10 +153,8 @@ def _axles(fam: Family, family: str, l: float) -> np.ndarray:
 def _stations(fam: Family, l: float, r: float, axles: np.ndarray, radius: float, gap: float) -> np.ndarray:
     """Loft stations along x: the corner arcs, the profile's break points, the glass and pillar
     edges and the wheel arches."""
-    theta = np.linspace(0.0, np.pi / 2, 6)
-    arc = l / 2 - r + r * np.sin(theta)
-    phi = np.linspace(0.0, np.pi, 9)
-    arches = (axles[:, None] + (radius + gap) * np.cos(phi)[None, :]).ravel()
+    arc = l / 2 - r + r * _ARC_SIN
+    arches = (axles[:, None] + (radius + gap) * _ARCH_COS[None, :]).ravel()
     marks = [p[0] * l for p in fam.top] + [v * l for v in fam.windscreen + fam.rear_window + fam.side_glass]
     marks += [p * l + d for p in fam.pillars for d in (-0.06, 0.06)]
     x = np.concatenate([arc, -arc, arches, marks, [-l / 2, l / 2]])
@@ -209,6 +210,7 @@ def _loft_materials(fam: Family, x: np.ndarray, zt: np.ndarray, zs: np.ndarray, 
     return mat
 
 
+@lru_cache(maxsize=256)
 def _loft_faces(n_stations: int) -> np.ndarray:
     """Quads between consecutive sections as triangles ``((S - 1) * 10 * 2, 3)``."""
     i = np.arange(n_stations - 1)[:, None]
@@ -216,8 +218,10 @@ def _loft_faces(n_stations: int) -> np.ndarray:
     k1 = (k + 1) % _SECTION
     a, b = i * _SECTION + k, i * _SECTION + k1
     c, d = (i + 1) * _SECTION + k1, (i + 1) * _SECTION + k
-    tri = np.stack([np.stack([a, c, b], -1), np.stack([a, d, c], -1)], axis=2)  # (S-1, 10, 2, 3)
-    return tri.reshape(-1, 3)
+    tri = np.stack([np.stack([a, b, c], -1), np.stack([a, c, d], -1)], axis=2)  # (S-1, 10, 2, 3), outward
+    faces = tri.reshape(-1, 3)
+    faces.flags.writeable = False  # cached: shared by every mesh with this many stations
+    return faces
 
 
 def _cap_faces(base: int, flip: bool) -> np.ndarray:
@@ -242,19 +246,26 @@ def _unit_cylinder() -> Tuple[np.ndarray, np.ndarray]:
     side = np.concatenate([np.column_stack([k, k1, n + k1]), np.column_stack([k, n + k1, n + k])])
     caps = np.concatenate([np.column_stack([np.full(n, 2 * n), k1, k]),
                            np.column_stack([np.full(n, 2 * n + 1), n + k, n + k1])])
-    return ring, np.concatenate([side, caps]).astype(np.int64)
+    return ring, np.concatenate([side, caps])[:, ::-1].astype(np.int64)  # outward
 
 
-def _cylinder(cx: float, cz: float, radius: float, y0: float, y1: float) -> Tuple[np.ndarray, np.ndarray]:
-    """A closed cylinder across y (``_WHEEL_SEGMENTS`` sides, a vertex at the bottom)."""
+def _wheels(axles: np.ndarray, radius: float, y_ranges: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Closed cylinders across y (``_WHEEL_SEGMENTS`` sides, a vertex at the bottom) of ``radius``
+    centred at height ``radius`` over every axle, one per ``(y0, y1)`` row of ``y_ranges``."""
     ring, faces = _unit_cylinder()
     n = len(ring)
-    verts = np.empty((2 * n + 2, 3))
-    verts[:n, 0] = verts[n:2 * n, 0] = cx + radius * ring[:, 0]
-    verts[:n, 2] = verts[n:2 * n, 2] = cz + radius * ring[:, 1]
-    verts[:n, 1], verts[n:2 * n, 1] = y0, y1
-    verts[2 * n:] = [[cx, y0, cz], [cx, y1, cz]]
-    return verts, faces
+    cx = np.repeat(axles, len(y_ranges))
+    y0, y1 = np.tile(y_ranges[:, 0], len(axles)), np.tile(y_ranges[:, 1], len(axles))
+    m = len(cx)
+    verts = np.empty((m, 2 * n + 2, 3))
+    verts[:, :n, 0] = verts[:, n:2 * n, 0] = cx[:, None] + radius * ring[None, :, 0]
+    verts[:, :n, 2] = verts[:, n:2 * n, 2] = radius + radius * ring[None, :, 1]
+    verts[:, :n, 1], verts[:, n:2 * n, 1] = y0[:, None], y1[:, None]
+    verts[:, 2 * n:, 0] = cx[:, None]
+    verts[:, 2 * n:, 2] = radius
+    verts[:, 2 * n, 1], verts[:, 2 * n + 1, 1] = y0, y1
+    offsets = (np.arange(m) * (2 * n + 2))[:, None, None]
+    return verts.reshape(-1, 3), (faces[None] + offsets).reshape(-1, 3)
 
 
 def _box(x0: float, x1: float, y0: float, y1: float, z0: float, z1: float) -> Tuple[np.ndarray, np.ndarray]:
@@ -294,7 +305,7 @@ def vehicle_mesh(family: str, l: float, w: float, h: float, corner_radius: float
     verts = [sec.reshape(-1, 3)]
     faces = [_loft_faces(n)]
     mats = [_loft_materials(fam, x, zt, zs, l, h, r).repeat(2, axis=1).ravel()]
-    for base, flip, glass in ((0, False, fam.rear_glass), ((n - 1) * _SECTION, True, fam.front_glass)):
+    for base, flip, glass in ((0, True, fam.rear_glass), ((n - 1) * _SECTION, False, fam.front_glass)):
         cap = _cap_faces(base, flip)
         m = np.full(len(cap), BODY, dtype=np.int8)
         if glass and zt[base // _SECTION] - zs[base // _SECTION] > 0.05 * h:
@@ -303,14 +314,12 @@ def vehicle_mesh(family: str, l: float, w: float, h: float, corner_radius: float
         mats.append(m)
     count = len(verts[0])
     width = min(0.3, 0.15 * w)
-    for ax in axles:
-        for side in (1.0, -1.0):
-            y_out, y_in = side * (w / 2 - 0.03), side * (w / 2 - 0.03 - width)
-            v, f = _cylinder(float(ax), radius, radius, min(y_out, y_in), max(y_out, y_in))
-            verts.append(v)
-            faces.append(f + count)
-            mats.append(np.full(len(f), WHEEL, dtype=np.int8))
-            count += len(v)
+    y_out = w / 2 - 0.03
+    v, f = _wheels(axles, radius, np.array([[y_out - width, y_out], [-y_out, -y_out + width]]))
+    verts.append(v)
+    faces.append(f + count)
+    mats.append(np.full(len(f), WHEEL, dtype=np.int8))
+    count += len(v)
     if mirror_overhang > 0:
         xm = float(np.clip(fam.windscreen[1] * l, -l / 2 + 0.1, l / 2 - r))
         z0 = float(zs[np.searchsorted(x, xm).clip(0, n - 1)])
