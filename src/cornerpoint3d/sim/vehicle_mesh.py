@@ -173,20 +173,22 @@ def _sections(fam: Family, x: np.ndarray, l: float, w: float, h: float, r: float
     """Section vertices ``(S, 10, 3)``, top heights ``(S,)`` and belt heights ``(S,)``."""
     yb = _half_width(x, l, w, r)
     zt = _top(fam, x, l, h)
-    zb = np.full_like(x, fam.clearance * h)
-    for ax in axles:
-        d = np.abs(x - ax)
-        arch = radius + np.sqrt(np.maximum((radius + gap) ** 2 - d * d, 0.0))
-        zb = np.where(d < radius + gap, np.maximum(zb, arch), zb)
+    d = np.abs(x[:, None] - axles[None, :]).min(axis=1)  # to the nearest axle
+    arch = radius + np.sqrt(np.maximum((radius + gap) ** 2 - d * d, 0.0))
+    zb = np.where(d < radius + gap, np.maximum(fam.clearance * h, arch), fam.clearance * h)
     zs = np.minimum(fam.belt * h, zt)
     zb = np.minimum(zb, zs)
     zl0 = np.clip(fam.lights[0] * fam.belt * h, zb, zs)
     zl1 = np.clip(fam.lights[1] * fam.belt * h, zl0, zs)
     rise = (zt - zs) / max(h * (1.0 - fam.belt), 1e-9)
     yr = np.maximum(yb - fam.tumblehome * w * rise, 0.3 * yb)
-    ys = np.stack([yb, yb, yb, yb, yr, -yr, -yb, -yb, -yb, -yb], axis=1)
-    zz = np.stack([zb, zl0, zl1, zs, zt, zt, zs, zl1, zl0, zb], axis=1)
-    verts = np.stack([np.broadcast_to(x[:, None], ys.shape), ys, zz], axis=2)
+    verts = np.empty((len(x), _SECTION, 3))
+    verts[:, :, 0] = x[:, None]
+    verts[:, :4, 1] = yb[:, None]
+    verts[:, 6:, 1] = -yb[:, None]
+    verts[:, 4, 1], verts[:, 5, 1] = yr, -yr
+    for k, z in enumerate((zb, zl0, zl1, zs, zt)):
+        verts[:, k, 2] = verts[:, _SECTION - 1 - k, 2] = z
     return verts, zt, zs
 
 
@@ -224,14 +226,19 @@ def _loft_faces(n_stations: int) -> np.ndarray:
     return faces
 
 
-def _cap_faces(base: int, flip: bool) -> np.ndarray:
-    """An end face of the loft: ladder quads ``(R_j, R_j+1, L_j+1, L_j)``, j = 0..3 (8 triangles)."""
+@lru_cache(maxsize=2)
+def _cap_template(flip: bool) -> np.ndarray:
     rows = []
     for j in range(4):
-        rj, rj1, lj1, lj = base + j, base + j + 1, base + _SECTION - 2 - j, base + _SECTION - 1 - j
+        rj, rj1, lj1, lj = j, j + 1, _SECTION - 2 - j, _SECTION - 1 - j
         rows += [[rj, rj1, lj1], [rj, lj1, lj]]
     faces = np.array(rows, dtype=np.int64)
-    return faces[:, ::-1] if flip else faces
+    return faces[:, ::-1].copy() if flip else faces
+
+
+def _cap_faces(base: int, flip: bool) -> np.ndarray:
+    """An end face of the loft: ladder quads ``(R_j, R_j+1, L_j+1, L_j)``, j = 0..3 (8 triangles)."""
+    return _cap_template(flip) + base
 
 
 @lru_cache(maxsize=None)
@@ -294,11 +301,11 @@ def vehicle_mesh(family: str, l: float, w: float, h: float, corner_radius: float
     """
     fam = FAMILIES[family]
     r = default_corner_radius(family, l, w) if corner_radius is None else float(corner_radius)
-    r = float(np.clip(r, 1e-3, 0.45 * min(l, w)))
+    r = min(max(r, 1e-3), 0.45 * min(l, w))
     axles = _axles(fam, family, l)
     gap = 0.03 + 0.04 * fam.wheel_radius
-    inset = float(np.min(np.abs(np.abs(axles) - l / 2)))
-    radius = float(min(fam.wheel_radius, 0.23 * h, inset - gap))
+    inset = min(fam.axles) * l
+    radius = min(fam.wheel_radius, 0.23 * h, inset - gap)
     x = _stations(fam, l, r, axles, radius, gap)
     sec, zt, zs = _sections(fam, x, l, w, h, r, axles, radius, gap)
     n = len(x)
