@@ -9,7 +9,8 @@ azimuth steps rays from the sensor, ``--vehicles`` vehicle meshes
 turn) in parked rows and lanes up to 70 m away, and a 128 x 128-cell height-field ground
 (32k triangles). Per library and thread count (each run in a child process pinned to that
 many CPUs, so the scene build's thread pool has that many threads too) it prints the median
-time to build the scene and to cast every ray, whether two casts give the same hits bit for
+time to build the scene (of it, the time to hand the triangles over: embreex copies them
+element by element at the Python level) and to cast every ray, whether two casts give the same hits bit for
 bit, and the largest first-hit difference from ``embreex`` single-threaded. Then it compares
 the first hits on an axis-aligned box mesh with the simulator's own box intersector
 (``sim.raycast``), and prints the installed size and licence of each package.
@@ -42,6 +43,8 @@ from cornerpoint3d.sim.vehicle_mesh import FAMILIES, box_mesh, vehicle_mesh
 SIZES = {"sedan": (4.5, 1.8, 1.45), "hatchback": (4.0, 1.75, 1.5), "suv": (4.8, 2.0, 1.8), "van": (5.2, 2.1, 2.2),
          "pickup": (5.6, 2.2, 1.9), "truck": (9.0, 2.5, 3.2), "bus": (12.0, 2.9, 3.3)}
 LIBRARIES = ("embreex", "trimesh", "open3d")
+#: seconds each scene build spent handing the triangles to the library (the rest: the BVH)
+UPLOAD: List[float] = []
 
 
 def frame_scene(n_vehicles: int, seed: int = 0) -> Tuple[np.ndarray, np.ndarray]:
@@ -99,7 +102,9 @@ def _embreex(verts: np.ndarray, faces: np.ndarray, threads: int) -> Tuple[Callab
 
     def build():
         scene = rtcore_scene.EmbreeScene(device)
-        TriangleMesh(scene, verts, faces)
+        t0 = time.perf_counter()
+        TriangleMesh(scene, verts, faces)  # copies the arrays element by element (Python level)
+        UPLOAD.append(time.perf_counter() - t0)
         scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))  # commits the BVH
         return scene
 
@@ -143,7 +148,9 @@ def _open3d(verts: np.ndarray, faces: np.ndarray, threads: int) -> Tuple[Callabl
 
     def build():
         scene = o3d.t.geometry.RaycastingScene(nthreads=threads)
+        t0 = time.perf_counter()
         scene.add_triangles(o3d.core.Tensor(verts), o3d.core.Tensor(faces.astype(np.uint32)))
+        UPLOAD.append(time.perf_counter() - t0)
         scene.cast_rays(o3d.core.Tensor(np.zeros((1, 6), np.float32)), nthreads=threads)  # commits the BVH
         return scene
 
@@ -168,6 +175,7 @@ def child(lib: str, threads: int, args: argparse.Namespace) -> dict:
     build_s, cast_s = [], []
     scene = build()
     t_first, p_first = run(scene, o, d)
+    UPLOAD.clear()
     for _ in range(args.repeats):
         t0 = time.perf_counter()
         scene = build()
@@ -178,6 +186,7 @@ def child(lib: str, threads: int, args: argparse.Namespace) -> dict:
         cast_s.append(t2 - t1)
     same = bool(np.array_equal(t, t_first) and np.array_equal(p, p_first))
     return {"lib": lib, "threads": threads, "build_ms": 1e3 * float(np.median(build_s)),
+            "upload_ms": 1e3 * float(np.median(UPLOAD)) if UPLOAD else None,
             "cast_ms": 1e3 * float(np.median(cast_s)), "rays": len(o), "triangles": len(faces),
             "hits": int((p >= 0).sum()), "deterministic": same, "t": t.tolist(), "prim": p.tolist()}
 
@@ -259,7 +268,8 @@ def main() -> int:
     verts, faces = frame_scene(args.vehicles)
     o, _, _ = frame_rays(args.domain)
     print(f"scene: {args.vehicles} vehicles + ground = {len(faces)} triangles; {len(o)} rays ({args.domain})")
-    print(f"{'library':<9} {'thr':>3} {'build ms':>9} {'cast ms':>8} {'hits':>7} {'same twice':>10} {'max |dt| vs embreex':>20}")
+    print(f"{'library':<9} {'thr':>3} {'build ms':>9} {'(upload)':>9} {'cast ms':>8} {'hits':>7} {'same twice':>10} "
+          f"{'max |dt| vs embreex':>20}")
     ref: Dict[str, np.ndarray] = {}
     for lib in LIBRARIES:
         for threads in ((1,) if lib == "trimesh" else (1, 2)):
@@ -271,7 +281,8 @@ def main() -> int:
                 ref = {"t": t, "prim": p}
             both = (p >= 0) & (ref["prim"] >= 0)
             diff = f"{np.abs(t[both] - ref['t'][both]).max():.1e} m, {int(((p >= 0) != (ref['prim'] >= 0)).sum())} rays"
-            print(f"{lib:<9} {threads:>3} {r['build_ms']:>9.1f} {r['cast_ms']:>8.1f} {r['hits']:>7} "
+            upload = f"{r['upload_ms']:>9.1f}" if r["upload_ms"] is not None else f"{'-':>9}"
+            print(f"{lib:<9} {threads:>3} {r['build_ms']:>9.1f} {upload} {r['cast_ms']:>8.1f} {r['hits']:>7} "
                   f"{str(r['deterministic']):>10} {diff:>20}")
     try:
         agree = box_agreement()
