@@ -11,6 +11,7 @@ from cornerpoint3d.errors import ConfigError, InputError
 from cornerpoint3d.config_schema import from_dict
 from cornerpoint3d.sim.config import DomainConfig, VehicleConfig, load_domain, replace
 from cornerpoint3d.sim.frame import frame_rng, simulate_scene
+from cornerpoint3d.sim.generate import generate
 from cornerpoint3d.sim.layout import generate_scene
 from cornerpoint3d.sim.vehicle_mesh import (BODY, FAMILIES, GLASS, LIGHT, WHEEL, default_corner_radius,
                                             vehicle_mesh)
@@ -139,13 +140,18 @@ def test_a_meshes_scene_has_the_boxes_layout_and_tight_meshes(domain):
             np.testing.assert_allclose(np.ptp(mine[:, [0, 2]], axis=0), scene.boxes[k, [3, 5]], atol=0.01)
 
 
-def test_meshes_without_the_ray_tracer_is_one_clear_error(monkeypatch):
+def test_meshes_without_the_ray_tracer_is_one_clear_error(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "embreex", None)  # as if it were not installed
     cfg = replace(load_domain("nuscenes"), vehicles=VehicleConfig(model="meshes"))
     scene = generate_scene(cfg, frame_rng(0, 0))
     with pytest.raises(InputError, match=r"pip install 'cornerpoint3d\[sim3\]'") as err:
         simulate_scene(cfg, scene, frame_rng(0, 1))
     assert "\n" not in str(err.value)
+    spec = tmp_path / "mine.yaml"
+    spec.write_text("scene:\n  objects:\n    Car: {shape: car}\nvehicles:\n  model: meshes\n")
+    with pytest.raises(InputError, match="vehicles.model: meshes needs the Embree ray tracer") as err:
+        generate(str(spec), tmp_path / "out", frames=1, seed=0, progress=False)
+    assert str(spec) in str(err.value) and not (tmp_path / "out").exists()  # refused before any file
 
 
 def test_config_replace_keeps_the_dataclass():

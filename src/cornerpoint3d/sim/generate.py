@@ -39,7 +39,7 @@ from cornerpoint3d.process_lifetime import die_with_parent
 from cornerpoint3d.io_utils import (atomic_write_bytes, atomic_write_json, atomic_write_text, disk_full_as_input_error,
                                     remove_temporaries)
 from cornerpoint3d.sim.calib import domain_calib, domain_calib_text
-from cornerpoint3d.sim.config import DomainConfig, load_domain
+from cornerpoint3d.sim.config import PRESET_NAMES, DomainConfig, load_domain
 from cornerpoint3d.sim.frame import frame_rng, simulate_frame
 from cornerpoint3d.sim.labels import OCCLUSION_THRESHOLDS, frame_labels
 from cornerpoint3d.sim.mesh_raycast import require_embree
@@ -225,7 +225,7 @@ def generate(domain: Union[str, Path, DomainConfig], out: Union[str, Path], fram
     if workers < 1:
         raise InputError(f"--workers must be >= 1, got {workers}")
     if cfg.vehicles.model == "meshes":
-        require_embree()
+        require_embree(None if isinstance(domain, DomainConfig) or str(domain) in PRESET_NAMES else domain)
     out = Path(out)
     with hold_folder(out, "dataset folder"), disk_full_as_input_error(out):
         return _generate(cfg, out, frames, seed, val_fraction, workers, progress)

@@ -26,7 +26,8 @@ box caster's float64 slab test to about 1e-5 m at 40 m (benchmarks/mesh_raycast_
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, List, Tuple
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
@@ -56,9 +57,13 @@ def _embree():
     return rtcore, rtcore_scene, TriangleMesh
 
 
-def require_embree() -> None:
-    """Raise the :class:`InputError` of :func:`_embree` when ``embreex`` does not import."""
-    _embree()
+def require_embree(source: Optional[Union[str, Path]] = None) -> None:
+    """Raise the :class:`InputError` of :func:`_embree`, naming ``source`` (the domain file) if
+    given, when ``embreex`` does not import."""
+    try:
+        _embree()
+    except InputError as e:
+        raise InputError(e.message, source) from None
 
 
 class MeshScene:
