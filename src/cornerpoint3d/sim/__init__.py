@@ -6,6 +6,8 @@ Pipeline of one frame (all seeded by ``frame.frame_rng(seed, index)``):
 - ``layout``: streets, buildings, walls, vegetation, poles, parked and moving vehicles,
   pedestrians and cyclists (``shapes``: objects as unions of boxes; ``scene``: the arrays);
 - ``raycast``: numba first-hit ray casting with an azimuth-sector prefilter;
+- with ``vehicles.model: meshes``: ``vehicle_mesh`` (vehicles as triangle meshes with
+  materials) and ``mesh_raycast`` (their first hits with Embree, merged with ``raycast``'s);
 - ``frame``: sensor effects (dropout, range noise, intensity) and the points frame;
 - ``labels`` + ``calib``: KITTI label rows through the domain's calib;
 - ``generate``: the KITTI layout on disk (resumable, parallel); ``stats``: dataset statistics;
