@@ -82,7 +82,8 @@ def main() -> int:
                     help="vehicle models to time (vehicles.model)")
     args = ap.parse_args()
     print("note: wall-clock on a shared machine; rerun for stable figures")
-    print(f"{'domain':<10} {'vehicles':<8} {'frames/s':>9} {'ms/frame':>9} {'scene ms':>9} {'points':>8} {'MB/frame':>9}")
+    print(f"{'domain':<10} {'vehicles':<8} {'frames/s':>9} {'ms/frame':>9} {'scene ms':>9} {'points':>8} "
+          f"{'MB/frame':>9}")
     for d in args.domains:
         wd = Path(args.write) / d if args.write else None
         for r in bench(d, args.frames, wd, tuple(dict.fromkeys(args.vehicles))):
