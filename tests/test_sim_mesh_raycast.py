@@ -13,7 +13,7 @@ from cornerpoint3d.sim.config import MaterialConfig, VehicleConfig, load_domain,
 from cornerpoint3d.sim.frame import frame_rng, simulate_scene  # noqa: E402
 from cornerpoint3d.sim.generate import generate  # noqa: E402
 from cornerpoint3d.sim.layout import generate_scene  # noqa: E402
-from cornerpoint3d.sim.mesh_raycast import cast_meshes  # noqa: E402
+from cornerpoint3d.sim.mesh_raycast import MeshScene, cast_meshes  # noqa: E402
 from cornerpoint3d.sim.raycast import cast  # noqa: E402
 from cornerpoint3d.sim.scene import Ground, PrimitiveBuilder, VehicleMeshBuilder  # noqa: E402
 from cornerpoint3d.sim.vehicle_mesh import GLASS, MATERIALS, box_mesh, vehicle_mesh  # noqa: E402
@@ -58,12 +58,19 @@ def test_box_mesh_hits_agree_with_the_box_caster(x, y):
 
 
 @pytest.mark.parametrize("family, x, y, yaw", [("sedan", 3.0, 9.0, 0.0), ("bus", 20.0, -6.0, 0.4),
-                                               ("pickup", -9.0, 4.0, 2.0)])
+                                               ("pickup", -9.0, 4.0, 2.0), ("sedan", -12.0, 0.0, 0.1)])
 def test_every_hit_triangle_faces_the_sensor(family, x, y, yaw):
+    """... and the windows miss none of its rays, behind the sensor (azimuth +-pi) too."""
     meshes = _meshes((vehicle_mesh(family, *TYPICAL[family], mirror_overhang=0.11), x, y, yaw))
     m = _cast(meshes)
     rays = np.flatnonzero(m.surface >= 0)
     assert len(rays) > 200
+    assert m.alone[0] == len(rays)
+    scene = MeshScene(meshes)  # every ray, no window: the same hits
+    a, e = np.meshgrid(AZ, EL, indexing="ij")
+    d = np.column_stack([(np.cos(e) * np.cos(a)).ravel(), (np.cos(e) * np.sin(a)).ravel(), np.sin(e).ravel()])
+    _, tri, _ = scene.first_hits(np.broadcast_to([0.0, 0.0, SENSOR_Z], d.shape), d, np.full(len(d), 120.0))
+    np.testing.assert_array_equal(np.flatnonzero(tri >= 0), rays)
     j, i = np.divmod(rays, len(EL))
     d = np.column_stack([np.cos(EL[i]) * np.cos(AZ[j]), np.cos(EL[i]) * np.sin(AZ[j]), np.sin(EL[i])])
     tri = meshes.vertices[meshes.faces[m.triangle[rays]]].astype(np.float64)
