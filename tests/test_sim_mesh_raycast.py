@@ -82,12 +82,12 @@ def test_glass_drops_or_transmits_deterministically():
     car = vehicle_mesh("sedan", 4.5, 1.8, 1.5)
     meshes = _meshes((car, 10.0, 0.0, np.pi / 2))  # side-on, straight ahead
     opaque = _cast(meshes)
-    glass = (opaque.surface >= 0) & (opaque.surface % 4 == GLASS)
+    glass = (opaque.surface >= 0) & (opaque.surface % len(MATERIALS) == GLASS)
     assert glass.sum() > 20 and not opaque.lost.any()
     dropped = _cast(meshes, VehicleConfig(model="meshes", materials={"glass": MaterialConfig(drop=1.0)}))
     np.testing.assert_array_equal(dropped.lost, glass)
     through = _cast(meshes, VehicleConfig(model="meshes", materials={"glass": MaterialConfig(transmit=1.0)}))
-    assert not (through.surface[glass] % 4 == GLASS).any()  # every window lets the ray through
+    assert not (through.surface[glass] % len(MATERIALS) == GLASS).any()  # every window lets the ray through
     assert (through.t[glass & (through.surface >= 0)] > opaque.t[glass & (through.surface >= 0)]).all()
     half = VehicleConfig(model="meshes", materials={"glass": MaterialConfig(drop=0.3, transmit=0.4)})
     a, b, c = _cast(meshes, half, seed=1), _cast(meshes, half, seed=1), _cast(meshes, half, seed=2)
@@ -101,7 +101,7 @@ def test_a_car_behind_another_keeps_its_rays_alone():
     near, far = vehicle_mesh("suv", 4.8, 2.0, 1.8), vehicle_mesh("sedan", 4.5, 1.8, 1.5)
     alone = _cast(_meshes((far, 25.0, 0.5, 0.0)))
     both = _cast(_meshes((far, 25.0, 0.5, 0.0), (near, 12.0, 0.0, 0.0)))
-    first_far = lambda m: int(((m.surface >= 0) & (m.surface // 4 == 0)).sum())  # noqa: E731
+    first_far = lambda m: int(((m.surface >= 0) & (m.surface // len(MATERIALS) == 0)).sum())  # noqa: E731
     assert both.alone[0] == alone.alone[0] == first_far(alone)
     assert first_far(both) < 0.5 * alone.alone[0]  # most of it hidden by the SUV in front
 

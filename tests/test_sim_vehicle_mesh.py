@@ -13,8 +13,8 @@ from cornerpoint3d.sim.config import DomainConfig, VehicleConfig, load_domain, r
 from cornerpoint3d.sim.frame import frame_rng, simulate_scene
 from cornerpoint3d.sim.generate import generate
 from cornerpoint3d.sim.layout import generate_scene
-from cornerpoint3d.sim.vehicle_mesh import (BODY, FAMILIES, GLASS, LIGHT, WHEEL, default_corner_radius,
-                                            vehicle_mesh)
+from cornerpoint3d.sim.vehicle_mesh import (BODY, FAMILIES, GLASS, INTERIOR, LIGHT, MATERIALS, WHEEL,
+                                            default_corner_radius, vehicle_mesh)
 
 SIZES = [(4.5, 1.8, 1.5), (3.6, 1.6, 1.4), (5.3, 2.1, 2.2), (10.0, 2.6, 3.3), (12.0, 2.9, 3.4)]
 TYPICAL = {"sedan": (4.6, 1.85, 1.5), "hatchback": (4.0, 1.75, 1.5), "suv": (4.8, 2.0, 1.8), "van": (5.2, 2.1, 2.2),
@@ -63,13 +63,15 @@ def test_materials_glass_up_top_wheels_low(family):
     l, w, h = TYPICAL[family]
     m = vehicle_mesh(family, l, w, h)
     centre = m.vertices[m.faces].mean(axis=1)
-    assert set(np.unique(m.material)) == {BODY, GLASS, WHEEL, LIGHT}
+    assert set(np.unique(m.material)) == {BODY, GLASS, WHEEL, LIGHT, INTERIOR}
     glass = centre[m.material == GLASS]
     assert (glass[:, 2] > 0.35 * h).all()  # the windows: above the belt line
     assert glass[:, 2].max() > 0.8 * h  # ... up to the roof or windscreen top
     assert (centre[m.material == WHEEL][:, 2] < 0.45 * h).all()
     lights = centre[m.material == LIGHT]
     assert (np.abs(lights[:, 0]) > 0.35 * l).all()  # around the four corners
+    inner = m.vertices[np.unique(m.faces[m.material == INTERIOR])]
+    assert (np.abs(inner[:, 1]) < w / 2 - 0.09).all() and (inner[:, 2] < 0.9 * h).all()  # inside the body
 
 
 @pytest.mark.parametrize("family", sorted(FAMILIES))
@@ -81,8 +83,10 @@ def test_meshes_are_closed_and_deterministic(family):
     directed = np.concatenate([m.faces[:, [0, 1]], m.faces[:, [1, 2]], m.faces[:, [2, 0]]])
     assert len(np.unique(directed, axis=0)) == len(directed)  # consistently wound ...
     tri = m.vertices[m.faces]
-    volume = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6
-    assert 0.3 * 4.6 * 1.9 * 1.6 < volume < 4.6 * 1.9 * 1.6  # ... with the normals outward
+    signed = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])) / 6
+    outer = signed[m.material != INTERIOR].sum()
+    assert 0.3 * 4.6 * 1.9 * 1.6 < outer < 4.6 * 1.9 * 1.6  # ... with the normals outward
+    assert 0 < signed[m.material == INTERIOR].sum() < outer
     assert 600 < len(m.faces) < 3000
     again = vehicle_mesh(family, 4.6, 1.9, 1.6, mirror_overhang=0.12)
     for a, b in ((m.vertices, again.vertices), (m.faces, again.faces), (m.material, again.material)):
@@ -118,7 +122,7 @@ def test_a_meshes_scene_has_the_boxes_layout_and_tight_meshes(domain):
         scene = generate_scene(cfg, frame_rng(seed, 0))
         np.testing.assert_array_equal(scene.boxes, ref.boxes)
         np.testing.assert_array_equal(scene.names, ref.names)
-        owners = scene.meshes.surface_owner[::4]
+        owners = scene.meshes.surface_owner[::len(MATERIALS)]
         assert len(owners) > 5 and len(np.unique(owners)) == len(owners)
         vehicles = np.isin(ref.primitives.owner, owners)
         np.testing.assert_array_equal(scene.primitives.params, ref.primitives.params[~vehicles])

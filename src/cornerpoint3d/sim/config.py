@@ -68,7 +68,7 @@ YAML fields::
       corner_radius_scale: [min, max]   # meshes: plan-view corner radius x the family's, per vehicle
       families:                     # meshes: family weights per object entry key or shape
         car: {sedan: 0.5, hatchback: 0.3, suv: 0.2}
-      materials:                    # meshes: per surface (body, glass, wheel, light), laid over the defaults
+      materials:                    # meshes: per surface (body, glass, wheel, light, interior), over the defaults
         glass: {drop: 0.3, transmit: 0.5, reflectivity: 0.45}
 
 With ``vehicles.model: meshes`` (it needs the ray tracer: ``pip install 'cornerpoint3d[sim3]'``)
@@ -252,13 +252,14 @@ class MaterialConfig:
 
 #: The surfaces of a vehicle mesh. Glass: a 905 nm beam mostly passes through a car window
 #: (returns from the interior or what lies behind) and the rest is a weak return; tyres are
-#: dark; light covers hold retro-reflectors. The factors of the box model's cabin (0.45) and
+#: dark; light covers hold retro-reflectors; seats and trim are darker than paint. The factors of the box model's cabin (0.45) and
 #: tyres (0.15) are kept (``sim/shapes.py``).
 DEFAULT_MATERIALS: Dict[str, MaterialConfig] = {
     "body": MaterialConfig(),
     "glass": MaterialConfig(drop=0.3, transmit=0.5, reflectivity=0.45),
     "wheel": MaterialConfig(reflectivity=0.15),
     "light": MaterialConfig(reflectivity=1.5),
+    "interior": MaterialConfig(reflectivity=0.5),
 }
 
 #: Family weights of the vehicle shapes (an entry whose key names a family is that family).

@@ -129,16 +129,16 @@ class Primitives:
 class VehicleMeshes:
     """The vehicle triangles of one frame, world frame.
 
-    A *surface* is one material of one vehicle: surface ``4 * i + m`` is material ``m``
-    (:data:`vehicle_mesh.MATERIALS`) of the i-th vehicle added.
+    A *surface* is one material of one vehicle: surface ``K * i + m`` is material ``m`` of the
+    i-th vehicle added (K = ``len(vehicle_mesh.MATERIALS)``).
 
     Attributes:
         vertices: ``(V, 3)`` float32.
         faces: ``(F, 3)`` int32.
         surface: ``(F,)`` int64, the surface of each triangle.
-        surface_reflectivity: ``(4 N,)`` the vehicle's paint reflectivity (material factors
+        surface_reflectivity: ``(K N,)`` the vehicle's paint reflectivity (material factors
             are applied by the ray caster).
-        surface_owner: ``(4 N,)`` int32, the labelled object of each surface.
+        surface_owner: ``(K N,)`` int32, the labelled object of each surface.
         circles: ``(N, 3)`` BEV bounding circles (cx, cy, r) of the vehicles.
         bounds: ``(N, 2, 3)`` the axis-aligned bounding box (lower, upper corner) of each vehicle.
         azimuths: ``(N, 2)`` the azimuth range seen from the sensor's axis (from its vertices:

@@ -16,12 +16,15 @@ parts:
   ground (z = 0) under the arches, inside the body's length and width.
 - with ``mirror_overhang`` > 0, two side **mirrors** that stand that far beyond the sides
   (the label rule decides whether the label includes them, see ``layout.generate_scene``).
+- the **interior**: a block inside the cabin from above the wheel arches to halfway up the
+  windows (seats, dashboard, load), set in from the body, so a ray that passes the glass
+  meets something (only seen through glass).
 
 So the mesh spans exactly ``[-l/2, l/2] x [-w/2, w/2] x [0, h]`` (plus the mirrors in y).
 Each part is closed (every edge joins two triangles) and wound with its normals outward.
 Every triangle carries a material id (:data:`MATERIALS`): ``glass`` on the windscreen, the
 side windows (between the pillars) and the rear window, ``light`` on the light band around
-the four corners, ``wheel`` on the wheels, ``body`` elsewhere. Seven families
+the four corners, ``wheel`` on the wheels, ``interior`` inside, ``body`` elsewhere. Seven families
 (:data:`FAMILIES`) differ by their side profile and proportions; all figures are fractions
 of l and h except the wheel radius (metres, clamped for small vehicles). Generation has no
 randomness: the same arguments give the same arrays.
@@ -36,8 +39,8 @@ from typing import Dict, Tuple
 import numpy as np
 
 #: Material ids of the triangles.
-MATERIALS = ("body", "glass", "wheel", "light")
-BODY, GLASS, WHEEL, LIGHT = range(len(MATERIALS))
+MATERIALS = ("body", "glass", "wheel", "light", "interior")
+BODY, GLASS, WHEEL, LIGHT, INTERIOR = range(len(MATERIALS))
 
 _SECTION = 10  # vertices per body cross-section (see the module docstring)
 _WHEEL_SEGMENTS = 12
@@ -283,6 +286,24 @@ def _box(x0: float, x1: float, y0: float, y1: float, z0: float, z1: float) -> Tu
     return verts, faces
 
 
+def _interior(fam: Family, x: np.ndarray, sec: np.ndarray, zt: np.ndarray, zs: np.ndarray, l: float, w: float,
+              r: float) -> Tuple[float, float, float, float, float, float] | None:
+    """The interior block ``(x0, x1, y0, y1, z0, z1)``: along the side windows (between the
+    corner arcs), 0.1 m in from the body's sides, from above the arches to halfway up the
+    windows; None where the cabin is too small for one."""
+    x0 = max(fam.side_glass[0] * l - 0.1, -l / 2 + r + 0.05)
+    x1 = min(max(fam.side_glass[1], fam.windscreen[1]) * l - 0.1, l / 2 - r - 0.05)
+    inside = (x >= x0) & (x <= x1)
+    if x1 - x0 < 0.3 or not inside.any():
+        return None
+    z0 = float(sec[inside, 0, 2].max()) + 0.03
+    z1 = float(zs[inside].min() + 0.5 * (zt[inside] - zs[inside]).min())
+    half = min(0.38 * w, float(sec[inside, 4, 1].min()) - 0.1)
+    if z1 - z0 < 0.1 or half < 0.2:
+        return None
+    return x0, x1, -half, half, z0, z1
+
+
 def box_mesh(hx: float, hy: float, hz: float) -> VehicleMesh:
     """An axis-aligned box centred on the origin, all ``body`` (for comparisons with the box caster)."""
     v, f = _box(-hx, hx, -hy, hy, -hz, hz)
@@ -327,6 +348,13 @@ def vehicle_mesh(family: str, l: float, w: float, h: float, corner_radius: float
     faces.append(f + count)
     mats.append(np.full(len(f), WHEEL, dtype=np.int8))
     count += len(v)
+    block = _interior(fam, x, sec, zt, zs, l, w, r)
+    if block is not None:
+        v, f = _box(*block)
+        verts.append(v)
+        faces.append(f + count)
+        mats.append(np.full(len(f), INTERIOR, dtype=np.int8))
+        count += len(v)
     if mirror_overhang > 0:
         xm = float(np.clip(fam.windscreen[1] * l, -l / 2 + 0.1, l / 2 - r))
         z0 = float(zs[np.searchsorted(x, xm).clip(0, n - 1)])
