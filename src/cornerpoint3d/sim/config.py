@@ -252,8 +252,8 @@ class MaterialConfig:
 
 #: The surfaces of a vehicle mesh. Glass: a 905 nm beam mostly passes through a car window
 #: (returns from the interior or what lies behind) and the rest is a weak return; tyres are
-#: dark; light covers hold retro-reflectors; seats and trim are darker than paint. The factors of the box model's cabin (0.45) and
-#: tyres (0.15) are kept (``sim/shapes.py``).
+#: dark; light covers hold retro-reflectors; seats and trim are darker than paint. The factors
+#: of the box model's cabin (0.45) and tyres (0.15) are kept (``sim/shapes.py``).
 DEFAULT_MATERIALS: Dict[str, MaterialConfig] = {
     "body": MaterialConfig(),
     "glass": MaterialConfig(drop=0.3, transmit=0.5, reflectivity=0.45),
