@@ -170,50 +170,50 @@ class VehicleMeshes:
 
 
 class VehicleMeshBuilder:
-    """Collects placed vehicle meshes, then concatenates them (:meth:`build`)."""
+    """Collects vehicle meshes and their poses, then places and concatenates them (:meth:`build`)."""
 
     def __init__(self) -> None:
-        self._verts: List[np.ndarray] = []
-        self._faces: List[np.ndarray] = []
-        self._surface: List[np.ndarray] = []
+        self._meshes: List[VehicleMesh] = []
+        self._poses: List[List[float]] = []
         self._refl: List[float] = []
         self._owner: List[int] = []
-        self._circles: List[List[float]] = []
-        self._bounds: List[np.ndarray] = []
-        self._azimuths: List[List[float]] = []
-        self._count = 0
 
     def add(self, mesh: VehicleMesh, x: float, y: float, z_bottom: float, yaw: float, reflectivity: float,
             owner: int) -> None:
-        verts = mesh.placed(x, y, z_bottom, yaw)
-        slot = len(self._owner)
-        self._verts.append(verts)
-        self._faces.append(mesh.faces + self._count)
-        self._surface.append(slot * len(MATERIALS) + mesh.material.astype(np.int64))
-        self._count += len(verts)
+        self._meshes.append(mesh)
+        self._poses.append([x, y, z_bottom, yaw])
         self._refl.append(reflectivity)
         self._owner.append(owner)
-        r = float(np.hypot(verts[:, 0] - x, verts[:, 1] - y).max())
-        self._circles.append([x, y, r])
-        self._bounds.append(np.stack([verts.min(axis=0), verts.max(axis=0)]))
-        if np.hypot(x, y) <= r:
-            self._azimuths.append([-np.pi, np.pi])
-        else:
-            centre = float(np.arctan2(y, x))
-            rel = (np.arctan2(verts[:, 1], verts[:, 0]) - centre + np.pi) % (2 * np.pi) - np.pi
-            self._azimuths.append([centre + float(rel.min()), centre + float(rel.max())])
 
     def build(self) -> VehicleMeshes:
         n = len(self._owner)
-        cat = (lambda parts, shape, dtype: np.concatenate(parts).astype(dtype) if parts else np.zeros(shape, dtype))
-        return VehicleMeshes(
-            vertices=cat(self._verts, (0, 3), np.float32), faces=cat(self._faces, (0, 3), np.int32),
-            surface=cat(self._surface, (0,), np.int64),
-            surface_reflectivity=np.repeat(np.array(self._refl, dtype=np.float64), len(MATERIALS)),
-            surface_owner=np.repeat(np.array(self._owner, dtype=np.int32), len(MATERIALS)),
-            circles=np.array(self._circles, dtype=np.float64).reshape(n, 3),
-            bounds=np.array(self._bounds, dtype=np.float64).reshape(n, 2, 3),
-            azimuths=np.array(self._azimuths, dtype=np.float64).reshape(n, 2))
+        k = len(MATERIALS)
+        refl = np.repeat(np.array(self._refl, dtype=np.float64), k)
+        owner = np.repeat(np.array(self._owner, dtype=np.int32), k)
+        if n == 0:
+            return VehicleMeshes(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int32), np.zeros(0, np.int64),
+                                 refl, owner, np.zeros((0, 3)), np.zeros((0, 2, 3)), np.zeros((0, 2)))
+        counts = np.array([len(m.vertices) for m in self._meshes])
+        start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        pose = np.repeat(np.array(self._poses, dtype=np.float64), counts, axis=0)  # per vertex
+        local = np.concatenate([m.vertices for m in self._meshes])
+        c, s = np.cos(pose[:, 3]), np.sin(pose[:, 3])
+        verts = np.column_stack([pose[:, 0] + local[:, 0] * c - local[:, 1] * s,
+                                 pose[:, 1] + local[:, 0] * s + local[:, 1] * c, pose[:, 2] + local[:, 2]])
+        faces = np.concatenate([m.faces + o for m, o in zip(self._meshes, start)])
+        surface = np.concatenate([i * k + m.material.astype(np.int64) for i, m in enumerate(self._meshes)])
+        centre = np.array(self._poses, dtype=np.float64)[:, :2]
+        r = np.maximum.reduceat(np.hypot(verts[:, 0] - pose[:, 0], verts[:, 1] - pose[:, 1]), start)
+        bounds = np.stack([np.minimum.reduceat(verts, start), np.maximum.reduceat(verts, start)], axis=1)
+        heading = np.arctan2(centre[:, 1], centre[:, 0])
+        rel = (np.arctan2(verts[:, 1], verts[:, 0]) - np.repeat(heading, counts) + np.pi) % (2 * np.pi) - np.pi
+        azimuths = heading[:, None] + np.column_stack([np.minimum.reduceat(rel, start),
+                                                       np.maximum.reduceat(rel, start)])
+        around = np.hypot(centre[:, 0], centre[:, 1]) <= r
+        azimuths[around] = [-np.pi, np.pi]
+        return VehicleMeshes(vertices=verts.astype(np.float32), faces=faces.astype(np.int32), surface=surface,
+                             surface_reflectivity=refl, surface_owner=owner,
+                             circles=np.column_stack([centre, r]), bounds=bounds, azimuths=azimuths)
 
 
 @dataclass
