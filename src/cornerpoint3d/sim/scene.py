@@ -12,14 +12,20 @@ Primitives are stored as flat arrays for the numba ray caster:
   cylinder ``(cx, cy, z_bottom, z_top, radius, 0, 0, 0)``;
 - ``reflectivity (P,)`` in [0, 1];
 - ``owner (P,)`` int32: index of the labelled object the primitive belongs to, or -1.
+
+With ``vehicles.model: meshes`` the vehicles are not primitives but :class:`VehicleMeshes`:
+the triangles of every vehicle of the frame (:mod:`cornerpoint3d.sim.vehicle_mesh`), ray cast
+by :mod:`cornerpoint3d.sim.mesh_raycast`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import List
+from typing import List, Optional
 
 import numpy as np
+
+from cornerpoint3d.sim.vehicle_mesh import MATERIALS, VehicleMesh
 
 BOX = 0
 CYLINDER = 1
@@ -120,6 +126,97 @@ class Primitives:
 
 
 @dataclass
+class VehicleMeshes:
+    """The vehicle triangles of one frame, world frame.
+
+    A *surface* is one material of one vehicle: surface ``K * i + m`` is material ``m`` of the
+    i-th vehicle added (K = ``len(vehicle_mesh.MATERIALS)``).
+
+    Attributes:
+        vertices: ``(V, 3)`` float32.
+        faces: ``(F, 3)`` int32.
+        surface: ``(F,)`` int64, the surface of each triangle.
+        surface_reflectivity: ``(K N,)`` the vehicle's paint reflectivity (material factors
+            are applied by the ray caster).
+        surface_owner: ``(K N,)`` int32, the labelled object of each surface.
+        circles: ``(N, 3)`` BEV bounding circles (cx, cy, r) of the vehicles.
+        bounds: ``(N, 2, 3)`` the axis-aligned bounding box (lower, upper corner) of each vehicle.
+        azimuths: ``(N, 2)`` the azimuth range seen from the sensor's axis (from its vertices:
+            the azimuth is monotonic along a straight edge), lower end first; ``(-pi, pi)``
+            when the vehicle stands around the axis.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    surface: np.ndarray
+    surface_reflectivity: np.ndarray
+    surface_owner: np.ndarray
+    circles: np.ndarray
+    bounds: np.ndarray
+    azimuths: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.circles)
+
+    @property
+    def material(self) -> np.ndarray:
+        """``(F,)`` material id of each triangle."""
+        return self.surface % len(MATERIALS)
+
+    @property
+    def vehicle(self) -> np.ndarray:
+        """``(F,)`` index (order added) of the vehicle of each triangle."""
+        return self.surface // len(MATERIALS)
+
+
+class VehicleMeshBuilder:
+    """Collects vehicle meshes and their poses, then places and concatenates them (:meth:`build`)."""
+
+    def __init__(self) -> None:
+        self._meshes: List[VehicleMesh] = []
+        self._poses: List[List[float]] = []
+        self._refl: List[float] = []
+        self._owner: List[int] = []
+
+    def add(self, mesh: VehicleMesh, x: float, y: float, z_bottom: float, yaw: float, reflectivity: float,
+            owner: int) -> None:
+        self._meshes.append(mesh)
+        self._poses.append([x, y, z_bottom, yaw])
+        self._refl.append(reflectivity)
+        self._owner.append(owner)
+
+    def build(self) -> VehicleMeshes:
+        n = len(self._owner)
+        k = len(MATERIALS)
+        refl = np.repeat(np.array(self._refl, dtype=np.float64), k)
+        owner = np.repeat(np.array(self._owner, dtype=np.int32), k)
+        if n == 0:
+            return VehicleMeshes(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int32), np.zeros(0, np.int64),
+                                 refl, owner, np.zeros((0, 3)), np.zeros((0, 2, 3)), np.zeros((0, 2)))
+        counts = np.array([len(m.vertices) for m in self._meshes])
+        start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        pose = np.repeat(np.array(self._poses, dtype=np.float64), counts, axis=0)  # per vertex
+        local = np.concatenate([m.vertices for m in self._meshes])
+        c, s = np.cos(pose[:, 3]), np.sin(pose[:, 3])
+        verts = np.column_stack([pose[:, 0] + local[:, 0] * c - local[:, 1] * s,
+                                 pose[:, 1] + local[:, 0] * s + local[:, 1] * c, pose[:, 2] + local[:, 2]])
+        faces = np.concatenate([m.faces + o for m, o in zip(self._meshes, start)])
+        surface = np.concatenate([i * k + m.material.astype(np.int64) for i, m in enumerate(self._meshes)])
+        centre = np.array(self._poses, dtype=np.float64)[:, :2]
+        r = np.maximum.reduceat(np.hypot(verts[:, 0] - pose[:, 0], verts[:, 1] - pose[:, 1]), start)
+        bounds = np.stack([np.minimum.reduceat(verts, start), np.maximum.reduceat(verts, start)], axis=1)
+        heading = np.arctan2(centre[:, 1], centre[:, 0])
+        rel = (np.arctan2(verts[:, 1], verts[:, 0]) - np.repeat(heading, counts) + np.pi) % (2 * np.pi) - np.pi
+        azimuths = heading[:, None] + np.column_stack([np.minimum.reduceat(rel, start),
+                                                       np.maximum.reduceat(rel, start)])
+        around = np.hypot(centre[:, 0], centre[:, 1]) <= r
+        azimuths[around] = [-np.pi, np.pi]
+        return VehicleMeshes(vertices=verts.astype(np.float32), faces=faces.astype(np.int32), surface=surface,
+                             surface_reflectivity=refl, surface_owner=owner,
+                             circles=np.column_stack([centre, r]), bounds=bounds, azimuths=azimuths)
+
+
+@dataclass
 class Scene:
     """One frame's world.
 
@@ -128,9 +225,12 @@ class Scene:
         ground: the ground height field.
         boxes: ``(M, 7)`` tight label boxes of the objects, world frame.
         names: ``(M,)`` class names.
+        meshes: the vehicles as triangle meshes (``vehicles.model: meshes``), else None (the
+            vehicles are primitives).
     """
 
     primitives: Primitives
     ground: Ground
     boxes: np.ndarray
     names: np.ndarray
+    meshes: Optional[VehicleMeshes] = None

@@ -1,0 +1,261 @@
+"""First hits of the LiDAR rays on vehicle meshes (Embree, through ``embreex``), merged with the
+hits of the box caster on everything else.
+
+The structures, the pedestrians, the cyclists and the ground stay with
+:func:`cornerpoint3d.sim.raycast.cast` (numba, exact ground); the vehicle triangles
+(:class:`cornerpoint3d.sim.scene.VehicleMeshes`) go into one Embree scene. Only the rays
+inside a vehicle's window (the azimuths of its BEV bounding circle, the elevations of its
+height range) are cast against it; a ray keeps the nearer of its two first hits. The choice
+of Embree, and its speed against the box caster and Open3D, are in docs/simulator.md
+("Ray tracing against meshes"; ``benchmarks/mesh_raycast_speed.py``).
+
+Materials (``vehicles.materials``): a ray whose first hit is a surface with ``transmit`` /
+``drop`` > 0 draws one uniform number u: u < transmit passes it through (the ray goes on from
+just behind the hit, up to :data:`MAX_PASSES` times), transmit <= u < transmit + drop loses the
+return (the ray still counts as hitting the object for the visible fraction). The draws come
+from the generator passed in, in ray order, so a frame is deterministic per seed.
+
+The rays an object would receive alone (the occlusion label): its first hits, plus each
+window ray whose first hit is another vehicle cast again from where it enters the object's
+bounding box (see :func:`_alone_counts`).
+
+Embree casts in single precision (vertices and ray in float32): first hits agree with the
+box caster's float64 slab test to about 1e-5 m at 40 m (benchmarks/mesh_raycast_speed.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple, Union
+
+import numpy as np
+
+from cornerpoint3d.errors import InputError
+from cornerpoint3d.sim.config import VehicleConfig
+from cornerpoint3d.sim.scene import VehicleMeshes
+from cornerpoint3d.sim.vehicle_mesh import MATERIALS
+
+#: How often a ray goes on through a surface (glass).
+MAX_PASSES = 8
+#: How many other vehicles' surfaces a ray is walked through inside an object's bounding box.
+WALK_PASSES = 16
+#: How far behind a hit a ray that goes on restarts (m).
+STEP = 1e-3
+
+_DEVICE: Dict[str, object] = {}
+
+
+def _embree():
+    """The ``embreex`` modules, imported on first use (one clear line when it is missing)."""
+    try:
+        from embreex import rtcore, rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+    except ImportError:
+        raise InputError("vehicles.model: meshes needs the Embree ray tracer: "
+                         "pip install 'cornerpoint3d[sim3]' (or: pip install embreex)") from None
+    return rtcore, rtcore_scene, TriangleMesh
+
+
+def require_embree(source: Optional[Union[str, Path]] = None) -> None:
+    """Raise the :class:`InputError` of :func:`_embree`, naming ``source`` (the domain file) if
+    given, when ``embreex`` does not import."""
+    try:
+        _embree()
+    except InputError as e:
+        raise InputError(e.message, source) from None
+
+
+class MeshScene:
+    """One Embree scene of a frame's vehicle triangles; :meth:`first_hits` casts rays."""
+
+    def __init__(self, meshes: VehicleMeshes) -> None:
+        rtcore, rtcore_scene, triangle_mesh = _embree()
+        if "device" not in _DEVICE:
+            _DEVICE["device"] = rtcore.EmbreeDevice()
+        self.meshes = meshes
+        self.empty = len(meshes.faces) == 0
+        if not self.empty:
+            self._scene = rtcore_scene.EmbreeScene(_DEVICE["device"])
+            triangle_mesh(self._scene, np.ascontiguousarray(meshes.vertices, np.float32),
+                          np.ascontiguousarray(meshes.faces, np.int32))
+
+    def first_hits(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray
+                   ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Distance (float64, inf = none), triangle (-1 = none) and |cos incidence| of each ray."""
+        n = len(origins)
+        if self.empty or n == 0:
+            return np.full(n, np.inf), np.full(n, -1, np.int64), np.zeros(n)
+        out = self._scene.run(np.ascontiguousarray(origins, np.float32), np.ascontiguousarray(directions, np.float32),
+                              dists=np.ascontiguousarray(tfar, np.float32).copy(), output=1)
+        tri = out["primID"].astype(np.int64)
+        hit = tri >= 0
+        t = np.where(hit, out["tfar"].astype(np.float64), np.inf)
+        ng = out["Ng"].astype(np.float64)
+        norm = np.maximum(np.linalg.norm(ng, axis=1), 1e-30)
+        cosi = np.where(hit, np.abs(np.einsum("ij,ij->i", ng, directions)) / norm, 0.0)
+        return t, tri, cosi
+
+
+def ray_windows(meshes: VehicleMeshes, az: np.ndarray, el: np.ndarray, sensor_z: float
+                ) -> List[Tuple[np.ndarray, int, int]]:
+    """Per vehicle, the rays that can reach it: azimuth indices (its azimuth range, one firing
+    wider each side) and the elevation index range ``[lo, hi)`` of its bounding circle and height
+    (``az`` evenly spaced and increasing, ``el`` decreasing)."""
+    n_az = len(az)
+    step = 2 * np.pi / n_az
+    out = []
+    for (cx, cy, r), (a0, a1), bounds in zip(meshes.circles, meshes.azimuths, meshes.bounds):
+        d = float(np.hypot(cx, cy))
+        if d <= r + 1e-6:
+            out.append((np.arange(n_az), 0, len(el)))
+            continue
+        first = int(np.floor((a0 - az[0]) / step)) - 1
+        last = int(np.ceil((a1 - az[0]) / step)) + 1
+        idx = np.arange(first, last + 1) % n_az
+        near, far = d - r, d + r
+        angles = [np.arctan2(z - sensor_z, dist) for z in bounds[:, 2] for dist in (near, far)]
+        inside = np.flatnonzero((el >= min(angles) - 1e-9) & (el <= max(angles) + 1e-9))
+        lo, hi = (int(inside[0]), int(inside[-1]) + 1) if len(inside) else (0, 0)
+        out.append((np.unique(idx), lo, hi))
+    return out
+
+
+@dataclass
+class MeshHits:
+    """Per ray (flattened ``(n_az * n_el,)``): the vehicle hit that replaces the box caster's, if any.
+
+    Attributes:
+        t: range of the final hit on a vehicle (inf where the box caster's hit stands).
+        surface: the surface hit (-1 where none).
+        triangle: the triangle hit (-1 where none).
+        cosi: |cos incidence| of that hit.
+        lost: rays whose return a surface dropped (``drop``).
+        alone: ``(N,)`` rays that would hit each vehicle if it stood alone.
+    """
+
+    t: np.ndarray
+    surface: np.ndarray
+    triangle: np.ndarray
+    cosi: np.ndarray
+    lost: np.ndarray
+    alone: np.ndarray
+
+
+def _material_table(vehicles: VehicleConfig) -> Tuple[np.ndarray, np.ndarray]:
+    mats = [vehicles.material(m) for m in MATERIALS]
+    return np.array([m.transmit for m in mats]), np.array([m.drop for m in mats])
+
+
+def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, el: np.ndarray, sensor_z: float,
+                t_other: np.ndarray, min_range: float, max_range: float, rng: np.random.Generator) -> MeshHits:
+    """Vehicle hits of every ray nearer than the box caster's ``t_other`` (flattened, -1 = none).
+
+    See the module docstring for the materials and the counts of rays an object would get alone.
+    """
+    n_el = len(el)
+    n_rays = len(az) * n_el
+    t_out = np.full(n_rays, np.inf)
+    surf_out = np.full(n_rays, -1, np.int64)
+    tri_out = np.full(n_rays, -1, np.int64)
+    cos_out = np.zeros(n_rays)
+    lost = np.zeros(n_rays, dtype=bool)
+    alone = np.zeros(len(meshes), dtype=np.int64)
+    if len(meshes) == 0:
+        return MeshHits(t_out, surf_out, tri_out, cos_out, lost, alone)
+    scene = MeshScene(meshes)
+    windows = ray_windows(meshes, az, el, sensor_z)
+    grid = np.zeros((len(az), n_el), dtype=bool)
+    for idx, lo, hi in windows:
+        grid[idx, lo:hi] = True
+    rays = np.flatnonzero(grid.ravel())
+    a, e = az[rays // n_el], el[rays % n_el]
+    dirs = np.column_stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    sensor = np.array([0.0, 0.0, sensor_z])
+    t, tri, cosi = scene.first_hits(np.broadcast_to(sensor, dirs.shape), dirs, np.full(len(rays), max_range))
+    alone[:] = _alone_counts(scene, windows, n_el, rays, dirs, t, tri, sensor, min_range, max_range)
+
+    limit = np.where(t_other[rays] >= 0, t_other[rays], max_range)
+    transmit, drop = _material_table(vehicles)
+    base = np.zeros(len(rays))  # distance walked so far along each ray
+    active = np.arange(len(rays))
+    for _ in range(MAX_PASSES):
+        near = np.isfinite(t) & (base[active] + t < limit[active])
+        active, t, tri, cosi = active[near], t[near], tri[near], cosi[near]
+        if len(active) == 0:
+            break
+        surface = meshes.surface[tri]
+        mat = surface % len(MATERIALS)
+        total = base[active] + t
+        ray = rays[active]
+        t_out[ray], surf_out[ray], tri_out[ray], cos_out[ray] = total, surface, tri, cosi
+        chance = (transmit[mat] + drop[mat]) > 0
+        u = np.ones(len(active))
+        u[chance] = rng.random(int(chance.sum()))
+        lost[ray] = (u >= transmit[mat]) & (u < transmit[mat] + drop[mat])
+        goes_on = u < transmit[mat]
+        t_out[ray[goes_on]], surf_out[ray[goes_on]], tri_out[ray[goes_on]], cos_out[ray[goes_on]] = np.inf, -1, -1, 0.0
+        active = active[goes_on]
+        if len(active) == 0:
+            break
+        base[active] = total[goes_on] + STEP
+        d = dirs[active]
+        t, tri, cosi = scene.first_hits(sensor + base[active, None] * d, d, limit[active] - base[active])
+    return MeshHits(t_out, surf_out, tri_out, cos_out, lost, alone)
+
+
+def _slab(lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, d: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Entry and exit distances of rays ``origin + t d`` through axis-aligned boxes ``[lo, hi]`` (rows)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d
+        t1, t2 = (lo - origin) * inv, (hi - origin) * inv
+    t1, t2 = np.nan_to_num(t1, nan=-np.inf), np.nan_to_num(t2, nan=np.inf)
+    return np.minimum(t1, t2).max(axis=1), np.maximum(t1, t2).min(axis=1)
+
+
+def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], n_el: int, rays: np.ndarray,
+                  dirs: np.ndarray, t: np.ndarray, tri: np.ndarray, sensor: np.ndarray, min_range: float,
+                  max_range: float) -> np.ndarray:
+    """Rays ``(N,)`` that would hit each vehicle alone: its first hits, plus the window rays that
+    reach it behind other vehicles. Those are cast again from where they enter the vehicle's
+    axis-aligned bounding box, which holds no other vehicle when the boxes are apart (the layout's
+    occupancy keeps them apart); a hit on another vehicle inside it is walked through."""
+    meshes = scene.meshes
+    n = len(windows)
+    veh = np.where(tri >= 0, meshes.vehicle[np.maximum(tri, 0)], -1)
+    slot = np.full(int(rays.max()) + 1 if len(rays) else 0, -1, dtype=np.int64)
+    slot[rays] = np.arange(len(rays))  # ray id -> position among the cast rays
+    counts = np.zeros(n, dtype=np.int64)
+    in_range = (t >= min_range) & (t < max_range)
+    walk_v, walk_r = [], []
+    for k, (idx, lo, hi) in enumerate(windows):
+        if hi <= lo:
+            continue
+        pos = slot[(idx[:, None] * n_el + np.arange(lo, hi)[None, :]).ravel()]
+        hv = veh[pos]
+        counts[k] = int(((hv == k) & in_range[pos]).sum())
+        other = pos[(hv >= 0) & (hv != k)]
+        walk_v.append(np.full(len(other), k, dtype=np.int64))
+        walk_r.append(other)
+    if not walk_v:
+        return counts
+    pv, pr = np.concatenate(walk_v), np.concatenate(walk_r)
+    box = meshes.bounds[pv]
+    enter, leave = _slab(box[:, 0] - STEP, box[:, 1] + STEP, sensor[None, :], dirs[pr])
+    keep = leave > np.maximum(enter, 0.0)
+    pv, pr = pv[keep], pr[keep]
+    base, end = np.maximum(enter[keep], 0.0), leave[keep]
+    for _ in range(WALK_PASSES):
+        if len(pv) == 0:
+            break
+        d = dirs[pr]
+        tt, tr, _ = scene.first_hits(sensor + base[:, None] * d, d, np.maximum(end - base, 1e-6))
+        found = tr >= 0
+        hv = np.where(found, meshes.vehicle[np.maximum(tr, 0)], -1)
+        total = base + tt
+        mine = found & (hv == pv)
+        ok = mine & (total >= min_range) & (total < max_range)
+        np.add.at(counts, pv[ok], 1)
+        more = found & ~mine
+        pv, pr, base, end = pv[more], pr[more], total[more] + STEP, end[more]
+    return counts
