@@ -18,7 +18,7 @@ from cornerpoint3d.errors import InputError
 from cornerpoint3d.study import runner
 from cornerpoint3d.study.runner import missing_steps, study_jobs
 from cornerpoint3d.study.parallel import Job
-from cornerpoint3d.study.slurm import MISSING_PACKAGE, SlurmOptions, job_parameters, submit_jobs
+from cornerpoint3d.study.slurm import MISSING_PACKAGE, SlurmFlags, SlurmOptions, job_parameters, submit_jobs
 from cornerpoint3d.study.spec import load_study
 
 from test_engine_cli import _tiny_config
@@ -205,7 +205,7 @@ def test_a_tiny_study_carried_out_by_submitit_jobs_matches_the_one_by_one_study(
         assert m1 == m2, (name, target)
     assert any((out / "slurm").glob("*/*_log.out"))  # submitit's output under the study folder
     said: List[str] = []  # done: submitting again submits nothing
-    runner.run_study(spec, out, None, log=said.append, slurm=SlurmOptions(), device="cpu")
+    runner.run_study(spec, out, None, log=said.append, slurm=SlurmFlags(), device="cpu")
     assert said[-1] == "study: nothing to submit: every step is done"
 
 
@@ -217,24 +217,56 @@ echo "$n" > "$FAKE_SLURM/next"
 cp "$1" "$FAKE_SLURM/$n.sh"
 echo "Submitted batch job $n"
 """
+_SACCT = """#!/bin/sh
+# stands in for SLURM's sacct -o JobID,State,NodeList --parsable2 -j ID ...: the states the
+# test wrote in $FAKE_SLURM/states ("ID|STATE" lines), each job with its batch step as sacct lists it
+echo "$@" >> "$FAKE_SLURM/sacct_calls"
+echo "JobID|State|NodeList"
+while [ $# -gt 0 ]; do
+  if [ "$1" = "-j" ]; then
+    grep "^$2|" "$FAKE_SLURM/states" 2>/dev/null | while IFS='|' read -r id state; do
+      echo "$id|$state|node1"; echo "$id.batch|$state|node1"; done
+    shift
+  fi
+  shift
+done
+"""
 
 
-def test_study_run_submits_every_step_to_slurm_after_the_steps_it_needs(tmp_path, two_stage_spec, monkeypatch,
+@pytest.fixture
+def fake_slurm(tmp_path, monkeypatch) -> Path:
+    """Stand-ins for ``sbatch``, ``sacct`` (and ``srun``) on the PATH; their folder (each
+    submitted script as ``<id>.sh``; the states ``sacct`` gives in ``states``)."""
+    bin_dir, fake = tmp_path / "bin", tmp_path / "sbatch_seen"
+    bin_dir.mkdir()
+    fake.mkdir()
+    (bin_dir / "sbatch").write_text(_SBATCH)
+    (bin_dir / "sacct").write_text(_SACCT)
+    (bin_dir / "srun").write_text("#!/bin/sh\nexit 1\n")
+    for tool in ("sbatch", "sacct", "srun"):
+        (bin_dir / tool).chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}{os.pathsep}{os.environ['PATH']}")
+    monkeypatch.setenv("FAKE_SLURM", str(fake))
+    return fake
+
+
+def set_states(fake: Path, states: Dict[str, str]) -> None:
+    """What the stand-in ``sacct`` says of each job id."""
+    (fake / "states").write_text("".join(f"{i}|{s}\n" for i, s in states.items()))
+
+
+def sbatch_flags(script: str) -> Dict[str, str]:
+    """The ``#SBATCH --key=value`` lines of a submitted script."""
+    return dict(re.findall(r"^#SBATCH --([\w-]+)=?(.*)$", script, flags=re.MULTILINE))
+
+
+def test_study_run_submits_every_step_to_slurm_after_the_steps_it_needs(tmp_path, two_stage_spec, fake_slurm,
                                                                        capsys):
     """``study run --executor slurm`` with a stand-in ``sbatch`` (and ``srun``) on the PATH: one
     sbatch script per step, its resources and its dependency on the jobs it needs; the pickled
     call is the local runner's; a refused submission is one line."""
     submitit = pytest.importorskip("submitit")
-
-    bin_dir, fake = tmp_path / "bin", tmp_path / "sbatch_seen"
-    bin_dir.mkdir()
-    fake.mkdir()
-    (bin_dir / "sbatch").write_text(_SBATCH)
-    (bin_dir / "srun").write_text("#!/bin/sh\nexit 1\n")
-    for tool in ("sbatch", "srun"):
-        (bin_dir / tool).chmod(0o755)
-    monkeypatch.setenv("PATH", f"{bin_dir}{os.pathsep}{os.environ['PATH']}")
-    monkeypatch.setenv("FAKE_SLURM", str(fake))
+    fake = fake_slurm
     out = tmp_path / "study"
     argv = ["study", "run", str(two_stage_spec), "--out", str(out), "--no-shipped", "--executor", "slurm",
             "--device", "cuda", "--slurm-time", "90", "--slurm-cpus", "8", "--slurm-gpus", "1", "--slurm-mem", "32"]
@@ -247,7 +279,7 @@ def test_study_run_submits_every_step_to_slurm_after_the_steps_it_needs(tmp_path
     flags = {}
     for name, job_id in ids.items():
         script = (fake / f"{job_id}.sh").read_text()
-        flags[name] = dict(re.findall(r"^#SBATCH --([\w-]+)=?(.*)$", script, flags=re.MULTILINE))
+        flags[name] = sbatch_flags(script)
         assert f"submitit.core._submit {out / 'slurm' / '%j'}" in script
     assert {n: f.get("dependency") for n, f in flags.items()} == {
         "train base": None, "test base on tgt": f"afterok:{ids['train base']}", "train ros": None,
@@ -268,17 +300,70 @@ def test_study_run_submits_every_step_to_slurm_after_the_steps_it_needs(tmp_path
     assert delayed.args[1].out == str(planned["edge"].folder) and delayed.args[1].device == "cuda"
     requeued = delayed.function.checkpoint(*delayed.args)  # at the time limit: the same call again
     assert isinstance(requeued.function, ClusterStep) and requeued.args == delayed.args
-    # submitted again once the first stage is trained: what is missing, no longer waiting for it
+    # submitted again once the first stage is trained and the other jobs were cancelled: what is
+    # missing, no longer waiting for it
     planned["base"].folder.mkdir(parents=True)
     planned["base"].checkpoint.write_bytes(b"")
+    set_states(fake, {i: "CANCELLED by 0" for i in ids.values()})
+    capsys.readouterr()
     assert main(argv + ["--slurm-partition", "gpu"]) == 0
+    assert "study: jobs submitted before: 0 queued, 0 running, 1 finished, 5 resubmitted; 0 submitted for the " \
+        "first time" in capsys.readouterr().out
     again = json.loads((out / "slurm" / "submitted.json").read_text())["jobs"]
     assert list(again) == ["test base on tgt", "train ros", "test ros on tgt", "train edge", "test edge on tgt"]
+    assert not set(again.values()) & set(ids.values())
     assert "dependency" not in (fake / f"{again['train edge']}.sh").read_text()
     assert "dependency" not in (fake / f"{again['test base on tgt']}.sh").read_text()
+    set_states(fake, {i: "TIMEOUT" for i in again.values()})
     capsys.readouterr()
     # a refused submission: one line naming the job and sbatch's reason
     assert main(argv + ["--slurm-partition", "nope"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "could not submit test base on tgt: sbatch: error: invalid partition " \
         "specified: nope (submitted before it: none)" in err
+
+
+def test_study_run_again_leaves_queued_and_running_jobs_and_resubmits_the_ended_ones(tmp_path, two_stage_spec,
+                                                                                     fake_slurm, capsys):
+    """The same ``study run --executor slurm`` again, the stand-in ``sacct`` giving each earlier
+    job a state: the waiting and running ones stay (nothing submitted twice), the failed and
+    cancelled ones are submitted again after the jobs still queued that they need."""
+    pytest.importorskip("submitit")
+    fake, out = fake_slurm, tmp_path / "study"
+    argv = ["study", "run", str(two_stage_spec), "--out", str(out), "--no-shipped", "--executor", "slurm"]
+    assert main(argv) == 0
+    record = out / "slurm" / "submitted.json"
+    first = json.loads(record.read_text())["jobs"]
+    set_states(fake, {first["train base"]: "RUNNING", first["test base on tgt"]: "PENDING",
+                      first["train ros"]: "FAILED", first["test ros on tgt"]: "CANCELLED by 0",
+                      first["train edge"]: "OUT_OF_MEMORY", first["test edge on tgt"]: "PENDING"})
+    capsys.readouterr()
+    assert main(argv) == 0
+    said = capsys.readouterr().out
+    assert "study: jobs submitted before: 1 queued, 1 running, 0 finished, 4 resubmitted; 0 submitted for the " \
+        "first time" in said
+    assert f"study: train base: job {first['train base']} RUNNING, left running" in said
+    assert f"study: test edge on tgt: job {first['test edge on tgt']} PENDING, after a job that ended: " \
+           "submitted again" in said
+    second = json.loads(record.read_text())["jobs"]
+    assert list(second) == list(first)
+    kept = {"train base", "test base on tgt"}
+    assert {n: second[n] for n in kept} == {n: first[n] for n in kept}
+    assert all(second[n] != first[n] for n in second if n not in kept)
+    assert len(list(fake.glob("*.sh"))) == 6 + 4  # the 4 ended steps, once each
+    deps = {n: sbatch_flags((fake / f"{second[n]}.sh").read_text()).get("dependency") for n in second if n not in kept}
+    assert deps == {"train ros": None, "test ros on tgt": f"afterok:{second['train ros']}",
+                    "train edge": f"afterok:{first['train base']}",  # the running job's id
+                    "test edge on tgt": f"afterok:{second['train edge']}:{first['train base']}"}
+    assert (fake / "sacct_calls").read_text().count("\n") == 1  # one sacct call for all the jobs
+    # again: every job waiting or running, nothing submitted; the scheduler's word missing: left alone
+    set_states(fake, {second["train base"]: "RUNNING", second["train ros"]: "REQUEUED",
+                      second["test ros on tgt"]: "PENDING", second["train edge"]: "PENDING",
+                      second["test edge on tgt"]: "PENDING"})
+    capsys.readouterr()
+    assert main(argv) == 0
+    said = capsys.readouterr().out
+    assert "study: jobs submitted before: 4 queued, 1 running, 0 finished, 0 resubmitted, 1 without a state from " \
+        "sacct (left alone); 0 submitted for the first time" in said
+    assert "study: nothing new to submit: 6 jobs of the study still in the queue" in said
+    assert len(list(fake.glob("*.sh"))) == 10 and json.loads(record.read_text())["jobs"] == second

@@ -28,7 +28,7 @@ from typing import Optional
 from cornerpoint3d.commands.arg_types import int_at_least, positive_int
 from cornerpoint3d.commands.train import processes_arg
 from cornerpoint3d.errors import InputError
-from cornerpoint3d.study.slurm import SlurmOptions
+from cornerpoint3d.study.slurm import DEFAULT_CPUS, DEFAULT_MINUTES, SlurmFlags
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,16 +50,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                           "as a SLURM job (through submitit, pip install 'cornerpoint3d[cluster]'), a second "
                           "stage after its first stage, a test after its run; submitit's files in DIR/slurm/")
     run.add_argument("--slurm-partition", default=None, metavar="NAME",
-                     help="SLURM partition of the jobs (default: the cluster's)")
+                     help="SLURM partition of the jobs, over the spec's resources (default: the cluster's)")
     run.add_argument("--slurm-time", type=positive_int, default=None, metavar="MINUTES",
-                     help=f"time limit of each job, minutes (default {SlurmOptions.minutes}); a training cut "
-                          "there is requeued and resumes")
+                     help=f"time limit of each job, minutes, over the spec's resources (default {DEFAULT_MINUTES}); "
+                          "a training cut there is requeued and resumes")
     run.add_argument("--slurm-cpus", type=positive_int, default=None, metavar="N",
-                     help=f"CPUs of each job (default {SlurmOptions.cpus})")
+                     help=f"CPUs of each job, over the spec's resources (default {DEFAULT_CPUS})")
     run.add_argument("--slurm-gpus", type=int_at_least(0), default=None, metavar="N",
-                     help=f"GPUs of each job (default {SlurmOptions.gpus}; --device cuda needs at least 1)")
+                     help="GPUs of each job, over the spec's resources (default 0; --device cuda needs at least 1 "
+                          "for each training)")
     run.add_argument("--slurm-mem", type=positive_int, default=None, metavar="GIB",
-                     help="memory of each job, GiB (default: the partition's)")
+                     help="memory of each job, GiB, over the spec's resources (default: the partition's)")
     lst = sub.add_parser("list", help="print one command per missing step (for a cluster scheduler), the report last")
     lst.add_argument("spec")
     lst.add_argument("--out", required=True, help="study folder the commands write into")
@@ -149,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
                   jobs=args.jobs, slurm=slurm, device=args.device, processes=args.processes, threads=args.threads)
         if slurm is not None:
             print(f"study: queued -> {args.out} (squeue shows the jobs; once they have ended: cornerpoint3d study "
-                  f"report {args.out} --out REPORT_DIR, and this same command submits what did not finish)")
+                  f"report {args.out} --out REPORT_DIR; this same command again submits what ended unfinished)")
             return 0
         print(f"study: done -> {args.out} (report: cornerpoint3d study report {args.out} --out REPORT_DIR)")
         return 0
@@ -176,17 +177,17 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-#: ``study run``'s flags of ``--executor slurm`` -> the :class:`SlurmOptions` field each sets
+#: ``study run``'s flags of ``--executor slurm`` -> the :class:`SlurmFlags` field each sets
 _SLURM_FLAGS = {"slurm_partition": "partition", "slurm_time": "minutes", "slurm_cpus": "cpus", "slurm_gpus": "gpus",
                 "slurm_mem": "mem_gb"}
 
 
-def _slurm_options(args: argparse.Namespace) -> Optional[SlurmOptions]:
-    """The jobs' resources of ``study run --executor slurm`` (``None`` for ``local``).
+def _slurm_options(args: argparse.Namespace) -> Optional[SlurmFlags]:
+    """The ``--slurm-*`` flags of ``study run --executor slurm`` (``None`` for ``local``);
+    ``study.slurm.check_gpus`` checks ``--device cuda`` against them and the spec.
 
     Raises:
-        InputError: a ``--slurm-*`` flag without ``--executor slurm``, ``--jobs`` with it, or
-            ``--device cuda`` on jobs without a GPU.
+        InputError: a ``--slurm-*`` flag without ``--executor slurm``, or ``--jobs`` with it.
     """
     given = {field: getattr(args, flag) for flag, field in _SLURM_FLAGS.items() if getattr(args, flag) is not None}
     if args.executor != "slurm":
@@ -196,7 +197,4 @@ def _slurm_options(args: argparse.Namespace) -> Optional[SlurmOptions]:
         return None
     if args.jobs != 1:
         raise InputError("--jobs is for --executor local: on SLURM every step is a job of its own")
-    options = SlurmOptions(**given)
-    if args.device == "cuda" and options.gpus == 0:
-        raise InputError("--device cuda with --executor slurm needs --slurm-gpus N (the GPUs of each job)")
-    return options
+    return SlurmFlags(**given)

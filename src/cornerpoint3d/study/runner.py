@@ -32,7 +32,7 @@ from cornerpoint3d.study.spec import DomainSpec, RunSpec, StudySpec
 
 if TYPE_CHECKING:
     from cornerpoint3d.study.parallel import Job
-    from cornerpoint3d.study.slurm import SlurmOptions
+    from cornerpoint3d.study.slurm import SlurmFlags
 
 RUNS_DIR, TESTS_DIR, LOGS_DIR, STUDY_FILE, MODEL_FILE = "runs", "tests", "logs", "study.json", "model.pt"
 
@@ -399,7 +399,7 @@ def domain_config(domain: DomainSpec):
 
 
 def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints"), train: bool = True,
-              log=print, jobs: int = 1, slurm: Optional["SlurmOptions"] = None,
+              log=print, jobs: int = 1, slurm: Optional["SlurmFlags"] = None,
               **train_options: Any) -> Dict[str, PlannedRun]:
     """Carry out ``spec`` into ``out``: domains, then training (unless ``train`` is false, when a
     missing checkpoint is an error), then every test the tables need. Every step that finished
@@ -413,9 +413,11 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
     throughout (:mod:`cornerpoint3d.folder_lock`): a second ``study run`` on it fails at once;
     each run's and test's folder has a lock of its own.
 
-    ``slurm``: instead of running the steps here, submit each as a SLURM job with these resources
-    (:mod:`cornerpoint3d.study.slurm`: the domains are made here first, the call returns once
-    every job is queued; the same call later submits what is still missing)."""
+    ``slurm``: instead of running the steps here, submit each as a SLURM job with the spec's
+    ``resources`` and these flags over them (:mod:`cornerpoint3d.study.slurm`: the domains are
+    made here first, the call returns once every job is queued; the same call later leaves the
+    jobs still queued or running alone and submits what ended unfinished,
+    :mod:`cornerpoint3d.study.slurm_reconcile`)."""
     from cornerpoint3d.folder_lock import hold_folder
     from cornerpoint3d.io_utils import remove_temporaries
 
@@ -426,13 +428,14 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
 
 
 def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool, log, jobs: int,
-               slurm: Optional["SlurmOptions"], **train_options: Any) -> Dict[str, PlannedRun]:
+               slurm: Optional["SlurmFlags"], **train_options: Any) -> Dict[str, PlannedRun]:
     """:func:`run_study`'s body, run while holding the study folder's lock."""
     from cornerpoint3d.io_utils import atomic_write_json
 
     if slurm is not None:
-        from cornerpoint3d.study.slurm import load_submitit
+        from cornerpoint3d.study.slurm import check_gpus, load_submitit
 
+        check_gpus(spec, needed_runs(spec), slurm, train_options.get("device"))
         load_submitit()  # before any work: without submitit nothing can be submitted
     planned = plan(spec, out, shipped)
     generate_domains(spec, used_domains(spec, planned), log)

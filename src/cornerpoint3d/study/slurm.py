@@ -11,9 +11,12 @@ instead of waiting in it forever (sbatch(1), "--dependency", "--kill-on-invalid-
 returns once every job is queued, their ids in ``OUT/slurm/submitted.json``.
 
 A job that reaches its time limit is requeued (up to 3 times, submitit's ``checkpoint`` protocol)
-and its training resumes from its last checkpoint. A job that failed leaves its step unfinished:
-once the jobs have ended, the same ``study run`` submits what is still missing and skips every
-finished step. submitit is imported only when a study is submitted (``pip install
+and its training resumes from its last checkpoint. The same ``study run`` again skips every
+finished step, leaves the jobs still queued or running alone (the new jobs that need one depend
+on its id) and submits again the steps whose job ended unfinished
+(:mod:`cornerpoint3d.study.slurm_reconcile`). Each job's resources are the spec's ``resources``
+for its kind (``train``, ``test``) and run, with the ``--slurm-*`` flags over them
+(:func:`step_options`). submitit is imported only when a study is submitted (``pip install
 'cornerpoint3d[cluster]'``); the nodes need the same Python with cornerpoint3d and submitit, and
 the study folder on a file system they share (sbatch exports the submitting environment).
 """
@@ -21,13 +24,15 @@ the study folder on a file system they share (sbatch exports the submitting envi
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Sequence
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.study.parallel import SKIPPED, Job, use_threads
+from cornerpoint3d.study.slurm_reconcile import StateLookup, read_submitted, reconcile, sacct_states
 from cornerpoint3d.study.spec import StudySpec
 
 SLURM_DIR, SUBMITTED_FILE = "slurm", "submitted.json"
@@ -39,9 +44,13 @@ MISSING_PACKAGE = ("--executor slurm needs the Python package submitit: pip inst
 Parameters = Callable[[Job, List[str]], Dict[str, Any]]
 
 
+#: a job's time limit (minutes) and CPUs where neither a flag nor the spec sets them
+DEFAULT_MINUTES, DEFAULT_CPUS = 1440, 4
+
+
 @dataclass(frozen=True)
 class SlurmOptions:
-    """The resources of each job of a study (``study run --slurm-*``).
+    """The resources of one job of a study.
 
     Attributes:
         partition: SLURM partition (``None``: the cluster's default).
@@ -52,10 +61,57 @@ class SlurmOptions:
     """
 
     partition: Optional[str] = None
-    minutes: int = 1440
-    cpus: int = 4
+    minutes: int = DEFAULT_MINUTES
+    cpus: int = DEFAULT_CPUS
     gpus: int = 0
     mem_gb: Optional[int] = None
+
+
+@dataclass(frozen=True)
+class SlurmFlags:
+    """``study run``'s ``--slurm-*`` flags: each given one (not ``None``) sets that
+    :class:`SlurmOptions` field of every job, over the spec's ``resources``."""
+
+    partition: Optional[str] = None
+    minutes: Optional[int] = None
+    cpus: Optional[int] = None
+    gpus: Optional[int] = None
+    mem_gb: Optional[int] = None
+
+
+#: a spec's ``resources`` key (:mod:`cornerpoint3d.study.spec_resources`) -> the :class:`SlurmOptions` field
+SPEC_FIELDS = {"partition": "partition", "time_min": "minutes", "cpus": "cpus", "gpus": "gpus", "mem_gb": "mem_gb"}
+
+
+def step_options(spec: StudySpec, kind: str, run: str, flags: SlurmFlags) -> SlurmOptions:
+    """The resources of run ``run``'s ``kind`` job (``train`` or ``test``): the defaults, then the
+    spec's top-level ``resources.KIND``, the run's ``resources.KIND``, and the flags given."""
+    values = {SPEC_FIELDS[k]: v for k, v in spec.resources.get(kind, {}).items()}
+    values.update({SPEC_FIELDS[k]: v for k, v in spec.runs[run].resources.get(kind, {}).items()})
+    values.update({k: v for k, v in dataclasses.asdict(flags).items() if v is not None})
+    return SlurmOptions(**values)
+
+
+def job_options(spec: StudySpec, job: Job, flags: SlurmFlags) -> SlurmOptions:
+    """:func:`step_options` of a study job, named ``train RUN`` or ``test RUN on TARGET``
+    (:func:`cornerpoint3d.study.runner.study_jobs`; run names hold no space,
+    :func:`cornerpoint3d.study.spec.check_plain_name`)."""
+    kind, run = job.name.split(" ")[:2]
+    return step_options(spec, kind, run, flags)
+
+
+def check_gpus(spec: StudySpec, runs: Sequence[str], flags: SlurmFlags, device: Optional[str]) -> None:
+    """With ``--device cuda``, every training of ``runs`` must ask for a GPU.
+
+    Raises:
+        InputError: naming the first run whose training job has none.
+    """
+    if device != "cuda":
+        return
+    for run in runs:
+        if step_options(spec, "train", run, flags).gpus == 0:
+            raise InputError(f"--device cuda with --executor slurm needs --slurm-gpus N or the spec's "
+                             f"resources.train.gpus (the GPUs of each training job; run {run} has none)")
 
 
 def job_parameters(options: SlurmOptions, name: str, after: Sequence[str]) -> Dict[str, Any]:
@@ -96,9 +152,13 @@ class ClusterStep:
 
 
 def submit_jobs(jobs: Sequence[Job], executor: Any, parameters: Optional[Parameters],
-                log: Callable[[str], None] = print) -> Dict[str, Any]:
+                log: Callable[[str], None] = print, queued: Optional[Mapping[str, str]] = None) -> Dict[str, Any]:
     """Submit ``jobs`` (listed after the jobs they need) to a submitit ``executor``; returns
     each submitted job's submitit job by name. Needs that name no job here count as met.
+
+    ``queued``: job name -> SLURM id of a job submitted earlier and still in the queue
+    (:mod:`cornerpoint3d.study.slurm_reconcile`): not submitted again, and the jobs that need it
+    depend on that id (with ``parameters`` only).
 
     ``parameters``: for a scheduler that starts a job once the jobs it needs succeeded (SLURM),
     each job is submitted at once with ``parameters(job, their ids)``. ``None``: for an executor
@@ -110,11 +170,15 @@ def submit_jobs(jobs: Sequence[Job], executor: Any, parameters: Optional[Paramet
             jobs already submitted).
     """
     names = {j.name for j in jobs}
+    queued = dict(queued or {})
     submitted: Dict[str, Any] = {}
+    ids: Dict[str, str] = dict(queued)  # the SLURM id of each job submitted or left queued
     status: Dict[str, int] = {}  # without parameters: the ended jobs' outcome (0 or SKIPPED)
     for job in jobs:
         needs = [n for n in job.needs if n in names]
-        late = [n for n in needs if n not in submitted and n not in status]
+        if job.name in queued:
+            continue
+        late = [n for n in needs if n not in ids and n not in status]
         if late:
             raise InputError(f"study job {job.name} is listed before the jobs it needs: {', '.join(late)}")
         if parameters is None and not all(_succeeded(n, submitted, status) for n in needs):
@@ -123,9 +187,10 @@ def submit_jobs(jobs: Sequence[Job], executor: Any, parameters: Optional[Paramet
             continue
         try:
             if parameters is not None:
-                executor.update_parameters(**parameters(job, [str(submitted[n].job_id) for n in needs]))
+                executor.update_parameters(**parameters(job, [ids[n] for n in needs]))
             with contextlib.redirect_stderr(io.StringIO()):  # submitit prints sbatch's refusal: the error says it
                 submitted[job.name] = executor.submit(ClusterStep(), job.target, job.payload, job.threads)
+            ids[job.name] = str(submitted[job.name].job_id)
         except (RuntimeError, OSError) as e:  # sbatch refused it, or is not there
             reason = (str(e).strip().splitlines() or [type(e).__name__])[-1]
             queued = ", ".join(f"{n} ({j.job_id})" for n, j in submitted.items()) or "none"
@@ -158,23 +223,42 @@ def load_submitit() -> Any:
     return submitit
 
 
-def submit_study(spec: StudySpec, jobs: Sequence[Job], out: Path, options: SlurmOptions,
-                 log: Callable[[str], None] = print) -> Dict[str, str]:
-    """Submit a study's ``jobs`` to SLURM (module doc); returns and records each job's SLURM id."""
+def submit_study(spec: StudySpec, jobs: Sequence[Job], out: Path, flags: SlurmFlags,
+                 log: Callable[[str], None] = print, lookup: Optional[StateLookup] = None) -> Dict[str, str]:
+    """Submit a study's ``jobs`` to SLURM (module doc), each with its :func:`job_options`; returns
+    and records the SLURM id of each step's job. The jobs of an earlier submission
+    (``submitted.json``) are reconciled first (:mod:`cornerpoint3d.study.slurm_reconcile`,
+    their states from ``lookup``, default ``sacct`` through submitit): a job still queued or
+    running is left to run, a job that ended unfinished is submitted again."""
+    record = Path(out) / SLURM_DIR / SUBMITTED_FILE
+    previous = read_submitted(record)
     if not jobs:
+        if previous:
+            log(reconcile(jobs, previous, lambda ids: {}, log).summary(0))
         log("study: nothing to submit: every step is done")
         return {}
     submitit = load_submitit()
-    try:
-        executor = submitit.SlurmExecutor(folder=str(Path(out) / SLURM_DIR / "%j"))
-    except RuntimeError as e:  # submitit looks for srun first
-        raise InputError(f"--executor slurm: no SLURM here ({e})") from None
-    submitted = submit_jobs(jobs, executor, lambda job, after: job_parameters(options, job_name(spec, job), after),
-                            log)
+    state = reconcile(jobs, previous, lookup or sacct_states, log)
+    todo = [j for j in jobs if j.name not in state.kept]
+    submitted: Dict[str, Any] = {}
+    if todo:
+        try:
+            executor = submitit.SlurmExecutor(folder=str(Path(out) / SLURM_DIR / "%j"))
+        except RuntimeError as e:  # submitit looks for srun first
+            raise InputError(f"--executor slurm: no SLURM here ({e})") from None
+        submitted = submit_jobs(jobs, executor,
+                                lambda job, after: job_parameters(job_options(spec, job, flags), job_name(spec, job),
+                                                                  after), log, state.kept)
     from cornerpoint3d.io_utils import atomic_write_json
 
-    ids = {name: str(job.job_id) for name, job in submitted.items()}
-    atomic_write_json(Path(out) / SLURM_DIR / SUBMITTED_FILE, {"jobs": ids})
-    log(f"study: {len(ids)} jobs submitted, their files and output in {Path(out) / SLURM_DIR}/<job id>/ "
-        f"(ids in {SUBMITTED_FILE})")
+    ids = dict(state.kept)
+    ids.update({name: str(job.job_id) for name, job in submitted.items()})
+    atomic_write_json(record, {"jobs": {j.name: ids[j.name] for j in jobs}})
+    if previous:
+        log(state.summary(len(submitted) - len(state.resubmit)))
+    if submitted:
+        log(f"study: {len(submitted)} jobs submitted, their files and output in {Path(out) / SLURM_DIR}/<job id>/ "
+            f"(ids in {SUBMITTED_FILE})")
+    else:
+        log(f"study: nothing new to submit: {len(state.kept)} jobs of the study still in the queue")
     return ids

@@ -11,9 +11,11 @@ A study (``configs/studies/*.yaml``) names
 - ``runs``: each a base ``config`` plus a diff: the ``source`` domain it trains on, an optional
   ``augmentation``, ``set`` overrides, ``first_stage`` (the run whose checkpoint a two-stage
   config starts from) and ``test_set`` (test-time overrides, e.g. another decoding: runs that
-  differ only there share one training run) and ``seeds`` (training seeds: one run per seed,
+  differ only there share one training run), ``seeds`` (training seeds: one run per seed,
   ``NAME@seed<S>`` for each but the config's own seed, which keeps the name ``NAME``; the
-  tables show the seed mean and spread, docs/studies.md "Training seeds");
+  tables show the seed mean and spread, docs/studies.md "Training seeds") and ``resources``
+  (its SLURM jobs' resources, as the top-level ``resources`` for every run's,
+  :mod:`cornerpoint3d.study.spec_resources`);
 - ``sweeps``: AP against a parameter of the target (e.g. the sensor's beam count): runs
   tested on several targets, each with the parameter's value;
 - ``tables``: what the report shows: rows of runs on one ``target`` domain, the metrics, the
@@ -42,6 +44,7 @@ from cornerpoint3d.config_compose import Override, read_yaml_mapping
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.study.domain_roots import check_root_names, expand_root
 from cornerpoint3d.study.seeds import expand_seeds
+from cornerpoint3d.study.spec_resources import read_resources
 
 METRICS = ("bev", "3d", "cs_bev", "cs_abs")
 #: A name that is one file or folder name on every system: no separator, no leading dot.
@@ -80,6 +83,8 @@ class RunSpec:
     iterations: Optional[int] = None
     test_overrides: Tuple[Override, ...] = ()
     seed: Optional[int] = None  # the training seed a ``seeds`` run sets (None: the config's own)
+    #: its jobs' SLURM resources, kind -> key -> value (:mod:`cornerpoint3d.study.spec_resources`)
+    resources: Dict[str, Dict[str, Any]] = field(default_factory=dict, compare=False)
 
 
 @dataclass(frozen=True)
@@ -162,6 +167,8 @@ class StudySpec:
     heatmaps: Tuple[HeatmapSpec, ...] = ()
     gcs_panels: Tuple[GcsPanelsSpec, ...] = ()
     seed_groups: Dict[str, Tuple[str, ...]] = field(default_factory=dict)
+    #: every job's SLURM resources, kind -> key -> value (:mod:`cornerpoint3d.study.spec_resources`)
+    resources: Dict[str, Dict[str, Any]] = field(default_factory=dict)
 
     def members(self, name: str) -> Tuple[str, ...]:
         """The runs (one per training seed) of the name a table row, sweep or heatmap gives:
@@ -275,7 +282,7 @@ def load_study(path: str | Path, roots: Optional[Mapping[str, str]] = None) -> S
     path = Path(path)
     top = _Reader(path, read_yaml_mapping(path), "")
     top.check_keys(("name", "description", "bootstrap", "domains", "augmentations", "runs", "tables", "sweeps",
-                    "heatmaps", "gcs_panels"))
+                    "heatmaps", "gcs_panels", "resources"))
     domains: Dict[str, DomainSpec] = {}
     roots = dict(roots or {})
     check_root_names(roots, list(top.mapping("domains")), path)
@@ -294,12 +301,13 @@ def load_study(path: str | Path, roots: Optional[Mapping[str, str]] = None) -> S
         r = _Reader(path, body if isinstance(body, dict) else {}, f"runs.{name}.")
         if not isinstance(body, dict):
             raise r.fail("", "must be a mapping")
-        r.check_keys(("config", "source", "augmentation", "set", "first_stage", "iterations", "test_set", "seeds"))
+        r.check_keys(("config", "source", "augmentation", "set", "first_stage", "iterations", "test_set", "seeds",
+                      "resources"))
         if "seeds" in r.data:
             seeds[name] = read_seeds(r)
         run = RunSpec(name, r.get("config", str, required=True), r.get("source", str, required=True),
                       r.get("augmentation", str, None), _overrides(r, "set"), r.get("first_stage", str, None),
-                      r.get("iterations", int, None), _overrides(r, "test_set"))
+                      r.get("iterations", int, None), _overrides(r, "test_set"), resources=read_resources(r))
         if run.source not in domains:
             raise r.fail("source", f"names no domain of the study ({', '.join(domains)})")
         if run.augmentation is not None and run.augmentation not in augmentations:
@@ -358,7 +366,7 @@ def load_study(path: str | Path, roots: Optional[Mapping[str, str]] = None) -> S
         raise top.fail("bootstrap", "needs at least 2 replicates")
     return StudySpec(top.get("name", str, required=True), str(path), top.get("description", str, ""), domains,
                      augmentations, runs, tuple(tables), bootstrap, tuple(sweeps), tuple(heatmaps),
-                     tuple(gcs_panels), seed_groups)
+                     tuple(gcs_panels), seed_groups, read_resources(top))
 
 
 def _domain(r: _Reader, name: str, is_mapping: bool, root: Optional[str]) -> DomainSpec:
