@@ -234,7 +234,7 @@ def submit_study(spec: StudySpec, jobs: Sequence[Job], out: Path, flags: SlurmFl
     previous = read_submitted(record)
     if not jobs:
         if previous:
-            log(reconcile(jobs, previous, lambda ids: {}, log).summary(0))
+            log(reconcile(jobs, previous, lookup or sacct_states, log).summary(0))  # all finished: none asked
         log("study: nothing to submit: every step is done")
         return {}
     submitit = load_submitit()
