@@ -1,6 +1,7 @@
 """Compare the simulated `kitti` domain with real KITTI frames (by default those in tests/data/real).
 
-    .venv/bin/python benchmarks/sim_realism.py [--frames 40] [--seed 0] [--real-root DIR ...] [--sim-root DIR]
+    .venv/bin/python benchmarks/sim_realism.py [--frames 40] [--seed 0] [--domain kitti] [--real-root DIR ...]
+                                               [--sim-root DIR]
 
 Prints two tables of real and simulated figures with their tolerance bands and whether each
 lies in its band: the sensor and scene figures (points per frame, z percentiles, ground height,
@@ -13,7 +14,8 @@ list of known failures.
 The real frames are every labelled frame of each ``--real-root`` (a dataset in the KITTI layout),
 by default of the fixtures present among tests/data/real/kitti_object_vis and
 tests/data/real/kitti_tiny_3d. The simulated frames are frames 0..N-1 of the seed, simulated in
-memory, or every frame of ``--sim-root`` (a folder written by ``cornerpoint3d sim generate``).
+memory (of ``--domain``: a preset name or a domain YAML file, by default ``kitti``), or every frame
+of ``--sim-root`` (a folder written by ``cornerpoint3d sim generate``).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from typing import List, Sequence
 
 import numpy as np
 
-from cornerpoint3d.errors import InputError
+from cornerpoint3d.errors import ConfigError, InputError
 from cornerpoint3d.sim.config import load_domain
 from cornerpoint3d.sim.generate import SIMULATOR_VERSION
 from cornerpoint3d.sim.realism import compare, format_checks, labelled_frame_metrics, summarize
@@ -63,6 +65,7 @@ def main() -> int:
     ap.add_argument("--real-root", type=Path, action="append", default=None,
                     help="a real dataset in the KITTI layout (repeatable; default: the fixtures present)")
     ap.add_argument("--sim-root", type=Path, default=None, help="a simulated dataset written by `sim generate`")
+    ap.add_argument("--domain", default="kitti", help="the simulated domain (without --sim-root): a preset or a YAML file")
     args = ap.parse_args()
     missing = [r for r in args.real_root or () if r not in existing_roots([r])]
     if missing:
@@ -78,11 +81,14 @@ def main() -> int:
             ap.error(str(e))
         sim_what = f"every frame of {args.sim_root}"
     else:
-        cfg = load_domain("kitti")
+        try:
+            cfg = load_domain(args.domain)
+        except (InputError, ConfigError) as e:
+            ap.error(str(e))
         sim = [simulated_frame(cfg, args.seed, i) for i in range(args.frames)]
         sim_what = f"frames 0-{args.frames - 1} of seed {args.seed}"
     print(f"real KITTI frames: {len(real)} from {', '.join(_shown(r) for r in roots)}; "
-          f"simulated kitti ({sim_what}): {len(sim)}")
+          f"simulated {args.domain if args.sim_root is None else 'domain'} ({sim_what}): {len(sim)}")
     real_m, sim_m = [labelled_frame_metrics(f) for f in real], [labelled_frame_metrics(f) for f in sim]
     print(format_checks(compare(real_m, sim_m)))
     r, s = summarize(real_m), summarize(sim_m)

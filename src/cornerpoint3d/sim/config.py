@@ -71,6 +71,9 @@ YAML fields::
       materials:                    # meshes: per surface (body, glass, wheel, light, interior), over the defaults
         glass: {drop: 0.3, transmit: 0.5, reflectivity: 0.45}
 
+    scenery: ...                    # opt-in detailed scenery, see sim/config_scenery.py
+    reflectivity: ...               # the reflectivity model, see sim/config_scenery.py
+
 With ``vehicles.model: meshes`` (it needs the ray tracer: ``pip install 'cornerpoint3d[sim3]'``)
 every car, van and truck is a triangle mesh of a family (:data:`vehicle_mesh.FAMILIES`): the
 entry's key in ``vehicles.families`` picks the weights, else an entry whose key names a family
@@ -101,6 +104,7 @@ import numpy as np
 
 from cornerpoint3d.config_schema import load_yaml, section, to_dict
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.sim.config_scenery import ReflectivityConfig, SceneryConfig
 from cornerpoint3d.sim.vehicle_mesh import FAMILIES, MATERIALS
 
 PRESET_NAMES = ("kitti", "nuscenes", "waymo")
@@ -313,6 +317,8 @@ class DomainConfig:
     labels: LabelConfig = field(default_factory=LabelConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
     vehicles: VehicleConfig = field(default_factory=VehicleConfig)
+    scenery: SceneryConfig = field(default_factory=SceneryConfig)
+    reflectivity: ReflectivityConfig = field(default_factory=ReflectivityConfig)
 
     def __post_init__(self) -> None:
         if not self.name or any(c in self.name for c in "/\\\n"):
@@ -357,11 +363,13 @@ class DomainConfig:
         return out
 
     def to_dict(self) -> dict:
-        """Plain data; without ``vehicles`` when it is the default (the records of box-model
-        generations stay those of the versions before it)."""
+        """Plain data; without ``vehicles``, ``scenery`` or ``reflectivity`` when it is the
+        default (the records of version-2 generations stay those of the versions before)."""
         out = to_dict(self)
-        if self.vehicles == VehicleConfig():
-            del out["vehicles"]
+        for name, default in (("vehicles", VehicleConfig()), ("scenery", SceneryConfig()),
+                              ("reflectivity", ReflectivityConfig())):
+            if getattr(self, name) == default:
+                del out[name]
         return out
 
 

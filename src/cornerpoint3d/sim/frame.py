@@ -8,9 +8,14 @@ Sensor effects, applied to the first hit of every ray:
   power falls as reflectivity / range^2, so dark paint, tyres and glass fade out with range;
 - range noise: Gaussian, ``range_noise_std``; ground returns also get a Gaussian
   height noise ``ground_roughness`` (asphalt texture, small debris);
-- intensity in [0, 1]: ``reflectivity * (0.35 + 0.65 |cos incidence|)``, times
-  ``exp(-range / intensity_range_decay)`` when that is set, plus Gaussian noise,
-  clipped. Grazing ground returns are therefore darker than a car side facing the sensor.
+- intensity in [0, 1]: ``reflectivity * (f + (1 - f) |cos incidence|)`` (``f`` =
+  ``reflectivity.angle_floor``, 0.35), times ``exp(-range / intensity_range_decay)`` when that
+  is set, plus Gaussian noise, clipped. Grazing ground returns are therefore darker than a car
+  side facing the sensor; with ``reflectivity.object_angle`` = ``(g, p)`` the labelled objects'
+  factor is ``g + (1 - g) |cos|^p`` instead (glossy paint). The structures' reflectivity is scaled by ``reflectivity.structures``
+  and, with ``reflectivity.ground_texture`` > 0, each ground return's by a log-normal factor of
+  that sigma (worn asphalt, markings, gravel), and with ``reflectivity.object_dark`` > 0 that
+share of the objects' returns is on dark trim (x 0.1), both drawn after the sensor noise.
 
 The azimuth of the first firing is a random phase of one step, so the rings
 do not hit the same places in every frame.
@@ -74,7 +79,11 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
     t, hit, cosi = cast(prims, scene.ground.packed(), az, el, h, sensor.max_range)
 
     t, hit, cosi = t.ravel(), hit.ravel(), cosi.ravel()
-    refl_all = np.concatenate([prims.reflectivity, [scene.ground.reflectivity]])
+    model = cfg.reflectivity
+    refl_prims = prims.reflectivity
+    if model.structures != 1.0:
+        refl_prims = np.where(prims.owner < 0, np.clip(refl_prims * model.structures, 0.0, 1.0), refl_prims)
+    refl_all = np.concatenate([refl_prims, [scene.ground.reflectivity]])
     owner_all = np.concatenate([prims.owner, [-1]])
     n_obj = len(scene.boxes)
     lost, alone_meshes = None, np.zeros(n_obj, dtype=np.int64)
@@ -102,10 +111,17 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
     on_ground = hit[idx] == GROUND_HIT
     if scene.ground.roughness > 0:
         xyz[on_ground, 2] += rng.normal(0.0, scene.ground.roughness, int(on_ground.sum()))
-    inten = refl[idx] * (0.35 + 0.65 * cosi[idx])
+    on_object = ray_owner[idx] >= 0
+    inten = refl[idx] * model.angle_factor(cosi[idx], on_object)
     if sensor.intensity_range_decay > 0:
         inten = inten * np.exp(-r / sensor.intensity_range_decay)
-    inten = np.clip(inten + rng.normal(0.0, sensor.intensity_noise_std, len(idx)), 0.0, 1.0)
+    noise = rng.normal(0.0, sensor.intensity_noise_std, len(idx))
+    if model.ground_texture > 0:
+        inten[on_ground] *= np.minimum(rng.lognormal(0.0, model.ground_texture, int(on_ground.sum())), 1e3)
+    if model.object_dark > 0:
+        dark = np.flatnonzero(on_object)[rng.random(int(on_object.sum())) < model.object_dark]
+        inten[dark] *= model.DARK_TRIM
+    inten = np.clip(inten + noise, 0.0, 1.0)
 
     kept_owner = ray_owner[idx]
     num_points = np.bincount(kept_owner[kept_owner >= 0], minlength=n_obj)[:n_obj]

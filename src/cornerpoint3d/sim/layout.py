@@ -27,10 +27,11 @@ All randomness comes from the ``numpy.random.Generator`` passed in.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import List, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 
+from cornerpoint3d.sim import scenery
 from cornerpoint3d.sim.config import VEHICLE_SHAPES, DomainConfig, ObjectClassConfig
 from cornerpoint3d.sim.scene import Ground, PrimitiveBuilder, Scene, VehicleMeshBuilder
 from cornerpoint3d.sim.shapes import MIRROR_OVERHANG, shape_parts
@@ -107,7 +108,7 @@ def make_ground(cfg: DomainConfig, rng: np.random.Generator) -> Ground:
         d = rng.uniform(0, 2 * np.pi)
         waves.append([amp, k * np.cos(d), k * np.sin(d), rng.uniform(0, 2 * np.pi)])
     return Ground(slope_x=float(slope[0]), slope_y=float(slope[1]), waves=np.array(waves),
-                  roughness=sc.ground_roughness, reflectivity=float(rng.uniform(0.18, 0.4)))
+                  roughness=sc.ground_roughness, reflectivity=float(rng.uniform(*cfg.reflectivity.ground)))
 
 
 def make_streets(cfg: DomainConfig, rng: np.random.Generator) -> List[Street]:
@@ -137,9 +138,13 @@ def _near_extent(x: float, y: float, e: float) -> bool:
 
 
 def add_structures(cfg: DomainConfig, streets: List[Street], ground: Ground, builder: PrimitiveBuilder,
-                   occupancy: _Occupancy, rng: np.random.Generator) -> None:
-    """Buildings, walls, hedges, poles and trees along every street side."""
+                   occupancy: _Occupancy, rng: np.random.Generator,
+                   detail: Optional[np.random.Generator] = None) -> None:
+    """Buildings, walls, hedges, poles and trees along every street side. With ``detail`` (the
+    scenery generator of ``scenery.model: detailed``) facades, foliage and tree lines are those
+    of :mod:`cornerpoint3d.sim.scenery`, from the same draws of ``rng``."""
     sc = cfg.scene
+    dc = cfg.scenery
     for st in streets:
         for side in (1.0, -1.0):
             s = st.s_min + rng.uniform(0, 5)
@@ -157,8 +162,13 @@ def add_structures(cfg: DomainConfig, streets: List[Street], ground: Ground, bui
                     hgt = rng.uniform(*sc.building_height)
                     x, y = st.to_world(mid, v)
                     z0 = float(ground.height(x, y)) - 0.5
-                    builder.add_box(x, y, z0 + (hgt + 0.5) / 2, (s1 - s0) / 2, depth / 2, (hgt + 0.5) / 2,
-                                    st.heading, rng.uniform(0.15, 0.6))
+                    refl = rng.uniform(0.15, 0.6)
+                    if detail is not None:
+                        scenery.facade(builder, dc, detail, x, y, z0, hgt + 0.5, (s1 - s0) / 2, depth / 2,
+                                       st.heading, side, refl)
+                    else:
+                        builder.add_box(x, y, z0 + (hgt + 0.5) / 2, (s1 - s0) / 2, depth / 2, (hgt + 0.5) / 2,
+                                        st.heading, refl)
                 elif u < sc.building_prob + (1 - sc.building_prob) * sc.wall_prob:
                     hgt = rng.uniform(0.8, 2.5)
                     v = side * (st.width / 2 + st.sidewalk + 0.15)
@@ -172,8 +182,13 @@ def add_structures(cfg: DomainConfig, streets: List[Street], ground: Ground, bui
                     v = side * (st.width / 2 + st.sidewalk + 0.2 + depth / 2)
                     x, y = st.to_world(mid, v)
                     z0 = float(ground.height(x, y)) - 0.2
-                    builder.add_box(x, y, z0 + (hgt + 0.2) / 2, (s1 - s0) / 2, depth / 2, (hgt + 0.2) / 2,
-                                    st.heading, rng.uniform(0.4, 0.7))
+                    refl = rng.uniform(0.4, 0.7)
+                    if detail is not None:
+                        scenery.hedge(builder, dc, detail, x, y, z0 + 0.2, hgt, (s1 - s0) / 2, depth / 2, st.heading,
+                                      refl)
+                    else:
+                        builder.add_box(x, y, z0 + (hgt + 0.2) / 2, (s1 - s0) / 2, depth / 2, (hgt + 0.2) / 2,
+                                        st.heading, refl)
                 if u >= sc.building_prob and rng.random() < sc.background_prob:
                     # A tree line or a far building behind the open slot catches the upper beams.
                     depth = rng.uniform(4.0, 15.0)
@@ -181,8 +196,16 @@ def add_structures(cfg: DomainConfig, streets: List[Street], ground: Ground, bui
                     hgt = rng.uniform(4.0, 14.0)
                     x, y = st.to_world(mid, v)
                     z0 = float(ground.height(x, y)) - 0.5
-                    builder.add_box(x, y, z0 + (hgt + 0.5) / 2, (s1 - s0) / 2 + 2.0, depth / 2, (hgt + 0.5) / 2,
-                                    st.heading, rng.uniform(0.25, 0.7))
+                    refl = rng.uniform(0.25, 0.7)
+                    if detail is not None and detail.random() < dc.tree_line_prob:
+                        scenery.tree_line(builder, dc, detail, x, y, z0 + 0.5, hgt, (s1 - s0) / 2 + 2.0, depth / 2,
+                                          st.heading, refl)
+                    elif detail is not None:
+                        scenery.facade(builder, dc, detail, x, y, z0, hgt + 0.5, (s1 - s0) / 2 + 2.0, depth / 2,
+                                       st.heading, side, refl)
+                    else:
+                        builder.add_box(x, y, z0 + (hgt + 0.5) / 2, (s1 - s0) / 2 + 2.0, depth / 2, (hgt + 0.5) / 2,
+                                        st.heading, refl)
         for end in (st.s_min, st.s_max):
             if rng.random() < sc.street_end_prob:
                 span = st.width + 2 * st.sidewalk + 20.0
@@ -216,7 +239,11 @@ def add_structures(cfg: DomainConfig, streets: List[Street], ground: Ground, bui
             crown = min(rng.uniform(1.2, 3.0), np.hypot(x, y) - 1.0)
             builder.add_cylinder(x, y, z0 - 0.1, top, r, rng.uniform(0.2, 0.45))
             if crown > 0.5:
-                builder.add_cylinder(x, y, top - 0.3, top + rng.uniform(2.0, 5.0), crown, rng.uniform(0.4, 0.75))
+                crown_top, refl = top + rng.uniform(2.0, 5.0), rng.uniform(0.4, 0.75)
+                if detail is not None:
+                    scenery.crown(builder, dc, detail, x, y, top - 0.3, crown_top, crown, refl)
+                else:
+                    builder.add_cylinder(x, y, top - 0.3, crown_top, crown, refl)
         for _ in range(rng.poisson(sc.bushes_per_100m * length / 100.0)):
             side = rng.choice([-1.0, 1.0])
             s = _uniform_s(st, rng, 1.0)
@@ -227,8 +254,40 @@ def add_structures(cfg: DomainConfig, streets: List[Street], ground: Ground, bui
                     _Occupancy.aabb(x, y, size[0], size[1], st.heading, 0.2)):
                 continue
             z0 = float(ground.height(x, y)) - 0.1
-            builder.add_box(x, y, z0 + (hgt + 0.1) / 2, size[0] / 2, size[1] / 2, (hgt + 0.1) / 2,
-                            st.heading + rng.uniform(-0.5, 0.5), rng.uniform(0.4, 0.75))
+            yaw, refl = st.heading + rng.uniform(-0.5, 0.5), rng.uniform(0.4, 0.75)
+            if detail is not None:
+                scenery.bush(builder, dc, detail, x, y, z0 + 0.1, (float(size[0]), float(size[1])), hgt, yaw, refl)
+            else:
+                builder.add_box(x, y, z0 + (hgt + 0.1) / 2, size[0] / 2, size[1] / 2, (hgt + 0.1) / 2, yaw, refl)
+
+
+def add_furniture(cfg: DomainConfig, streets: List[Street], ground: Ground, builder: PrimitiveBuilder,
+                  occupancy: _Occupancy, rng: np.random.Generator) -> None:
+    """``scenery.furniture_per_100m`` pieces of street furniture per street (both sides), on the
+    sidewalks, where no object or structure stands (placed after the objects)."""
+    for st in streets:
+        for _ in range(rng.poisson(cfg.scenery.furniture_per_100m * st.length / 100.0)):
+            side = rng.choice([-1.0, 1.0])
+            s = _uniform_s(st, rng, 0.5)
+            v = side * (st.width / 2 + (rng.uniform(0.3, 0.8) if rng.random() < 0.6 else
+                                        st.sidewalk * rng.uniform(0.6, 1.0)))
+            x, y = st.to_world(s, v)
+            kind = scenery.furniture_kind(rng)
+            if not _near_extent(x, y, cfg.scene.extent) or not occupancy.try_take(
+                    _Occupancy.aabb(x, y, 1.0, 1.0, 0.0, 0.1)):
+                continue
+            scenery.furniture(builder, cfg.scenery, rng, kind, x, y, float(ground.height(x, y)), st.heading)
+
+
+def _paint(cfg: DomainConfig, cls_cfg: ObjectClassConfig, rng: np.random.Generator) -> float:
+    """An object's paint reflectivity (``reflectivity.paint_power`` and ``vehicle_paint``)."""
+    model = cfg.reflectivity
+    lo, hi = cls_cfg.reflectivity
+    if model.vehicle_paint is not None and cls_cfg.shape in VEHICLE_SHAPES:
+        lo, hi = model.vehicle_paint
+    if model.paint_power == 1.0:
+        return float(rng.uniform(lo, hi))
+    return model.paint(lo, hi, float(rng.random()))
 
 
 def _sample_size(cls_cfg: ObjectClassConfig, rng: np.random.Generator) -> np.ndarray:
@@ -316,12 +375,13 @@ def generate_scene(cfg: DomainConfig, rng: np.random.Generator) -> Scene:
     """Sample one frame's world (see the module docstring)."""
     use_meshes = cfg.vehicles.model == "meshes"
     mesh_rng = rng.spawn(1)[0] if use_meshes else None
+    detail = rng.spawn(1)[0] if cfg.scenery.detailed else None
     meshes = VehicleMeshBuilder()
     builder = PrimitiveBuilder()
     occupancy = _Occupancy()
     ground = make_ground(cfg, rng)
     streets = make_streets(cfg, rng)
-    add_structures(cfg, streets, ground, builder, occupancy, rng)
+    add_structures(cfg, streets, ground, builder, occupancy, rng, detail)
     rows = _ParkedRows()
     boxes: List[List[float]] = []
     names: List[str] = []
@@ -348,7 +408,7 @@ def generate_scene(cfg: DomainConfig, rng: np.random.Generator) -> Scene:
             continue
         z0 = float(ground.height(x, y))
         owner = len(boxes)
-        reflectivity = float(rng.uniform(*cls_cfg.reflectivity))
+        reflectivity = _paint(cfg, cls_cfg, rng)
         if use_meshes and cls_cfg.shape in VEHICLE_SHAPES:
             _add_vehicle_mesh(cfg, name, cls_cfg.shape, (l, body_w, h), mirror, (x, y, z0, yaw), reflectivity,
                               owner, meshes, mesh_rng)
@@ -356,6 +416,8 @@ def generate_scene(cfg: DomainConfig, rng: np.random.Generator) -> Scene:
             builder.add_parts(shape_parts(cls_cfg.shape, l, body_w, h, mirror), x, y, z0, yaw, reflectivity, owner)
         boxes.append([x, y, z0 + h / 2, l, w, h, yaw])
         names.append(cfg.label_of(name))
+    if detail is not None:
+        add_furniture(cfg, streets, ground, builder, occupancy, detail)
     return Scene(primitives=builder.build(), ground=ground,
                  boxes=np.array(boxes, dtype=np.float64).reshape(-1, 7), names=np.array(names, dtype=object),
                  meshes=meshes.build() if use_meshes else None)

@@ -17,6 +17,13 @@ Intersections: oriented boxes by the slab test in the box frame; vertical
 cylinders by the quadratic on the side plus the two caps; the ground height
 field by three fixed-point steps from the tilted plane (exact for a plane; the
 waves are a few centimetres over tens of metres, so the steps converge fast).
+
+Volumes (foliage, ``scene.VOLUME``): the ray's chord through the ellipsoid (the quadratic in
+the frame where it is the unit sphere); the ray stops at an exponential depth of the volume's
+mean free path past its entry, or passes through when that lies beyond the exit (Beer-Lambert
+transmission ``exp(-chord / free path)``). The depth and the return's |cos incidence| (a
+leaf's orientation: uniform) are hashes (splitmix64) of the volume's seed and the ray's
+index, so a frame is the same for the same seed.
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ from typing import Tuple
 import numba
 import numpy as np
 
-from cornerpoint3d.sim.scene import BOX, Primitives
+from cornerpoint3d.sim.scene import BOX, CYLINDER, Primitives
 
 GROUND_HIT = -1
 NO_HIT = -2
@@ -150,6 +157,47 @@ def _hit_cylinder(p, oz, dx, dy, dz):
 
 
 @numba.njit(cache=True, inline="always")
+def _hash_uniform(seed: np.uint64, ray: np.uint64) -> float:
+    """A uniform number in (0, 1) from a seed and a ray index (splitmix64 of their mix)."""
+    z = seed * np.uint64(0x9E3779B97F4A7C15) + ray + np.uint64(0x632BE59BD9B4E019)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return (float(z >> np.uint64(11)) + 0.5) / 9007199254740992.0
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_volume(p, medium, ray, oz, dx, dy, dz):
+    """Stopping distance and |cos incidence| of a ray from (0, 0, oz) in volume ``p`` (an
+    ellipsoid with a mean free path and a seed, ``medium``); (-1, 0) if it misses or passes."""
+    c, s = p[6], p[7]
+    ox, oy, ozl = -p[0], -p[1], oz - p[2]
+    lox = (ox * c + oy * s) / p[3]
+    loy = (-ox * s + oy * c) / p[4]
+    loz = ozl / p[5]
+    ldx = (dx * c + dy * s) / p[3]
+    ldy = (-dx * s + dy * c) / p[4]
+    ldz = dz / p[5]
+    a = ldx * ldx + ldy * ldy + ldz * ldz
+    b = lox * ldx + loy * ldy + loz * ldz
+    cc = lox * lox + loy * loy + loz * loz - 1.0
+    disc = b * b - a * cc
+    if disc <= 0.0:
+        return -1.0, 0.0
+    root = np.sqrt(disc)
+    t1 = (-b + root) / a
+    if t1 <= _EPS:
+        return -1.0, 0.0
+    t0 = max((-b - root) / a, _EPS)
+    seed = np.uint64(medium[1])
+    r2 = np.uint64(2) * np.uint64(ray)
+    t = t0 - medium[0] * np.log(_hash_uniform(seed, r2))
+    if t >= t1:
+        return -1.0, 0.0
+    return t, _hash_uniform(seed, r2 + np.uint64(1))
+
+
+@numba.njit(cache=True, inline="always")
 def _ground_height(g, x, y):
     z = g[0] * x + g[1] * y - g[2]
     for k in range((len(g) - 3) // 4):
@@ -191,10 +239,11 @@ def _direction(cos_az: float, sin_az: float, elevation: float) -> Tuple[float, f
 
 @numba.njit(cache=True)
 def cast_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_start: np.ndarray, sec_items: np.ndarray,
-              near: np.ndarray, kind: np.ndarray, params: np.ndarray, ground: np.ndarray, max_range: float,
-              out_t: np.ndarray, out_hit: np.ndarray, out_cos: np.ndarray) -> None:
+              near: np.ndarray, kind: np.ndarray, params: np.ndarray, medium: np.ndarray, ground: np.ndarray,
+              max_range: float, out_t: np.ndarray, out_hit: np.ndarray, out_cos: np.ndarray) -> None:
     """First hit of every ray. Outputs are ``(n_az, n_el)``: range (or -1), primitive index
     (``GROUND_HIT`` = -1, ``NO_HIT`` = -2) and |cos| of the incidence angle."""
+    n_el = len(el)
     for j in range(len(az)):
         ca = np.cos(az[j])
         sa = np.sin(az[j])
@@ -215,8 +264,10 @@ def cast_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_start: np.nda
                     break
                 if kind[k] == BOX:
                     t, c = _hit_box(params[k], sensor_z, dx, dy, dz)
-                else:
+                elif kind[k] == CYLINDER:
                     t, c = _hit_cylinder(params[k], sensor_z, dx, dy, dz)
+                else:
+                    t, c = _hit_volume(params[k], medium[k], j * n_el + i, sensor_z, dx, dy, dz)
                 if 0.0 < t < best:
                     best = t
                     hit = k
@@ -270,7 +321,7 @@ def cast(prims: Primitives, ground_packed: np.ndarray, az: np.ndarray, el: np.nd
     out_t = np.empty(shape)
     out_hit = np.empty(shape, dtype=np.int64)
     out_cos = np.empty(shape)
-    cast_rays(az, el, sensor_z, index.start, index.items, index.near, prims.kind, prims.params,
+    cast_rays(az, el, sensor_z, index.start, index.items, index.near, prims.kind, prims.params, prims.medium,
               ground_packed, max_range, out_t, out_hit, out_cos)
     return out_t, out_hit, out_cos
 

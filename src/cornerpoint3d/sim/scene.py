@@ -7,11 +7,16 @@ points and boxes to the domain's points frame at the end.
 
 Primitives are stored as flat arrays for the numba ray caster:
 
-- ``kind (P,)`` int8: ``BOX`` (an oriented box, yaw about z) or ``CYLINDER`` (vertical);
+- ``kind (P,)`` int8: ``BOX`` (an oriented box, yaw about z), ``CYLINDER`` (vertical) or
+  ``VOLUME`` (an ellipsoid of foliage, yaw about z, that a ray enters and stops in at a random
+  depth; ``scenery.model: detailed``);
 - ``params (P, 8)`` float64: box ``(cx, cy, cz, hx, hy, hz, cos yaw, sin yaw)``,
-  cylinder ``(cx, cy, z_bottom, z_top, radius, 0, 0, 0)``;
+  cylinder ``(cx, cy, z_bottom, z_top, radius, 0, 0, 0)``, volume as a box with the
+  ellipsoid's half axes;
 - ``reflectivity (P,)`` in [0, 1];
-- ``owner (P,)`` int32: index of the labelled object the primitive belongs to, or -1.
+- ``owner (P,)`` int32: index of the labelled object the primitive belongs to, or -1;
+- ``medium (P, 2)`` float64: a volume's mean free path (m) and the seed of its per-ray depths
+  (0, 0 for a solid).
 
 With ``vehicles.model: meshes`` the vehicles are not primitives but :class:`VehicleMeshes`:
 the triangles of every vehicle of the frame (:mod:`cornerpoint3d.sim.vehicle_mesh`), ray cast
@@ -29,6 +34,7 @@ from cornerpoint3d.sim.vehicle_mesh import MATERIALS, VehicleMesh
 
 BOX = 0
 CYLINDER = 1
+VOLUME = 2
 
 
 @dataclass
@@ -72,6 +78,7 @@ class PrimitiveBuilder:
         self._params: List[List[float]] = []
         self._refl: List[float] = []
         self._owner: List[int] = []
+        self._medium: List[List[float]] = []
 
     def add_box(self, cx: float, cy: float, cz: float, hx: float, hy: float, hz: float, yaw: float,
                 reflectivity: float, owner: int = -1) -> None:
@@ -79,6 +86,7 @@ class PrimitiveBuilder:
         self._params.append([cx, cy, cz, hx, hy, hz, float(np.cos(yaw)), float(np.sin(yaw))])
         self._refl.append(reflectivity)
         self._owner.append(owner)
+        self._medium.append([0.0, 0.0])
 
     def add_cylinder(self, cx: float, cy: float, z0: float, z1: float, radius: float, reflectivity: float,
                      owner: int = -1) -> None:
@@ -86,6 +94,17 @@ class PrimitiveBuilder:
         self._params.append([cx, cy, z0, z1, radius, 0.0, 0.0, 0.0])
         self._refl.append(reflectivity)
         self._owner.append(owner)
+        self._medium.append([0.0, 0.0])
+
+    def add_volume(self, cx: float, cy: float, cz: float, rx: float, ry: float, rz: float, yaw: float,
+                   reflectivity: float, free_path: float, seed: int) -> None:
+        """An ellipsoid of foliage (half axes ``rx, ry, rz``): a ray that enters it stops after an
+        exponential depth of mean ``free_path`` (drawn per ray from ``seed``), or passes through."""
+        self._kind.append(VOLUME)
+        self._params.append([cx, cy, cz, rx, ry, rz, float(np.cos(yaw)), float(np.sin(yaw))])
+        self._refl.append(reflectivity)
+        self._owner.append(-1)
+        self._medium.append([free_path, float(seed)])
 
     def add_parts(self, parts: np.ndarray, x: float, y: float, z_bottom: float, yaw: float,
                   reflectivity: float, owner: int) -> None:
@@ -102,6 +121,7 @@ class PrimitiveBuilder:
             params=np.array(self._params, dtype=np.float64).reshape(n, 8),
             reflectivity=np.array(self._refl, dtype=np.float64).reshape(n),
             owner=np.array(self._owner, dtype=np.int32).reshape(n),
+            medium=np.array(self._medium, dtype=np.float64).reshape(n, 2),
         )
 
 
@@ -111,6 +131,11 @@ class Primitives:
     params: np.ndarray
     reflectivity: np.ndarray
     owner: np.ndarray
+    medium: Optional[np.ndarray] = None
+
+    def __post_init__(self) -> None:
+        if self.medium is None:
+            self.medium = np.zeros((len(self.kind), 2))
 
     def __len__(self) -> int:
         return len(self.kind)
@@ -119,10 +144,12 @@ class Primitives:
         """Bounding circles ``(P, 3)`` = (cx, cy, radius) in BEV, for the azimuth prefilter."""
         p = self.params
         r = np.where(self.kind == BOX, np.hypot(p[:, 3], p[:, 4]), p[:, 4])
+        r = np.where(self.kind == VOLUME, np.maximum(p[:, 3], p[:, 4]), r)
         return np.column_stack([p[:, 0], p[:, 1], r])
 
     def select(self, mask: np.ndarray) -> "Primitives":
-        return Primitives(self.kind[mask], self.params[mask], self.reflectivity[mask], self.owner[mask])
+        return Primitives(self.kind[mask], self.params[mask], self.reflectivity[mask], self.owner[mask],
+                          self.medium[mask])
 
 
 @dataclass
