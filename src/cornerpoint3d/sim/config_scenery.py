@@ -50,7 +50,7 @@ class SceneryConfig:
     model: Literal["boxes", "detailed"] = "boxes"
     crown_free_path: Tuple[float, float] = (0.5, 1.2)
     hedge_free_path: Tuple[float, float] = (0.2, 0.5)
-    furniture_per_100m: float = 12.0
+    furniture_per_100m: float = 25.0
     facade_recess: Tuple[float, float] = (0.25, 0.6)
     tree_line_prob: float = 0.6
 

@@ -61,11 +61,11 @@ def crown(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Generator
 
 def hedge(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Generator, x: float, y: float, z0: float,
           height: float, half_length: float, half_depth: float, yaw: float, reflectivity: float) -> None:
-    """A planted strip from ground height ``z0`` along ``yaw``: hedge pieces of 2-7 m with gaps of
+    """A planted strip from ground height ``z0`` along ``yaw``: hedge pieces of 3-9 m with gaps of
     0.6-3 m (driveways, paths, gaps in the planting), each a :func:`hedge_piece`."""
     along = -half_length
     while along < half_length - 0.5:
-        piece = min(float(rng.uniform(2.0, 7.0)), half_length - along)
+        piece = min(float(rng.uniform(3.0, 9.0)), half_length - along)
         cx, cy = _at(x, y, yaw, along + piece / 2, 0.0)
         hedge_piece(builder, sc, rng, cx, cy, z0, height * rng.uniform(0.8, 1.25), piece / 2, half_depth, yaw,
                     reflectivity)
