@@ -168,8 +168,10 @@ def furniture(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Gener
              float(rng.uniform(0, np.pi)), float(rng.uniform(0.3, 0.6)))
 
 
+_KINDS = list(FURNITURE)
+_CUMULATIVE = np.cumsum([FURNITURE[n] for n in _KINDS]) / sum(FURNITURE.values())
+
+
 def furniture_kind(rng: np.random.Generator) -> str:
-    """A kind of :data:`FURNITURE` drawn by its share."""
-    names = list(FURNITURE)
-    p = np.array([FURNITURE[n] for n in names])
-    return names[int(rng.choice(len(names), p=p / p.sum()))]
+    """A kind of :data:`FURNITURE` drawn by its share (one uniform draw)."""
+    return _KINDS[min(int(np.searchsorted(_CUMULATIVE, rng.random(), side="right")), len(_KINDS) - 1)]
