@@ -11,6 +11,7 @@ from cornerpoint3d.errors import ConfigError
 from cornerpoint3d.sim.config import load_domain, replace
 from cornerpoint3d.sim.config_scenery import ReflectivityConfig, SceneryConfig
 from cornerpoint3d.sim.frame import frame_rng, simulate_frame
+from cornerpoint3d.sim.generate import domain_json
 from cornerpoint3d.sim.layout import generate_scene
 from cornerpoint3d.sim.raycast import NO_HIT, cast
 from cornerpoint3d.sim.realism_clusters import voxel_scattering
@@ -122,6 +123,11 @@ def test_detailed_scenery_keeps_the_objects_and_adds_volumes_and_furniture():
         assert len(b.primitives) > len(a.primitives) + 50
         vol = b.primitives.medium[b.primitives.kind == VOLUME]
         assert (vol[:, 0] > 0).all() and len(np.unique(vol[:, 1])) == len(vol)
+
+
+def test_domain_json_records_the_detailed_scenery():
+    assert domain_json(_detailed(), 0, 2, 0.5)["scenery_model"] == "detailed"
+    assert "scenery_model" not in domain_json(load_domain("kitti"), 0, 2, 0.5)
 
 
 def test_detailed_frames_are_deterministic_per_seed():

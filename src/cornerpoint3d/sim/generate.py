@@ -74,7 +74,8 @@ def frame_paths(out: Path, index: int) -> Tuple[Path, Path, Path]:
 #: the training data, in every checkpoint; ``test`` warns when the two differ.
 #: 1: the first release. 2: dataset taxonomies and size mixtures, side mirrors (issue 10).
 #: ``vehicles.model: meshes`` (opt-in, recorded as ``vehicle_model`` in ``domain.json``) is the
-#: groundwork of version 3; the default (``boxes``) writes version 2 unchanged.
+#: groundwork of version 3, and so are ``scenery.model: detailed`` (recorded as ``scenery_model``)
+#: and the ``reflectivity`` section; the defaults write version 2 unchanged.
 SIMULATOR_VERSION = 2
 
 
@@ -116,6 +117,7 @@ def domain_json(cfg: DomainConfig, seed: int, frames: int, val_fraction: float) 
         "generator": "cornerpoint3d.sim",
         "simulator_version": SIMULATOR_VERSION,
         **({"vehicle_model": cfg.vehicles.model} if cfg.vehicles.model != "boxes" else {}),
+        **({"scenery_model": cfg.scenery.model} if cfg.scenery.detailed else {}),
     }
 
 
