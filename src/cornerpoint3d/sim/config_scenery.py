@@ -6,7 +6,10 @@ byte for byte as before. YAML fields::
     scenery:
       model: boxes | detailed       # version-2 boxes and cylinders, or the detailed scenery below
       crown_free_path: [min, max]   # detailed: mean free path (m) of a ray in a tree crown
+      crown_base: [min, max]        #   height (m) of a street tree's crown above the ground
       hedge_free_path: [min, max]   #   ... in a hedge or a bush
+      fence_prob: float             #   share of the wall pieces that are see-through fences
+      fence_free_path: [min, max]   #   ... their mean free path (m): mesh, railings
       furniture_per_100m: float     #   extra street furniture (signs, bollards, bins, posts)
       facade_recess: [min, max]     #   depth (m) of the windows behind a building's face
       tree_line_prob: float         #   share of the far background slots that are a tree line
@@ -21,6 +24,7 @@ byte for byte as before. YAML fields::
                                     #   (glossy paint returns little off the normal; default: as above)
       object_dark: float            # share of the returns on labelled objects that are on dark
                                     #   trim (black plastic, rubber, tinted glass): reflectivity x 0.1
+      ghosts: float                 # multipath ghosts of the lowest beams per frame (sim/multipath.py)
 
 With ``scenery.model: detailed`` (:mod:`cornerpoint3d.sim.scenery`) tree crowns, hedges,
 bushes and tree lines are volumes a ray enters and stops in at a random depth (exponential,
@@ -49,21 +53,27 @@ class SceneryConfig:
 
     model: Literal["boxes", "detailed"] = "boxes"
     crown_free_path: Tuple[float, float] = (0.5, 1.2)
+    crown_base: Tuple[float, float] = (2.0, 3.0)
     hedge_free_path: Tuple[float, float] = (0.2, 0.5)
+    fence_prob: float = 0.5
+    fence_free_path: Tuple[float, float] = (0.1, 0.4)
     furniture_per_100m: float = 25.0
     facade_recess: Tuple[float, float] = (0.25, 0.6)
     tree_line_prob: float = 0.6
 
     def __post_init__(self) -> None:
         _check_pair("crown_free_path", self.crown_free_path)
+        _check_pair("crown_base", self.crown_base)
         _check_pair("hedge_free_path", self.hedge_free_path)
         _check_pair("facade_recess", self.facade_recess)
-        if self.crown_free_path[0] <= 0 or self.hedge_free_path[0] <= 0:
+        _check_pair("fence_free_path", self.fence_free_path)
+        if min(self.crown_free_path[0], self.hedge_free_path[0], self.fence_free_path[0]) <= 0:
             raise ValueError("the free paths must be > 0")
         if self.furniture_per_100m < 0:
             raise ValueError("furniture_per_100m must be >= 0")
-        if not 0 <= self.tree_line_prob <= 1:
-            raise ValueError("tree_line_prob must lie in [0, 1]")
+        for name in ("tree_line_prob", "fence_prob"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"{name} must lie in [0, 1]")
 
     @property
     def detailed(self) -> bool:
@@ -85,6 +95,7 @@ class ReflectivityConfig:
     angle_floor: float = 0.35
     object_angle: Optional[Tuple[float, float]] = None
     object_dark: float = 0.0
+    ghosts: float = 0.0
 
     def __post_init__(self) -> None:
         if self.paint_power <= 0:
@@ -98,6 +109,8 @@ class ReflectivityConfig:
             raise ValueError("ground_texture and structures must be >= 0")
         if not 0 <= self.angle_floor <= 1:
             raise ValueError("angle_floor must lie in [0, 1]")
+        if self.ghosts < 0:
+            raise ValueError("ghosts must be >= 0")
         if not 0 <= self.object_dark <= 1:
             raise ValueError("object_dark must lie in [0, 1]")
         if self.object_angle is not None and not (0 <= self.object_angle[0] <= 1 and self.object_angle[1] > 0):

@@ -15,7 +15,9 @@ Sensor effects, applied to the first hit of every ray:
   factor is ``g + (1 - g) |cos|^p`` instead (glossy paint). The structures' reflectivity is scaled by ``reflectivity.structures``
   and, with ``reflectivity.ground_texture`` > 0, each ground return's by a log-normal factor of
   that sigma (worn asphalt, markings, gravel), and with ``reflectivity.object_dark`` > 0 that
-share of the objects' returns is on dark trim (x 0.1), both drawn after the sensor noise.
+share of the objects' returns is on dark trim (x 0.1), both drawn after the sensor noise;
+  with ``reflectivity.ghosts`` > 0, that many (Poisson mean) ground returns of the lowest beams
+  become multipath ghosts below the road (:mod:`cornerpoint3d.sim.multipath`), drawn last.
 
 The azimuth of the first firing is a random phase of one step, so the rings
 do not hit the same places in every frame.
@@ -36,6 +38,7 @@ import numpy as np
 from cornerpoint3d.sim.config import DomainConfig
 from cornerpoint3d.sim.layout import generate_scene
 from cornerpoint3d.sim.mesh_raycast import cast_meshes
+from cornerpoint3d.sim.multipath import add_ghosts, lowest_beams
 from cornerpoint3d.sim.raycast import GROUND_HIT, NO_HIT, cast, unoccluded_counts
 from cornerpoint3d.sim.scene import Scene
 from cornerpoint3d.sim.vehicle_mesh import MATERIALS
@@ -121,6 +124,8 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
     if model.object_dark > 0:
         dark = np.flatnonzero(on_object)[rng.random(int(on_object.sum())) < model.object_dark]
         inten[dark] *= model.DARK_TRIM
+    if model.ghosts > 0:
+        add_ghosts(xyz, inten, r, a, e, on_ground & lowest_beams(e, el), h, model.ghosts, rng)
     inten = np.clip(inten + noise, 0.0, 1.0)
 
     kept_owner = ray_owner[idx]

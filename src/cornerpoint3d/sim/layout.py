@@ -174,8 +174,12 @@ def add_structures(cfg: DomainConfig, streets: List[Street], ground: Ground, bui
                     v = side * (st.width / 2 + st.sidewalk + 0.15)
                     x, y = st.to_world(mid, v)
                     z0 = float(ground.height(x, y)) - 0.2
-                    builder.add_box(x, y, z0 + (hgt + 0.2) / 2, (s1 - s0) / 2, 0.12, (hgt + 0.2) / 2,
-                                    st.heading, rng.uniform(0.15, 0.5))
+                    refl = rng.uniform(0.15, 0.5)
+                    if detail is not None:
+                        scenery.wall(builder, dc, detail, x, y, z0 + 0.2, hgt, (s1 - s0) / 2, 0.12, st.heading, refl)
+                    else:
+                        builder.add_box(x, y, z0 + (hgt + 0.2) / 2, (s1 - s0) / 2, 0.12, (hgt + 0.2) / 2,
+                                        st.heading, refl)
                 else:
                     hgt = rng.uniform(0.6, 1.6)
                     depth = rng.uniform(0.6, 1.5)
@@ -237,11 +241,13 @@ def add_structures(cfg: DomainConfig, streets: List[Street], ground: Ground, bui
             # The crown starts above the sensor and any vehicle, and never reaches over the sensor.
             top = z0 + max(rng.uniform(2.8, 3.8), cfg.sensor.mount_height + 0.8)
             crown = min(rng.uniform(1.2, 3.0), np.hypot(x, y) - 1.0)
+            if detail is not None:  # a lower crown (scenery.crown_base), still above the sensor
+                top = z0 + max(float(detail.uniform(*dc.crown_base)), cfg.sensor.mount_height + 0.3)
             builder.add_cylinder(x, y, z0 - 0.1, top, r, rng.uniform(0.2, 0.45))
             if crown > 0.5:
                 crown_top, refl = top + rng.uniform(2.0, 5.0), rng.uniform(0.4, 0.75)
                 if detail is not None:
-                    scenery.crown(builder, dc, detail, x, y, top - 0.3, crown_top, crown, refl)
+                    scenery.crown(builder, dc, detail, x, y, top - 0.5, crown_top, crown, refl)
                 else:
                     builder.add_cylinder(x, y, top - 0.3, crown_top, crown, refl)
         for _ in range(rng.poisson(sc.bushes_per_100m * length / 100.0)):

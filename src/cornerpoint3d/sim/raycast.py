@@ -21,8 +21,9 @@ waves are a few centimetres over tens of metres, so the steps converge fast).
 Volumes (foliage, ``scene.VOLUME``): the ray's chord through the ellipsoid (the quadratic in
 the frame where it is the unit sphere); the ray stops at an exponential depth of the volume's
 mean free path past its entry, or passes through when that lies beyond the exit (Beer-Lambert
-transmission ``exp(-chord / free path)``). The depth and the return's |cos incidence| (a
-leaf's orientation: uniform) are hashes (splitmix64) of the volume's seed and the ray's
+transmission ``exp(-chord / free path)``); a see-through panel (``scene.PANEL``: a fence of mesh
+or railings) the same through its box, with the face's incidence. The depth and a foliage
+return's |cos incidence| (a leaf's orientation: uniform) are hashes (splitmix64) of the volume's seed and the ray's
 index, so a frame is the same for the same seed.
 """
 
@@ -34,7 +35,7 @@ from typing import Tuple
 import numba
 import numpy as np
 
-from cornerpoint3d.sim.scene import BOX, CYLINDER, Primitives
+from cornerpoint3d.sim.scene import BOX, CYLINDER, VOLUME, Primitives
 
 GROUND_HIT = -1
 NO_HIT = -2
@@ -84,8 +85,9 @@ def build_sector_index(prims: Primitives, n_sectors: int) -> SectorIndex:
 
 
 @numba.njit(cache=True, inline="always")
-def _hit_box(p, oz, dx, dy, dz):
-    """Entry distance and |cos incidence| of a ray from (0, 0, oz) into box ``p``; (-1, 0) if missed."""
+def _box_span(p, oz, dx, dy, dz):
+    """Entry and exit distances and |cos incidence| at the entry of a ray from (0, 0, oz)
+    through box ``p``; (-1, -1, 0) if it misses the box's line."""
     c, s = p[6], p[7]
     ox, oy, ozl = -p[0], -p[1], oz - p[2]
     lox = ox * c + oy * s
@@ -101,7 +103,7 @@ def _hit_box(p, oz, dx, dy, dz):
     for k in range(3):
         if abs(d[k]) < 1e-12:
             if abs(o[k]) > h[k]:
-                return -1.0, 0.0
+                return -1.0, -1.0, 0.0
         else:
             t1 = (-h[k] - o[k]) / d[k]
             t2 = (h[k] - o[k]) / d[k]
@@ -113,10 +115,17 @@ def _hit_box(p, oz, dx, dy, dz):
             if t2 < tmax:
                 tmax = t2
             if tmin > tmax:
-                return -1.0, 0.0
+                return -1.0, -1.0, 0.0
+    return tmin, tmax, abs(d[axis])
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_box(p, oz, dx, dy, dz):
+    """Entry distance and |cos incidence| of a ray from (0, 0, oz) into box ``p``; (-1, 0) if missed."""
+    tmin, tmax, cosi = _box_span(p, oz, dx, dy, dz)
     if tmin <= _EPS:
         return -1.0, 0.0
-    return tmin, abs(d[axis])
+    return tmin, cosi
 
 
 @numba.njit(cache=True, inline="always")
@@ -167,9 +176,22 @@ def _hash_uniform(seed: np.uint64, ray: np.uint64) -> float:
 
 
 @numba.njit(cache=True, inline="always")
+def _stop(t0, t1, medium, ray):
+    """Where a ray that enters a volume at ``t0`` and leaves it at ``t1`` stops (an exponential
+    depth of the volume's mean free path, ``medium[0]``, hashed from its seed and the ray), or -1
+    when it passes through; and a second uniform number of the same ray."""
+    seed = np.uint64(medium[1])
+    r2 = np.uint64(2) * np.uint64(ray)
+    t = max(t0, _EPS) - medium[0] * np.log(_hash_uniform(seed, r2))
+    if t >= t1:
+        return -1.0, 0.0
+    return t, _hash_uniform(seed, r2 + np.uint64(1))
+
+
+@numba.njit(cache=True, inline="always")
 def _hit_volume(p, medium, ray, oz, dx, dy, dz):
-    """Stopping distance and |cos incidence| of a ray from (0, 0, oz) in volume ``p`` (an
-    ellipsoid with a mean free path and a seed, ``medium``); (-1, 0) if it misses or passes."""
+    """Stopping distance and |cos incidence| (a leaf's: uniform) of a ray from (0, 0, oz) in
+    volume ``p`` (an ellipsoid); (-1, 0) if it misses or passes."""
     c, s = p[6], p[7]
     ox, oy, ozl = -p[0], -p[1], oz - p[2]
     lox = (ox * c + oy * s) / p[3]
@@ -188,13 +210,18 @@ def _hit_volume(p, medium, ray, oz, dx, dy, dz):
     t1 = (-b + root) / a
     if t1 <= _EPS:
         return -1.0, 0.0
-    t0 = max((-b - root) / a, _EPS)
-    seed = np.uint64(medium[1])
-    r2 = np.uint64(2) * np.uint64(ray)
-    t = t0 - medium[0] * np.log(_hash_uniform(seed, r2))
-    if t >= t1:
+    return _stop((-b - root) / a, t1, medium, ray)
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_panel(p, medium, ray, oz, dx, dy, dz):
+    """Stopping distance and |cos incidence| (the face's) of a ray from (0, 0, oz) in a
+    see-through panel ``p`` (a box of mesh or railing); (-1, 0) if it misses or passes."""
+    t0, t1, cosi = _box_span(p, oz, dx, dy, dz)
+    if t1 <= _EPS:
         return -1.0, 0.0
-    return t, _hash_uniform(seed, r2 + np.uint64(1))
+    t, _ = _stop(t0, t1, medium, ray)
+    return t, cosi
 
 
 @numba.njit(cache=True, inline="always")
@@ -266,8 +293,10 @@ def cast_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_start: np.nda
                     t, c = _hit_box(params[k], sensor_z, dx, dy, dz)
                 elif kind[k] == CYLINDER:
                     t, c = _hit_cylinder(params[k], sensor_z, dx, dy, dz)
-                else:
+                elif kind[k] == VOLUME:
                     t, c = _hit_volume(params[k], medium[k], j * n_el + i, sensor_z, dx, dy, dz)
+                else:
+                    t, c = _hit_panel(params[k], medium[k], j * n_el + i, sensor_z, dx, dy, dz)
                 if 0.0 < t < best:
                     best = t
                     hit = k

@@ -9,13 +9,14 @@ Primitives are stored as flat arrays for the numba ray caster:
 
 - ``kind (P,)`` int8: ``BOX`` (an oriented box, yaw about z), ``CYLINDER`` (vertical) or
   ``VOLUME`` (an ellipsoid of foliage, yaw about z, that a ray enters and stops in at a random
-  depth; ``scenery.model: detailed``);
+  depth; ``scenery.model: detailed``) or ``PANEL`` (a see-through box, a fence: the same
+  through the box);
 - ``params (P, 8)`` float64: box ``(cx, cy, cz, hx, hy, hz, cos yaw, sin yaw)``,
   cylinder ``(cx, cy, z_bottom, z_top, radius, 0, 0, 0)``, volume as a box with the
-  ellipsoid's half axes;
+  ellipsoid's half axes, panel as a box;
 - ``reflectivity (P,)`` in [0, 1];
 - ``owner (P,)`` int32: index of the labelled object the primitive belongs to, or -1;
-- ``medium (P, 2)`` float64: a volume's mean free path (m) and the seed of its per-ray depths
+- ``medium (P, 2)`` float64: a volume's or panel's mean free path (m) and the seed of its per-ray depths
   (0, 0 for a solid).
 
 With ``vehicles.model: meshes`` the vehicles are not primitives but :class:`VehicleMeshes`:
@@ -35,6 +36,7 @@ from cornerpoint3d.sim.vehicle_mesh import MATERIALS, VehicleMesh
 BOX = 0
 CYLINDER = 1
 VOLUME = 2
+PANEL = 3
 
 
 @dataclass
@@ -97,10 +99,11 @@ class PrimitiveBuilder:
         self._medium.append([0.0, 0.0])
 
     def add_volume(self, cx: float, cy: float, cz: float, rx: float, ry: float, rz: float, yaw: float,
-                   reflectivity: float, free_path: float, seed: int) -> None:
-        """An ellipsoid of foliage (half axes ``rx, ry, rz``): a ray that enters it stops after an
-        exponential depth of mean ``free_path`` (drawn per ray from ``seed``), or passes through."""
-        self._kind.append(VOLUME)
+                   reflectivity: float, free_path: float, seed: int, panel: bool = False) -> None:
+        """An ellipsoid of foliage (half axes ``rx, ry, rz``), or with ``panel`` a see-through box
+        of those half sizes: a ray that enters it stops after an exponential depth of mean
+        ``free_path`` (drawn per ray from ``seed``), or passes through."""
+        self._kind.append(PANEL if panel else VOLUME)
         self._params.append([cx, cy, cz, rx, ry, rz, float(np.cos(yaw)), float(np.sin(yaw))])
         self._refl.append(reflectivity)
         self._owner.append(-1)
@@ -143,7 +146,7 @@ class Primitives:
     def bev_circles(self) -> np.ndarray:
         """Bounding circles ``(P, 3)`` = (cx, cy, radius) in BEV, for the azimuth prefilter."""
         p = self.params
-        r = np.where(self.kind == BOX, np.hypot(p[:, 3], p[:, 4]), p[:, 4])
+        r = np.where((self.kind == BOX) | (self.kind == PANEL), np.hypot(p[:, 3], p[:, 4]), p[:, 4])
         r = np.where(self.kind == VOLUME, np.maximum(p[:, 3], p[:, 4]), r)
         return np.column_stack([p[:, 0], p[:, 1], r])
 

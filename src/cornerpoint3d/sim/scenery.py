@@ -10,6 +10,7 @@ small clusters (posts, signs, bins, bollards) beside the road. Here, in the worl
   volumes (``scene.VOLUME``) with a mean free path drawn from the config's range; a tree crown
   is a main ellipsoid and two smaller lobes set off it, a hedge a row of overlapping
   ellipsoids of varying height, a tree line a row of trees (trunk and crown) behind the road;
+- **walls** (:func:`wall`): pieces with gates, solid or see-through fences (``scene.PANEL``);
 - **facade** (:func:`facade`): the building's block set back by the recess depth (the window
   plane, darker: glass), piers and floor bands at the face between the windows;
 - **street furniture** (:func:`furniture`): a sign (a thin post and a bright plate), a
@@ -85,6 +86,27 @@ def hedge_piece(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Gen
         rz = height * rng.uniform(0.85, 1.15) / 2
         builder.add_volume(cx, cy, z0 + rz, a * 1.15, half_depth, rz + 0.1, yaw,
                            float(np.clip(reflectivity * rng.uniform(0.85, 1.15), 0.0, 1.0)), path, _seed(rng))
+
+
+def wall(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Generator, x: float, y: float, z0: float,
+         height: float, half_length: float, half_depth: float, yaw: float, reflectivity: float) -> None:
+    """A boundary from ground height ``z0`` along ``yaw``: pieces of 3-12 m with gates of 1-4 m,
+    each (``fence_prob``) a fence, posts every 2-3 m and a see-through panel (mesh, railings:
+    free path ``fence_free_path``), else a solid wall."""
+    along = -half_length
+    while along < half_length - 0.5:
+        piece = min(float(rng.uniform(3.0, 12.0)), half_length - along)
+        cx, cy = _at(x, y, yaw, along + piece / 2, 0.0)
+        if rng.random() < sc.fence_prob:
+            posts = max(2, int(round(piece / rng.uniform(2.0, 3.0))) + 1)
+            for k in range(posts):
+                px, py = _at(x, y, yaw, along + 0.05 + k * (piece - 0.1) / (posts - 1), 0.0)
+                builder.add_cylinder(px, py, z0 - 0.1, z0 + height, 0.05, reflectivity)
+            builder.add_volume(cx, cy, z0 + height / 2, piece / 2, 0.03, height / 2, yaw, reflectivity,
+                               float(rng.uniform(*sc.fence_free_path)), _seed(rng), panel=True)
+        else:
+            builder.add_box(cx, cy, z0 + height / 2 - 0.1, piece / 2, half_depth, height / 2 + 0.1, yaw, reflectivity)
+        along += piece + rng.uniform(1.0, 4.0)
 
 
 def bush(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Generator, x: float, y: float, z0: float,
