@@ -15,8 +15,9 @@ from cornerpoint3d.sim.generate import domain_json
 from cornerpoint3d.sim.layout import generate_scene
 from cornerpoint3d.sim.raycast import NO_HIT, cast
 from cornerpoint3d.sim.realism_clusters import voxel_scattering
-from cornerpoint3d.sim.scene import BOX, VOLUME, PrimitiveBuilder
-from cornerpoint3d.sim.scenery import facade
+from cornerpoint3d.sim.multipath import add_ghosts, lowest_beams
+from cornerpoint3d.sim.scene import BOX, CYLINDER, PANEL, VOLUME, PrimitiveBuilder
+from cornerpoint3d.sim.scenery import facade, wall
 
 FLAT = np.array([0.0, 0.0, 100.0])  # ground 100 m below the sensor: out of range
 
@@ -168,3 +169,55 @@ def test_bad_sections_name_the_key(tmp_path):
         with pytest.raises(ConfigError, match=message):
             load_domain(text)
     assert dataclasses.replace(SceneryConfig(), model="detailed").detailed
+
+
+def test_a_see_through_panel_returns_from_inside_its_box_with_the_face_incidence():
+    b = PrimitiveBuilder()
+    b.add_volume(15.0, 0.0, 0.0, 0.05, 3.0, 1.0, 0.0, 0.4, 0.1, seed=5, panel=True)  # a fence across the rays
+    prims = b.build()
+    assert prims.kind[0] == PANEL and prims.bev_circles()[0, 2] == pytest.approx(np.hypot(0.05, 3.0))
+    az, el = _rays(n_az=200, n_el=30, half_az=0.15, half_el=0.05)
+    t, hit, cosi = cast(prims, FLAT, az, el, 0.0, 100.0)
+    on = hit == 0
+    x = (t * np.cos(el)[None] * np.cos(az)[:, None])[on]
+    assert (x >= 14.95 - 1e-6).all() and (x <= 15.05 + 1e-6).all()
+    assert 0.4 < on.mean() < 0.8  # exp(-0.1 / 0.1) of the rays pass at normal incidence
+    np.testing.assert_allclose(cosi[on], (np.cos(el)[None] * np.cos(az)[:, None])[on])
+
+
+def test_walls_have_gates_and_see_through_fences():
+    b = PrimitiveBuilder()
+    sc = SceneryConfig(model="detailed", fence_prob=0.5)
+    wall(b, sc, np.random.default_rng(2), 0.0, 10.0, 0.0, 1.5, 30.0, 0.12, 0.0, 0.3)
+    prims = b.build()
+    kinds = set(prims.kind.tolist())
+    assert kinds == {BOX, CYLINDER, PANEL}
+    spans = prims.params[prims.kind != CYLINDER][:, [0, 3]]
+    lo, hi = np.sort(spans[:, 0] - spans[:, 1]), np.sort(spans[:, 0] + spans[:, 1])
+    assert lo.min() >= -30.0 - 1e-9 and hi.max() <= 30.0 + 1e-9
+    assert (lo[1:] - hi[:-1] >= 1.0 - 1e-9).all()  # a gate of at least 1 m between the pieces
+    solid = SceneryConfig(model="detailed", fence_prob=0.0)
+    b2 = PrimitiveBuilder()
+    wall(b2, solid, np.random.default_rng(2), 0.0, 10.0, 0.0, 1.5, 30.0, 0.12, 0.0, 0.3)
+    assert set(b2.build().kind.tolist()) == {BOX}
+
+
+def test_ghosts_move_the_lowest_beams_returns_below_the_road():
+    rng = np.random.default_rng(0)
+    n = 400
+    a = np.where(np.arange(n) < 300, rng.uniform(-0.2, 0.2, n), 1.5)  # 100 returns 86 deg to the left
+    e = np.full(n, np.radians(-23.0))
+    r = 1.73 / np.sin(-e)
+    xyz = np.column_stack([r * np.cos(e) * np.cos(a), r * np.cos(e) * np.sin(a), 1.73 + r * np.sin(e)])
+    inten = np.full(n, 0.3)
+    before = xyz.copy()
+    add_ghosts(xyz, inten, r, a, e, np.ones(n, dtype=bool), 1.73, 20.0, np.random.default_rng(1))
+    moved = np.flatnonzero((xyz != before).any(axis=1))
+    assert 5 <= len(moved) <= 40 and (moved < 300).all()  # only in the cone ahead
+    stretch = np.linalg.norm(xyz[moved] - [0, 0, 1.73], axis=1) / r[moved]
+    assert (stretch >= 2.5).all() and (stretch <= 10.0).all()
+    assert (xyz[moved, 2] < -2.5).all() and (inten[moved] == pytest.approx(0.03))
+    assert lowest_beams(np.radians([-23.0, -10.0]), np.radians(np.linspace(2.0, -24.0, 64))).tolist() == [True, False]
+    frame = simulate_frame(replace(load_domain("kitti"), reflectivity=ReflectivityConfig(ghosts=30.0)), frame_rng(0, 0))
+    plain = simulate_frame(load_domain("kitti"), frame_rng(0, 0))
+    assert (frame.points[:, 2] < -4).sum() >= (plain.points[:, 2] < -4).sum() + 10
