@@ -123,7 +123,7 @@ class ReflectivityConfig:
         out = floor + (1.0 - floor) * cos
         if self.object_angle is not None:
             f, p = self.object_angle
-            out = np.where(on_object, f + (1.0 - f) * cos ** p, out)
+            out[on_object] = f + (1.0 - f) * cos[on_object] ** p
         return out
 
     def paint(self, lo: float, hi: float, u: float) -> float:

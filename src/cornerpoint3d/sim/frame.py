@@ -120,7 +120,8 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
         inten = inten * np.exp(-r / sensor.intensity_range_decay)
     noise = rng.normal(0.0, sensor.intensity_noise_std, len(idx))
     if model.ground_texture > 0:
-        inten[on_ground] *= np.minimum(rng.lognormal(0.0, model.ground_texture, int(on_ground.sum())), 1e3)
+        texture = rng.standard_normal(int(on_ground.sum()), dtype=np.float32) * np.float32(model.ground_texture)
+        inten[on_ground] *= np.exp(np.minimum(texture, np.float32(6.9)))  # log-normal, at most x 1e3
     if model.object_dark > 0:
         dark = np.flatnonzero(on_object)[rng.random(int(on_object.sum())) < model.object_dark]
         inten[dark] *= model.DARK_TRIM

@@ -270,19 +270,27 @@ def add_structures(cfg: DomainConfig, streets: List[Street], ground: Ground, bui
 def add_furniture(cfg: DomainConfig, streets: List[Street], ground: Ground, builder: PrimitiveBuilder,
                   occupancy: _Occupancy, rng: np.random.Generator) -> None:
     """``scenery.furniture_per_100m`` pieces of street furniture per street (both sides), on the
-    sidewalks, where no object or structure stands (placed after the objects)."""
+    sidewalks (60 % at the kerb, else at the back), away from the street's gaps and where no
+    object or structure stands (placed after the objects; the candidates drawn at once)."""
     for st in streets:
-        for _ in range(rng.poisson(cfg.scenery.furniture_per_100m * st.length / 100.0)):
-            side = rng.choice([-1.0, 1.0])
-            s = _uniform_s(st, rng, 0.5)
-            v = side * (st.width / 2 + (rng.uniform(0.3, 0.8) if rng.random() < 0.6 else
-                                        st.sidewalk * rng.uniform(0.6, 1.0)))
-            x, y = st.to_world(s, v)
-            kind = scenery.furniture_kind(rng)
-            if not _near_extent(x, y, cfg.scene.extent) or not occupancy.try_take(
-                    _Occupancy.aabb(x, y, 1.0, 1.0, 0.0, 0.1)):
-                continue
-            scenery.furniture(builder, cfg.scenery, rng, kind, x, y, float(ground.height(x, y)), st.heading)
+        n = int(rng.poisson(cfg.scenery.furniture_per_100m * st.length / 100.0))
+        if n == 0:
+            continue
+        side = np.where(rng.random(n) < 0.5, -1.0, 1.0)
+        s = rng.uniform(st.s_min + 0.5, st.s_max - 0.5, n)
+        kerb = rng.random(n) < 0.6
+        v = side * (st.width / 2 + np.where(kerb, rng.uniform(0.3, 0.8, n), st.sidewalk * rng.uniform(0.6, 1.0, n)))
+        kinds = scenery.furniture_kinds(rng, n)
+        c, sn = np.cos(st.heading), np.sin(st.heading)
+        x, y = st.ox + s * c - v * sn, st.oy + s * sn + v * c
+        ok = x * x + y * y <= cfg.scene.extent ** 2
+        for g0, g1 in st.gaps:
+            ok &= ~((s + 0.5 > g0) & (s - 0.5 < g1))
+        z = ground.height(x, y)
+        for k in np.flatnonzero(ok):
+            if occupancy.try_take(_Occupancy.aabb(float(x[k]), float(y[k]), 1.0, 1.0, 0.0, 0.1)):
+                scenery.furniture(builder, cfg.scenery, rng, kinds[k], float(x[k]), float(y[k]), float(z[k]),
+                                  st.heading)
 
 
 def _paint(cfg: DomainConfig, cls_cfg: ObjectClassConfig, rng: np.random.Generator) -> float:

@@ -24,8 +24,9 @@ def add_ghosts(xyz: np.ndarray, inten: np.ndarray, r: np.ndarray, a: np.ndarray,
     """Turn a Poisson(``mean``) number of the ``candidates`` (``(N,)`` mask of ground returns of
     the lowest beams, see the module doc) into ghosts, in place: ``xyz`` ``(N, 3)`` and ``inten``
     of returns at range ``r``, azimuth ``a`` and elevation ``e``."""
-    ahead = np.abs(np.arctan2(np.sin(a), np.cos(a)))
-    pool = np.flatnonzero(candidates & ((ahead <= GHOST_HALF_ANGLE) | (ahead >= np.pi - GHOST_HALF_ANGLE)))
+    pool = np.flatnonzero(candidates)
+    ahead = np.abs(np.arctan2(np.sin(a[pool]), np.cos(a[pool])))
+    pool = pool[(ahead <= GHOST_HALF_ANGLE) | (ahead >= np.pi - GHOST_HALF_ANGLE)]
     n = min(int(rng.poisson(mean)), len(pool))
     if n == 0:
         return

@@ -266,10 +266,13 @@ def _direction(cos_az: float, sin_az: float, elevation: float) -> Tuple[float, f
 
 @numba.njit(cache=True)
 def cast_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_start: np.ndarray, sec_items: np.ndarray,
-              near: np.ndarray, kind: np.ndarray, params: np.ndarray, medium: np.ndarray, ground: np.ndarray,
-              max_range: float, out_t: np.ndarray, out_hit: np.ndarray, out_cos: np.ndarray) -> None:
+              near: np.ndarray, kind: np.ndarray, params: np.ndarray, medium: np.ndarray, z_low: np.ndarray,
+              z_high: np.ndarray, ground: np.ndarray, max_range: float, out_t: np.ndarray, out_hit: np.ndarray,
+              out_cos: np.ndarray) -> None:
     """First hit of every ray. Outputs are ``(n_az, n_el)``: range (or -1), primitive index
-    (``GROUND_HIT`` = -1, ``NO_HIT`` = -2) and |cos| of the incidence angle."""
+    (``GROUND_HIT`` = -1, ``NO_HIT`` = -2) and |cos| of the incidence angle. A primitive the ray
+    passes above (rising, already above its top ``z_high`` at its nearest horizontal distance)
+    or below (falling, already below its bottom ``z_low``) is not tested."""
     n_el = len(el)
     for j in range(len(az)):
         ca = np.cos(az[j])
@@ -285,10 +288,14 @@ def cast_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_start: np.nda
                 best = t
                 hit = GROUND_HIT
                 cosi = c
+            slope = dz / ce
             for q in range(lo, hi):
                 k = sec_items[q]
                 if near[k] >= best * ce:
                     break
+                z_near = sensor_z + near[k] * slope
+                if (slope > 0.0 and z_near > z_high[k] + 1e-9) or (slope < 0.0 and z_near < z_low[k] - 1e-9):
+                    continue
                 if kind[k] == BOX:
                     t, c = _hit_box(params[k], sensor_z, dx, dy, dz)
                 elif kind[k] == CYLINDER:
@@ -350,8 +357,9 @@ def cast(prims: Primitives, ground_packed: np.ndarray, az: np.ndarray, el: np.nd
     out_t = np.empty(shape)
     out_hit = np.empty(shape, dtype=np.int64)
     out_cos = np.empty(shape)
+    z_low, z_high = prims.z_range()
     cast_rays(az, el, sensor_z, index.start, index.items, index.near, prims.kind, prims.params, prims.medium,
-              ground_packed, max_range, out_t, out_hit, out_cos)
+              z_low, z_high, ground_packed, max_range, out_t, out_hit, out_cos)
     return out_t, out_hit, out_cos
 
 

@@ -150,6 +150,12 @@ class Primitives:
         r = np.where(self.kind == VOLUME, np.maximum(p[:, 3], p[:, 4]), r)
         return np.column_stack([p[:, 0], p[:, 1], r])
 
+    def z_range(self) -> "tuple[np.ndarray, np.ndarray]":
+        """The lowest and highest z ``(P,)`` of each primitive (boxes turn about z only)."""
+        p = self.params
+        cyl = self.kind == CYLINDER
+        return np.where(cyl, p[:, 2], p[:, 2] - p[:, 5]), np.where(cyl, p[:, 3], p[:, 2] + p[:, 5])
+
     def select(self, mask: np.ndarray) -> "Primitives":
         return Primitives(self.kind[mask], self.params[mask], self.reflectivity[mask], self.owner[mask],
                           self.medium[mask])

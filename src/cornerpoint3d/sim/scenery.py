@@ -22,7 +22,8 @@ from the frame's), so the labelled objects stay those of ``scenery.model: boxes`
 
 from __future__ import annotations
 
-from typing import Tuple
+import math
+from typing import List, Tuple
 
 import numpy as np
 
@@ -42,7 +43,7 @@ def _seed(rng: np.random.Generator) -> int:
 
 def _at(x: float, y: float, heading: float, along: float, across: float) -> Tuple[float, float]:
     """World point ``along`` metres ahead of and ``across`` to the left of ``(x, y)`` along ``heading``."""
-    c, s = np.cos(heading), np.sin(heading)
+    c, s = math.cos(heading), math.sin(heading)
     return x + along * c - across * s, y + along * s + across * c
 
 
@@ -194,6 +195,7 @@ _KINDS = list(FURNITURE)
 _CUMULATIVE = np.cumsum([FURNITURE[n] for n in _KINDS]) / sum(FURNITURE.values())
 
 
-def furniture_kind(rng: np.random.Generator) -> str:
-    """A kind of :data:`FURNITURE` drawn by its share (one uniform draw)."""
-    return _KINDS[min(int(np.searchsorted(_CUMULATIVE, rng.random(), side="right")), len(_KINDS) - 1)]
+def furniture_kinds(rng: np.random.Generator, n: int) -> List[str]:
+    """``n`` kinds of :data:`FURNITURE` drawn by their shares."""
+    pick = np.minimum(np.searchsorted(_CUMULATIVE, rng.random(n), side="right"), len(_KINDS) - 1)
+    return [_KINDS[int(i)] for i in pick]
