@@ -221,3 +221,15 @@ def test_ghosts_move_the_lowest_beams_returns_below_the_road():
     frame = simulate_frame(replace(load_domain("kitti"), reflectivity=ReflectivityConfig(ghosts=30.0)), frame_rng(0, 0))
     plain = simulate_frame(load_domain("kitti"), frame_rng(0, 0))
     assert (frame.points[:, 2] < -4).sum() >= (plain.points[:, 2] < -4).sum() + 10
+
+
+def test_taking_many_footprints_is_taking_them_one_by_one():
+    from cornerpoint3d.sim.layout import _Occupancy
+
+    rng = np.random.default_rng(4)
+    c = rng.uniform(-8, 8, (60, 2))
+    rects = np.column_stack([c[:, 0] - 0.6, c[:, 0] + 0.6, c[:, 1] - 0.6, c[:, 1] + 0.6])
+    one, many = _Occupancy(), _Occupancy()
+    expected = [k for k in range(len(rects)) if one.try_take(rects[k])]
+    assert many.take_many(rects).tolist() == expected and 0 < len(expected) < len(rects)
+    np.testing.assert_array_equal(many.rects, one.rects)

@@ -88,6 +88,21 @@ class _Occupancy:
         self.rects = np.vstack([self.rects, rect[None]])
         return True
 
+    def take_many(self, rects: np.ndarray) -> np.ndarray:
+        """Take, in order, each of ``rects`` ``(K, 4)`` that overlaps nothing taken (nor one taken
+        before it here), as :meth:`try_take` one by one would; returns the indices taken."""
+        r = self.rects
+        free = ~((rects[:, None, 0] < r[:, 1]) & (rects[:, None, 1] > r[:, 0]) & (rects[:, None, 2] < r[:, 3])
+                 & (rects[:, None, 3] > r[:, 2])).any(axis=1)
+        taken: List[int] = []
+        for k in np.flatnonzero(free):
+            t = rects[taken]
+            if not ((rects[k, 0] < t[:, 1]) & (rects[k, 1] > t[:, 0]) & (rects[k, 2] < t[:, 3])
+                    & (rects[k, 3] > t[:, 2])).any():
+                taken.append(int(k))
+        self.rects = np.vstack([self.rects, rects[taken]])
+        return np.array(taken, dtype=np.int64)
+
 
 def _uniform_s(street: Street, rng: np.random.Generator, half: float) -> float:
     """A position along ``street`` away from its gaps (by ``half`` metres)."""
@@ -286,11 +301,13 @@ def add_furniture(cfg: DomainConfig, streets: List[Street], ground: Ground, buil
         ok = x * x + y * y <= cfg.scene.extent ** 2
         for g0, g1 in st.gaps:
             ok &= ~((s + 0.5 > g0) & (s - 0.5 < g1))
-        z = ground.height(x, y)
-        for k in np.flatnonzero(ok):
-            if occupancy.try_take(_Occupancy.aabb(float(x[k]), float(y[k]), 1.0, 1.0, 0.0, 0.1)):
-                scenery.furniture(builder, cfg.scenery, rng, kinds[k], float(x[k]), float(y[k]), float(z[k]),
-                                  st.heading)
+        idx = np.flatnonzero(ok)
+        half = 0.6  # a 1 m square footprint and a 0.1 m margin (as _Occupancy.aabb)
+        taken = idx[occupancy.take_many(np.column_stack([x[idx] - half, x[idx] + half, y[idx] - half,
+                                                         y[idx] + half]))]
+        z = ground.height(x[taken], y[taken])
+        for k, zk in zip(taken, z):
+            scenery.furniture(builder, cfg.scenery, rng, kinds[k], float(x[k]), float(y[k]), float(zk), st.heading)
 
 
 def _paint(cfg: DomainConfig, cls_cfg: ObjectClassConfig, rng: np.random.Generator) -> float:

@@ -99,10 +99,13 @@ class PrimitiveBuilder:
         self._medium.append([0.0, 0.0])
 
     def add_volume(self, cx: float, cy: float, cz: float, rx: float, ry: float, rz: float, yaw: float,
-                   reflectivity: float, free_path: float, seed: int, panel: bool = False) -> None:
+                   reflectivity: float, free_path: float, seed: Optional[int] = None, panel: bool = False) -> None:
         """An ellipsoid of foliage (half axes ``rx, ry, rz``), or with ``panel`` a see-through box
         of those half sizes: a ray that enters it stops after an exponential depth of mean
-        ``free_path`` (drawn per ray from ``seed``), or passes through."""
+        ``free_path`` (drawn per ray from ``seed``; by default a hash of the place and size,
+        Python's float hashing being the same in every run), or passes through."""
+        if seed is None:
+            seed = hash((cx, cy, cz, rx, ry, rz)) & (2 ** 52 - 1)
         self._kind.append(PANEL if panel else VOLUME)
         self._params.append([cx, cy, cz, rx, ry, rz, float(np.cos(yaw)), float(np.sin(yaw))])
         self._refl.append(reflectivity)

@@ -16,6 +16,7 @@ small clusters (posts, signs, bins, bollards) beside the road. Here, in the worl
 - **street furniture** (:func:`furniture`): a sign (a thin post and a bright plate), a
   bollard, a bin, a utility post or a small bush, standing on the sidewalk.
 
+A volume's seed of its per-ray depths is a hash of its place and size (``PrimitiveBuilder.add_volume``).
 Every function draws from the generator it is given (the frame's scenery generator, spawned
 from the frame's), so the labelled objects stay those of ``scenery.model: boxes``.
 """
@@ -36,11 +37,6 @@ GLASS_FACTOR = 0.35
 FURNITURE = {"sign": 0.3, "bollard": 0.25, "post": 0.2, "bin": 0.15, "bush": 0.1}
 
 
-def _seed(rng: np.random.Generator) -> int:
-    """A volume's seed of its per-ray depths (exact in float64)."""
-    return int(rng.integers(1, 2 ** 52))
-
-
 def _at(x: float, y: float, heading: float, along: float, across: float) -> Tuple[float, float]:
     """World point ``along`` metres ahead of and ``across`` to the left of ``(x, y)`` along ``heading``."""
     c, s = math.cos(heading), math.sin(heading)
@@ -51,14 +47,14 @@ def crown(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Generator
           z0: float, z1: float, radius: float, reflectivity: float) -> None:
     """A tree crown between heights ``z0`` and ``z1``, ``radius`` wide: a main ellipsoid and two lobes."""
     rz = (z1 - z0) / 2
-    path = float(rng.uniform(*sc.crown_free_path))
-    builder.add_volume(x, y, z0 + rz, radius, radius, rz, 0.0, reflectivity, path, _seed(rng))
-    for _ in range(2):
-        a = rng.uniform(0, 2 * np.pi)
-        d = rng.uniform(0.2, 0.5) * radius
-        r = rng.uniform(0.45, 0.7) * radius
-        builder.add_volume(x + d * np.cos(a), y + d * np.sin(a), z0 + rz + rng.uniform(-0.4, 0.4) * rz, r, r,
-                           rz * rng.uniform(0.5, 0.8), 0.0, reflectivity * rng.uniform(0.8, 1.2), path, _seed(rng))
+    lo, hi = sc.crown_free_path
+    u = rng.random(13)
+    path = lo + (hi - lo) * u[0]
+    builder.add_volume(x, y, z0 + rz, radius, radius, rz, 0.0, reflectivity, path)
+    for a, d, r, dz, h, f in u[1:].reshape(2, 6):
+        a, d, r = 2 * math.pi * a, (0.2 + 0.3 * d) * radius, (0.45 + 0.25 * r) * radius
+        builder.add_volume(x + d * math.cos(a), y + d * math.sin(a), z0 + rz * (0.6 + 0.8 * dz), r, r,
+                           rz * (0.5 + 0.3 * h), 0.0, reflectivity * (0.8 + 0.4 * f), path)
 
 
 def hedge(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Generator, x: float, y: float, z0: float,
@@ -86,7 +82,7 @@ def hedge_piece(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Gen
         cx, cy = _at(x, y, yaw, along, 0.0)
         rz = height * rng.uniform(0.85, 1.15) / 2
         builder.add_volume(cx, cy, z0 + rz, a * 1.15, half_depth, rz + 0.1, yaw,
-                           float(np.clip(reflectivity * rng.uniform(0.85, 1.15), 0.0, 1.0)), path, _seed(rng))
+                           float(np.clip(reflectivity * rng.uniform(0.85, 1.15), 0.0, 1.0)), path)
 
 
 def wall(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Generator, x: float, y: float, z0: float,
@@ -104,7 +100,7 @@ def wall(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Generator,
                 px, py = _at(x, y, yaw, along + 0.05 + k * (piece - 0.1) / (posts - 1), 0.0)
                 builder.add_cylinder(px, py, z0 - 0.1, z0 + height, 0.05, reflectivity)
             builder.add_volume(cx, cy, z0 + height / 2, piece / 2, 0.03, height / 2, yaw, reflectivity,
-                               float(rng.uniform(*sc.fence_free_path)), _seed(rng), panel=True)
+                               float(rng.uniform(*sc.fence_free_path)), panel=True)
         else:
             builder.add_box(cx, cy, z0 + height / 2 - 0.1, piece / 2, half_depth, height / 2 + 0.1, yaw, reflectivity)
         along += piece + rng.uniform(1.0, 4.0)
@@ -115,7 +111,7 @@ def bush(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Generator,
     """A bush (one ellipsoid) on the ground at ``z0``."""
     rz = height / 2
     builder.add_volume(x, y, z0 + rz, size[0] / 2, size[1] / 2, rz + 0.05, yaw, reflectivity,
-                       float(rng.uniform(*sc.hedge_free_path)), _seed(rng))
+                       float(rng.uniform(*sc.hedge_free_path)))
 
 
 def tree_line(builder: PrimitiveBuilder, sc: SceneryConfig, rng: np.random.Generator, x: float, y: float,
