@@ -17,6 +17,14 @@ Intersections: oriented boxes by the slab test in the box frame; vertical
 cylinders by the quadratic on the side plus the two caps; the ground height
 field by three fixed-point steps from the tilted plane (exact for a plane; the
 waves are a few centimetres over tens of metres, so the steps converge fast).
+
+Volumes (foliage, ``scene.VOLUME``): the ray's chord through the ellipsoid (the quadratic in
+the frame where it is the unit sphere); the ray stops at an exponential depth of the volume's
+mean free path past its entry, or passes through when that lies beyond the exit (Beer-Lambert
+transmission ``exp(-chord / free path)``); a see-through panel (``scene.PANEL``: a fence of mesh
+or railings) the same through its box, with the face's incidence. The depth and a foliage
+return's |cos incidence| (a leaf's orientation: uniform) are hashes (splitmix64) of the volume's seed and the ray's
+index, so a frame is the same for the same seed.
 """
 
 from __future__ import annotations
@@ -27,7 +35,7 @@ from typing import Tuple
 import numba
 import numpy as np
 
-from cornerpoint3d.sim.scene import BOX, Primitives
+from cornerpoint3d.sim.scene import BOX, CYLINDER, VOLUME, Primitives
 
 GROUND_HIT = -1
 NO_HIT = -2
@@ -77,8 +85,9 @@ def build_sector_index(prims: Primitives, n_sectors: int) -> SectorIndex:
 
 
 @numba.njit(cache=True, inline="always")
-def _hit_box(p, oz, dx, dy, dz):
-    """Entry distance and |cos incidence| of a ray from (0, 0, oz) into box ``p``; (-1, 0) if missed."""
+def _box_span(p, oz, dx, dy, dz):
+    """Entry and exit distances and |cos incidence| at the entry of a ray from (0, 0, oz)
+    through box ``p``; (-1, -1, 0) if it misses the box's line."""
     c, s = p[6], p[7]
     ox, oy, ozl = -p[0], -p[1], oz - p[2]
     lox = ox * c + oy * s
@@ -94,7 +103,7 @@ def _hit_box(p, oz, dx, dy, dz):
     for k in range(3):
         if abs(d[k]) < 1e-12:
             if abs(o[k]) > h[k]:
-                return -1.0, 0.0
+                return -1.0, -1.0, 0.0
         else:
             t1 = (-h[k] - o[k]) / d[k]
             t2 = (h[k] - o[k]) / d[k]
@@ -106,10 +115,17 @@ def _hit_box(p, oz, dx, dy, dz):
             if t2 < tmax:
                 tmax = t2
             if tmin > tmax:
-                return -1.0, 0.0
+                return -1.0, -1.0, 0.0
+    return tmin, tmax, abs(d[axis])
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_box(p, oz, dx, dy, dz):
+    """Entry distance and |cos incidence| of a ray from (0, 0, oz) into box ``p``; (-1, 0) if missed."""
+    tmin, tmax, cosi = _box_span(p, oz, dx, dy, dz)
     if tmin <= _EPS:
         return -1.0, 0.0
-    return tmin, abs(d[axis])
+    return tmin, cosi
 
 
 @numba.njit(cache=True, inline="always")
@@ -147,6 +163,65 @@ def _hit_cylinder(p, oz, dx, dy, dz):
     if best >= 1e30:
         return -1.0, 0.0
     return best, cosi
+
+
+@numba.njit(cache=True, inline="always")
+def _hash_uniform(seed: np.uint64, ray: np.uint64) -> float:
+    """A uniform number in (0, 1) from a seed and a ray index (splitmix64 of their mix)."""
+    z = seed * np.uint64(0x9E3779B97F4A7C15) + ray + np.uint64(0x632BE59BD9B4E019)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return (float(z >> np.uint64(11)) + 0.5) / 9007199254740992.0
+
+
+@numba.njit(cache=True, inline="always")
+def _stop(t0, t1, medium, ray):
+    """Where a ray that enters a volume at ``t0`` and leaves it at ``t1`` stops (an exponential
+    depth of the volume's mean free path, ``medium[0]``, hashed from its seed and the ray), or -1
+    when it passes through; and a second uniform number of the same ray."""
+    seed = np.uint64(medium[1])
+    r2 = np.uint64(2) * np.uint64(ray)
+    t = max(t0, _EPS) - medium[0] * np.log(_hash_uniform(seed, r2))
+    if t >= t1:
+        return -1.0, 0.0
+    return t, _hash_uniform(seed, r2 + np.uint64(1))
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_volume(p, medium, ray, oz, dx, dy, dz):
+    """Stopping distance and |cos incidence| (a leaf's: uniform) of a ray from (0, 0, oz) in
+    volume ``p`` (an ellipsoid); (-1, 0) if it misses or passes."""
+    c, s = p[6], p[7]
+    ox, oy, ozl = -p[0], -p[1], oz - p[2]
+    lox = (ox * c + oy * s) / p[3]
+    loy = (-ox * s + oy * c) / p[4]
+    loz = ozl / p[5]
+    ldx = (dx * c + dy * s) / p[3]
+    ldy = (-dx * s + dy * c) / p[4]
+    ldz = dz / p[5]
+    a = ldx * ldx + ldy * ldy + ldz * ldz
+    b = lox * ldx + loy * ldy + loz * ldz
+    cc = lox * lox + loy * loy + loz * loz - 1.0
+    disc = b * b - a * cc
+    if disc <= 0.0:
+        return -1.0, 0.0
+    root = np.sqrt(disc)
+    t1 = (-b + root) / a
+    if t1 <= _EPS:
+        return -1.0, 0.0
+    return _stop((-b - root) / a, t1, medium, ray)
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_panel(p, medium, ray, oz, dx, dy, dz):
+    """Stopping distance and |cos incidence| (the face's) of a ray from (0, 0, oz) in a
+    see-through panel ``p`` (a box of mesh or railing); (-1, 0) if it misses or passes."""
+    t0, t1, cosi = _box_span(p, oz, dx, dy, dz)
+    if t1 <= _EPS:
+        return -1.0, 0.0
+    t, _ = _stop(t0, t1, medium, ray)
+    return t, cosi
 
 
 @numba.njit(cache=True, inline="always")
@@ -191,10 +266,14 @@ def _direction(cos_az: float, sin_az: float, elevation: float) -> Tuple[float, f
 
 @numba.njit(cache=True)
 def cast_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_start: np.ndarray, sec_items: np.ndarray,
-              near: np.ndarray, kind: np.ndarray, params: np.ndarray, ground: np.ndarray, max_range: float,
-              out_t: np.ndarray, out_hit: np.ndarray, out_cos: np.ndarray) -> None:
+              near: np.ndarray, kind: np.ndarray, params: np.ndarray, medium: np.ndarray, z_low: np.ndarray,
+              z_high: np.ndarray, ground: np.ndarray, max_range: float, out_t: np.ndarray, out_hit: np.ndarray,
+              out_cos: np.ndarray) -> None:
     """First hit of every ray. Outputs are ``(n_az, n_el)``: range (or -1), primitive index
-    (``GROUND_HIT`` = -1, ``NO_HIT`` = -2) and |cos| of the incidence angle."""
+    (``GROUND_HIT`` = -1, ``NO_HIT`` = -2) and |cos| of the incidence angle. A primitive the ray
+    passes above (rising, already above its top ``z_high`` at its nearest horizontal distance)
+    or below (falling, already below its bottom ``z_low``) is not tested."""
+    n_el = len(el)
     for j in range(len(az)):
         ca = np.cos(az[j])
         sa = np.sin(az[j])
@@ -209,14 +288,22 @@ def cast_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_start: np.nda
                 best = t
                 hit = GROUND_HIT
                 cosi = c
+            slope = dz / ce
             for q in range(lo, hi):
                 k = sec_items[q]
                 if near[k] >= best * ce:
                     break
+                z_near = sensor_z + near[k] * slope
+                if (slope > 0.0 and z_near > z_high[k] + 1e-9) or (slope < 0.0 and z_near < z_low[k] - 1e-9):
+                    continue
                 if kind[k] == BOX:
                     t, c = _hit_box(params[k], sensor_z, dx, dy, dz)
-                else:
+                elif kind[k] == CYLINDER:
                     t, c = _hit_cylinder(params[k], sensor_z, dx, dy, dz)
+                elif kind[k] == VOLUME:
+                    t, c = _hit_volume(params[k], medium[k], j * n_el + i, sensor_z, dx, dy, dz)
+                else:
+                    t, c = _hit_panel(params[k], medium[k], j * n_el + i, sensor_z, dx, dy, dz)
                 if 0.0 < t < best:
                     best = t
                     hit = k
@@ -270,8 +357,9 @@ def cast(prims: Primitives, ground_packed: np.ndarray, az: np.ndarray, el: np.nd
     out_t = np.empty(shape)
     out_hit = np.empty(shape, dtype=np.int64)
     out_cos = np.empty(shape)
-    cast_rays(az, el, sensor_z, index.start, index.items, index.near, prims.kind, prims.params,
-              ground_packed, max_range, out_t, out_hit, out_cos)
+    z_low, z_high = prims.z_range()
+    cast_rays(az, el, sensor_z, index.start, index.items, index.near, prims.kind, prims.params, prims.medium,
+              z_low, z_high, ground_packed, max_range, out_t, out_hit, out_cos)
     return out_t, out_hit, out_cos
 
 
