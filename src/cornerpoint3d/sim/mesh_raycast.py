@@ -32,6 +32,7 @@ from typing import Dict, List, Optional, Tuple, Union
 import numpy as np
 
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.sim import embree
 from cornerpoint3d.sim.config import VehicleConfig
 from cornerpoint3d.sim.scene import VehicleMeshes
 from cornerpoint3d.sim.vehicle_mesh import MATERIALS
@@ -67,18 +68,36 @@ def require_embree(source: Optional[Union[str, Path]] = None) -> None:
 
 
 class MeshScene:
-    """One Embree scene of a frame's vehicle triangles; :meth:`first_hits` casts rays."""
+    """One Embree scene of a frame's vehicle triangles; :meth:`first_hits` casts rays.
+
+    The triangles go to Embree as shared buffers and the rays are cast from a numba loop
+    (:mod:`cornerpoint3d.sim.embree`); where that binding does not find the library, through
+    ``embreex`` (the same library and scene, so the same hits).
+    """
 
     def __init__(self, meshes: VehicleMeshes) -> None:
         rtcore, rtcore_scene, triangle_mesh = _embree()
-        if "device" not in _DEVICE:
-            _DEVICE["device"] = rtcore.EmbreeDevice()
         self.meshes = meshes
         self.empty = len(meshes.faces) == 0
-        if not self.empty:
-            self._scene = rtcore_scene.EmbreeScene(_DEVICE["device"])
-            triangle_mesh(self._scene, np.ascontiguousarray(meshes.vertices, np.float32),
-                          np.ascontiguousarray(meshes.faces, np.int32))
+        self._shared = None
+        if self.empty:
+            return
+        vertices = np.ascontiguousarray(meshes.vertices, np.float32)
+        if embree.load() is not None:
+            self._shared = embree.SharedScene(vertices, meshes.faces)
+            return
+        if "device" not in _DEVICE:
+            _DEVICE["device"] = rtcore.EmbreeDevice()
+        self._scene = rtcore_scene.EmbreeScene(_DEVICE["device"])
+        triangle_mesh(self._scene, vertices, np.ascontiguousarray(meshes.faces, np.int32))
+
+    def _run(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray
+             ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Embree's (tfar, primID, Ng) of float32 rays."""
+        if self._shared is not None:
+            return self._shared.run(origins, directions, tfar)
+        out = self._scene.run(origins, directions, dists=tfar.copy(), output=1)
+        return out["tfar"], out["primID"].astype(np.int64), out["Ng"]
 
     def first_hits(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray
                    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -86,12 +105,12 @@ class MeshScene:
         n = len(origins)
         if self.empty or n == 0:
             return np.full(n, np.inf), np.full(n, -1, np.int64), np.zeros(n)
-        out = self._scene.run(np.ascontiguousarray(origins, np.float32), np.ascontiguousarray(directions, np.float32),
-                              dists=np.ascontiguousarray(tfar, np.float32).copy(), output=1)
-        tri = out["primID"].astype(np.int64)
+        t32, tri, ng32 = self._run(np.ascontiguousarray(origins, np.float32),
+                                   np.ascontiguousarray(directions, np.float32),
+                                   np.ascontiguousarray(tfar, np.float32))
         hit = tri >= 0
-        t = np.where(hit, out["tfar"].astype(np.float64), np.inf)
-        ng = out["Ng"].astype(np.float64)
+        t = np.where(hit, t32.astype(np.float64), np.inf)
+        ng = ng32.astype(np.float64)
         norm = np.maximum(np.linalg.norm(ng, axis=1), 1e-30)
         cosi = np.where(hit, np.abs(np.einsum("ij,ij->i", ng, directions)) / norm, 0.0)
         return t, tri, cosi
