@@ -162,3 +162,20 @@ def test_config_replace_keeps_the_dataclass():
     cfg = load_domain("kitti")
     meshes = replace(cfg, vehicles=dataclasses.replace(cfg.vehicles, model="meshes"))
     assert isinstance(meshes, DomainConfig) and meshes.to_dict()["vehicles"]["model"] == "meshes"
+
+
+@pytest.mark.parametrize("case, n_vertices, n_faces, materials, face_sum, weighted", [
+    (("sedan", 4.6, 1.85, 1.5, None, 0.11), 518, 1004, [698, 58, 192, 44, 12], 762358, 310272.865728),
+    (("truck", 9.5, 2.5, 3.4, None, 0.2), 610, 1180, [794, 46, 288, 40, 12], 1054846, 740720.40092),
+    (("bus", 12.0, 2.9, 3.3, 0.4, 0.0), 552, 1080, [728, 100, 192, 48, 12], 880324, 748770.550592),
+    (("van", 5.1, 2.0, 2.1, 0.2, 0.0), 452, 880, [600, 36, 192, 40, 12], 586024, 277447.499946),
+    (("hatchback", 1.0, 0.6, 0.5, None, 0.0), 494, 968, [622, 66, 192, 88, 0], 707764, 87474.516716)])
+def test_meshes_keep_the_arrays_of_the_numpy_construction(case, n_vertices, n_faces, materials, face_sum, weighted):
+    """The compiled construction gives the arrays of the numpy one it replaced (figures taken
+    from it): counts, materials, topology and an index-weighted vertex sum."""
+    m = vehicle_mesh(*case)
+    assert (len(m.vertices), len(m.faces)) == (n_vertices, n_faces)
+    assert np.bincount(m.material, minlength=len(MATERIALS)).tolist() == materials
+    assert int(m.faces.sum()) == face_sum
+    w = np.arange(1, len(m.vertices) + 1)[:, None] * np.array([1.0, 2.0, 3.0])
+    assert float((m.vertices * w).sum()) == pytest.approx(weighted, abs=1e-5)
