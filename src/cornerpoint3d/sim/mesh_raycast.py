@@ -78,6 +78,7 @@ class MeshScene:
     def __init__(self, meshes: VehicleMeshes) -> None:
         rtcore, rtcore_scene, triangle_mesh = _embree()
         self.meshes = meshes
+        self.vehicle = meshes.vehicle  # (F,) vehicle of each triangle
         self.empty = len(meshes.faces) == 0
         self._shared = None
         if self.empty:
@@ -188,8 +189,9 @@ def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, 
     for idx, lo, hi in windows:
         grid[idx, lo:hi] = True
     rays = np.flatnonzero(grid.ravel())
-    a, e = az[rays // n_el], el[rays % n_el]
-    dirs = np.column_stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    j, i = rays // n_el, rays % n_el
+    cos_e = np.cos(el)
+    dirs = np.column_stack([cos_e[i] * np.cos(az)[j], cos_e[i] * np.sin(az)[j], np.sin(el)[i]])
     sensor = np.array([0.0, 0.0, sensor_z])
     t, tri, cosi = scene.first_hits(np.broadcast_to(sensor, dirs.shape), dirs, np.full(len(rays), max_range))
     alone[:] = _alone_counts(scene, windows, n_el, rays, dirs, t, tri, sensor, min_range, max_range)
@@ -241,9 +243,9 @@ def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], 
     occupancy keeps them apart); a hit on another vehicle inside it is walked through."""
     meshes = scene.meshes
     n = len(windows)
-    veh = np.where(tri >= 0, meshes.vehicle[np.maximum(tri, 0)], -1)
-    slot = np.full(int(rays.max()) + 1 if len(rays) else 0, -1, dtype=np.int64)
-    slot[rays] = np.arange(len(rays))  # ray id -> position among the cast rays
+    veh = np.where(tri >= 0, scene.vehicle[np.maximum(tri, 0)], -1)
+    slot = np.empty(int(rays.max()) + 1 if len(rays) else 0, dtype=np.int64)
+    slot[rays] = np.arange(len(rays))  # ray id -> position among the cast rays (the windows read no other)
     counts = np.zeros(n, dtype=np.int64)
     in_range = (t >= min_range) & (t < max_range)
     walk_v, walk_r = [], []
@@ -270,7 +272,7 @@ def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], 
         d = dirs[pr]
         tt, tr, _ = scene.first_hits(sensor + base[:, None] * d, d, np.maximum(end - base, 1e-6))
         found = tr >= 0
-        hv = np.where(found, meshes.vehicle[np.maximum(tr, 0)], -1)
+        hv = np.where(found, scene.vehicle[np.maximum(tr, 0)], -1)
         total = base + tt
         mine = found & (hv == pv)
         ok = mine & (total >= min_range) & (total < max_range)
