@@ -1,5 +1,6 @@
-"""The shared-buffer Embree binding (``sim.embree``, needs ``embreex``): the same hits as ``embreex``
-on the same library, bit for bit, and mesh frames deterministic per seed through it."""
+"""The shared-buffer Embree binding (``sim.embree``, needs ``embreex``): the vehicle triangles
+paired into quads give the hits of ``embreex``'s triangle scene on the same library (same rays
+hit, same triangles, distances to float32 rounding), and mesh frames deterministic per seed."""
 
 import dataclasses
 
@@ -44,19 +45,38 @@ def test_shared_scene_hits_equal_embreex():
         mp.setattr(embree, "load", lambda: None)
         wrapped = MeshScene(meshes)
     assert wrapped._shared is None
-    a, b = shared.first_hits(origin, d, far), wrapped.first_hits(origin, d, far)
-    assert (a[1] >= 0).sum() > 5000 and (a[1] < 0).sum() > 1000
-    for x, y in zip(a, b):
-        np.testing.assert_array_equal(x, y)
+    (t, tri, cosi), (t_ref, tri_ref, cosi_ref) = shared.first_hits(origin, d, far), wrapped.first_hits(origin, d, far)
+    assert (tri >= 0).sum() > 5000 and (tri < 0).sum() > 1000
+    assert (tri != tri_ref).sum() <= 2  # a ray on a quad's diagonal may name either half
+    hit = tri_ref >= 0
+    np.testing.assert_array_equal(tri >= 0, hit)
+    np.testing.assert_allclose(t[hit], t_ref[hit], rtol=0, atol=1e-4)
+    np.testing.assert_allclose(cosi[hit], cosi_ref[hit], rtol=0, atol=1e-5)
+
+
+def test_quads_pair_the_halves_of_each_loft_quad():
+    meshes = generate_scene(_config("kitti"), frame_rng(3, 0)).meshes
+    quads, first, paired = embree.quads(meshes.faces.astype(np.int64), meshes.surface)
+    assert 2 * paired.sum() > 0.7 * len(meshes.faces)  # the loft and the end faces
+    f = meshes.faces[first[paired]]
+    g = meshes.faces[first[paired] + 1]
+    np.testing.assert_array_equal(quads[paired], np.column_stack([f[:, 1], f[:, 2], g[:, 2], f[:, 0]]))
+    covered = np.zeros(len(meshes.faces), int)
+    np.add.at(covered, first, 1)
+    np.add.at(covered, first[paired] + 1, 1)
+    assert (covered == 1).all()  # every triangle in exactly one quad
 
 
 @pytest.mark.parametrize("domain", ["kitti", "nuscenes", "waymo"])
-def test_mesh_frames_equal_through_either_binding_and_per_seed(domain, monkeypatch):
+def test_mesh_frames_per_seed_and_as_through_embreex(domain, monkeypatch):
     cfg = _config(domain)
     a, b, other = _frame(cfg, 5), _frame(cfg, 5), _frame(cfg, 6)
-    monkeypatch.setattr(embree, "load", lambda: None)
-    ref = _frame(cfg, 5)
     for name in ("points", "point_owner", "visible_fraction", "boxes"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
-        np.testing.assert_array_equal(getattr(a, name), getattr(ref, name))
     assert not np.array_equal(a.boxes, other.boxes)
+    monkeypatch.setattr(embree, "load", lambda: None)
+    ref = _frame(cfg, 5)  # the triangles through embreex
+    np.testing.assert_array_equal(a.boxes, ref.boxes)
+    np.testing.assert_array_equal(a.point_owner, ref.point_owner)
+    np.testing.assert_allclose(a.points, ref.points, rtol=0, atol=1e-4)
+    np.testing.assert_allclose(a.visible_fraction, ref.visible_fraction, rtol=0, atol=0.01)

@@ -26,9 +26,9 @@ from typing import Callable, Optional, Tuple
 import numba
 import numpy as np
 
-_GEOMETRY_TYPE_TRIANGLE = 0
+_GEOMETRY_TYPE_QUAD = 1
 _BUFFER_TYPE_INDEX, _BUFFER_TYPE_VERTEX = 0, 1
-_FORMAT_UINT3, _FORMAT_FLOAT3 = 0x5003, 0x9003
+_FORMAT_UINT4, _FORMAT_FLOAT3 = 0x5004, 0x9003
 _SCENE_FLAG_ROBUST = 1 << 2
 _INVALID = 0xFFFFFFFF
 _PATTERNS = ("embreex.libs/libembree4*.so*", "embreex/.dylibs/libembree4*.dylib", "embreex/libembree4*",
@@ -66,7 +66,7 @@ def _caster(address: int) -> Callable:
     intersect1 = ctypes.CFUNCTYPE(None, ctypes.c_uint64, ctypes.c_uint64, ctypes.c_uint64)(address)
 
     @numba.njit(nogil=True)
-    def cast(scene, org, dirs, tfar, t_out, prim_out, ng_out):  # pragma: no cover - compiled
+    def cast(scene, org, dirs, tfar, first, paired, t_out, prim_out, ng_out):  # pragma: no cover - compiled
         raw = np.zeros(40, np.uint32)  # one RTCRayHit (at most 96 bytes) at a 16-byte boundary
         start = (-(raw.ctypes.data % 16) % 16) // 4
         word = raw[start:start + 32]
@@ -79,11 +79,42 @@ def _caster(address: int) -> Callable:
             word[9], word[10], word[11] = _INVALID, 0, 0  # mask, id, flags
             word[17], word[18], word[19] = _INVALID, _INVALID, _INVALID  # primID, geomID, instID[0]
             intersect1(scene, address, 0)
-            prim_out[i] = -1 if word[17] == _INVALID else np.int64(word[17])
+            if word[17] == _INVALID:
+                prim_out[i] = -1
+            else:  # the quad's triangle: (v0, v1, v3) where u + v <= 1, else (v2, v3, v1)
+                q = np.int64(word[17])
+                prim_out[i] = first[q] + (1 if paired[q] and f[15] + f[16] > 1.0 else 0)
             t_out[i] = f[8]
             ng_out[i, 0], ng_out[i, 1], ng_out[i, 2] = f[12], f[13], f[14]
 
     return cast
+
+
+@numba.njit(cache=True)
+def quads(faces: np.ndarray, surface: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Consecutive triangles ``(a, b, c), (a, c, d)`` of one surface (the halves of a loft or
+    end-face quad) as one quad ``(b, c, d, a)``, whose halves for Embree are those two
+    triangles; any other triangle ``(a, b, c)`` as the quad ``(a, b, c, c)``. Returns the quads
+    ``(Q, 4)`` uint32, the first triangle of each ``(Q,)`` and whether it holds two."""
+    n = len(faces)
+    out = np.empty((n, 4), np.uint32)
+    first = np.empty(n, np.int64)
+    paired = np.zeros(n, np.bool_)
+    q = 0
+    i = 0
+    while i < n:
+        a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
+        if i + 1 < n and faces[i + 1, 0] == a and faces[i + 1, 1] == c and surface[i + 1] == surface[i]:
+            out[q, 0], out[q, 1], out[q, 2], out[q, 3] = b, c, faces[i + 1, 2], a
+            paired[q] = True
+            first[q] = i
+            i += 2
+        else:
+            out[q, 0], out[q, 1], out[q, 2], out[q, 3] = a, b, c, c
+            first[q] = i
+            i += 1
+        q += 1
+    return out[:q].copy(), first[:q].copy(), paired[:q].copy()
 
 
 def load() -> Optional[Tuple[ctypes.CDLL, int, Callable]]:
@@ -101,9 +132,10 @@ def load() -> Optional[Tuple[ctypes.CDLL, int, Callable]]:
 
 
 class SharedScene:
-    """One triangle geometry over ``vertices`` ``(V, 3)`` and ``faces`` ``(F, 3)``, no copy."""
+    """One quad geometry (:func:`quads`) over ``vertices`` ``(V, 3)`` and the triangles ``faces``
+    ``(F, 3)`` of ``surface`` ``(F,)``; the vertices are shared with Embree, not copied."""
 
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, surface: np.ndarray) -> None:
         loaded = load()
         if loaded is None:
             raise RuntimeError("the Embree 4 library was not found beside embreex")
@@ -111,15 +143,16 @@ class SharedScene:
         # Embree reads vertices with 16-byte loads: one padding row past the last one.
         self._vertices = np.zeros((len(vertices) + 1, 3), np.float32)
         self._vertices[:-1] = vertices
-        self._faces = np.ascontiguousarray(faces, np.uint32)
+        self._quads, self._first, self._paired = quads(np.ascontiguousarray(faces, np.int64),
+                                                        np.ascontiguousarray(surface, np.int64))
         lib = self._lib
         self._scene = lib.rtcNewScene(device)
         lib.rtcSetSceneFlags(self._scene, _SCENE_FLAG_ROBUST)
-        geom = lib.rtcNewGeometry(device, _GEOMETRY_TYPE_TRIANGLE)
+        geom = lib.rtcNewGeometry(device, _GEOMETRY_TYPE_QUAD)
         lib.rtcSetSharedGeometryBuffer(geom, _BUFFER_TYPE_VERTEX, 0, _FORMAT_FLOAT3, self._vertices.ctypes.data,
                                        0, 12, len(vertices))
-        lib.rtcSetSharedGeometryBuffer(geom, _BUFFER_TYPE_INDEX, 0, _FORMAT_UINT3, self._faces.ctypes.data,
-                                       0, 12, len(self._faces))
+        lib.rtcSetSharedGeometryBuffer(geom, _BUFFER_TYPE_INDEX, 0, _FORMAT_UINT4, self._quads.ctypes.data,
+                                       0, 16, len(self._quads))
         lib.rtcCommitGeometry(geom)
         lib.rtcAttachGeometry(self._scene, geom)
         lib.rtcReleaseGeometry(geom)
@@ -134,7 +167,7 @@ class SharedScene:
         (int64, -1 = none) and geometric normal ``(n, 3)`` (float32, unnormalised)."""
         n = len(origins)
         t, prim, ng = np.empty(n, np.float32), np.empty(n, np.int64), np.empty((n, 3), np.float32)
-        self._cast(self._scene, origins, directions, tfar, t, prim, ng)
+        self._cast(self._scene, origins, directions, tfar, self._first, self._paired, t, prim, ng)
         return t, prim, ng
 
     def __del__(self) -> None:

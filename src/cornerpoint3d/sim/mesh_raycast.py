@@ -85,7 +85,7 @@ class MeshScene:
             return
         vertices = np.ascontiguousarray(meshes.vertices, np.float32)
         if embree.load() is not None:
-            self._shared = embree.SharedScene(vertices, meshes.faces)
+            self._shared = embree.SharedScene(vertices, meshes.faces, meshes.surface)
             return
         if "device" not in _DEVICE:
             _DEVICE["device"] = rtcore.EmbreeDevice()
