@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple, Union
 
+import numba
 import numpy as np
 
 from cornerpoint3d.errors import InputError
@@ -109,12 +110,24 @@ class MeshScene:
         t32, tri, ng32 = self._run(np.ascontiguousarray(origins, np.float32),
                                    np.ascontiguousarray(directions, np.float32),
                                    np.ascontiguousarray(tfar, np.float32))
-        hit = tri >= 0
-        t = np.where(hit, t32.astype(np.float64), np.inf)
-        ng = ng32.astype(np.float64)
-        norm = np.maximum(np.linalg.norm(ng, axis=1), 1e-30)
-        cosi = np.where(hit, np.abs(np.einsum("ij,ij->i", ng, directions)) / norm, 0.0)
+        t, cosi = _distance_and_cos(t32, tri, ng32, np.ascontiguousarray(directions, np.float64))
         return t, tri, cosi
+
+
+@numba.njit(cache=True)
+def _distance_and_cos(t32: np.ndarray, tri: np.ndarray, ng32: np.ndarray, directions: np.ndarray
+                      ) -> Tuple[np.ndarray, np.ndarray]:
+    """Embree's float32 hit distances as float64 (inf where no hit) and |cos| between the
+    geometric normal and the (float64) direction (0 where no hit)."""
+    n = len(tri)
+    t, cosi = np.full(n, np.inf), np.zeros(n)
+    for k in range(n):
+        if tri[k] >= 0:
+            x, y, z = np.float64(ng32[k, 0]), np.float64(ng32[k, 1]), np.float64(ng32[k, 2])
+            norm = max(np.sqrt(x * x + y * y + z * z), 1e-30)
+            t[k] = np.float64(t32[k])
+            cosi[k] = abs(x * directions[k, 0] + y * directions[k, 1] + z * directions[k, 2]) / norm
+    return t, cosi
 
 
 def ray_windows(meshes: VehicleMeshes, az: np.ndarray, el: np.ndarray, sensor_z: float
