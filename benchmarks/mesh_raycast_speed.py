@@ -16,7 +16,9 @@ the first hits on an axis-aligned box mesh with the simulator's own box intersec
 (``sim.raycast``), and prints the installed size and licence of each package.
 
 ``embreex`` is driven directly (``EmbreeScene.run`` releases the GIL, so two threads cast
-two halves of the rays); ``trimesh`` goes through ``trimesh.ray.ray_pyembree`` (embreex
+two halves of the rays); ``sim.embree`` is the simulator's binding to the same library (the
+arrays shared, not copied, the triangle pairs as quads, rays cast from a numba loop, one
+thread; its first cast in a process compiles that loop, not timed); ``trimesh`` goes through ``trimesh.ray.ray_pyembree`` (embreex
 underneath); Open3D through ``open3d.t.geometry.RaycastingScene`` (Embree underneath).
 """
 
@@ -42,7 +44,7 @@ from cornerpoint3d.sim.vehicle_mesh import FAMILIES, box_mesh, vehicle_mesh
 
 SIZES = {"sedan": (4.5, 1.8, 1.45), "hatchback": (4.0, 1.75, 1.5), "suv": (4.8, 2.0, 1.8), "van": (5.2, 2.1, 2.2),
          "pickup": (5.6, 2.2, 1.9), "truck": (9.0, 2.5, 3.2), "bus": (12.0, 2.9, 3.3)}
-LIBRARIES = ("embreex", "trimesh", "open3d")
+LIBRARIES = ("embreex", "sim.embree", "trimesh", "open3d")
 #: seconds each scene build spent handing the triangles to the library (the rest: the BVH)
 UPLOAD: List[float] = []
 
@@ -164,7 +166,23 @@ def _open3d(verts: np.ndarray, faces: np.ndarray, threads: int) -> Tuple[Callabl
     return build, run
 
 
-DRIVERS = {"embreex": _embreex, "trimesh": _trimesh, "open3d": _open3d}
+def _sim_embree(verts: np.ndarray, faces: np.ndarray, threads: int) -> Tuple[Callable, Callable]:
+    """The simulator's binding (``sim.embree``: shared quad buffers, a numba ray loop; one thread)."""
+    from cornerpoint3d.sim.embree import SharedScene
+
+    surface = np.zeros(len(faces), np.int64)  # one surface: every (a, b, c), (a, c, d) pair is a quad
+
+    def build():
+        return SharedScene(verts, faces, surface)
+
+    def run(scene, o, d):
+        t, prim, _ = scene.run(o, d, np.full(len(o), 1e37, np.float32))
+        return np.where(prim >= 0, t, np.inf), prim
+
+    return build, run
+
+
+DRIVERS = {"embreex": _embreex, "sim.embree": _sim_embree, "trimesh": _trimesh, "open3d": _open3d}
 
 
 def child(lib: str, threads: int, args: argparse.Namespace) -> dict:
@@ -244,7 +262,7 @@ def _spawn(lib: str, threads: int, args: argparse.Namespace) -> dict | None:
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         last = (proc.stderr.strip().splitlines() or ["failed"])[-1]
-        print(f"{lib:<9} {threads:>2}  skipped: {last}")
+        print(f"{lib:<10} {threads:>2}  skipped: {last}")
         return None
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -268,11 +286,11 @@ def main() -> int:
     verts, faces = frame_scene(args.vehicles)
     o, _, _ = frame_rays(args.domain)
     print(f"scene: {args.vehicles} vehicles + ground = {len(faces)} triangles; {len(o)} rays ({args.domain})")
-    print(f"{'library':<9} {'thr':>3} {'build ms':>9} {'(upload)':>9} {'cast ms':>8} {'hits':>7} {'same twice':>10} "
+    print(f"{'library':<10} {'thr':>3} {'build ms':>9} {'(upload)':>9} {'cast ms':>8} {'hits':>7} {'same twice':>10} "
           f"{'max |dt| vs embreex':>20}")
     ref: Dict[str, np.ndarray] = {}
     for lib in LIBRARIES:
-        for threads in ((1,) if lib == "trimesh" else (1, 2)):
+        for threads in ((1,) if lib in ("trimesh", "sim.embree") else (1, 2)):
             r = _spawn(lib, threads, args)
             if r is None:
                 continue
@@ -282,7 +300,7 @@ def main() -> int:
             both = (p >= 0) & (ref["prim"] >= 0)
             diff = f"{np.abs(t[both] - ref['t'][both]).max():.1e} m, {int(((p >= 0) != (ref['prim'] >= 0)).sum())} rays"
             upload = f"{r['upload_ms']:>9.1f}" if r["upload_ms"] is not None else f"{'-':>9}"
-            print(f"{lib:<9} {threads:>3} {r['build_ms']:>9.1f} {upload} {r['cast_ms']:>8.1f} {r['hits']:>7} "
+            print(f"{lib:<10} {threads:>3} {r['build_ms']:>9.1f} {upload} {r['cast_ms']:>8.1f} {r['hits']:>7} "
                   f"{str(r['deterministic']):>10} {diff:>20}")
     try:
         agree = box_agreement()
