@@ -8,7 +8,7 @@ one by one with ``rtcIntersect1`` from a numba loop. The scene is the one ``embr
 (a single triangle geometry, ``RTC_SCENE_FLAG_ROBUST``) on the same library, so the hits are
 the same bit for bit (``tests/test_sim_mesh_raycast.py``).
 
-The C declarations follow the Embree 4 API reference (https://github.com/embree/embree,
+The C declarations follow the Embree 4 API reference (https://github.com/RenderKit/embree,
 ``include/embree4/rtcore_*.h``): the enum values below, and ``RTCRayHit`` (16-byte aligned):
 the ray (``org_x .. org_z, tnear, dir_x .. dir_z, time, tfar, mask, id, flags``: 12 words),
 then the hit (``Ng_x .. Ng_z, u, v, primID, geomID, instID[1]`` and, where the library is
