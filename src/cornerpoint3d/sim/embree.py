@@ -61,33 +61,29 @@ def _declare(lib: ctypes.CDLL) -> None:
         fn.restype, fn.argtypes = res, args
 
 
-def _caster(address: int) -> Callable:
-    """The numba loop over rays calling ``rtcIntersect1`` at ``address`` (pointers as integers)."""
-    intersect1 = ctypes.CFUNCTYPE(None, ctypes.c_uint64, ctypes.c_uint64, ctypes.c_uint64)(address)
-
-    @numba.njit(nogil=True)
-    def cast(scene, org, dirs, tfar, first, paired, t_out, prim_out, ng_out):  # pragma: no cover - compiled
-        raw = np.zeros(40, np.uint32)  # one RTCRayHit (at most 96 bytes) at a 16-byte boundary
-        start = (-(raw.ctypes.data % 16) % 16) // 4
-        word = raw[start:start + 32]
-        f = word.view(np.float32)
-        address = word.ctypes.data
-        for i in range(len(org)):
-            f[0], f[1], f[2], f[3] = org[i, 0], org[i, 1], org[i, 2], 0.0
-            f[4], f[5], f[6], f[7] = dirs[i, 0], dirs[i, 1], dirs[i, 2], 0.0
-            f[8] = tfar[i]
-            word[9], word[10], word[11] = _INVALID, 0, 0  # mask, id, flags
-            word[17], word[18], word[19] = _INVALID, _INVALID, _INVALID  # primID, geomID, instID[0]
-            intersect1(scene, address, 0)
-            if word[17] == _INVALID:
-                prim_out[i] = -1
-            else:  # the quad's triangle: (v0, v1, v3) where u + v <= 1, else (v2, v3, v1)
-                q = np.int64(word[17])
-                prim_out[i] = first[q] + (1 if paired[q] and f[15] + f[16] > 1.0 else 0)
-            t_out[i] = f[8]
-            ng_out[i, 0], ng_out[i, 1], ng_out[i, 2] = f[12], f[13], f[14]
-
-    return cast
+@numba.njit(nogil=True, cache=True)
+def _cast(intersect1, scene, org, dirs, tfar, first, paired, t_out, prim_out, ng_out):  # pragma: no cover
+    """Cast every ray with ``intersect1`` (``rtcIntersect1``, a first-class function: the
+    compiled loop is cached on disk, the library's address is an argument)."""
+    raw = np.zeros(40, np.uint32)  # one RTCRayHit (at most 96 bytes) at a 16-byte boundary
+    start = (-(raw.ctypes.data % 16) % 16) // 4
+    word = raw[start:start + 32]
+    f = word.view(np.float32)
+    address = word.ctypes.data
+    for i in range(len(org)):
+        f[0], f[1], f[2], f[3] = org[i, 0], org[i, 1], org[i, 2], 0.0
+        f[4], f[5], f[6], f[7] = dirs[i, 0], dirs[i, 1], dirs[i, 2], 0.0
+        f[8] = tfar[i]
+        word[9], word[10], word[11] = _INVALID, 0, 0  # mask, id, flags
+        word[17], word[18], word[19] = _INVALID, _INVALID, _INVALID  # primID, geomID, instID[0]
+        intersect1(scene, address, 0)
+        if word[17] == _INVALID:
+            prim_out[i] = -1
+        else:  # the quad's triangle: (v0, v1, v3) where u + v <= 1, else (v2, v3, v1)
+            q = np.int64(word[17])
+            prim_out[i] = first[q] + (1 if paired[q] and f[15] + f[16] > 1.0 else 0)
+        t_out[i] = f[8]
+        ng_out[i, 0], ng_out[i, 1], ng_out[i, 2] = f[12], f[13], f[14]
 
 
 @numba.njit(cache=True)
@@ -118,7 +114,7 @@ def quads(faces: np.ndarray, surface: np.ndarray) -> Tuple[np.ndarray, np.ndarra
 
 
 def load() -> Optional[Tuple[ctypes.CDLL, int, Callable]]:
-    """(library, device, ray loop), loaded once; None where the library is not found."""
+    """(library, device, ``rtcIntersect1``), loaded once; None where the library is not found."""
     if "lib" not in _STATE:
         path = _library_path()
         if path is None:
@@ -127,7 +123,8 @@ def load() -> Optional[Tuple[ctypes.CDLL, int, Callable]]:
             lib = ctypes.CDLL(path)
             _declare(lib)
             address = ctypes.cast(lib.rtcIntersect1, ctypes.c_void_p).value
-            _STATE["lib"] = (lib, lib.rtcNewDevice(None), _caster(address))
+            intersect1 = ctypes.CFUNCTYPE(None, ctypes.c_uint64, ctypes.c_uint64, ctypes.c_uint64)(address)
+            _STATE["lib"] = (lib, lib.rtcNewDevice(None), intersect1)
     return _STATE["lib"]
 
 
@@ -139,7 +136,7 @@ class SharedScene:
         loaded = load()
         if loaded is None:
             raise RuntimeError("the Embree 4 library was not found beside embreex")
-        self._lib, device, self._cast = loaded
+        self._lib, device, self._intersect1 = loaded
         # Embree reads vertices with 16-byte loads: one padding row past the last one.
         self._vertices = np.zeros((len(vertices) + 1, 3), np.float32)
         self._vertices[:-1] = vertices
@@ -167,7 +164,7 @@ class SharedScene:
         (int64, -1 = none) and geometric normal ``(n, 3)`` (float32, unnormalised)."""
         n = len(origins)
         t, prim, ng = np.empty(n, np.float32), np.empty(n, np.int64), np.empty((n, 3), np.float32)
-        self._cast(self._scene, origins, directions, tfar, self._first, self._paired, t, prim, ng)
+        _cast(self._intersect1, self._scene, origins, directions, tfar, self._first, self._paired, t, prim, ng)
         return t, prim, ng
 
     def __del__(self) -> None:
