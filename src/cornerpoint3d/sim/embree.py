@@ -4,9 +4,12 @@
 triangle) and casts through a Python-level wrapper. This module loads the same shared library
 (the ``embreex.libs`` folder of its wheel, or beside its modules), gives Embree the vertex and
 index arrays as *shared* buffers (no copy: ``rtcSetSharedGeometryBuffer``) and casts the rays
-one by one with ``rtcIntersect1`` from a numba loop. The scene is the one ``embreex`` builds
-(a single triangle geometry, ``RTC_SCENE_FLAG_ROBUST``) on the same library, so the hits are
-the same bit for bit (``tests/test_sim_mesh_raycast.py``).
+one by one with ``rtcIntersect1`` from a numba loop. The triangles go in as quads
+(:func:`quads`: each pair that halves a loft or end-face quad, which Embree splits into the
+same two triangles), 0.6 as many primitives for the BVH; the scene is robust
+(``RTC_SCENE_FLAG_ROBUST``) as ``embreex``'s. The hits are those of ``embreex``'s triangle
+scene on the same library: the same rays hit the same triangles, the distances agree to
+float32 rounding (``tests/test_sim_embree.py``).
 
 The C declarations follow the Embree 4 API reference (https://github.com/RenderKit/embree,
 ``include/embree4/rtcore_*.h``): the enum values below, and ``RTCRayHit`` (16-byte aligned):
