@@ -73,7 +73,7 @@ class MeshScene:
 
     The triangles go to Embree as shared buffers and the rays are cast from a numba loop
     (:mod:`cornerpoint3d.sim.embree`); where that binding does not find the library, through
-    ``embreex`` (the same library and scene, so the same hits).
+    ``embreex`` (the same library, the triangles as they are: the same hits to float32 rounding).
     """
 
     def __init__(self, meshes: VehicleMeshes) -> None:
