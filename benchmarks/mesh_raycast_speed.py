@@ -18,8 +18,7 @@ the first hits on an axis-aligned box mesh with the simulator's own box intersec
 ``embreex`` is driven directly (``EmbreeScene.run`` releases the GIL, so two threads cast
 two halves of the rays); ``sim.embree`` is the simulator's binding to the same library (the
 arrays shared, not copied, the triangle pairs as quads, rays cast from a numba loop, one
-thread; its first cast in a process compiles that loop, not timed); ``trimesh`` goes through ``trimesh.ray.ray_pyembree`` (embreex
-underneath); Open3D through ``open3d.t.geometry.RaycastingScene`` (Embree underneath).
+thread); ``trimesh`` goes through ``trimesh.ray.ray_pyembree`` (embreex underneath); Open3D through ``open3d.t.geometry.RaycastingScene`` (Embree underneath).
 """
 
 from __future__ import annotations
