@@ -29,9 +29,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple, Union
 
+import numba
 import numpy as np
 
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.sim import embree
 from cornerpoint3d.sim.config import VehicleConfig
 from cornerpoint3d.sim.scene import VehicleMeshes
 from cornerpoint3d.sim.vehicle_mesh import MATERIALS
@@ -67,18 +69,37 @@ def require_embree(source: Optional[Union[str, Path]] = None) -> None:
 
 
 class MeshScene:
-    """One Embree scene of a frame's vehicle triangles; :meth:`first_hits` casts rays."""
+    """One Embree scene of a frame's vehicle triangles; :meth:`first_hits` casts rays.
+
+    The triangles go to Embree as shared buffers and the rays are cast from a numba loop
+    (:mod:`cornerpoint3d.sim.embree`); where that binding does not find the library, through
+    ``embreex`` (the same library, the triangles as they are: the same hits to float32 rounding).
+    """
 
     def __init__(self, meshes: VehicleMeshes) -> None:
         rtcore, rtcore_scene, triangle_mesh = _embree()
+        self.meshes = meshes
+        self.vehicle = meshes.vehicle  # (F,) vehicle of each triangle
+        self.empty = len(meshes.faces) == 0
+        self._shared = None
+        if self.empty:
+            return
+        vertices = np.ascontiguousarray(meshes.vertices, np.float32)
+        if embree.load() is not None:
+            self._shared = embree.SharedScene(vertices, meshes.faces, meshes.surface)
+            return
         if "device" not in _DEVICE:
             _DEVICE["device"] = rtcore.EmbreeDevice()
-        self.meshes = meshes
-        self.empty = len(meshes.faces) == 0
-        if not self.empty:
-            self._scene = rtcore_scene.EmbreeScene(_DEVICE["device"])
-            triangle_mesh(self._scene, np.ascontiguousarray(meshes.vertices, np.float32),
-                          np.ascontiguousarray(meshes.faces, np.int32))
+        self._scene = rtcore_scene.EmbreeScene(_DEVICE["device"])
+        triangle_mesh(self._scene, vertices, np.ascontiguousarray(meshes.faces, np.int32))
+
+    def _run(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray
+             ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Embree's (tfar, primID, Ng) of float32 rays."""
+        if self._shared is not None:
+            return self._shared.run(origins, directions, tfar)
+        out = self._scene.run(origins, directions, dists=tfar.copy(), output=1)
+        return out["tfar"], out["primID"].astype(np.int64), out["Ng"]
 
     def first_hits(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray
                    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -86,15 +107,27 @@ class MeshScene:
         n = len(origins)
         if self.empty or n == 0:
             return np.full(n, np.inf), np.full(n, -1, np.int64), np.zeros(n)
-        out = self._scene.run(np.ascontiguousarray(origins, np.float32), np.ascontiguousarray(directions, np.float32),
-                              dists=np.ascontiguousarray(tfar, np.float32).copy(), output=1)
-        tri = out["primID"].astype(np.int64)
-        hit = tri >= 0
-        t = np.where(hit, out["tfar"].astype(np.float64), np.inf)
-        ng = out["Ng"].astype(np.float64)
-        norm = np.maximum(np.linalg.norm(ng, axis=1), 1e-30)
-        cosi = np.where(hit, np.abs(np.einsum("ij,ij->i", ng, directions)) / norm, 0.0)
+        t32, tri, ng32 = self._run(np.ascontiguousarray(origins, np.float32),
+                                   np.ascontiguousarray(directions, np.float32),
+                                   np.ascontiguousarray(tfar, np.float32))
+        t, cosi = _distance_and_cos(t32, tri, ng32, np.ascontiguousarray(directions, np.float64))
         return t, tri, cosi
+
+
+@numba.njit(cache=True)
+def _distance_and_cos(t32: np.ndarray, tri: np.ndarray, ng32: np.ndarray, directions: np.ndarray
+                      ) -> Tuple[np.ndarray, np.ndarray]:
+    """Embree's float32 hit distances as float64 (inf where no hit) and |cos| between the
+    geometric normal and the (float64) direction (0 where no hit)."""
+    n = len(tri)
+    t, cosi = np.full(n, np.inf), np.zeros(n)
+    for k in range(n):
+        if tri[k] >= 0:
+            x, y, z = np.float64(ng32[k, 0]), np.float64(ng32[k, 1]), np.float64(ng32[k, 2])
+            norm = max(np.sqrt(x * x + y * y + z * z), 1e-30)
+            t[k] = np.float64(t32[k])
+            cosi[k] = abs(x * directions[k, 0] + y * directions[k, 1] + z * directions[k, 2]) / norm
+    return t, cosi
 
 
 def ray_windows(meshes: VehicleMeshes, az: np.ndarray, el: np.ndarray, sensor_z: float
@@ -169,8 +202,9 @@ def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, 
     for idx, lo, hi in windows:
         grid[idx, lo:hi] = True
     rays = np.flatnonzero(grid.ravel())
-    a, e = az[rays // n_el], el[rays % n_el]
-    dirs = np.column_stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    j, i = rays // n_el, rays % n_el
+    cos_e = np.cos(el)
+    dirs = np.column_stack([cos_e[i] * np.cos(az)[j], cos_e[i] * np.sin(az)[j], np.sin(el)[i]])
     sensor = np.array([0.0, 0.0, sensor_z])
     t, tri, cosi = scene.first_hits(np.broadcast_to(sensor, dirs.shape), dirs, np.full(len(rays), max_range))
     alone[:] = _alone_counts(scene, windows, n_el, rays, dirs, t, tri, sensor, min_range, max_range)
@@ -222,9 +256,9 @@ def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], 
     occupancy keeps them apart); a hit on another vehicle inside it is walked through."""
     meshes = scene.meshes
     n = len(windows)
-    veh = np.where(tri >= 0, meshes.vehicle[np.maximum(tri, 0)], -1)
-    slot = np.full(int(rays.max()) + 1 if len(rays) else 0, -1, dtype=np.int64)
-    slot[rays] = np.arange(len(rays))  # ray id -> position among the cast rays
+    veh = np.where(tri >= 0, scene.vehicle[np.maximum(tri, 0)], -1)
+    slot = np.empty(int(rays.max()) + 1 if len(rays) else 0, dtype=np.int64)
+    slot[rays] = np.arange(len(rays))  # ray id -> position among the cast rays (the windows read no other)
     counts = np.zeros(n, dtype=np.int64)
     in_range = (t >= min_range) & (t < max_range)
     walk_v, walk_r = [], []
@@ -251,7 +285,7 @@ def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], 
         d = dirs[pr]
         tt, tr, _ = scene.first_hits(sensor + base[:, None] * d, d, np.maximum(end - base, 1e-6))
         found = tr >= 0
-        hv = np.where(found, meshes.vehicle[np.maximum(tr, 0)], -1)
+        hv = np.where(found, scene.vehicle[np.maximum(tr, 0)], -1)
         total = base + tt
         mine = found & (hv == pv)
         ok = mine & (total >= min_range) & (total < max_range)
