@@ -50,6 +50,7 @@ from cornerpoint3d.engine.requests import TestRequest, TrainRequest
 from cornerpoint3d.engine.run_folder import RunFolder
 from cornerpoint3d.engine.run_log import training_seconds
 from cornerpoint3d.engine.target_eval import TargetRun, evaluate_on_target
+from cornerpoint3d.engine.target_inputs import TargetInputs
 from cornerpoint3d.engine.trainer import TrainingJob, run_training, seed_everything
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.folder_lock import hold_folder
@@ -267,19 +268,21 @@ def resolve_test(request: TestRequest) -> ResolvedTest:
     return ResolvedTest(request, out, device, model, cfg, ckpt.get("training_data"), domain, target)
 
 
-def test(request: TestRequest, echo: bool = True) -> Dict[str, Any]:
+def test(request: TestRequest, echo: bool = True, inputs: Optional[TargetInputs] = None) -> Dict[str, Any]:
     """Detect on the target, write ``request.out``, evaluate.
 
     Returns the summary written to ``summary.json`` plus ``metrics`` (the evaluator's
     result, :class:`cornerpoint3d.metrics.evaluate.EvalResult`, or ``None`` without evaluation).
     ``echo`` prints the metrics table and a one-line summary, as ``cornerpoint3d test`` does.
+    ``inputs``: the target's prepared frames kept across the tests of one process
+    (:class:`~cornerpoint3d.engine.target_inputs.TargetInputs`; the outputs are the same).
     """
     run = resolve_test(request)
     mismatch = run.simulator_mismatch
     if mismatch:
         print(f"warning: {mismatch}", file=sys.stderr)
     with replaced_directory(run.out) as staging:
-        summary = evaluate_on_target(run.model, run.cfg, run.target, staging, run.device)
+        summary = evaluate_on_target(run.model, run.cfg, run.target, staging, run.device, inputs)
         result = summary.pop("metrics")
         summary["checkpoint"] = str(request.ckpt)
         summary["config_overrides"] = [override_text(o) for o in request.overrides]

@@ -34,6 +34,7 @@ from cornerpoint3d.engine.data_setup import evaluation_samples
 from cornerpoint3d.engine.inference import FramePrediction, predict_frames
 from cornerpoint3d.geometry.calib import KittiCalib
 from cornerpoint3d.engine.kitti_output import boxes_in_image, to_kitti_objects
+from cornerpoint3d.engine.target_inputs import TargetInputs
 from cornerpoint3d.io_utils import atomic_write_json
 
 #: the labels as evaluated, one KITTI file per frame
@@ -127,21 +128,28 @@ def labels_in_range(labels: KittiObjects, calib: Optional[KittiCalib], point_ran
 
 
 def evaluate_on_target(model: nn.Module, cfg: ExperimentConfig, target: TargetRun, out_dir: Path,
-                   device: torch.device) -> Dict[str, Any]:
+                       device: torch.device, inputs: Optional[TargetInputs] = None) -> Dict[str, Any]:
     """Write ``out_dir/predictions/*.txt``, and with ``target.evaluate`` ``out_dir/ground_truth/*.txt``
     (the labels exactly as evaluated: common names, inside the evaluation range; so that
     ``cornerpoint3d eval`` and ``eval compare`` on two models' predictions reproduce these
-    metrics) and ``out_dir/metrics.json``; returns a summary."""
+    metrics) and ``out_dir/metrics.json``; returns a summary.
+
+    ``inputs``: the prepared frames of the earlier tests of this process, reused where this
+    test's are the same (:mod:`cornerpoint3d.engine.target_inputs`; loaded here, without workers)."""
     samples, integration = evaluation_samples(cfg.data, cfg.grid, target.data_root, target.split, target.preset,
                                               target.limit, ego_radius=target.ego_radius,
                                               point_features=target.point_features)
+    num_workers = target.num_workers
+    if inputs is not None:
+        source = (str(target.data_root), target.split, target.preset, target.limit, target.point_features)
+        samples, num_workers = inputs.shared(source, integration, samples), 0
     protocol = target_protocol(samples.dataset.domain, target.preset)
     fov_filter = protocol == "kitti" and cfg.eval.fov_filter_predictions
     image_size = tuple(integration.image_size)
     pred_dir = Path(out_dir) / PREDICTIONS_DIR
     pred_dir.mkdir(parents=True, exist_ok=True)
     frame_ids, gts, dets = [], [], []
-    for p in predict_frames(model, samples, device, target.batch_size, target.num_workers):
+    for p in predict_frames(model, samples, device, target.batch_size, num_workers):
         _, objects = target_detections(p, cfg.data.class_names, fov_filter, image_size)
         # evaluated as written, so that `eval` on the files gives metrics.json's numbers
         objects = as_written(objects)

@@ -466,7 +466,8 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
 
     share = max(1, usable_cpus() // jobs)  # the cores each side-by-side step may use
     logs = out / LOGS_DIR
-    status = parallel.run_jobs(study_jobs(spec, planned, to_train, to_test, logs, share, **train_options), jobs, log)
+    status = parallel.run_jobs(study_jobs(spec, planned, to_train, to_test, logs, share, jobs, **train_options),
+                               jobs, log)
     failed = [name for name, code in status.items() if code != 0]
     if failed:
         raise InputError(f"{len(failed)} study steps did not complete: {', '.join(failed)} (logs in {logs})")
@@ -505,7 +506,7 @@ def missing_steps(spec: StudySpec, planned: Mapping[str, PlannedRun], out: Path,
 
 def study_jobs(spec: StudySpec, planned: Mapping[str, PlannedRun], to_train: Sequence[str],
                to_test: Sequence[TestStep], logs: Path, share: Optional[int] = None,
-               **train_options: Any) -> List["Job"]:
+               test_slots: Optional[int] = None, **train_options: Any) -> List["Job"]:
     """The jobs (:class:`~cornerpoint3d.study.parallel.Job`) of :func:`missing_steps`' steps:
     a second stage needs its first stage's training, a test needs the training of its run and
     of the run's first stages, where those are still to train. Each test comes right after its
@@ -517,7 +518,11 @@ def study_jobs(spec: StudySpec, planned: Mapping[str, PlannedRun], to_train: Seq
     ``share``: the cores each job may use where the jobs share one machine (a new CPU run's
     processes, one thread each, and the tests' threads); ``None``: each job has a machine's
     allocation of its own and the trainings' options as given. ``train_options``: fields of
-    :class:`~cornerpoint3d.engine.api.TrainRequest` for every training (``device``, ...)."""
+    :class:`~cornerpoint3d.engine.api.TrainRequest` for every training (``device``, ...).
+
+    ``test_slots``: the tests that wait for no training become that many jobs at most, each a
+    worker that runs its share of them in one process (:mod:`cornerpoint3d.study.test_groups`);
+    ``None``: a job per test."""
     from cornerpoint3d.study.parallel import Job
 
     folder_job = {planned[n].folder: f"train {n}" for n in to_train}
@@ -529,6 +534,9 @@ def study_jobs(spec: StudySpec, planned: Mapping[str, PlannedRun], to_train: Seq
                 Path(logs) / f"{folder.name}.log", needs, threads=share))
     # each test right after its run's training in the queue: results come in while the study trains
     jobs: List[Job] = list(tests.get("", []))
+    if test_slots is not None and jobs:
+        jobs = test_share_jobs(spec, [step for step in to_test if not any(
+            planned[n].folder in folder_job for n in _stages(spec, step[0]))], planned, logs, test_slots, share)
     for name in to_train:
         request = train_request(spec, planned[name], planned, **train_options)
         if share is not None:
@@ -538,6 +546,29 @@ def study_jobs(spec: StudySpec, planned: Mapping[str, PlannedRun], to_train: Seq
         jobs.append(Job(f"train {name}", _train_step, request, Path(logs) / f"{planned[name].run_id}.log", needs,
                         threads=request.threads))
         jobs += tests.get(f"train {name}", [])
+    return jobs
+
+
+def test_share_jobs(spec: StudySpec, steps: Sequence[TestStep], planned: Mapping[str, PlannedRun], logs: Path,
+                    slots: int, threads: Optional[int] = None) -> List["Job"]:
+    """``steps`` as at most ``slots`` jobs, each running its share of the tests in one worker
+    process (:func:`cornerpoint3d.study.test_groups.shares`: by target, config file and test
+    settings); each test's log is the one a job of its own writes."""
+    from cornerpoint3d.study.parallel import Job
+    from cornerpoint3d.study.test_groups import TestShare, run_share, shares
+
+    def key(step: TestStep) -> Tuple[str, str, str]:
+        run = spec.runs[step[0]]
+        return step[1], run.config, json.dumps([list(o) for o in run.test_overrides], default=str)
+
+    groups = shares(steps, key, slots)
+    jobs = []
+    for k, group in enumerate(groups, 1):
+        tests = tuple((f"test {n} on {t}", evaluation_request(spec, planned[n], t, f), Path(logs) / f"{f.name}.log")
+                      for n, t, f in group)
+        targets = ", ".join(sorted({t for _, t, _ in group}))
+        jobs.append(Job(f"tests {k}/{len(groups)} ({len(group)} on {targets})", run_share, TestShare(tests),
+                        Path(logs) / f"tests-{k}-of-{len(groups)}.log", threads=threads))
     return jobs
 
 
@@ -583,17 +614,23 @@ def run_tests(tests: Sequence[Tuple[str, Any]], jobs: int, logs: Path, log=print
     other); an :class:`InputError` names the ones that failed (their output in ``logs``)."""
     if jobs <= 1:
         from cornerpoint3d.engine.api import test
+        from cornerpoint3d.engine.target_inputs import TargetInputs
 
+        inputs = TargetInputs()  # the tests of one target share its prepared frames
         for label, request in tests:
             log(f"study: {label} -> {request.out}")
-            test(request, echo=False)
+            test(request, echo=False, inputs=inputs)
         return
     from cornerpoint3d.engine.local_launch import usable_cpus
     from cornerpoint3d.study import parallel
+    from cornerpoint3d.study.test_groups import TestShare, run_share, shares
 
     share = max(1, usable_cpus() // jobs)
-    steps = [parallel.Job(label, _test_step, request, Path(logs) / f"{Path(request.out).name}.log", threads=share)
-             for label, request in tests]
+    groups = shares(list(tests), lambda t: (t[1].data, t[1].domain, str(t[1].overrides)), jobs)
+    steps = [parallel.Job(f"tests {k}/{len(groups)}", run_share,
+                          TestShare(tuple((label, r, Path(logs) / f"{Path(r.out).name}.log") for label, r in group)),
+                          Path(logs) / f"tests-{k}-of-{len(groups)}.log", threads=share)
+             for k, group in enumerate(groups, 1)]
     failed = [name for name, code in parallel.run_jobs(steps, jobs, log).items() if code != 0]
     if failed:
         raise InputError(f"{len(failed)} tests did not complete: {', '.join(failed)} (logs in {logs})")
