@@ -521,7 +521,7 @@ def study_jobs(spec: StudySpec, planned: Mapping[str, PlannedRun], to_train: Seq
     :class:`~cornerpoint3d.engine.api.TrainRequest` for every training (``device``, ...).
 
     ``test_slots``: the tests that wait for no training become that many jobs at most, each a
-    worker that runs its share of them in one process (:mod:`cornerpoint3d.study.test_groups`);
+    worker that runs its share of them in one process (:mod:`cornerpoint3d.study.eval_workers`);
     ``None``: a job per test."""
     from cornerpoint3d.study.parallel import Job
 
@@ -552,10 +552,10 @@ def study_jobs(spec: StudySpec, planned: Mapping[str, PlannedRun], to_train: Seq
 def test_share_jobs(spec: StudySpec, steps: Sequence[TestStep], planned: Mapping[str, PlannedRun], logs: Path,
                     slots: int, threads: Optional[int] = None) -> List["Job"]:
     """``steps`` as at most ``slots`` jobs, each running its share of the tests in one worker
-    process (:func:`cornerpoint3d.study.test_groups.shares`: by target, config file and test
+    process (:func:`cornerpoint3d.study.eval_workers.shares`: by target, config file and test
     settings); each test's log is the one a job of its own writes."""
     from cornerpoint3d.study.parallel import Job
-    from cornerpoint3d.study.test_groups import TestShare, run_share, shares
+    from cornerpoint3d.study.eval_workers import WorkerTests, run_share, shares
 
     def key(step: TestStep) -> Tuple[str, str, str]:
         run = spec.runs[step[0]]
@@ -567,7 +567,7 @@ def test_share_jobs(spec: StudySpec, steps: Sequence[TestStep], planned: Mapping
         tests = tuple((f"test {n} on {t}", evaluation_request(spec, planned[n], t, f), Path(logs) / f"{f.name}.log")
                       for n, t, f in group)
         targets = ", ".join(sorted({t for _, t, _ in group}))
-        jobs.append(Job(f"tests {k}/{len(groups)} ({len(group)} on {targets})", run_share, TestShare(tests),
+        jobs.append(Job(f"tests {k}/{len(groups)} ({len(group)} on {targets})", run_share, WorkerTests(tests),
                         Path(logs) / f"tests-{k}-of-{len(groups)}.log", threads=threads))
     return jobs
 
@@ -623,12 +623,12 @@ def run_tests(tests: Sequence[Tuple[str, Any]], jobs: int, logs: Path, log=print
         return
     from cornerpoint3d.engine.local_launch import usable_cpus
     from cornerpoint3d.study import parallel
-    from cornerpoint3d.study.test_groups import TestShare, run_share, shares
+    from cornerpoint3d.study.eval_workers import WorkerTests, run_share, shares
 
     share = max(1, usable_cpus() // jobs)
     groups = shares(list(tests), lambda t: (t[1].data, t[1].domain, str(t[1].overrides)), jobs)
     steps = [parallel.Job(f"tests {k}/{len(groups)}", run_share,
-                          TestShare(tuple((label, r, Path(logs) / f"{Path(r.out).name}.log") for label, r in group)),
+                          WorkerTests(tuple((label, r, Path(logs) / f"{Path(r.out).name}.log") for label, r in group)),
                           Path(logs) / f"tests-{k}-of-{len(groups)}.log", threads=share)
              for k, group in enumerate(groups, 1)]
     failed = [name for name, code in parallel.run_jobs(steps, jobs, log).items() if code != 0]

@@ -28,7 +28,7 @@ T = TypeVar("T")
 
 
 @dataclass(frozen=True)
-class TestShare:
+class WorkerTests:
     """The tests one worker runs, in order: ``(label, TestRequest, log file)`` each."""
 
     tests: Tuple[Tuple[str, Any, Path], ...]
@@ -49,7 +49,7 @@ def shares(items: Sequence[T], key: Callable[[T], Hashable], slots: int) -> List
     return out
 
 
-def run_share(share: TestShare) -> int:
+def run_share(share: WorkerTests) -> int:
     """A worker's body (module level: it runs in a spawned process): every test of ``share``
     not finished yet, in order, each with its output in its own log; 0 when all succeeded."""
     from cornerpoint3d.engine.api import test

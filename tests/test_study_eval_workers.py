@@ -1,0 +1,92 @@
+"""The tests of a study run by worker processes (``study.eval_workers``): how they are shared out,
+which jobs a study makes of them, and that a worker's outputs are byte-identical to those of one
+test per process while the target's prepared frames are reused."""
+
+from __future__ import annotations
+
+import filecmp
+from pathlib import Path
+
+import pytest
+
+from cornerpoint3d.commands.main import main
+from cornerpoint3d.engine import api
+from cornerpoint3d.engine.requests import TestRequest
+from cornerpoint3d.errors import InputError
+from cornerpoint3d.study import runner
+from cornerpoint3d.study.runner import missing_steps, study_jobs
+from cornerpoint3d.study.spec import load_study
+from cornerpoint3d.study.eval_workers import WorkerTests, run_share, shares
+
+from test_study_cluster import two_stage_spec  # noqa: F401 - the fixture
+
+ROOT = Path(__file__).resolve().parents[1]
+#: two shipped first stages of different models whose inputs (grid, voxelizer, classes) are the same
+CHECKPOINTS = [ROOT / "checkpoints" / "second_sim-waymo.pt", ROOT / "checkpoints" / "centerpoint_sim-waymo.pt"]
+
+
+def test_shares_are_sorted_contiguous_and_even():
+    items = [("k", 1), ("w", 2), ("k", 3), ("n", 4), ("w", 5), ("k", 6), ("n", 7)]
+    out = shares(items, lambda i: i[0], 3)
+    assert out == [[("k", 1), ("k", 3), ("k", 6)], [("n", 4), ("n", 7)], [("w", 2), ("w", 5)]]
+    assert shares(items, lambda i: i[0], 1) == [sorted(items, key=lambda i: i[0])]
+    assert [len(s) for s in shares(items, lambda i: i[0], 2)] == [4, 3]
+    assert shares(items[:2], lambda i: i[0], 5) == [[("k", 1)], [("w", 2)]]  # never an empty share
+    assert shares([], lambda i: i, 2) == []
+    with pytest.raises(InputError, match="at least 1"):
+        shares(items, lambda i: i[0], 0)
+
+
+def test_the_tests_waiting_for_no_training_become_one_job_per_slot(tmp_path, two_stage_spec):  # noqa: F811
+    spec = load_study(two_stage_spec)
+    out = tmp_path / "study"
+    planned = runner.plan(spec, out, None)
+    planned["base"].folder.mkdir(parents=True)
+    planned["base"].checkpoint.write_bytes(b"")  # base trained: its test waits for nothing
+    to_train, to_test = missing_steps(spec, planned, out)
+    jobs = study_jobs(spec, planned, to_train, to_test, out / "logs", 1, 2, device="cpu")
+    assert [(j.name, j.needs) for j in jobs] == [
+        ("tests 1/1 (1 on tgt)", ()), ("train ros", ()), ("test ros on tgt", ("train ros",)),
+        ("train edge", ()), ("test edge on tgt", ("train edge",))]
+    share = jobs[0].payload
+    assert jobs[0].target is run_share and jobs[0].threads == 1
+    folder = runner.test_folder(out, planned["base"], "tgt")
+    assert share.tests == (("test base on tgt", runner.evaluation_request(spec, planned["base"], "tgt", folder),
+                            out / "logs" / f"{folder.name}.log"),)
+    # without test_slots (SLURM, or as before): a job per test
+    alone = study_jobs(spec, planned, to_train, to_test, out / "logs", 1, device="cpu")
+    assert alone[0].name == "test base on tgt"
+
+
+@pytest.fixture(scope="module")
+def sim_kitti(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("sim") / "sim-kitti"
+    assert main(["sim", "generate", "--domain", "kitti", "--frames", "6", "--seed", "3", "--out", str(path),
+                 "--no-progress", "--val-fraction", "0.5"]) == 0
+    return path
+
+
+def _same_tree(a: Path, b: Path) -> None:
+    names = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
+    assert names == sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file()) and names
+    for name in names:  # predictions, ground truth, metrics.json, summary.json
+        assert filecmp.cmp(a / name, b / name, shallow=False), name
+
+
+def test_a_worker_writes_what_one_test_per_process_writes(sim_kitti, tmp_path, capfd):
+    requests = {ckpt.stem: (lambda out: TestRequest(str(ckpt), str(sim_kitti), str(out), split="val", device="cpu"))
+                for ckpt in CHECKPOINTS}
+    for name, request in requests.items():  # today's test step, each on its own
+        api.test(request(tmp_path / "alone" / name), echo=False)
+    tests = tuple((f"test {name}", request(tmp_path / "shared" / name), tmp_path / "logs" / f"{name}.log")
+                  for name, request in requests.items())
+    assert run_share(WorkerTests(tests)) == 0
+    assert "prepared frames reused 1 times" in capfd.readouterr().out  # the second test read the first's frames
+    for name in requests:
+        _same_tree(tmp_path / "alone" / name, tmp_path / "shared" / name)
+        assert (tmp_path / "shared" / name / "metrics.json").is_file() and (tmp_path / "logs" / f"{name}.log").is_file()
+    # a finished test is skipped: the worker of a resumed study runs only what is left
+    done = tmp_path / "shared" / CHECKPOINTS[0].stem / "metrics.json"
+    stamp = done.stat().st_mtime_ns
+    assert run_share(WorkerTests(tests[:1])) == 0
+    assert done.stat().st_mtime_ns == stamp and "finished before, skipped" in capfd.readouterr().out
