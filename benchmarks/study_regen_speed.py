@@ -1,0 +1,97 @@
+"""Time the regeneration of a study's tests from published checkpoints: this tree against a baseline.
+
+Each side runs ``cornerpoint3d study run SPEC --out OUT --no-train --jobs N`` into a fresh
+study folder (every run's checkpoint under ``checkpoints/``: nothing trains, every test runs),
+from the repository root, with ``PYTHONPATH`` at this tree's ``src`` or, with ``--baseline REV``,
+at the ``src`` of REV checked out in a temporary worktree. The two sides alternate ``--repeats``
+times, so both see the same load; the figures are each side's wall time, its seconds per test,
+the ratio, and whether the two sides wrote the same predictions, ground truth and metrics
+(byte for byte). ``--extrapolate N`` also prints each side's time for N tests at its measured
+seconds per test (docs/performance.md: how the paper study's tests are counted).
+
+    .venv/bin/python benchmarks/study_regen_speed.py --baseline 7e14616 --jobs 2 --extrapolate 97 \\
+        --root sim-kitti=data/sim/kitti --root sim-nuscenes=data/sim/nuscenes
+"""
+
+from __future__ import annotations
+
+import argparse
+import filecmp
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import List, Optional, Sequence
+
+from baseline_tree import worktree
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEC = Path(__file__).resolve().parent / "study_regen_small.yaml"
+
+
+def regenerate(src: Path, spec: Path, out: Path, jobs: int, roots: Sequence[str]) -> float:
+    """Seconds of ``study run SPEC --out OUT --no-train --jobs N`` with the package of ``src``."""
+    args = [sys.executable, "-m", "cornerpoint3d", "study", "run", str(spec), "--out", str(out), "--no-train",
+            "--jobs", str(jobs)]
+    for root in roots:
+        args += ["--root", root]
+    start = time.monotonic()
+    done = subprocess.run(args, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(src)), stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True)
+    seconds = time.monotonic() - start
+    if done.returncode != 0:
+        sys.exit(f"study run with {src} failed:\n{done.stdout[-3000:]}")
+    return seconds
+
+
+def outputs(out: Path) -> List[Path]:
+    """The files every test wrote (predictions, ground truth, metrics.json, summary.json), relative to ``out``."""
+    return sorted(p.relative_to(out) for p in (out / "tests").rglob("*") if p.is_file())
+
+
+def same_outputs(a: Path, b: Path) -> bool:
+    files = outputs(a)
+    return files == outputs(b) and all(filecmp.cmp(a / f, b / f, shallow=False) for f in files)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--spec", type=Path, default=SPEC, help=f"study spec (default {SPEC.relative_to(ROOT)})")
+    parser.add_argument("--baseline", default=None, metavar="REV", help="git revision timed beside this tree")
+    parser.add_argument("--jobs", type=int, default=2, help="study run --jobs (default 2)")
+    parser.add_argument("--repeats", type=int, default=1, help="times each side runs (alternating)")
+    parser.add_argument("--root", action="append", default=[], metavar="NAME=PATH", help="study run --root")
+    parser.add_argument("--extrapolate", type=int, default=None, metavar="TESTS",
+                        help="also print each side's time for this many tests")
+    args = parser.parse_args(argv)
+    with worktree(args.baseline, "study_regen_") as base, tempfile.TemporaryDirectory(prefix="study_regen_") as tmp:
+        sides = [("new", ROOT / "src")] + ([(f"old {args.baseline}", base / "src")] if base is not None else [])
+        times = {name: [] for name, _ in sides}
+        for k in range(args.repeats):
+            for name, src in sides:
+                out = Path(tmp) / f"{name.split()[0]}-{k}"
+                times[name].append(regenerate(src, args.spec.resolve(), out, args.jobs, args.root))
+                print(f"{name}: {times[name][-1]:.1f} s", flush=True)
+        tests = len({p.parts[0] for p in outputs(Path(tmp) / "new-0")})
+        print(f"\n{args.spec.name}: {tests} tests, --jobs {args.jobs}, {os.cpu_count()} cores, "
+              f"load average {os.getloadavg()[0]:.1f}")
+        print(f"{'side':<16}{'wall s':>10}{'s/test':>10}" + (f"{f'{args.extrapolate} tests, min':>18}"
+                                                            if args.extrapolate else ""))
+        for name, _ in sides:
+            wall = min(times[name])
+            row = f"{name:<16}{wall:>10.1f}{wall / tests:>10.1f}"
+            if args.extrapolate:
+                row += f"{wall / tests * args.extrapolate / 60:>18.1f}"
+            print(row)
+        if base is not None:
+            old, new = min(times[sides[1][0]]), min(times["new"])
+            same = same_outputs(Path(tmp) / "new-0", Path(tmp) / "old-0")
+            print(f"speed-up {old / new:.2f}x; outputs byte-identical: {same}")
+            return 0 if same else 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
