@@ -47,13 +47,17 @@ def regenerate(src: Path, spec: Path, out: Path, jobs: int, roots: Sequence[str]
 
 
 def outputs(out: Path) -> List[Path]:
-    """The files every test wrote (predictions, ground truth, metrics.json, summary.json), relative to ``out``."""
-    return sorted(p.relative_to(out) for p in (out / "tests").rglob("*") if p.is_file())
+    """The files every test wrote (predictions, ground truth, metrics.json, summary.json), relative to
+    ``out``: ``tests/<test>/...``, not the test folders' lock files beside them (a process id each)."""
+    return sorted(p.relative_to(out) for p in (out / "tests").rglob("*")
+                  if p.is_file() and len(p.relative_to(out).parts) > 2)
 
 
-def same_outputs(a: Path, b: Path) -> bool:
-    files = outputs(a)
-    return files == outputs(b) and all(filecmp.cmp(a / f, b / f, shallow=False) for f in files)
+def differing_outputs(a: Path, b: Path) -> List[str]:
+    """The test files that are not byte-identical in study folders ``a`` and ``b`` (or in one only)."""
+    files_a, files_b = set(outputs(a)), set(outputs(b))
+    return sorted([str(f) for f in files_a ^ files_b]
+                  + [str(f) for f in files_a & files_b if not filecmp.cmp(a / f, b / f, shallow=False)])
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -74,7 +78,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 out = Path(tmp) / f"{name.split()[0]}-{k}"
                 times[name].append(regenerate(src, args.spec.resolve(), out, args.jobs, args.root))
                 print(f"{name}: {times[name][-1]:.1f} s", flush=True)
-        tests = len({p.parts[0] for p in outputs(Path(tmp) / "new-0")})
+        tests = len({p.parts[1] for p in outputs(Path(tmp) / "new-0")})  # tests/<test folder>/...
         print(f"\n{args.spec.name}: {tests} tests, --jobs {args.jobs}, {os.cpu_count()} cores, "
               f"load average {os.getloadavg()[0]:.1f}")
         print(f"{'side':<16}{'wall s':>10}{'s/test':>10}" + (f"{f'{args.extrapolate} tests, min':>18}"
@@ -87,9 +91,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             print(row)
         if base is not None:
             old, new = min(times[sides[1][0]]), min(times["new"])
-            same = same_outputs(Path(tmp) / "new-0", Path(tmp) / "old-0")
-            print(f"speed-up {old / new:.2f}x; outputs byte-identical: {same}")
-            return 0 if same else 1
+            differ = differing_outputs(Path(tmp) / "new-0", Path(tmp) / "old-0")
+            print(f"speed-up {old / new:.2f}x; outputs byte-identical: {not differ}")
+            for name in differ[:20]:
+                print(f"  differs: {name}")
+            return 1 if differ else 0
     return 0
 
 
