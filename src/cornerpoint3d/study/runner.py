@@ -610,8 +610,10 @@ def _test_step(request) -> int:
 
 
 def run_tests(tests: Sequence[Tuple[str, Any]], jobs: int, logs: Path, log=print) -> None:
-    """Run ``(label, TestRequest)`` pairs, ``jobs`` at a time (``jobs`` 1: here, one after the
-    other); an :class:`InputError` names the ones that failed (their output in ``logs``)."""
+    """Run ``(label, TestRequest)`` pairs in ``jobs`` worker processes, each its share of them by
+    target (:mod:`cornerpoint3d.study.eval_workers`; ``jobs`` 1: here, one after the other); an
+    :class:`InputError` names the shares where a test failed (each test's output in ``logs``,
+    the failed ones named in ``logs/tests-K-of-N.log``)."""
     if jobs <= 1:
         from cornerpoint3d.engine.api import test
         from cornerpoint3d.engine.target_inputs import TargetInputs
