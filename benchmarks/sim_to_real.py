@@ -13,11 +13,16 @@ crop, ego filter, z-shift), predictions outside the image dropped, the KITTI pro
 - recall of the labelled cars inside the model's range at BEV IoU 0.5 and 0.7, by distance
   band, and false positives per frame by band (``metrics.distance_bands``, which says how
   DontCare areas are treated);
+- where the AP is lost (``metrics.oracle``): AP_BEV and AP_3D again with the label's centre,
+  size, heading or all three given to every detection matched to a label (BEV IoU > 0.3), beside
+  the ceiling, the labels inside the model's range as detections (on 19 Moderate cars the KITTI
+  devkit's R40 gives a perfect detector 45.0, not 100);
 - a BEV picture per frame (``viz.frame_pictures``) in ``OUT/pictures/MODEL/``;
 
 into ``OUT/sim_to_real.json`` (written atomically) and a printed table (Markdown); each
 model's ``test`` output (predictions, ground truth as evaluated, metrics.json) is kept in
-``OUT/runs/MODEL/``. See docs/sim_to_real.md.
+``OUT/runs/MODEL/``. MODEL is the checkpoint's file name without ``.pt``, or its folder's name
+for a ``model.pt`` (a training run's release). See docs/sim_to_real.md.
 """
 
 from __future__ import annotations
@@ -31,6 +36,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
+import numpy as np
+
 from cornerpoint3d.commands.arg_types import int_at_least, non_negative_float, positive_int
 from cornerpoint3d.commands.predict import DEFAULT_SCORE_THRESHOLD
 from cornerpoint3d.data.formats.kitti import read_kitti_file
@@ -38,6 +45,9 @@ from cornerpoint3d.engine.api import TestRequest, test
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.geometry.calib import KittiCalib
 from cornerpoint3d.io_utils import atomic_write_json
+from cornerpoint3d.metrics.config import EvalConfig
+from cornerpoint3d.metrics.loading import load_frameset
+from cornerpoint3d.metrics.oracle import PARTS, ceiling_aps, oracle_aps
 from cornerpoint3d.metrics.distance_bands import (BandCount, FrameBoxes, false_positives_by_band, frame_boxes,
                                                   recall_by_band)
 from cornerpoint3d.viz.frame_pictures import draw_frames
@@ -51,6 +61,7 @@ DEFAULT_CHECKPOINTS = ("second_k.pt", "second_k-edge.pt", "centerpoint_k.pt", "c
                        "centerpoint_sim-waymo.pt", "centerpoint-edgehead_sim-waymo.pt", "cornerpoint3d_sim-waymo.pt",
                        "cornerpoint3d-edge_sim-waymo.pt")
 METRICS = (("bev", "AP_BEV"), ("3d", "AP_3D"), ("cs_bev", "AP_CS-BEV"), ("cs_abs", "AP_CS-ABS"))
+ORACLE_METRICS = ("bev", "3d")
 RECALL_IOUS = (0.5, 0.7)
 FP_IOU = 0.5
 DONTCARE_OVERLAP = 0.5
@@ -128,9 +139,31 @@ def _shown(path: Path) -> str:
         return str(path)
 
 
+def model_name(ckpt: Path) -> str:
+    """The name a checkpoint goes by: its file name without ``.pt``, its folder's for ``model.pt``."""
+    return ckpt.parent.name if ckpt.stem == "model" and ckpt.parent.name else ckpt.stem
+
+
+def where_lost(run_dir: Path, ids: Sequence[str], frames: List[FrameBoxes]) -> dict:
+    """The oracle APs (``metrics.oracle``) of a ``test`` output, and the ceiling: its labelled cars
+    inside the model's range (``frames[i].counted``, frame ``ids[i]``) as detections."""
+    fs = load_frameset(run_dir / "ground_truth", run_dir / "predictions")
+    config = EvalConfig(classes=("Car",), metrics=ORACLE_METRICS)
+    counted = dict(zip(ids, (f.counted for f in frames)))
+    keep = np.zeros(len(fs.gt.name), dtype=bool)
+    for k, frame_id in enumerate(fs.frame_ids):
+        rows = np.arange(fs.gt.start[k], fs.gt.start[k + 1])
+        care = rows[fs.gt.name[rows] != "DontCare"]  # FrameBoxes' label rows, in file order
+        keep[care] = counted[frame_id]
+    out = oracle_aps(fs, config)
+    out["ceiling"] = ceiling_aps(fs, config, keep=keep)
+    return out
+
+
 def model_figures(ckpt: Path, data: Path, ids: Sequence[str], out: Path, args: argparse.Namespace) -> dict:
     """Test ``ckpt`` on the staged frames and count; the model's entry of the JSON file."""
-    run_dir = out / "runs" / ckpt.stem
+    name = model_name(ckpt)
+    run_dir = out / "runs" / name
     summary = test(TestRequest(ckpt=str(ckpt), data=str(data), out=str(run_dir), split="val", domain="kitti",
                                device=args.device, bootstrap=args.bootstrap, eval_range="all"), echo=False)
     report = json.loads((run_dir / "metrics.json").read_text())
@@ -143,11 +176,12 @@ def model_figures(ckpt: Path, data: Path, ids: Sequence[str], out: Path, args: a
     fp = _bands_json(false_positives_by_band(frames, FP_IOU, args.fp_score_threshold, DONTCARE_OVERLAP), per_frame=True)
     pictures: List[Path] = []
     if not args.no_pictures:
-        pictures = draw_frames(data, ids, out / "pictures" / ckpt.stem, pred_dir=run_dir / "predictions",
+        pictures = draw_frames(data, ids, out / "pictures" / name, pred_dir=run_dir / "predictions",
                                domain="kitti", score_threshold=args.score_threshold)
-    return {"model": ckpt.stem, "checkpoint": _shown(ckpt), "frames": len(ids), "detections": summary["detections"],
+    return {"model": name, "checkpoint": _shown(ckpt), "frames": len(ids), "detections": summary["detections"],
             "moderate_cars": report["num_gt"]["Car"]["moderate"], "model_point_range": summary["model_point_range"],
             "ap_car_moderate_r40": ap, "recall": recall, "false_positives_per_frame": fp,
+            "where_lost": where_lost(run_dir, ids, frames),
             "run": str(run_dir), "pictures": [str(p) for p in pictures]}
 
 
@@ -181,6 +215,17 @@ def format_tables(result: dict) -> str:
         rates = [f"{b['ratio']:.2f}" for b in fp["bands"] + [fp["all"]]]
         lines.append(f"| {m['model']} | " + " | ".join(found[:-1]) + f" | {found[-1]} | "
                      + " | ".join(rates[:-1]) + f" | {rates[-1]} |")
+    variants = ("as_detected",) + tuple(PARTS)
+    lines += ["", "Where the AP is lost: AP_BEV / AP_3D (Moderate, R40) with the label's part given to every detection "
+                  f"matched to a label at BEV IoU > {models[0]['where_lost']['gate'] if models else 0.3:g}; ceiling: "
+                  "the labelled cars inside the model's range as detections (R40 on few labels stays far below 100)", "",
+              "| model | matched | " + " | ".join(v.replace("_", " ") for v in variants) + " | ceiling |",
+              "|---|---:|" + "---:|" * (len(variants) + 1)]
+    for m in models:
+        w = m["where_lost"]
+        cells = [f"{w['ap'][v]['bev']:.1f} / {w['ap'][v]['3d']:.1f}" for v in variants]
+        lines.append(f"| {m['model']} | {w['matched']} of {w['labels']} | " + " | ".join(cells)
+                     + f" | {w['ceiling']['bev']:.1f} / {w['ceiling']['3d']:.1f} |")
     return "\n".join(lines)
 
 
@@ -212,9 +257,9 @@ def run(args: argparse.Namespace) -> dict:
     """Run every checkpoint of ``args`` over the chosen frames; write and return the JSON file's content."""
     out = Path(args.out)
     ckpts = [Path(c) for c in (args.ckpt or [str(CHECKPOINTS / c) for c in DEFAULT_CHECKPOINTS])]
-    stems = [c.stem for c in ckpts]
+    stems = [model_name(c) for c in ckpts]
     if len(set(stems)) != len(stems):
-        raise InputError(f"two checkpoints share a file name, and so an output folder: {stems}")
+        raise InputError(f"two checkpoints share a name, and so an output folder: {stems}")
     by_source = real_frames()
     chosen = args.source or list(by_source)
     frames = sorted((f for s in chosen for f in by_source[s]), key=lambda f: f.frame_id)[:args.limit]

@@ -54,8 +54,8 @@ def test_plan_view_corners_are_rounded(family, radius):
     assert not in_corner.any()
     # ... and the outline does reach the box's faces (the front and the sides)
     assert np.isclose(np.abs(p[:, 0]).max(), l / 2) and np.isclose(np.abs(p[:, 1]).max(), w / 2)
-    ends = np.abs(np.abs(p[:, 0]) - l / 2) < 1e-9
-    np.testing.assert_allclose(np.abs(p[ends, 1]).max(), w / 2 - r, atol=1e-6)
+    ends = np.abs(np.abs(p[:, 0]) - l / 2) < 1e-9  # the bumper line: up to half the sill's tuck inside
+    assert w / 2 - r - FAMILIES[family].sill_tuck / 2 - 1e-6 <= np.abs(p[ends, 1]).max() <= w / 2 - r + 1e-6
 
 
 @pytest.mark.parametrize("family", sorted(FAMILIES))
@@ -165,14 +165,15 @@ def test_config_replace_keeps_the_dataclass():
 
 
 @pytest.mark.parametrize("case, n_vertices, n_faces, materials, face_sum, weighted", [
-    (("sedan", 4.6, 1.85, 1.5, None, 0.11), 518, 1004, [698, 58, 192, 44, 12], 762358, 310272.865728),
-    (("truck", 9.5, 2.5, 3.4, None, 0.2), 610, 1180, [794, 46, 288, 40, 12], 1054846, 740720.40092),
-    (("bus", 12.0, 2.9, 3.3, 0.4, 0.0), 552, 1080, [728, 100, 192, 48, 12], 880324, 748770.550592),
-    (("van", 5.1, 2.0, 2.1, 0.2, 0.0), 452, 880, [600, 36, 192, 40, 12], 586024, 277447.499946),
-    (("hatchback", 1.0, 0.6, 0.5, None, 0.0), 494, 968, [622, 66, 192, 88, 0], 707764, 87474.516716)])
+    (("sedan", 4.6, 1.85, 1.5, None, 0.11), 518, 1004, [698, 58, 192, 44, 12], 762358, 307544.108937),
+    (("truck", 9.5, 2.5, 3.4, None, 0.2), 610, 1180, [794, 46, 288, 40, 12], 1054846, 739930.679905),
+    (("bus", 12.0, 2.9, 3.3, 0.4, 0.0), 552, 1080, [728, 100, 192, 48, 12], 880324, 748236.183995),
+    (("van", 5.1, 2.0, 2.1, 0.2, 0.0), 452, 880, [600, 36, 192, 40, 12], 586024, 275771.531149),
+    (("hatchback", 1.0, 0.6, 0.5, None, 0.0), 494, 968, [622, 66, 192, 88, 0], 707764, 85099.131708)])
 def test_meshes_keep_the_arrays_of_the_numpy_construction(case, n_vertices, n_faces, materials, face_sum, weighted):
-    """The compiled construction gives the arrays of the numpy one it replaced (figures taken
-    from it): counts, materials, topology and an index-weighted vertex sum."""
+    """The construction's arrays stay what they are (figures pinned when the drawn-in ends and
+    sills were added; counts, materials and topology are those of the first numpy construction):
+    counts, materials, topology and an index-weighted vertex sum."""
     m = vehicle_mesh(*case)
     assert (len(m.vertices), len(m.faces)) == (n_vertices, n_faces)
     assert np.bincount(m.material, minlength=len(MATERIALS)).tolist() == materials

@@ -19,6 +19,7 @@ SECTION = 10  # vertices per body cross-section
 WHEEL_SEGMENTS = 12
 ARC_SIN = np.sin(np.linspace(0.0, np.pi / 2, 6))  # loft stations on a plan-view corner arc
 ARCH_COS = np.cos(np.linspace(0.0, np.pi, 9))  # loft stations over a wheel arch
+END_ZONE = 0.45  # metres (at most 0.2 l) at each end over which the end faces' slope is drawn in
 _BOX_FACES = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
                        [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]], dtype=np.int64)
 
@@ -41,6 +42,10 @@ class Profile(NamedTuple):
     light_hi: float
     front_glass: bool
     rear_glass: bool
+    nose_front: float
+    nose_rear: float
+    undercut: float
+    sill_tuck: float
 
 
 def unit_cylinder() -> Tuple[np.ndarray, np.ndarray]:
@@ -115,6 +120,39 @@ def _sections(p: Profile, x: np.ndarray, l: float, w: float, h: float, r: float,
             verts[i, k, 2] = z
             verts[i, SECTION - 1 - k, 2] = z
     return verts, zt, zs
+
+
+@numba.njit(cache=True)
+def _shape(p: Profile, sec: np.ndarray, l: float) -> None:
+    """Draw the sections in where a real body is not at its box (in place, vertex heights kept).
+
+    - Sides: the widest line is the light band's top (the shoulder); the sill vertex lies
+      ``sill_tuck`` inside it, the light band's bottom half that.
+    - Ends, in side view: the body reaches ``+-l/2`` only at the light band's bottom (the bumper
+      line); the end face's top edge lies ``nose_front`` / ``nose_rear`` behind it, its bottom
+      edge ``undercut`` (linear in height between). Over the last ``END_ZONE`` metres of each end
+      the x of a vertex is compressed toward that end's line, so the stations keep their order.
+    """
+    zone = min(END_ZONE, 0.2 * l)
+    a = l / 2 - zone
+    tuck = (p.sill_tuck, 0.5 * p.sill_tuck)
+    for i in range(sec.shape[0]):
+        zb, zl0, zs = sec[i, 0, 2], sec[i, 1, 2], sec[i, 3, 2]
+        for k in range(SECTION):
+            j = k if k < SECTION // 2 else SECTION - 1 - k
+            if j < 2:
+                y = sec[i, k, 1]
+                sec[i, k, 1] = y - np.sign(y) * min(tuck[j], 0.5 * abs(y))
+            x = sec[i, k, 0]
+            if abs(x) <= a:
+                continue
+            z = sec[i, k, 2]
+            if z < zl0:
+                rec = p.undercut * (zl0 - z) / max(zl0 - zb, 1e-9)
+            else:
+                rec = (p.nose_front if x > 0 else p.nose_rear) * min((z - zl0) / max(zs - zl0, 1e-9), 1.0)
+            rec = min(rec, 0.8 * zone)
+            sec[i, k, 0] = np.sign(x) * (a + (abs(x) - a) * (zone - rec) / zone)
 
 
 @numba.njit(cache=True)
@@ -234,6 +272,7 @@ def build(p: Profile, l: float, w: float, h: float, r: float, axles: np.ndarray,
     order body loft, rear and front end faces, wheels, interior, mirrors)."""
     x = _stations(p, l, r, axles, radius, gap)
     sec, zt, zs = _sections(p, x, l, w, h, r, axles, radius, gap)
+    _shape(p, sec, l)
     n = len(x)
     v_parts, f_parts, m_parts = [sec.reshape(-1, 3)], [], []
     lf, lm = _loft(p, x, zt, zs, l, h, r)

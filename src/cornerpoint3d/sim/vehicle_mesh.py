@@ -11,7 +11,11 @@ parts:
   windscreen, roof, rear window, boot or tailgate) is the family's side profile; in plan view
   the half width follows a quarter circle of radius ``corner_radius`` at the four corners,
   so the body's BEV outline at a box corner lies ``r (1 - 1/sqrt 2)`` inside it along the
-  diagonal. The two end faces close the loft.
+  diagonal. The two end faces close the loft. A real body meets its box only along a few
+  lines, and the family's ``nose``, ``undercut`` and ``sill_tuck`` draw the rest in: the ends
+  reach ``+-l/2`` only at the bumper line (the light band's bottom), the fascia and the boot
+  panel slope back above it and the apron below; the sides are widest at the shoulder (the
+  light band's top) and the sill lies inside it (``vehicle_loft._shape``).
 - four (or, for long trucks, six) **wheels**: 12-sided cylinders across y, touching the
   ground (z = 0) under the arches, inside the body's length and width.
 - with ``mirror_overhang`` > 0, two side **mirrors** that stand that far beyond the sides
@@ -65,6 +69,12 @@ class Family:
         corner: plan-view corner radius, fraction of w.
         tumblehome: how far the greenhouse is drawn in at the roof on each side, fraction of w.
         lights: z range of the light band as fractions of the belt height.
+        nose: how far (m) the top edge of the front / rear end face lies behind the bumper line
+            (the light band's bottom, the only height at which the body reaches its box's ends):
+            a sloped fascia and boot panel.
+        undercut: how far (m) the end faces' bottom edge lies behind the bumper line.
+        sill_tuck: how far (m) the sill lies inside the shoulder line (the light band's top,
+            where the body is widest).
     """
 
     top: Tuple[Tuple[float, float], ...]
@@ -81,6 +91,9 @@ class Family:
     corner: float
     tumblehome: float
     lights: Tuple[float, float] = (0.6, 0.85)
+    nose: Tuple[float, float] = (0.0, 0.0)
+    undercut: float = 0.0
+    sill_tuck: float = 0.0
 
 
 FAMILIES: Dict[str, Family] = {
@@ -88,33 +101,40 @@ FAMILIES: Dict[str, Family] = {
                          (-0.5, 0.62)),
                     belt=0.6, windscreen=(0.04, 0.22), rear_window=(-0.36, -0.2), side_glass=(-0.31, 0.16),
                     pillars=(-0.08,), front_glass=False, rear_glass=False, clearance=0.13, wheel_radius=0.32,
-                    axles=(0.2, 0.21), corner=0.22, tumblehome=0.08),
+                    axles=(0.2, 0.21), corner=0.22, tumblehome=0.08,
+                    nose=(0.28, 0.18), undercut=0.1, sill_tuck=0.08),
     "hatchback": Family(top=((0.5, 0.52), (0.44, 0.58), (0.24, 0.64), (0.06, 1.0), (-0.38, 1.0), (-0.47, 0.72),
                              (-0.5, 0.5)),
                         belt=0.6, windscreen=(0.06, 0.24), rear_window=(-0.47, -0.38), side_glass=(-0.4, 0.17),
                         pillars=(-0.12,), front_glass=False, rear_glass=False, clearance=0.12, wheel_radius=0.3,
-                        axles=(0.18, 0.16), corner=0.24, tumblehome=0.08),
+                        axles=(0.18, 0.16), corner=0.24, tumblehome=0.08,
+                        nose=(0.28, 0.14), undercut=0.1, sill_tuck=0.08),
     "suv": Family(top=((0.5, 0.58), (0.44, 0.63), (0.26, 0.67), (0.1, 1.0), (-0.46, 1.0), (-0.5, 0.9)),
                   belt=0.58, windscreen=(0.1, 0.26), rear_window=(-0.5, -0.46), side_glass=(-0.45, 0.2),
                   pillars=(-0.06, -0.3), front_glass=False, rear_glass=True, clearance=0.16, wheel_radius=0.37,
-                  axles=(0.18, 0.18), corner=0.2, tumblehome=0.07),
+                  axles=(0.18, 0.18), corner=0.2, tumblehome=0.07,
+                  nose=(0.22, 0.1), undercut=0.1, sill_tuck=0.08),
     "van": Family(top=((0.5, 0.42), (0.43, 0.5), (0.3, 0.95), (0.26, 1.0), (-0.5, 1.0)),
                   belt=0.5, windscreen=(0.3, 0.43), rear_window=(-0.5, -0.5), side_glass=(0.1, 0.3),
                   pillars=(), front_glass=False, rear_glass=True, clearance=0.1, wheel_radius=0.34,
-                  axles=(0.16, 0.17), corner=0.14, tumblehome=0.04),
+                  axles=(0.16, 0.17), corner=0.14, tumblehome=0.04,
+                  nose=(0.16, 0.05), undercut=0.08, sill_tuck=0.05),
     "pickup": Family(top=((0.5, 0.55), (0.42, 0.6), (0.24, 0.63), (0.08, 1.0), (-0.14, 1.0), (-0.16, 0.62),
                           (-0.5, 0.62)),
                      belt=0.6, windscreen=(0.08, 0.24), rear_window=(-0.16, -0.14), side_glass=(-0.13, 0.2),
                      pillars=(-0.03,), front_glass=False, rear_glass=False, clearance=0.2, wheel_radius=0.38,
-                     axles=(0.17, 0.2), corner=0.15, tumblehome=0.06),
+                     axles=(0.17, 0.2), corner=0.15, tumblehome=0.06,
+                     nose=(0.22, 0.05), undercut=0.1, sill_tuck=0.06),
     "truck": Family(top=((0.5, 0.78), (0.47, 0.82), (0.28, 0.82), (0.275, 1.0), (-0.5, 1.0)),
                     belt=0.45, windscreen=(0.47, 0.5), rear_window=(-0.5, -0.5), side_glass=(0.33, 0.47),
                     pillars=(), front_glass=True, rear_glass=False, clearance=0.15, wheel_radius=0.5,
-                    axles=(0.12, 0.15), corner=0.08, tumblehome=0.0, lights=(0.35, 0.6)),
+                    axles=(0.12, 0.15), corner=0.08, tumblehome=0.0, lights=(0.35, 0.6),
+                    nose=(0.06, 0.0), undercut=0.05, sill_tuck=0.02),
     "bus": Family(top=((0.5, 0.92), (0.485, 1.0), (-0.49, 1.0), (-0.5, 0.95)),
                   belt=0.4, windscreen=(0.485, 0.5), rear_window=(-0.5, -0.5), side_glass=(-0.46, 0.44),
                   pillars=(0.3, 0.15, 0.0, -0.15, -0.3), front_glass=True, rear_glass=True, clearance=0.1,
-                  wheel_radius=0.5, axles=(0.2, 0.25), corner=0.1, tumblehome=0.02, lights=(0.45, 0.8)),
+                  wheel_radius=0.5, axles=(0.2, 0.25), corner=0.1, tumblehome=0.02, lights=(0.45, 0.8),
+                  nose=(0.04, 0.02), undercut=0.05, sill_tuck=0.02),
 }
 
 
@@ -154,7 +174,9 @@ def _profile(family: str) -> vehicle_loft.Profile:
         windscreen=np.array(fam.windscreen, dtype=np.float64), rear_window=np.array(fam.rear_window, dtype=np.float64),
         side_glass=np.array(fam.side_glass, dtype=np.float64), pillars=np.array(fam.pillars, dtype=np.float64),
         belt=fam.belt, clearance=fam.clearance, tumblehome=fam.tumblehome, light_lo=fam.lights[0],
-        light_hi=fam.lights[1], front_glass=fam.front_glass, rear_glass=fam.rear_glass)
+        light_hi=fam.lights[1], front_glass=fam.front_glass, rear_glass=fam.rear_glass,
+        nose_front=float(fam.nose[0]), nose_rear=float(fam.nose[1]), undercut=float(fam.undercut),
+        sill_tuck=float(fam.sill_tuck))
 
 
 def box_mesh(hx: float, hy: float, hz: float) -> VehicleMesh:
