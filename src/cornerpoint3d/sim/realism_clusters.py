@@ -6,9 +6,14 @@ walls, fences, hedges, trees, poles, unlabelled objects. The same for real and s
   within :data:`REGION_HALF_FOV_DEG` of straight ahead, i.e. inside KITTI's camera view, where
   objects are labelled (behind the car nothing is, so a cluster there may be a car).
 - **Local ground** (:func:`local_ground`): the 5th-percentile z of the points in each 2 m x 2 m
-  BEV cell, then the minimum over the 3 x 3 cells around; a point's height above the ground is
-  its z minus that value. Slopes, kerbs and a road that rises ahead follow it; a wall or tree
-  with no ground return within 3 m of it gets the ground of its own lowest points.
+  BEV cell, then the second lowest of those over the 3 x 3 cells around (the lowest where only
+  one of them holds points); a point's height above the ground is its z minus that value.
+  Slopes, kerbs and a road that rises ahead follow it; a wall or tree with no ground return
+  within 3 m of it gets the ground of its own lowest points. The second lowest, not the lowest:
+  real scans hold returns below the road (multipath off wet or glossy surfaces, a ditch), and
+  one such cell would otherwise lower the ground of its eight neighbours by up to a metre
+  (measured on the real KITTI fixtures: cluster heights 2.79 m with the lowest, 1.96 m with the
+  second lowest; simulated frames, which have no such returns, 2.09 / 2.08 m).
 - **Clusters** (:func:`above_ground_clusters`): points in the region more than
   :data:`MIN_HEIGHT` above the ground and outside every labelled box grown by
   :data:`BOX_MARGIN`, binned in 0.5 m BEV cells; the 8-connected components of occupied cells
@@ -78,8 +83,9 @@ def local_ground(points: np.ndarray) -> np.ndarray:
     grid = np.full(shape[0] * shape[1], np.inf)
     grid[sorted_cells[starts]] = points[pick, 2]
     grid = np.pad(grid.reshape(shape), 1, constant_values=np.inf)
-    low = np.min([grid[1 + di:1 + di + shape[0], 1 + dj:1 + dj + shape[1]]
-                  for di in (-1, 0, 1) for dj in (-1, 0, 1)], axis=0)
+    around = np.sort([grid[1 + di:1 + di + shape[0], 1 + dj:1 + dj + shape[1]]
+                      for di in (-1, 0, 1) for dj in (-1, 0, 1)], axis=0)
+    low = np.where(np.isfinite(around[1]), around[1], around[0])  # second lowest, else the only one
     return low.reshape(-1)[cell]
 
 

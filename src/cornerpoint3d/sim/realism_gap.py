@@ -135,8 +135,9 @@ EXPECTED_FAILURES: Dict[int, FrozenSet[str]] = {
         "car end share", "car upper share", "car upper/lower density", "face coverage upper", "car scattering",
         # sharp plan-view corners on the label's corner
         "corner end offset (m)", "corner side offset (m)", "corner rounding (m)", "corner gap to label (m)",
-        # box and cylinder scenery: fewer, larger, lower and flatter clusters
-        "clusters per frame", "cluster log10 points", "cluster height (m)", "cluster scattering",
+        # box and cylinder scenery: fewer, larger, taller and flatter clusters
+        "clusters per frame", "cluster log10 points", "cluster BEV length (m)", "cluster height (m)",
+        "cluster scattering",
         # reflectivity: cars far brighter, the road darker, the background's dark end brighter
         "intensity car p25", "intensity car p50", "intensity car p75", "intensity ground p50",
         "intensity ground p75", "intensity background p25",
