@@ -38,7 +38,8 @@ def test_each_part_buys_what_it_breaks():
     assert ap["as_detected"]["bev"] < 5.0  # BEV IoU ~0.55 against 0.7
     assert ap["all"]["bev"] == ap["all"]["3d"] == pytest.approx(100.0)  # 48 labels: every recall point filled
     # the centre alone leaves a 0.5 m longer box turned by 0.05 rad: still matched at 0.7
-    assert ap["centre"]["bev"] > 90.0
+    assert ap["bev_centre"]["bev"] > 90.0
+    assert ap["elevation"]["bev"] == ap["as_detected"]["bev"]  # the bottom's height is not in BEV
     assert ap["size"]["bev"] < 5.0 and ap["heading"]["bev"] < 5.0  # the 0.4 m offset alone breaks the match
 
 
@@ -54,8 +55,9 @@ def test_with_label_part_changes_only_the_matched_rows_and_columns():
     np.testing.assert_allclose(size[d, 3:6], fs.gt.boxes[int(m.gt_index[0]), 3:6])
     np.testing.assert_allclose(size[d, [0, 1, 2, 6]], before[d, [0, 1, 2, 6]])
     np.testing.assert_array_equal(np.delete(size, d, axis=0), np.delete(before, d, axis=0))  # the unmatched one
-    centre = with_label_part(fs, m, "centre").det.boxes
-    np.testing.assert_allclose(centre[d, :3], fs.gt.boxes[int(m.gt_index[0]), :3])
+    centre = with_label_part(fs, m, "bev_centre").det.boxes
+    np.testing.assert_allclose(centre[d, [0, 2]], fs.gt.boxes[int(m.gt_index[0]), [0, 2]])
+    assert centre[d, 1] == before[d, 1]
     with pytest.raises(ValueError, match="part must be one of"):
         with_label_part(fs, m, "colour")
 

@@ -2,8 +2,8 @@
 
 An AP says how good the boxes are, not which part of them is wrong. This module answers the
 question the usual way: every detection matched to a label (the best BEV IoU above a gate, as
-:func:`cornerpoint3d.metrics.gcs_analysis.matched_gaps`) takes the label's centre, its size or
-its heading, one part at a time, and the set is evaluated again. What AP a part buys is what
+:func:`cornerpoint3d.metrics.gcs_analysis.matched_gaps`) takes the label's BEV centre, its
+elevation, its size or its heading, one part at a time, and the set is evaluated again. What AP a part buys is what
 the detector loses through it; what is still missing with every part replaced is lost to
 ranking (scores), false positives and labels no detection came near. The ceiling is the
 labels themselves as detections (:func:`labels_as_detections`): on a small set it is far below
@@ -16,8 +16,9 @@ fills at most N of them (19 labels: a perfect detector scores 45.0).
     oracle_aps(frames, EvalConfig(classes=("Car",), metrics=("bev", "3d")))
 
 Parts (camera evaluation boxes ``(x, y, z, l, h, w, ry)``, ``metrics.frameset``):
-``centre`` = ``x, y, z`` (the bottom centre), ``size`` = ``l, h, w``, ``heading`` = ``ry``;
-``all`` replaces the three (a matched detection becomes its label, its score kept). Pure
+``bev_centre`` = ``x, z``, ``elevation`` = ``y`` (the bottom's height), ``size`` = ``l, h, w``,
+``heading`` = ``ry``; ``all`` replaces them all (a matched detection becomes its label, its
+score kept). Pure
 functions of a :class:`~cornerpoint3d.metrics.frameset.FrameSet`; nothing is read or written.
 """
 
@@ -34,7 +35,8 @@ from cornerpoint3d.metrics.frameset import FrameSet
 from cornerpoint3d.metrics.gcs_analysis import MatchedGaps, matched_gaps
 
 #: the camera-box columns of each part
-PARTS: Dict[str, Tuple[int, ...]] = {"centre": (0, 1, 2), "size": (3, 4, 5), "heading": (6,), "all": tuple(range(7))}
+PARTS: Dict[str, Tuple[int, ...]] = {"bev_centre": (0, 2), "elevation": (1,), "size": (3, 4, 5), "heading": (6,),
+                                     "all": tuple(range(7))}
 
 #: the default match gate: looser than AP's 0.7 so that the boxes a part would rescue are in
 DEFAULT_GATE = 0.3
