@@ -25,6 +25,11 @@ TYPICAL = {"sedan": (4.6, 1.85, 1.5), "bus": (12.0, 2.9, 3.3), "pickup": (5.6, 2
 OPAQUE = VehicleConfig(model="meshes", materials={m: MaterialConfig() for m in MATERIALS})
 
 
+def _only(**glass) -> VehicleConfig:
+    """Every surface opaque but the glass, which takes ``glass``'s MaterialConfig fields."""
+    return VehicleConfig(model="meshes", materials={**OPAQUE.materials, "glass": MaterialConfig(**glass)})
+
+
 def _meshes(*placed):
     b = VehicleMeshBuilder()
     for owner, (mesh, x, y, yaw) in enumerate(placed):
@@ -84,12 +89,12 @@ def test_glass_drops_or_transmits_deterministically():
     opaque = _cast(meshes)
     glass = (opaque.surface >= 0) & (opaque.surface % len(MATERIALS) == GLASS)
     assert glass.sum() > 20 and not opaque.lost.any()
-    dropped = _cast(meshes, VehicleConfig(model="meshes", materials={"glass": MaterialConfig(drop=1.0)}))
+    dropped = _cast(meshes, _only(drop=1.0))
     np.testing.assert_array_equal(dropped.lost, glass)
-    through = _cast(meshes, VehicleConfig(model="meshes", materials={"glass": MaterialConfig(transmit=1.0)}))
+    through = _cast(meshes, _only(transmit=1.0))
     assert not (through.surface[glass] % len(MATERIALS) == GLASS).any()  # every window lets the ray through
     assert (through.t[glass & (through.surface >= 0)] > opaque.t[glass & (through.surface >= 0)]).all()
-    half = VehicleConfig(model="meshes", materials={"glass": MaterialConfig(drop=0.3, transmit=0.4)})
+    half = _only(drop=0.3, transmit=0.4)
     a, b, c = _cast(meshes, half, seed=1), _cast(meshes, half, seed=1), _cast(meshes, half, seed=2)
     np.testing.assert_array_equal(a.t, b.t)
     np.testing.assert_array_equal(a.lost, b.lost)

@@ -69,7 +69,7 @@ YAML fields::
       families:                     # meshes: family weights per object entry key or shape
         car: {sedan: 0.5, hatchback: 0.3, suv: 0.2}
       materials:                    # meshes: per surface (body, glass, wheel, light, interior), over the defaults
-        glass: {drop: 0.3, transmit: 0.5, reflectivity: 0.45}
+        glass: {drop: 0.45, transmit: 0.45, reflectivity: 0.45}
 
     scenery: ...                    # opt-in detailed scenery, see sim/config_scenery.py
     reflectivity: ...               # the reflectivity model, see sim/config_scenery.py
@@ -255,15 +255,19 @@ class MaterialConfig:
 
 
 #: The surfaces of a vehicle mesh. Glass: a 905 nm beam mostly passes through a car window
-#: (returns from the interior or what lies behind) and the rest is a weak return; tyres are
-#: dark; light covers hold retro-reflectors; seats and trim are darker than paint. The factors
-#: of the box model's cabin (0.45) and tyres (0.15) are kept (``sim/shapes.py``).
+#: (returns from the interior or what lies behind) or is lost, the rest is a weak return; tyres
+#: are dark and often return nothing; light covers hold retro-reflectors behind clear plastic
+#: that loses a third of the returns; seats and trim are dark and behind tinted glass. The
+#: factors of the box model's cabin (0.45) and tyres (0.15) are kept (``sim/shapes.py``). The
+#: drop and transmit shares are those that match real KITTI cars' upper share (0.27 of their
+#: points above 0.6 h), upper face coverage and corner fill (``benchmarks/sim_realism.py``,
+#: docs/simulator.md).
 DEFAULT_MATERIALS: Dict[str, MaterialConfig] = {
     "body": MaterialConfig(),
-    "glass": MaterialConfig(drop=0.3, transmit=0.5, reflectivity=0.45),
-    "wheel": MaterialConfig(reflectivity=0.15),
-    "light": MaterialConfig(reflectivity=1.5),
-    "interior": MaterialConfig(reflectivity=0.5),
+    "glass": MaterialConfig(drop=0.45, transmit=0.45, reflectivity=0.45),
+    "wheel": MaterialConfig(drop=0.4, reflectivity=0.15),
+    "light": MaterialConfig(drop=0.35, reflectivity=1.5),
+    "interior": MaterialConfig(drop=0.6, reflectivity=0.3),
 }
 
 #: Family weights of the vehicle shapes (an entry whose key names a family is that family).

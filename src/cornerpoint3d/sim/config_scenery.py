@@ -52,9 +52,9 @@ class SceneryConfig:
     """How the scenery is built (see the module docstring)."""
 
     model: Literal["boxes", "detailed"] = "boxes"
-    crown_free_path: Tuple[float, float] = (1.0, 2.5)
+    crown_free_path: Tuple[float, float] = (1.5, 4.0)
     crown_base: Tuple[float, float] = (2.0, 3.0)
-    hedge_free_path: Tuple[float, float] = (0.3, 0.8)
+    hedge_free_path: Tuple[float, float] = (0.5, 2.0)
     fence_prob: float = 0.5
     fence_free_path: Tuple[float, float] = (0.1, 0.4)
     furniture_per_100m: float = 25.0
