@@ -180,3 +180,29 @@ def test_meshes_keep_the_arrays_of_the_numpy_construction(case, n_vertices, n_fa
     assert int(m.faces.sum()) == face_sum
     w = np.arange(1, len(m.vertices) + 1)[:, None] * np.array([1.0, 2.0, 3.0])
     assert float((m.vertices * w).sum()) == pytest.approx(weighted, abs=1e-5)
+
+
+@pytest.mark.parametrize("family", ["sedan", "suv", "van"])
+def test_ends_meet_the_box_only_at_the_bumper_line_and_sides_at_the_shoulder(family):
+    """A real body is not its box: the end faces slope back above and below the bumper line,
+    the sill lies inside the shoulder (``Family.nose``, ``undercut``, ``sill_tuck``)."""
+    fam = FAMILIES[family]
+    l, w, h = TYPICAL[family]
+    v = vehicle_mesh(family, l, w, h).vertices
+    body = v[np.abs(v[:, 1]) > 0.05]  # ignore nothing on the centre line: every body vertex has |y| > 0
+    front = body[body[:, 0] > l / 2 - 1e-9]
+    bumper = fam.lights[0] * fam.belt * h  # the light band's bottom
+    np.testing.assert_allclose(front[:, 2], bumper, atol=1e-9)  # only the bumper line reaches +l/2
+    rear = body[body[:, 0] < -l / 2 + 1e-9]
+    np.testing.assert_allclose(rear[:, 2], bumper, atol=1e-9)
+    above = v[v[:, 2] > bumper + 0.05]
+    assert np.abs(above[:, 0]).max() < l / 2 - 0.01  # above the bumper line every end lies back
+    if family == "sedan":  # the bonnet's front edge (the end face's top, 0.5 h): nose behind
+        edge = v[np.isclose(v[:, 2], fam.top[0][1] * h) & (v[:, 0] > 0)]
+        assert edge[:, 0].max() == pytest.approx(l / 2 - fam.nose[0])
+    # the sides: full width at the shoulder only, the sill tucked in
+    mid = v[np.abs(v[:, 0]) < 0.2 * l]
+    sill = mid[mid[:, 2] < bumper - 0.05]
+    sill = sill[np.abs(sill[:, 1]) > w / 2 - 0.3]  # the body's sill, not the wheels or interior
+    assert np.abs(sill[:, 1]).max() <= w / 2 - fam.sill_tuck + 1e-9
+    assert np.abs(mid[:, 1]).max() == pytest.approx(w / 2)
