@@ -39,6 +39,7 @@ from cornerpoint3d.sim.config import DomainConfig
 from cornerpoint3d.sim.layout import generate_scene
 from cornerpoint3d.sim.mesh_raycast import cast_meshes
 from cornerpoint3d.sim.multipath import add_ghosts, lowest_beams
+from cornerpoint3d.sim.points import kept_points, pack_points
 from cornerpoint3d.sim.raycast import GROUND_HIT, NO_HIT, cast, unoccluded_counts
 from cornerpoint3d.sim.scene import Scene
 from cornerpoint3d.sim.vehicle_mesh import MATERIALS
@@ -106,14 +107,12 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
     if lost is not None:
         keep &= ~lost
     idx = np.flatnonzero(keep)
-    r = t[idx] + rng.normal(0.0, sensor.range_noise_std, len(idx))
-    n_el = len(el)
-    a, e = az[idx // n_el], el[idx % n_el]
-    ce = np.cos(e)
-    xyz = np.column_stack([r * ce * np.cos(a), r * ce * np.sin(a), h + r * np.sin(e)])
+    range_noise = rng.normal(0.0, sensor.range_noise_std, len(idx))
     on_ground = hit[idx] == GROUND_HIT
+    rough = np.zeros(0)
     if scene.ground.roughness > 0:
-        xyz[on_ground, 2] += rng.normal(0.0, scene.ground.roughness, int(on_ground.sum()))
+        rough = rng.normal(0.0, scene.ground.roughness, int(on_ground.sum()))
+    r, xyz = kept_points(t, idx, range_noise, az, el, h, on_ground, rough)
     on_object = ray_owner[idx] >= 0
     inten = refl[idx] * model.angle_factor(cosi[idx], on_object)
     if sensor.intensity_range_decay > 0:
@@ -126,8 +125,8 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
         dark = np.flatnonzero(on_object)[rng.random(int(on_object.sum())) < model.object_dark]
         inten[dark] *= model.DARK_TRIM
     if model.ghosts > 0:
+        a, e = az[idx // len(el)], el[idx % len(el)]
         add_ghosts(xyz, inten, r, a, e, on_ground & lowest_beams(e, el), h, model.ghosts, rng)
-    inten = np.clip(inten + noise, 0.0, 1.0)
 
     kept_owner = ray_owner[idx]
     num_points = np.bincount(kept_owner[kept_owner >= 0], minlength=n_obj)[:n_obj]
@@ -136,7 +135,7 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
     visible = np.where(alone > 0, first_hits / np.maximum(alone, 1), 0.0)
 
     offset = np.asarray(sensor.position_in_points_frame, dtype=np.float64) - np.array([0.0, 0.0, h])
-    points = np.column_stack([xyz + offset, inten]).astype(np.float32)
+    points = pack_points(xyz, inten, noise, offset)
     boxes = scene.boxes.copy()
     boxes[:, :3] += offset
     return SimFrame(points=points, boxes=boxes, names=scene.names.copy(), num_points=num_points,
