@@ -258,10 +258,14 @@ def _sector_range(azimuth: float, sec_start: np.ndarray) -> Tuple[int, int]:
 
 
 @numba.njit(cache=True)
-def _direction(cos_az: float, sin_az: float, elevation: float) -> Tuple[float, float, float, float]:
-    """Unit ray direction ``(dx, dy, dz)`` and the cosine of the elevation."""
-    ce = np.cos(elevation)
-    return ce * cos_az, ce * sin_az, np.sin(elevation), ce
+def _elevation_table(el: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Cosine and sine of each elevation, computed once for all the firings (a ray's direction is
+    ``(cos el cos az, cos el sin az, sin el)``)."""
+    cos_el, sin_el = np.empty(len(el)), np.empty(len(el))
+    for i in range(len(el)):
+        cos_el[i] = np.cos(el[i])
+        sin_el[i] = np.sin(el[i])
+    return cos_el, sin_el
 
 
 @numba.njit(cache=True)
@@ -274,12 +278,14 @@ def cast_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_start: np.nda
     passes above (rising, already above its top ``z_high`` at its nearest horizontal distance)
     or below (falling, already below its bottom ``z_low``) is not tested."""
     n_el = len(el)
+    cos_el, sin_el = _elevation_table(el)
     for j in range(len(az)):
         ca = np.cos(az[j])
         sa = np.sin(az[j])
         lo, hi = _sector_range(az[j], sec_start)
         for i in range(len(el)):
-            dx, dy, dz, ce = _direction(ca, sa, el[i])
+            ce = cos_el[i]
+            dx, dy, dz = ce * ca, ce * sa, sin_el[i]
             best = max_range
             hit = NO_HIT
             cosi = 0.0
@@ -325,6 +331,7 @@ def count_unoccluded_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_s
     counts = np.zeros(n_objects, dtype=np.int64)
     last = np.full(n_objects, -1, dtype=np.int64)
     n_el = len(el)
+    cos_el, sin_el = _elevation_table(el)
     for j in range(len(az)):
         ca = np.cos(az[j])
         sa = np.sin(az[j])
@@ -332,7 +339,8 @@ def count_unoccluded_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_s
         if lo == hi:
             continue
         for i in range(n_el):
-            dx, dy, dz, _ = _direction(ca, sa, el[i])
+            ce = cos_el[i]
+            dx, dy, dz = ce * ca, ce * sa, sin_el[i]
             ray = j * n_el + i
             for q in range(lo, hi):
                 k = sec_items[q]
