@@ -38,6 +38,11 @@ _PATTERNS = ("embreex.libs/libembree4*.so*", "embreex/.dylibs/libembree4*.dylib"
              "embreex.libs/embree4*.dll", "embreex/embree4*.dll")
 
 _STATE: dict = {}
+#: The device's configuration (``rtcNewDevice``): one thread. A frame's vehicle scene is small (some
+#: 20,000 triangles) and its BVH builds faster on the calling thread than spread over worker
+#: threads, and ``sim generate --workers`` already runs one process per core; the hits do not
+#: depend on it (``tests/test_sim_embree.py``).
+DEVICE_CONFIG = b"threads=1"
 
 
 def _library_path() -> Optional[str]:
@@ -127,7 +132,7 @@ def load() -> Optional[Tuple[ctypes.CDLL, int, Callable]]:
             _declare(lib)
             address = ctypes.cast(lib.rtcIntersect1, ctypes.c_void_p).value
             intersect1 = ctypes.CFUNCTYPE(None, ctypes.c_uint64, ctypes.c_uint64, ctypes.c_uint64)(address)
-            _STATE["lib"] = (lib, lib.rtcNewDevice(None), intersect1)
+            _STATE["lib"] = (lib, lib.rtcNewDevice(DEVICE_CONFIG), intersect1)
     return _STATE["lib"]
 
 

@@ -39,8 +39,8 @@ from cornerpoint3d.sim.config import DomainConfig
 from cornerpoint3d.sim.layout import generate_scene
 from cornerpoint3d.sim.mesh_raycast import cast_meshes
 from cornerpoint3d.sim.multipath import add_ghosts, lowest_beams
-from cornerpoint3d.sim.points import kept_points, pack_points
-from cornerpoint3d.sim.raycast import GROUND_HIT, NO_HIT, cast, unoccluded_counts
+from cornerpoint3d.sim.points import kept_points, pack_points, ray_returns
+from cornerpoint3d.sim.raycast import GROUND_HIT, cast, unoccluded_counts
 from cornerpoint3d.sim.scene import Scene
 from cornerpoint3d.sim.vehicle_mesh import MATERIALS
 
@@ -94,18 +94,11 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
     if scene.meshes is not None:
         t, hit, cosi, lost, refl_all, owner_all, alone_meshes = _with_meshes(
             cfg, scene, az, el, (t, hit, cosi), refl_all, owner_all, mesh_rng)
-    valid = (hit != NO_HIT) & (t >= sensor.min_range)
-    prim_idx = np.where(hit == GROUND_HIT, len(prims), hit)
-    refl = refl_all[np.where(valid, prim_idx, len(prims))]
-    ray_owner = np.where(valid, owner_all[np.where(valid, prim_idx, len(prims))], -1)
-    first_hits = np.bincount(ray_owner[ray_owner >= 0], minlength=n_obj)[:n_obj]
-
     # Dark surfaces fade out with range (the return power falls as reflectivity / range^2).
-    fade = np.minimum((t / sensor.dark_range) ** 2, 1.0)
-    p_lost = sensor.dropout + sensor.dropout_dark * (1.0 - refl) * fade
-    keep = valid & (rng.random(len(t)) >= p_lost)
-    if lost is not None:
-        keep &= ~lost
+    refl, ray_owner, keep = ray_returns(t, hit, rng.random(len(t)), refl_all, owner_all, len(prims),
+                                        sensor.min_range, sensor.dropout, sensor.dropout_dark, sensor.dark_range,
+                                        np.zeros(0, bool) if lost is None else lost)
+    first_hits = np.bincount(ray_owner[ray_owner >= 0], minlength=n_obj)[:n_obj]
     idx = np.flatnonzero(keep)
     range_noise = rng.normal(0.0, sensor.range_noise_std, len(idx))
     on_ground = hit[idx] == GROUND_HIT
@@ -146,18 +139,13 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
 
 def _with_meshes(cfg: DomainConfig, scene: Scene, az: np.ndarray, el: np.ndarray, hits: tuple,
                  refl_all: np.ndarray, owner_all: np.ndarray, rng: np.random.Generator) -> tuple:
-    """The box caster's ``hits`` (flattened) merged with the vehicle meshes' (see the module
-    docstring): hit indices past the ground's are surfaces, ``len(prims) + 1 + surface``."""
+    """The box caster's ``hits`` (flattened; range -1 where none) merged with the vehicle meshes'
+    in place (see the module docstring): hit indices past the ground's are surfaces, ``len(prims) + 1 + surface``."""
     t, hit, cosi = hits
     meshes = scene.meshes
     sensor = cfg.sensor
-    m = cast_meshes(meshes, cfg.vehicles, az, el, sensor.mount_height, np.where(hit == NO_HIT, -1.0, t),
-                    sensor.min_range, sensor.max_range, rng)
-    on_mesh = m.surface >= 0
-    first = len(refl_all)
-    t = np.where(on_mesh, m.t, t)
-    hit = np.where(on_mesh, first + m.surface, hit)
-    cosi = np.where(on_mesh, m.cosi, cosi)
+    m = cast_meshes(meshes, cfg.vehicles, az, el, sensor.mount_height, t, sensor.min_range, sensor.max_range, rng)
+    m.merge_into(t, hit, cosi, len(refl_all))
     factor = np.array([cfg.vehicles.material(name).reflectivity for name in MATERIALS])
     surface_refl = np.clip(meshes.surface_reflectivity * np.tile(factor, len(meshes)), 0.0, 1.0)
     alone = np.zeros(len(scene.boxes), dtype=np.int64)

@@ -174,6 +174,18 @@ class MeshHits:
     lost: np.ndarray
     alone: np.ndarray
 
+    def merge_into(self, t: np.ndarray, hit: np.ndarray, cosi: np.ndarray, first: int) -> None:
+        """Put the vehicle hits into the box caster's flattened ``t``, ``hit`` and ``cosi``, in
+        place: where a ray hits a surface, its range, ``first + surface`` and its |cos incidence|."""
+        _merge(self.t, self.surface, self.cosi, first, t, hit, cosi)
+
+
+@numba.njit(cache=True)
+def _merge(m_t, m_surface, m_cosi, first, t, hit, cosi):
+    for k in range(len(m_surface)):
+        if m_surface[k] >= 0:
+            t[k], hit[k], cosi[k] = m_t[k], first + m_surface[k], m_cosi[k]
+
 
 def _material_table(vehicles: VehicleConfig) -> Tuple[np.ndarray, np.ndarray]:
     mats = [vehicles.material(m) for m in MATERIALS]

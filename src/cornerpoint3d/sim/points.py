@@ -1,8 +1,9 @@
-"""The kept returns of a frame as points, in one numba pass each instead of numpy temporaries.
+"""The returns of a frame and their points, in one numba pass each instead of numpy temporaries.
 
-:func:`kept_points` turns the ranges of the kept rays into ``(x, y, z)``, and
-:func:`pack_points` writes the float32 ``(x, y, z, intensity)`` rows. They do the arithmetic of
-the numpy expressions they replace in :func:`cornerpoint3d.sim.frame.simulate_scene`, in the
+:func:`ray_returns` finds the rays that return (in range, not dropped out), :func:`kept_points`
+turns the ranges of the kept rays into ``(x, y, z)``, and :func:`pack_points` writes the float32
+``(x, y, z, intensity)`` rows. They do the arithmetic of the numpy expressions they replace in
+:func:`cornerpoint3d.sim.frame.simulate_scene` (see its module docstring for the model), in the
 same order and in float64, and take the sines and cosines of the azimuths and elevations from
 numpy (one value per firing and per beam), so the points are the same to the last bit; the
 random draws stay with the caller.
@@ -14,6 +15,34 @@ from typing import Tuple
 
 import numba
 import numpy as np
+
+from cornerpoint3d.sim.raycast import GROUND_HIT, NO_HIT
+
+
+@numba.njit(cache=True)
+def ray_returns(t: np.ndarray, hit: np.ndarray, u: np.ndarray, refl_all: np.ndarray, owner_all: np.ndarray,
+                ground: int, min_range: float, dropout: float, dropout_dark: float, dark_range: float,
+                lost: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per ray (flattened ``(n_az, n_el)``): the reflectivity of its hit (``refl_all[hit]``, the
+    ground's, index ``ground``, for the ground and for rays without a valid hit), the object it
+    hits (``owner_all[hit]``, -1 for none) and whether it returns: a hit (``hit`` not
+    ``NO_HIT``) at ``t >= min_range`` whose uniform draw ``u`` is at least the loss probability
+    ``dropout + dropout_dark (1 - refl) min((t / dark_range)^2, 1)``, not ``lost`` (empty: none)."""
+    n = len(t)
+    refl = np.empty(n)
+    owner = np.empty(n, np.int64)
+    keep = np.empty(n, np.bool_)
+    has_lost = len(lost) > 0
+    for k in range(n):
+        valid = hit[k] != NO_HIT and t[k] >= min_range
+        p = hit[k] if valid and hit[k] != GROUND_HIT else ground
+        refl[k] = refl_all[p]
+        owner[k] = owner_all[p] if valid else -1
+        fade = t[k] / dark_range
+        fade = min(fade * fade, 1.0)
+        p_lost = dropout + dropout_dark * (1.0 - refl[k]) * fade
+        keep[k] = valid and u[k] >= p_lost and not (has_lost and lost[k])
+    return refl, owner, keep
 
 
 def kept_points(t: np.ndarray, idx: np.ndarray, noise: np.ndarray, az: np.ndarray, el: np.ndarray,
