@@ -1,4 +1,5 @@
-"""Ray caster: first hits only (far faces get nothing), prefilter == brute force, exact ground."""
+"""Ray caster: first hits only (far faces get nothing), prefilter == brute force, exact ground, the
+ground after the primitives == the ground first."""
 
 import numpy as np
 import pytest
@@ -68,6 +69,23 @@ def test_sector_prefilter_matches_brute_force():
     np.testing.assert_array_equal(h1, h2)
     np.testing.assert_allclose(t1, t2, rtol=0, atol=1e-12)
     np.testing.assert_allclose(c1, c2, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("domain", ["kitti", "waymo"])
+def test_the_ground_after_the_primitives_gives_the_same_first_hits(domain):
+    """A wave of amplitude 1e9 and zero wave number and phase adds exactly 0 to the ground's
+    height, but leaves its range unbounded: the caster then intersects the ground first."""
+    scene = generate_scene(load_domain(domain), frame_rng(5, 0))
+    g = scene.ground.packed()
+    assert len(g) > 3  # the domain's ground has waves
+    first = np.concatenate([g, [1e9, 0.0, 0.0, 0.0]])
+    for z in (SENSOR_Z, SENSOR_Z + 0.5):
+        t1, h1, c1 = cast(scene.primitives, g, AZ[::2], EL, z, 120.0)
+        t2, h2, c2 = cast(scene.primitives, first, AZ[::2], EL, z, 120.0)
+        assert (h1 == GROUND_HIT).sum() > 10000 and (h1 >= 0).sum() > 10000
+        np.testing.assert_array_equal(h1, h2)
+        np.testing.assert_array_equal(t1, t2)
+        np.testing.assert_array_equal(c1, c2)
 
 
 def test_flat_ground_is_hit_exactly():

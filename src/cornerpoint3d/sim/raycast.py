@@ -12,6 +12,11 @@ order and stops as soon as the next primitive's nearest horizontal distance
 exceeds the horizontal distance of the best hit so far, so a ray tests only
 the few primitives in front of its first hit. Occlusion and self-occlusion are
 nothing but this first hit: the far faces of an object are never reached.
+The ground wins a tie with a primitive. Where the ground's range is sure to lie within the
+sensor's (each fixed-point step below lands between the ranges of the plane shifted up and down
+by the sum of the waves' amplitudes), the ray walks the primitives first, up to the far one of
+those two ranges, and intersects the ground only when no primitive lies before the near one:
+the same first hit, without the ground's sines on the rays that a building or a car stops.
 
 Intersections: oriented boxes by the slab test in the box frame; vertical
 cylinders by the quadratic on the side plus the two caps; the ground height
@@ -276,9 +281,14 @@ def cast_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_start: np.nda
     """First hit of every ray. Outputs are ``(n_az, n_el)``: range (or -1), primitive index
     (``GROUND_HIT`` = -1, ``NO_HIT`` = -2) and |cos| of the incidence angle. A primitive the ray
     passes above (rising, already above its top ``z_high`` at its nearest horizontal distance)
-    or below (falling, already below its bottom ``z_low``) is not tested."""
+    or below (falling, already below its bottom ``z_low``) is not tested; the ground goes
+    after the primitives where its range is bounded (see the module docstring)."""
     n_el = len(el)
     cos_el, sin_el = _elevation_table(el)
+    waves = 0.0
+    for b in range(3, len(ground), 4):
+        waves += abs(ground[b])
+    waves = waves * (1.0 + 1e-9) + 1e-9  # the steps' rounding
     for j in range(len(az)):
         ca = np.cos(az[j])
         sa = np.sin(az[j])
@@ -289,11 +299,21 @@ def cast_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_start: np.nda
             best = max_range
             hit = NO_HIT
             cosi = 0.0
-            t, c = _hit_ground(ground, sensor_z, dx, dy, dz)
-            if 0.0 < t < best:
-                best = t
-                hit = GROUND_HIT
-                cosi = c
+            denom = ground[0] * dx + ground[1] * dy - dz
+            t_near = -1.0
+            if denom > 1e-9:
+                t_near = (sensor_z + ground[2] - waves) / denom * (1.0 - 1e-12)
+                t_far = (sensor_z + ground[2] + waves) / denom * (1.0 + 1e-12)
+                if t_near > 0.0 and t_far < max_range:
+                    best = t_far  # the ground is nearer than that: it is intersected after the primitives
+                else:
+                    t_near = -1.0
+            if t_near < 0.0:
+                t, c = _hit_ground(ground, sensor_z, dx, dy, dz)
+                if 0.0 < t < best:
+                    best = t
+                    hit = GROUND_HIT
+                    cosi = c
             slope = dz / ce
             for q in range(lo, hi):
                 k = sec_items[q]
@@ -313,6 +333,12 @@ def cast_rays(az: np.ndarray, el: np.ndarray, sensor_z: float, sec_start: np.nda
                 if 0.0 < t < best:
                     best = t
                     hit = k
+                    cosi = c
+            if t_near > 0.0 and (hit == NO_HIT or best >= t_near):
+                t, c = _hit_ground(ground, sensor_z, dx, dy, dz)
+                if hit == NO_HIT or t <= best:
+                    best = t
+                    hit = GROUND_HIT
                     cosi = c
             if hit == NO_HIT:
                 out_t[j, i] = -1.0
