@@ -135,23 +135,38 @@ def ray_windows(meshes: VehicleMeshes, az: np.ndarray, el: np.ndarray, sensor_z:
     """Per vehicle, the rays that can reach it: azimuth indices (its azimuth range, one firing
     wider each side) and the elevation index range ``[lo, hi)`` of its bounding circle and height
     (``az`` evenly spaced and increasing, ``el`` decreasing)."""
-    n_az = len(az)
+    n_az, n_el = len(az), len(el)
     step = 2 * np.pi / n_az
+    c = meshes.circles
+    d, r = np.hypot(c[:, 0], c[:, 1]), c[:, 2]
+    first = np.floor((meshes.azimuths[:, 0] - az[0]) / step).astype(np.int64) - 1
+    last = np.ceil((meshes.azimuths[:, 1] - az[0]) / step).astype(np.int64) + 1
+    dist = np.stack([d - r, d + r], axis=1)  # near, far
+    angles = np.arctan2(meshes.bounds[:, :, 2, None] - sensor_z, dist[:, None, :]).reshape(len(d), 4)
+    inside = (el[None, :] >= angles.min(axis=1)[:, None] - 1e-9) & (el[None, :] <= angles.max(axis=1)[:, None] + 1e-9)
+    any_inside = inside.any(axis=1)
+    lo = np.where(any_inside, inside.argmax(axis=1), 0)
+    hi = np.where(any_inside, n_el - inside[:, ::-1].argmax(axis=1), 0)
     out = []
-    for (cx, cy, r), (a0, a1), bounds in zip(meshes.circles, meshes.azimuths, meshes.bounds):
-        d = float(np.hypot(cx, cy))
-        if d <= r + 1e-6:
-            out.append((np.arange(n_az), 0, len(el)))
-            continue
-        first = int(np.floor((a0 - az[0]) / step)) - 1
-        last = int(np.ceil((a1 - az[0]) / step)) + 1
-        idx = np.arange(first, last + 1) % n_az
-        near, far = d - r, d + r
-        angles = [np.arctan2(z - sensor_z, dist) for z in bounds[:, 2] for dist in (near, far)]
-        inside = np.flatnonzero((el >= min(angles) - 1e-9) & (el <= max(angles) + 1e-9))
-        lo, hi = (int(inside[0]), int(inside[-1]) + 1) if len(inside) else (0, 0)
-        out.append((np.unique(idx), lo, hi))
+    for k in range(len(d)):
+        if d[k] <= r[k] + 1e-6:
+            out.append((np.arange(n_az), 0, n_el))
+        else:
+            out.append((_azimuth_run(int(first[k]), int(last[k]), n_az), int(lo[k]), int(hi[k])))
     return out
+
+
+def _azimuth_run(first: int, last: int, n_az: int) -> np.ndarray:
+    """The sorted distinct azimuth indices ``[first, last]`` modulo ``n_az``."""
+    m = last - first + 1
+    if m >= n_az:
+        return np.arange(n_az)
+    if m <= 0:
+        return np.arange(0)
+    a = first % n_az
+    if a + m <= n_az:
+        return np.arange(a, a + m)
+    return np.concatenate([np.arange(a + m - n_az), np.arange(a, n_az)])
 
 
 @dataclass
@@ -250,15 +265,6 @@ def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, 
     return MeshHits(t_out, surf_out, tri_out, cos_out, lost, alone)
 
 
-def _slab(lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, d: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Entry and exit distances of rays ``origin + t d`` through axis-aligned boxes ``[lo, hi]`` (rows)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / d
-        t1, t2 = (lo - origin) * inv, (hi - origin) * inv
-    t1, t2 = np.nan_to_num(t1, nan=-np.inf), np.nan_to_num(t2, nan=np.inf)
-    return np.minimum(t1, t2).max(axis=1), np.maximum(t1, t2).min(axis=1)
-
-
 def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], n_el: int, rays: np.ndarray,
                   dirs: np.ndarray, t: np.ndarray, tri: np.ndarray, sensor: np.ndarray, min_range: float,
                   max_range: float) -> np.ndarray:
@@ -267,30 +273,13 @@ def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], 
     axis-aligned bounding box, which holds no other vehicle when the boxes are apart (the layout's
     occupancy keeps them apart); a hit on another vehicle inside it is walked through."""
     meshes = scene.meshes
-    n = len(windows)
-    veh = np.where(tri >= 0, scene.vehicle[np.maximum(tri, 0)], -1)
-    slot = np.empty(int(rays.max()) + 1 if len(rays) else 0, dtype=np.int64)
-    slot[rays] = np.arange(len(rays))  # ray id -> position among the cast rays (the windows read no other)
-    counts = np.zeros(n, dtype=np.int64)
-    in_range = (t >= min_range) & (t < max_range)
-    walk_v, walk_r = [], []
-    for k, (idx, lo, hi) in enumerate(windows):
-        if hi <= lo:
-            continue
-        pos = slot[(idx[:, None] * n_el + np.arange(lo, hi)[None, :]).ravel()]
-        hv = veh[pos]
-        counts[k] = int(((hv == k) & in_range[pos]).sum())
-        other = pos[(hv >= 0) & (hv != k)]
-        walk_v.append(np.full(len(other), k, dtype=np.int64))
-        walk_r.append(other)
-    if not walk_v:
-        return counts
-    pv, pr = np.concatenate(walk_v), np.concatenate(walk_r)
-    box = meshes.bounds[pv]
-    enter, leave = _slab(box[:, 0] - STEP, box[:, 1] + STEP, sensor[None, :], dirs[pr])
-    keep = leave > np.maximum(enter, 0.0)
-    pv, pr = pv[keep], pr[keep]
-    base, end = np.maximum(enter[keep], 0.0), leave[keep]
+    if not windows:
+        return np.zeros(0, dtype=np.int64)
+    w_idx = np.concatenate([idx for idx, _, _ in windows]).astype(np.int64)
+    w_start = np.cumsum([0] + [len(idx) for idx, _, _ in windows]).astype(np.int64)
+    w_el = np.array([(lo, hi) for _, lo, hi in windows], dtype=np.int64).reshape(len(windows), 2)
+    counts, pv, pr, base, end = _window_counts(w_idx, w_start, w_el, n_el, rays, tri, scene.vehicle, t, min_range,
+                                               max_range, meshes.bounds, dirs, sensor, STEP)
     for _ in range(WALK_PASSES):
         if len(pv) == 0:
             break
@@ -305,3 +294,48 @@ def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], 
         more = found & ~mine
         pv, pr, base, end = pv[more], pr[more], total[more] + STEP, end[more]
     return counts
+
+
+@numba.njit(cache=True)
+def _window_counts(w_idx, w_start, w_el, n_el, rays, tri, vehicle, t, min_range, max_range, bounds, dirs, sensor, step):
+    """The first hits of each vehicle ``k`` among its window's rays (azimuth indices
+    ``w_idx[w_start[k]:w_start[k + 1]]``, elevation indices ``w_el[k]``), and its window rays whose
+    first hit is another vehicle, as (vehicle, cast ray) pairs ``pv, pr`` with the ranges ``base,
+    end`` where the ray is inside the vehicle's bounding box (grown by ``step``; the slab test, an
+    axis the ray runs along bounding nothing), those that pass through it."""
+    n = len(w_start) - 1
+    counts = np.zeros(n, np.int64)
+    slot = np.empty(rays.max() + 1 if len(rays) else 0, np.int64)
+    for p in range(len(rays)):
+        slot[rays[p]] = p  # ray id -> position among the cast rays (the windows read no other)
+    size = 0
+    for k in range(n):
+        size += (w_start[k + 1] - w_start[k]) * max(w_el[k, 1] - w_el[k, 0], 0)
+    pv, pr = np.empty(size, np.int64), np.empty(size, np.int64)
+    base, end = np.empty(size), np.empty(size)
+    big = np.finfo(np.float64).max
+    m = 0
+    for k in range(n):
+        for q in range(w_start[k], w_start[k + 1]):
+            for e in range(w_el[k, 0], w_el[k, 1]):
+                p = slot[w_idx[q] * n_el + e]
+                if tri[p] < 0:
+                    continue
+                hv = vehicle[tri[p]]
+                if hv == k:
+                    if min_range <= t[p] < max_range:
+                        counts[k] += 1
+                    continue
+                enter, leave = -np.inf, np.inf
+                for a in range(3):
+                    inv = 1.0 / dirs[p, a] if dirs[p, a] != 0.0 else (np.inf if not np.signbit(dirs[p, a]) else -np.inf)
+                    t1 = (bounds[k, 0, a] - step - sensor[a]) * inv
+                    t2 = (bounds[k, 1, a] + step - sensor[a]) * inv
+                    t1 = -np.inf if np.isnan(t1) else (big if t1 == np.inf else (-big if t1 == -np.inf else t1))
+                    t2 = np.inf if np.isnan(t2) else (big if t2 == np.inf else (-big if t2 == -np.inf else t2))
+                    enter = max(enter, min(t1, t2))
+                    leave = min(leave, max(t1, t2))
+                if leave > max(enter, 0.0):
+                    pv[m], pr[m], base[m], end[m] = k, p, max(enter, 0.0), leave
+                    m += 1
+    return counts, pv[:m].copy(), pr[:m].copy(), base[:m].copy(), end[:m].copy()
