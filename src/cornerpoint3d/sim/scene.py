@@ -26,6 +26,7 @@ by :mod:`cornerpoint3d.sim.mesh_raycast`.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import List, Optional
 
@@ -54,8 +55,9 @@ class Ground:
     roughness: float = 0.0
     reflectivity: float = 0.25
 
-    @property
+    @functools.cached_property
     def offset(self) -> float:
+        """The waves' height at the origin (computed once: the layout asks the height of every object)."""
         return float(np.sum(self.waves[:, 0] * np.sin(self.waves[:, 3]))) if len(self.waves) else 0.0
 
     def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
