@@ -106,7 +106,8 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
     if scene.ground.roughness > 0:
         rough = rng.normal(0.0, scene.ground.roughness, int(on_ground.sum()))
     r, xyz = kept_points(t, idx, range_noise, az, el, h, on_ground, rough)
-    on_object = ray_owner[idx] >= 0
+    kept_owner = ray_owner[idx]
+    on_object = kept_owner >= 0
     inten = refl[idx] * model.angle_factor(cosi[idx], on_object)
     if sensor.intensity_range_decay > 0:
         inten = inten * np.exp(-r / sensor.intensity_range_decay)
@@ -121,7 +122,6 @@ def simulate_scene(cfg: DomainConfig, scene: Scene, rng: np.random.Generator) ->
         a, e = az[idx // len(el)], el[idx % len(el)]
         add_ghosts(xyz, inten, r, a, e, on_ground & lowest_beams(e, el), h, model.ghosts, rng)
 
-    kept_owner = ray_owner[idx]
     num_points = np.bincount(kept_owner[kept_owner >= 0], minlength=n_obj)[:n_obj]
     alone = unoccluded_counts(prims, n_obj, az, el, h, sensor.min_range, sensor.max_range)
     alone = alone + alone_meshes

@@ -240,29 +240,62 @@ def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, 
     transmit, drop = _material_table(vehicles)
     base = np.zeros(len(rays))  # distance walked so far along each ray
     active = np.arange(len(rays))
+    out = (t_out, surf_out, tri_out, cos_out)
     for _ in range(MAX_PASSES):
-        near = np.isfinite(t) & (base[active] + t < limit[active])
-        active, t, tri, cosi = active[near], t[near], tri[near], cosi[near]
+        active, total, mat, chance = _record(active, t, tri, cosi, base, limit, rays, meshes.surface, len(MATERIALS),
+                                             transmit, drop, *out)
         if len(active) == 0:
             break
-        surface = meshes.surface[tri]
-        mat = surface % len(MATERIALS)
-        total = base[active] + t
-        ray = rays[active]
-        t_out[ray], surf_out[ray], tri_out[ray], cos_out[ray] = total, surface, tri, cosi
-        chance = (transmit[mat] + drop[mat]) > 0
         u = np.ones(len(active))
         u[chance] = rng.random(int(chance.sum()))
-        lost[ray] = (u >= transmit[mat]) & (u < transmit[mat] + drop[mat])
-        goes_on = u < transmit[mat]
-        t_out[ray[goes_on]], surf_out[ray[goes_on]], tri_out[ray[goes_on]], cos_out[ray[goes_on]] = np.inf, -1, -1, 0.0
-        active = active[goes_on]
+        active = _go_on(active, total, mat, u, transmit, drop, rays, base, STEP, lost, *out)
         if len(active) == 0:
             break
-        base[active] = total[goes_on] + STEP
         d = dirs[active]
         t, tri, cosi = scene.first_hits(sensor + base[active, None] * d, d, limit[active] - base[active])
     return MeshHits(t_out, surf_out, tri_out, cos_out, lost, alone)
+
+
+@numba.njit(cache=True)
+def _record(active, t, tri, cosi, base, limit, rays, surface_of, n_materials, transmit, drop, t_out, surf_out, tri_out,
+            cos_out):
+    """One pass of :func:`cast_meshes`: of the ``active`` rays (positions among the cast rays),
+    those whose hit (range ``t`` from ``base``) lies before their ``limit``, the hit written to the
+    outputs; returns them, their ranges, their hits' materials and whether those may pass or drop."""
+    keep = np.empty(len(active), np.int64)
+    total = np.empty(len(active))
+    mat = np.empty(len(active), np.int64)
+    chance = np.empty(len(active), np.bool_)
+    m = 0
+    for k in range(len(active)):
+        a = active[k]
+        if not (np.isfinite(t[k]) and base[a] + t[k] < limit[a]):
+            continue
+        surface = surface_of[tri[k]]
+        ray = rays[a]
+        keep[m], total[m], mat[m] = a, base[a] + t[k], surface % n_materials
+        t_out[ray], surf_out[ray], tri_out[ray], cos_out[ray] = total[m], surface, tri[k], cosi[k]
+        chance[m] = (transmit[mat[m]] + drop[mat[m]]) > 0
+        m += 1
+    return keep[:m].copy(), total[:m].copy(), mat[:m].copy(), chance[:m].copy()
+
+
+@numba.njit(cache=True)
+def _go_on(active, total, mat, u, transmit, drop, rays, base, step, lost, t_out, surf_out, tri_out, cos_out):
+    """After :func:`_record`, the draws ``u``: a return lost (``transmit <= u < transmit + drop``),
+    or the ray going on (``u < transmit``: its hit cleared, its ``base`` just behind the hit);
+    returns the rays that go on."""
+    on = np.empty(len(active), np.int64)
+    m = 0
+    for k in range(len(active)):
+        ray = rays[active[k]]
+        lost[ray] = u[k] >= transmit[mat[k]] and u[k] < transmit[mat[k]] + drop[mat[k]]
+        if u[k] < transmit[mat[k]]:
+            t_out[ray], surf_out[ray], tri_out[ray], cos_out[ray] = np.inf, -1, -1, 0.0
+            on[m] = active[k]
+            base[active[k]] = total[k] + step
+            m += 1
+    return on[:m].copy()
 
 
 def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], n_el: int, rays: np.ndarray,
