@@ -7,7 +7,7 @@ index arrays as *shared* buffers (no copy: ``rtcSetSharedGeometryBuffer``) and c
 one by one with ``rtcIntersect1`` from a numba loop. The triangles go in as quads
 (:func:`quads`: each pair that halves a loft or end-face quad, which Embree splits into the
 same two triangles), 0.6 as many primitives for the BVH; the scene is robust
-(``RTC_SCENE_FLAG_ROBUST``) as ``embreex``'s. The hits are those of ``embreex``'s triangle
+(``RTC_SCENE_FLAG_ROBUST``) as ``embreex``'s, built on one thread (:data:`DEVICE_CONFIG`). The hits are those of ``embreex``'s triangle
 scene on the same library: the same rays hit the same triangles, the distances agree to
 float32 rounding (``tests/test_sim_embree.py``).
 
@@ -39,9 +39,11 @@ _PATTERNS = ("embreex.libs/libembree4*.so*", "embreex/.dylibs/libembree4*.dylib"
 
 _STATE: dict = {}
 #: The device's configuration (``rtcNewDevice``): one thread. A frame's vehicle scene is small (some
-#: 20,000 triangles) and its BVH builds faster on the calling thread than spread over worker
-#: threads, and ``sim generate --workers`` already runs one process per core; the hits do not
-#: depend on it (``tests/test_sim_embree.py``).
+#: 20,000 triangles): on a loaded 2-core machine its BVH builds in 2 ms on the calling thread
+#: against 3 ms spread over Embree's worker threads (docs/simulator.md, "Generation time per
+#: frame"), and ``sim generate --workers`` runs the frames in parallel processes already. The
+#: hits do not depend on it: they are those of ``embreex``'s scene on its default device
+#: (``tests/test_sim_embree.py``).
 DEVICE_CONFIG = b"threads=1"
 
 
