@@ -60,8 +60,17 @@ class Ground:
         """The waves' height at the origin (computed once: the layout asks the height of every object)."""
         return float(np.sum(self.waves[:, 0] * np.sin(self.waves[:, 3]))) if len(self.waves) else 0.0
 
+    @functools.cached_property
+    def _wave_rows(self) -> tuple:
+        return tuple(tuple(float(v) for v in row) for row in self.waves)
+
     def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Ground height at ``(x, y)`` (any matching shapes)."""
+        if isinstance(x, float) and isinstance(y, float):  # one point (the layout's): the same sums on floats
+            z = self.slope_x * x + self.slope_y * y - self.offset
+            for amp, kx, ky, ph in self._wave_rows:
+                z = z + amp * np.sin(kx * x + ky * y + ph)
+            return np.float64(z)
         x = np.asarray(x, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)
         z = self.slope_x * x + self.slope_y * y - self.offset
