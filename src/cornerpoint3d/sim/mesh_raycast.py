@@ -171,35 +171,72 @@ def _azimuth_run(first: int, last: int, n_az: int) -> np.ndarray:
 
 @dataclass
 class MeshHits:
-    """Per ray (flattened ``(n_az * n_el,)``): the vehicle hit that replaces the box caster's, if any.
+    """The vehicle hits that replace the box caster's, if any, of the rays cast at the vehicles
+    (``rays``, the rays of their windows); the same per ray (flattened ``(n_az * n_el,)``, all
+    ``n_rays``) are the properties :attr:`t`, :attr:`surface`, :attr:`triangle`, :attr:`cosi`
+    and :attr:`lost`.
 
     Attributes:
-        t: range of the final hit on a vehicle (inf where the box caster's hit stands).
-        surface: the surface hit (-1 where none).
-        triangle: the triangle hit (-1 where none).
-        cosi: |cos incidence| of that hit.
-        lost: rays whose return a surface dropped (``drop``).
+        rays: ``(R,)`` the rays cast (flattened indices, increasing).
+        n_rays: how many rays the frame has.
+        ray_t: ``(R,)`` range of the final hit on a vehicle (inf where the box caster's hit stands).
+        ray_surface: the surface hit (-1 where none).
+        ray_triangle: the triangle hit (-1 where none).
+        ray_cosi: |cos incidence| of that hit.
+        ray_lost: whether a surface dropped the return (``drop``).
         alone: ``(N,)`` rays that would hit each vehicle if it stood alone.
     """
 
-    t: np.ndarray
-    surface: np.ndarray
-    triangle: np.ndarray
-    cosi: np.ndarray
-    lost: np.ndarray
+    rays: np.ndarray
+    n_rays: int
+    ray_t: np.ndarray
+    ray_surface: np.ndarray
+    ray_triangle: np.ndarray
+    ray_cosi: np.ndarray
+    ray_lost: np.ndarray
     alone: np.ndarray
+
+    def _full(self, values: np.ndarray, fill: object) -> np.ndarray:
+        out = np.full(self.n_rays, fill, dtype=values.dtype)
+        out[self.rays] = values
+        return out
+
+    @property
+    def t(self) -> np.ndarray:
+        """Per ray: range of the final hit on a vehicle (inf where the box caster's hit stands)."""
+        return self._full(self.ray_t, np.inf)
+
+    @property
+    def surface(self) -> np.ndarray:
+        """Per ray: the surface hit (-1 where none)."""
+        return self._full(self.ray_surface, -1)
+
+    @property
+    def triangle(self) -> np.ndarray:
+        """Per ray: the triangle hit (-1 where none)."""
+        return self._full(self.ray_triangle, -1)
+
+    @property
+    def cosi(self) -> np.ndarray:
+        """Per ray: |cos incidence| of the hit (0 where none)."""
+        return self._full(self.ray_cosi, 0.0)
+
+    @property
+    def lost(self) -> np.ndarray:
+        """Per ray: whether a surface dropped the return."""
+        return self._full(self.ray_lost, False)
 
     def merge_into(self, t: np.ndarray, hit: np.ndarray, cosi: np.ndarray, first: int) -> None:
         """Put the vehicle hits into the box caster's flattened ``t``, ``hit`` and ``cosi``, in
         place: where a ray hits a surface, its range, ``first + surface`` and its |cos incidence|."""
-        _merge(self.t, self.surface, self.cosi, first, t, hit, cosi)
+        _merge(self.rays, self.ray_t, self.ray_surface, self.ray_cosi, first, t, hit, cosi)
 
 
 @numba.njit(cache=True)
-def _merge(m_t, m_surface, m_cosi, first, t, hit, cosi):
-    for k in range(len(m_surface)):
+def _merge(rays, m_t, m_surface, m_cosi, first, t, hit, cosi):
+    for k in range(len(rays)):
         if m_surface[k] >= 0:
-            t[k], hit[k], cosi[k] = m_t[k], first + m_surface[k], m_cosi[k]
+            t[rays[k]], hit[rays[k]], cosi[rays[k]] = m_t[k], first + m_surface[k], m_cosi[k]
 
 
 def _material_table(vehicles: VehicleConfig) -> Tuple[np.ndarray, np.ndarray]:
@@ -215,14 +252,9 @@ def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, 
     """
     n_el = len(el)
     n_rays = len(az) * n_el
-    t_out = np.full(n_rays, np.inf)
-    surf_out = np.full(n_rays, -1, np.int64)
-    tri_out = np.full(n_rays, -1, np.int64)
-    cos_out = np.zeros(n_rays)
-    lost = np.zeros(n_rays, dtype=bool)
-    alone = np.zeros(len(meshes), dtype=np.int64)
     if len(meshes) == 0:
-        return MeshHits(t_out, surf_out, tri_out, cos_out, lost, alone)
+        none = np.zeros(0, dtype=np.int64)
+        return MeshHits(none, n_rays, np.zeros(0), none, none, np.zeros(0), np.zeros(0, dtype=bool), none)
     scene = MeshScene(meshes)
     windows = ray_windows(meshes, az, el, sensor_z)
     grid = np.zeros((len(az), n_el), dtype=bool)
@@ -234,7 +266,12 @@ def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, 
     dirs = np.column_stack([cos_e[i] * np.cos(az)[j], cos_e[i] * np.sin(az)[j], np.sin(el)[i]])
     sensor = np.array([0.0, 0.0, sensor_z])
     t, tri, cosi = scene.first_hits(np.broadcast_to(sensor, dirs.shape), dirs, np.full(len(rays), max_range))
-    alone[:] = _alone_counts(scene, windows, n_el, rays, dirs, t, tri, sensor, min_range, max_range)
+    alone = _alone_counts(scene, windows, n_el, rays, dirs, t, tri, sensor, min_range, max_range)
+    t_out = np.full(len(rays), np.inf)
+    surf_out = np.full(len(rays), -1, np.int64)
+    tri_out = np.full(len(rays), -1, np.int64)
+    cos_out = np.zeros(len(rays))
+    lost = np.zeros(len(rays), dtype=bool)
 
     limit = np.where(t_other[rays] >= 0, t_other[rays], max_range)
     transmit, drop = _material_table(vehicles)
@@ -242,26 +279,27 @@ def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, 
     active = np.arange(len(rays))
     out = (t_out, surf_out, tri_out, cos_out)
     for _ in range(MAX_PASSES):
-        active, total, mat, chance = _record(active, t, tri, cosi, base, limit, rays, meshes.surface, len(MATERIALS),
+        active, total, mat, chance = _record(active, t, tri, cosi, base, limit, meshes.surface, len(MATERIALS),
                                              transmit, drop, *out)
         if len(active) == 0:
             break
         u = np.ones(len(active))
         u[chance] = rng.random(int(chance.sum()))
-        active = _go_on(active, total, mat, u, transmit, drop, rays, base, STEP, lost, *out)
+        active = _go_on(active, total, mat, u, transmit, drop, base, STEP, lost, *out)
         if len(active) == 0:
             break
         d = dirs[active]
         t, tri, cosi = scene.first_hits(sensor + base[active, None] * d, d, limit[active] - base[active])
-    return MeshHits(t_out, surf_out, tri_out, cos_out, lost, alone)
+    return MeshHits(rays, n_rays, t_out, surf_out, tri_out, cos_out, lost, alone)
 
 
 @numba.njit(cache=True)
-def _record(active, t, tri, cosi, base, limit, rays, surface_of, n_materials, transmit, drop, t_out, surf_out, tri_out,
+def _record(active, t, tri, cosi, base, limit, surface_of, n_materials, transmit, drop, t_out, surf_out, tri_out,
             cos_out):
     """One pass of :func:`cast_meshes`: of the ``active`` rays (positions among the cast rays),
     those whose hit (range ``t`` from ``base``) lies before their ``limit``, the hit written to the
-    outputs; returns them, their ranges, their hits' materials and whether those may pass or drop."""
+    outputs (indexed as the cast rays); returns them, their ranges, their hits' materials and
+    whether those may pass or drop."""
     keep = np.empty(len(active), np.int64)
     total = np.empty(len(active))
     mat = np.empty(len(active), np.int64)
@@ -272,23 +310,22 @@ def _record(active, t, tri, cosi, base, limit, rays, surface_of, n_materials, tr
         if not (np.isfinite(t[k]) and base[a] + t[k] < limit[a]):
             continue
         surface = surface_of[tri[k]]
-        ray = rays[a]
         keep[m], total[m], mat[m] = a, base[a] + t[k], surface % n_materials
-        t_out[ray], surf_out[ray], tri_out[ray], cos_out[ray] = total[m], surface, tri[k], cosi[k]
+        t_out[a], surf_out[a], tri_out[a], cos_out[a] = total[m], surface, tri[k], cosi[k]
         chance[m] = (transmit[mat[m]] + drop[mat[m]]) > 0
         m += 1
     return keep[:m].copy(), total[:m].copy(), mat[:m].copy(), chance[:m].copy()
 
 
 @numba.njit(cache=True)
-def _go_on(active, total, mat, u, transmit, drop, rays, base, step, lost, t_out, surf_out, tri_out, cos_out):
+def _go_on(active, total, mat, u, transmit, drop, base, step, lost, t_out, surf_out, tri_out, cos_out):
     """After :func:`_record`, the draws ``u``: a return lost (``transmit <= u < transmit + drop``),
     or the ray going on (``u < transmit``: its hit cleared, its ``base`` just behind the hit);
     returns the rays that go on."""
     on = np.empty(len(active), np.int64)
     m = 0
     for k in range(len(active)):
-        ray = rays[active[k]]
+        ray = active[k]
         lost[ray] = u[k] >= transmit[mat[k]] and u[k] < transmit[mat[k]] + drop[mat[k]]
         if u[k] < transmit[mat[k]]:
             t_out[ray], surf_out[ray], tri_out[ray], cos_out[ray] = np.inf, -1, -1, 0.0
