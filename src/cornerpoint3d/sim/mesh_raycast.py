@@ -135,44 +135,108 @@ def ray_windows(meshes: VehicleMeshes, az: np.ndarray, el: np.ndarray, sensor_z:
     """Per vehicle, the rays that can reach it: azimuth indices (its azimuth range, one firing
     wider each side) and the elevation index range ``[lo, hi)`` of its bounding circle and height
     (``az`` evenly spaced and increasing, ``el`` decreasing)."""
-    n_az = len(az)
+    n_az, n_el = len(az), len(el)
     step = 2 * np.pi / n_az
+    c = meshes.circles
+    d, r = np.hypot(c[:, 0], c[:, 1]), c[:, 2]
+    first = np.floor((meshes.azimuths[:, 0] - az[0]) / step).astype(np.int64) - 1
+    last = np.ceil((meshes.azimuths[:, 1] - az[0]) / step).astype(np.int64) + 1
+    dist = np.stack([d - r, d + r], axis=1)  # near, far
+    angles = np.arctan2(meshes.bounds[:, :, 2, None] - sensor_z, dist[:, None, :]).reshape(len(d), 4)
+    inside = (el[None, :] >= angles.min(axis=1)[:, None] - 1e-9) & (el[None, :] <= angles.max(axis=1)[:, None] + 1e-9)
+    any_inside = inside.any(axis=1)
+    lo = np.where(any_inside, inside.argmax(axis=1), 0)
+    hi = np.where(any_inside, n_el - inside[:, ::-1].argmax(axis=1), 0)
     out = []
-    for (cx, cy, r), (a0, a1), bounds in zip(meshes.circles, meshes.azimuths, meshes.bounds):
-        d = float(np.hypot(cx, cy))
-        if d <= r + 1e-6:
-            out.append((np.arange(n_az), 0, len(el)))
-            continue
-        first = int(np.floor((a0 - az[0]) / step)) - 1
-        last = int(np.ceil((a1 - az[0]) / step)) + 1
-        idx = np.arange(first, last + 1) % n_az
-        near, far = d - r, d + r
-        angles = [np.arctan2(z - sensor_z, dist) for z in bounds[:, 2] for dist in (near, far)]
-        inside = np.flatnonzero((el >= min(angles) - 1e-9) & (el <= max(angles) + 1e-9))
-        lo, hi = (int(inside[0]), int(inside[-1]) + 1) if len(inside) else (0, 0)
-        out.append((np.unique(idx), lo, hi))
+    for k in range(len(d)):
+        if d[k] <= r[k] + 1e-6:
+            out.append((np.arange(n_az), 0, n_el))
+        else:
+            out.append((_azimuth_run(int(first[k]), int(last[k]), n_az), int(lo[k]), int(hi[k])))
     return out
+
+
+def _azimuth_run(first: int, last: int, n_az: int) -> np.ndarray:
+    """The sorted distinct azimuth indices ``[first, last]`` modulo ``n_az``."""
+    m = last - first + 1
+    if m >= n_az:
+        return np.arange(n_az)
+    if m <= 0:
+        return np.arange(0)
+    a = first % n_az
+    if a + m <= n_az:
+        return np.arange(a, a + m)
+    return np.concatenate([np.arange(a + m - n_az), np.arange(a, n_az)])
 
 
 @dataclass
 class MeshHits:
-    """Per ray (flattened ``(n_az * n_el,)``): the vehicle hit that replaces the box caster's, if any.
+    """The vehicle hits that replace the box caster's, if any, of the rays cast at the vehicles
+    (``rays``, the rays of their windows); the same per ray (flattened ``(n_az * n_el,)``, all
+    ``n_rays``) are the properties :attr:`t`, :attr:`surface`, :attr:`triangle`, :attr:`cosi`
+    and :attr:`lost`.
 
     Attributes:
-        t: range of the final hit on a vehicle (inf where the box caster's hit stands).
-        surface: the surface hit (-1 where none).
-        triangle: the triangle hit (-1 where none).
-        cosi: |cos incidence| of that hit.
-        lost: rays whose return a surface dropped (``drop``).
+        rays: ``(R,)`` the rays cast (flattened indices, increasing).
+        n_rays: how many rays the frame has.
+        ray_t: ``(R,)`` range of the final hit on a vehicle (inf where the box caster's hit stands).
+        ray_surface: the surface hit (-1 where none).
+        ray_triangle: the triangle hit (-1 where none).
+        ray_cosi: |cos incidence| of that hit.
+        ray_lost: whether a surface dropped the return (``drop``).
         alone: ``(N,)`` rays that would hit each vehicle if it stood alone.
     """
 
-    t: np.ndarray
-    surface: np.ndarray
-    triangle: np.ndarray
-    cosi: np.ndarray
-    lost: np.ndarray
+    rays: np.ndarray
+    n_rays: int
+    ray_t: np.ndarray
+    ray_surface: np.ndarray
+    ray_triangle: np.ndarray
+    ray_cosi: np.ndarray
+    ray_lost: np.ndarray
     alone: np.ndarray
+
+    def _full(self, values: np.ndarray, fill: object) -> np.ndarray:
+        out = np.full(self.n_rays, fill, dtype=values.dtype)
+        out[self.rays] = values
+        return out
+
+    @property
+    def t(self) -> np.ndarray:
+        """Per ray: range of the final hit on a vehicle (inf where the box caster's hit stands)."""
+        return self._full(self.ray_t, np.inf)
+
+    @property
+    def surface(self) -> np.ndarray:
+        """Per ray: the surface hit (-1 where none)."""
+        return self._full(self.ray_surface, -1)
+
+    @property
+    def triangle(self) -> np.ndarray:
+        """Per ray: the triangle hit (-1 where none)."""
+        return self._full(self.ray_triangle, -1)
+
+    @property
+    def cosi(self) -> np.ndarray:
+        """Per ray: |cos incidence| of the hit (0 where none)."""
+        return self._full(self.ray_cosi, 0.0)
+
+    @property
+    def lost(self) -> np.ndarray:
+        """Per ray: whether a surface dropped the return."""
+        return self._full(self.ray_lost, False)
+
+    def merge_into(self, t: np.ndarray, hit: np.ndarray, cosi: np.ndarray, first: int) -> None:
+        """Put the vehicle hits into the box caster's flattened ``t``, ``hit`` and ``cosi``, in
+        place: where a ray hits a surface, its range, ``first + surface`` and its |cos incidence|."""
+        _merge(self.rays, self.ray_t, self.ray_surface, self.ray_cosi, first, t, hit, cosi)
+
+
+@numba.njit(cache=True)
+def _merge(rays, m_t, m_surface, m_cosi, first, t, hit, cosi):
+    for k in range(len(rays)):
+        if m_surface[k] >= 0:
+            t[rays[k]], hit[rays[k]], cosi[rays[k]] = m_t[k], first + m_surface[k], m_cosi[k]
 
 
 def _material_table(vehicles: VehicleConfig) -> Tuple[np.ndarray, np.ndarray]:
@@ -188,14 +252,9 @@ def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, 
     """
     n_el = len(el)
     n_rays = len(az) * n_el
-    t_out = np.full(n_rays, np.inf)
-    surf_out = np.full(n_rays, -1, np.int64)
-    tri_out = np.full(n_rays, -1, np.int64)
-    cos_out = np.zeros(n_rays)
-    lost = np.zeros(n_rays, dtype=bool)
-    alone = np.zeros(len(meshes), dtype=np.int64)
     if len(meshes) == 0:
-        return MeshHits(t_out, surf_out, tri_out, cos_out, lost, alone)
+        none = np.zeros(0, dtype=np.int64)
+        return MeshHits(none, n_rays, np.zeros(0), none, none, np.zeros(0), np.zeros(0, dtype=bool), none)
     scene = MeshScene(meshes)
     windows = ray_windows(meshes, az, el, sensor_z)
     grid = np.zeros((len(az), n_el), dtype=bool)
@@ -207,44 +266,73 @@ def cast_meshes(meshes: VehicleMeshes, vehicles: VehicleConfig, az: np.ndarray, 
     dirs = np.column_stack([cos_e[i] * np.cos(az)[j], cos_e[i] * np.sin(az)[j], np.sin(el)[i]])
     sensor = np.array([0.0, 0.0, sensor_z])
     t, tri, cosi = scene.first_hits(np.broadcast_to(sensor, dirs.shape), dirs, np.full(len(rays), max_range))
-    alone[:] = _alone_counts(scene, windows, n_el, rays, dirs, t, tri, sensor, min_range, max_range)
+    alone = _alone_counts(scene, windows, n_el, rays, dirs, t, tri, sensor, min_range, max_range)
+    t_out = np.full(len(rays), np.inf)
+    surf_out = np.full(len(rays), -1, np.int64)
+    tri_out = np.full(len(rays), -1, np.int64)
+    cos_out = np.zeros(len(rays))
+    lost = np.zeros(len(rays), dtype=bool)
 
     limit = np.where(t_other[rays] >= 0, t_other[rays], max_range)
     transmit, drop = _material_table(vehicles)
     base = np.zeros(len(rays))  # distance walked so far along each ray
     active = np.arange(len(rays))
+    out = (t_out, surf_out, tri_out, cos_out)
     for _ in range(MAX_PASSES):
-        near = np.isfinite(t) & (base[active] + t < limit[active])
-        active, t, tri, cosi = active[near], t[near], tri[near], cosi[near]
+        active, total, mat, chance = _record(active, t, tri, cosi, base, limit, meshes.surface, len(MATERIALS),
+                                             transmit, drop, *out)
         if len(active) == 0:
             break
-        surface = meshes.surface[tri]
-        mat = surface % len(MATERIALS)
-        total = base[active] + t
-        ray = rays[active]
-        t_out[ray], surf_out[ray], tri_out[ray], cos_out[ray] = total, surface, tri, cosi
-        chance = (transmit[mat] + drop[mat]) > 0
         u = np.ones(len(active))
         u[chance] = rng.random(int(chance.sum()))
-        lost[ray] = (u >= transmit[mat]) & (u < transmit[mat] + drop[mat])
-        goes_on = u < transmit[mat]
-        t_out[ray[goes_on]], surf_out[ray[goes_on]], tri_out[ray[goes_on]], cos_out[ray[goes_on]] = np.inf, -1, -1, 0.0
-        active = active[goes_on]
+        active = _go_on(active, total, mat, u, transmit, drop, base, STEP, lost, *out)
         if len(active) == 0:
             break
-        base[active] = total[goes_on] + STEP
         d = dirs[active]
         t, tri, cosi = scene.first_hits(sensor + base[active, None] * d, d, limit[active] - base[active])
-    return MeshHits(t_out, surf_out, tri_out, cos_out, lost, alone)
+    return MeshHits(rays, n_rays, t_out, surf_out, tri_out, cos_out, lost, alone)
 
 
-def _slab(lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, d: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Entry and exit distances of rays ``origin + t d`` through axis-aligned boxes ``[lo, hi]`` (rows)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / d
-        t1, t2 = (lo - origin) * inv, (hi - origin) * inv
-    t1, t2 = np.nan_to_num(t1, nan=-np.inf), np.nan_to_num(t2, nan=np.inf)
-    return np.minimum(t1, t2).max(axis=1), np.maximum(t1, t2).min(axis=1)
+@numba.njit(cache=True)
+def _record(active, t, tri, cosi, base, limit, surface_of, n_materials, transmit, drop, t_out, surf_out, tri_out,
+            cos_out):
+    """One pass of :func:`cast_meshes`: of the ``active`` rays (positions among the cast rays),
+    those whose hit (range ``t`` from ``base``) lies before their ``limit``, the hit written to the
+    outputs (indexed as the cast rays); returns them, their ranges, their hits' materials and
+    whether those may pass or drop."""
+    keep = np.empty(len(active), np.int64)
+    total = np.empty(len(active))
+    mat = np.empty(len(active), np.int64)
+    chance = np.empty(len(active), np.bool_)
+    m = 0
+    for k in range(len(active)):
+        a = active[k]
+        if not (np.isfinite(t[k]) and base[a] + t[k] < limit[a]):
+            continue
+        surface = surface_of[tri[k]]
+        keep[m], total[m], mat[m] = a, base[a] + t[k], surface % n_materials
+        t_out[a], surf_out[a], tri_out[a], cos_out[a] = total[m], surface, tri[k], cosi[k]
+        chance[m] = (transmit[mat[m]] + drop[mat[m]]) > 0
+        m += 1
+    return keep[:m].copy(), total[:m].copy(), mat[:m].copy(), chance[:m].copy()
+
+
+@numba.njit(cache=True)
+def _go_on(active, total, mat, u, transmit, drop, base, step, lost, t_out, surf_out, tri_out, cos_out):
+    """After :func:`_record`, the draws ``u``: a return lost (``transmit <= u < transmit + drop``),
+    or the ray going on (``u < transmit``: its hit cleared, its ``base`` just behind the hit);
+    returns the rays that go on."""
+    on = np.empty(len(active), np.int64)
+    m = 0
+    for k in range(len(active)):
+        ray = active[k]
+        lost[ray] = u[k] >= transmit[mat[k]] and u[k] < transmit[mat[k]] + drop[mat[k]]
+        if u[k] < transmit[mat[k]]:
+            t_out[ray], surf_out[ray], tri_out[ray], cos_out[ray] = np.inf, -1, -1, 0.0
+            on[m] = active[k]
+            base[active[k]] = total[k] + step
+            m += 1
+    return on[:m].copy()
 
 
 def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], n_el: int, rays: np.ndarray,
@@ -255,30 +343,13 @@ def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], 
     axis-aligned bounding box, which holds no other vehicle when the boxes are apart (the layout's
     occupancy keeps them apart); a hit on another vehicle inside it is walked through."""
     meshes = scene.meshes
-    n = len(windows)
-    veh = np.where(tri >= 0, scene.vehicle[np.maximum(tri, 0)], -1)
-    slot = np.empty(int(rays.max()) + 1 if len(rays) else 0, dtype=np.int64)
-    slot[rays] = np.arange(len(rays))  # ray id -> position among the cast rays (the windows read no other)
-    counts = np.zeros(n, dtype=np.int64)
-    in_range = (t >= min_range) & (t < max_range)
-    walk_v, walk_r = [], []
-    for k, (idx, lo, hi) in enumerate(windows):
-        if hi <= lo:
-            continue
-        pos = slot[(idx[:, None] * n_el + np.arange(lo, hi)[None, :]).ravel()]
-        hv = veh[pos]
-        counts[k] = int(((hv == k) & in_range[pos]).sum())
-        other = pos[(hv >= 0) & (hv != k)]
-        walk_v.append(np.full(len(other), k, dtype=np.int64))
-        walk_r.append(other)
-    if not walk_v:
-        return counts
-    pv, pr = np.concatenate(walk_v), np.concatenate(walk_r)
-    box = meshes.bounds[pv]
-    enter, leave = _slab(box[:, 0] - STEP, box[:, 1] + STEP, sensor[None, :], dirs[pr])
-    keep = leave > np.maximum(enter, 0.0)
-    pv, pr = pv[keep], pr[keep]
-    base, end = np.maximum(enter[keep], 0.0), leave[keep]
+    if not windows:
+        return np.zeros(0, dtype=np.int64)
+    w_idx = np.concatenate([idx for idx, _, _ in windows]).astype(np.int64)
+    w_start = np.cumsum([0] + [len(idx) for idx, _, _ in windows]).astype(np.int64)
+    w_el = np.array([(lo, hi) for _, lo, hi in windows], dtype=np.int64).reshape(len(windows), 2)
+    counts, pv, pr, base, end = _window_counts(w_idx, w_start, w_el, n_el, rays, tri, scene.vehicle, t, min_range,
+                                               max_range, meshes.bounds, dirs, sensor, STEP)
     for _ in range(WALK_PASSES):
         if len(pv) == 0:
             break
@@ -293,3 +364,48 @@ def _alone_counts(scene: MeshScene, windows: List[Tuple[np.ndarray, int, int]], 
         more = found & ~mine
         pv, pr, base, end = pv[more], pr[more], total[more] + STEP, end[more]
     return counts
+
+
+@numba.njit(cache=True)
+def _window_counts(w_idx, w_start, w_el, n_el, rays, tri, vehicle, t, min_range, max_range, bounds, dirs, sensor, step):
+    """The first hits of each vehicle ``k`` among its window's rays (azimuth indices
+    ``w_idx[w_start[k]:w_start[k + 1]]``, elevation indices ``w_el[k]``), and its window rays whose
+    first hit is another vehicle, as (vehicle, cast ray) pairs ``pv, pr`` with the ranges ``base,
+    end`` where the ray is inside the vehicle's bounding box (grown by ``step``; the slab test, an
+    axis the ray runs along bounding nothing), those that pass through it."""
+    n = len(w_start) - 1
+    counts = np.zeros(n, np.int64)
+    slot = np.empty(rays.max() + 1 if len(rays) else 0, np.int64)
+    for p in range(len(rays)):
+        slot[rays[p]] = p  # ray id -> position among the cast rays (the windows read no other)
+    size = 0
+    for k in range(n):
+        size += (w_start[k + 1] - w_start[k]) * max(w_el[k, 1] - w_el[k, 0], 0)
+    pv, pr = np.empty(size, np.int64), np.empty(size, np.int64)
+    base, end = np.empty(size), np.empty(size)
+    big = np.finfo(np.float64).max
+    m = 0
+    for k in range(n):
+        for q in range(w_start[k], w_start[k + 1]):
+            for e in range(w_el[k, 0], w_el[k, 1]):
+                p = slot[w_idx[q] * n_el + e]
+                if tri[p] < 0:
+                    continue
+                hv = vehicle[tri[p]]
+                if hv == k:
+                    if min_range <= t[p] < max_range:
+                        counts[k] += 1
+                    continue
+                enter, leave = -np.inf, np.inf
+                for a in range(3):
+                    inv = 1.0 / dirs[p, a] if dirs[p, a] != 0.0 else (np.inf if not np.signbit(dirs[p, a]) else -np.inf)
+                    t1 = (bounds[k, 0, a] - step - sensor[a]) * inv
+                    t2 = (bounds[k, 1, a] + step - sensor[a]) * inv
+                    t1 = -np.inf if np.isnan(t1) else (big if t1 == np.inf else (-big if t1 == -np.inf else t1))
+                    t2 = np.inf if np.isnan(t2) else (big if t2 == np.inf else (-big if t2 == -np.inf else t2))
+                    enter = max(enter, min(t1, t2))
+                    leave = min(leave, max(t1, t2))
+                if leave > max(enter, 0.0):
+                    pv[m], pr[m], base[m], end[m] = k, p, max(enter, 0.0), leave
+                    m += 1
+    return counts, pv[:m].copy(), pr[:m].copy(), base[:m].copy(), end[:m].copy()
