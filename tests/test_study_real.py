@@ -217,7 +217,8 @@ def test_a_small_study_trains_and_tests_on_real_kitti_frames(tmp_path, capsys):
     runs = (f"  base: {{config: {CENTERPOINT}, source: real, set: {TINY}}}\n"
             f"  edge: {{config: {EDGEHEAD}, source: real, first_stage: base, set: {TINY}}}\n")
     path = _spec(tmp_path, "{root: '${CP3D_TEST_REAL_KITTI}', domain: kitti}", runs)
-    path.write_text(path.read_text().replace("rows: [base]}", "rows: [base, edge], baselines: {edge: base}}"))
+    path.write_text(path.read_text().replace("rows: [base]}", "rows: [base, edge], baselines: {edge: base}}")
+                    + "heatmaps:\n  - {name: heat, title: heatmaps on real scans, target: real, runs: [base], frames: 1}\n")
     out = tmp_path / "study"
     root = ["--root", f"real={data}"]
     assert main(["study", "list", str(path), "--out", str(out), "--no-shipped"] + root) == 0
@@ -236,3 +237,6 @@ def test_a_small_study_trains_and_tests_on_real_kitti_frames(tmp_path, capsys):
     text = (out / "report" / "report.md").read_text()
     assert "Target real (real data, kitti protocol" in text and "; real: AP [" in text
     assert "sim: AP" not in text
+    (heat,) = report["heatmaps"]  # drawn on the real frames: the kind comes from the spec, not a domain.json
+    assert heat["target_data"] == "real" and (out / "report" / heat["runs"][0]["pictures"][0]).is_file()
+    assert "Target real (real data), frames" in text

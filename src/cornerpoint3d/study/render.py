@@ -140,7 +140,7 @@ def resolution(table: Dict[str, Any]) -> Optional[tuple]:
 
 
 def is_real(table: Dict[str, Any]) -> bool:
-    """Whether a table's target is a real dataset (``target_data``; a report without it: simulated)."""
+    """Whether a table's (or heatmap's) target is a real dataset (``target_data``; a report without it: simulated)."""
     return table.get("target_data") == "real"
 
 
@@ -230,7 +230,8 @@ def to_markdown(report: Dict[str, Any]) -> str:
     for sw in report.get("sweeps", []):
         out += _sweep_markdown(sw, "##", figures=True)
     for h in report.get("heatmaps", []):
-        out += [f"## {h['title']}", "", f"Target {h['target']}, frames {', '.join(h['frames'])}: one column per model.",
+        out += [f"## {h['title']}", "", f"Target {h['target']}{' (real data)' if is_real(h) else ''}, frames "
+                f"{', '.join(h['frames'])}: one column per model.",
                 "", "| frame | " + " | ".join(r["label"] for r in h["runs"]) + " |",
                 "|" + "---|" * (1 + len(h["runs"]))]
         out += [f"| {fid} | " + " | ".join(f"![{r['label']}]({r['pictures'][i]})" for r in h["runs"]) + " |"
@@ -450,7 +451,8 @@ def to_html(report: Dict[str, Any]) -> str:
         if sw.get("figure"):
             parts.append(f"<img src='{esc(sw['figure'])}' alt='{esc(sw['title'])}'>")
     for h in report.get("heatmaps", []):
-        parts.append(f"<h2>{esc(h['title'])}</h2><p>Target {esc(h['target'])}: one column per model.</p>")
+        parts.append(f"<h2>{esc(h['title'])}</h2><p>Target {esc(h['target'])}{' (real data)' if is_real(h) else ''}: "
+                     "one column per model.</p>")
         parts.append(f"<table id='{esc(h['name'])}'><tr><th>frame</th>"
                      + "".join(f"<th>{esc(r['label'])}</th>" for r in h["runs"]) + "</tr>")
         for i, fid in enumerate(h["frames"]):

@@ -446,16 +446,21 @@ def gcs_panels_result(panels: GcsPanelsSpec, tables: List[Dict[str, Any]], figur
 
 
 def heatmap_result(spec: StudySpec, heat: HeatmapSpec, planned: Dict[str, PlannedRun], figures: Path) -> Dict[str, Any]:
-    """Each run's heatmap on the first ``heat.frames`` frames of the target's val split (pictures in ``figures``)."""
-    from cornerpoint3d.data.splits import read_frame_list
+    """Each run's heatmap on the first ``heat.frames`` frames of the target's val split (pictures in
+    ``figures``); a real target without ``ImageSets/val.txt``: its first frames on disk (as ``--split all``)."""
+    from cornerpoint3d.data.splits import frames_on_disk, read_frame_list
     from cornerpoint3d.viz.heatmaps import heatmap_pictures
 
-    root = Path(spec.domains[heat.target].root)
+    target = spec.domains[heat.target]
+    root = Path(target.root)
     split = root / "ImageSets" / "val.txt"
-    if not split.is_file():
+    if split.is_file():
+        frames = read_frame_list(split)[:heat.frames]
+    elif not simulated(target) and (root / "training" / "velodyne").is_dir():
+        frames = frames_on_disk(root / "training" / "velodyne", ".bin")[:heat.frames]
+    else:
         raise InputError(f"heatmaps {heat.name}: the target has no val split (run `cornerpoint3d study run` first)",
                          split)
-    frames = read_frame_list(split)[:heat.frames]
     runs = []
     for r in heat.runs:
         run = planned[spec.members(r)[0]]  # a run of several training seeds: its first seed's
@@ -464,6 +469,7 @@ def heatmap_result(spec: StudySpec, heat: HeatmapSpec, planned: Dict[str, Planne
                              run.checkpoint)
         label = heat.labels.get(r, r)
         pictures = heatmap_pictures(run.checkpoint, root, frames, figures, f"{heat.name}__{r}",
-                                    f"{label} on {heat.target}")
+                                    f"{label} on {heat.target}", domain=target.domain)
         runs.append({"run": r, "label": label, "pictures": [f"figures/{p.name}" for p in pictures]})
-    return {"name": heat.name, "title": heat.title, "target": heat.target, "frames": frames, "runs": runs}
+    return {"name": heat.name, "title": heat.title, "target": heat.target, "frames": frames, "runs": runs,
+            "target_data": "simulated" if simulated(target) else "real"}
