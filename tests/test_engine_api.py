@@ -9,7 +9,6 @@ from typing import Dict, List
 import pytest
 import torch
 
-from cornerpoint3d.commands.main import main
 from cornerpoint3d.config_schema import to_dict
 from cornerpoint3d.engine import api
 from cornerpoint3d.engine import trainer
@@ -50,11 +49,8 @@ def _count_listings(monkeypatch) -> Dict[str, int]:
 
 
 @pytest.fixture(scope="module")
-def sim_kitti(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("sim") / "sim-kitti"
-    assert main(["sim", "generate", "--domain", "kitti", "--frames", "2", "--seed", "5", "--out", str(path),
-                 "--no-progress", "--val-fraction", "0.5"]) == 0
-    return path
+def sim_kitti(small_sim_set) -> Path:
+    return small_sim_set("kitti", frames=2, seed=5)
 
 
 def test_test_loads_its_checkpoint_once(sim_kitti, tmp_path, monkeypatch, capsys):

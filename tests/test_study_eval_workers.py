@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 
-from cornerpoint3d.commands.main import main
 from cornerpoint3d.engine import api
 from cornerpoint3d.engine.requests import TestRequest
 from cornerpoint3d.errors import InputError
@@ -59,11 +58,8 @@ def test_the_tests_waiting_for_no_training_become_one_job_per_slot(tmp_path, two
 
 
 @pytest.fixture(scope="module")
-def sim_kitti(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("sim") / "sim-kitti"
-    assert main(["sim", "generate", "--domain", "kitti", "--frames", "6", "--seed", "3", "--out", str(path),
-                 "--no-progress", "--val-fraction", "0.5"]) == 0
-    return path
+def sim_kitti(small_sim_set) -> Path:
+    return small_sim_set("kitti", frames=6, seed=3)
 
 
 def _same_tree(a: Path, b: Path) -> None:
