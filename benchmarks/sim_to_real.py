@@ -13,10 +13,10 @@ crop, ego filter, z-shift), predictions outside the image dropped, the KITTI pro
 - recall of the labelled cars inside the model's range at BEV IoU 0.5 and 0.7, by distance
   band, and false positives per frame by band (``metrics.distance_bands``, which says how
   DontCare areas are treated);
-- where the AP is lost (``metrics.oracle``): AP_BEV and AP_3D again with the label's centre,
-  size, heading or all three given to every detection matched to a label (BEV IoU > 0.3), beside
-  the ceiling, the labels inside the model's range as detections (on 19 Moderate cars the KITTI
-  devkit's R40 gives a perfect detector 45.0, not 100);
+- where the AP is lost (``metrics.oracle``): AP_BEV and AP_3D again with the label's BEV
+  centre, elevation, size, heading or all of them given to every detection matched to a label
+  (BEV IoU > 0.3), beside the ceiling, the labels inside the model's range as detections (on 19
+  Moderate cars the KITTI devkit's R40 gives a perfect detector 45.0, not 100);
 - a BEV picture per frame (``viz.frame_pictures``) in ``OUT/pictures/MODEL/``;
 
 into ``OUT/sim_to_real.json`` (written atomically) and a printed table (Markdown); each
@@ -216,9 +216,10 @@ def format_tables(result: dict) -> str:
         lines.append(f"| {m['model']} | " + " | ".join(found[:-1]) + f" | {found[-1]} | "
                      + " | ".join(rates[:-1]) + f" | {rates[-1]} |")
     variants = ("as_detected",) + tuple(PARTS)
-    lines += ["", "Where the AP is lost: AP_BEV / AP_3D (Moderate, R40) with the label's part given to every detection "
-                  f"matched to a label at BEV IoU > {models[0]['where_lost']['gate'] if models else 0.3:g}; ceiling: "
-                  "the labelled cars inside the model's range as detections (R40 on few labels stays far below 100)", "",
+    gate = models[0]["where_lost"]["gate"] if models else 0.3
+    lines += ["", "Where the AP is lost: AP_BEV / AP_3D (Moderate, R40) with the label's part given to every "
+                  f"detection matched to a label at BEV IoU > {gate:g}; ceiling: the labelled cars inside the "
+                  "model's range as detections (R40 on few labels stays far below 100)", "",
               "| model | matched | " + " | ".join(v.replace("_", " ") for v in variants) + " | ceiling |",
               "|---|---:|" + "---:|" * (len(variants) + 1)]
     for m in models:

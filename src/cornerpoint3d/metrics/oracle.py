@@ -3,13 +3,14 @@
 An AP says how good the boxes are, not which part of them is wrong. This module answers the
 question the usual way: every detection matched to a label (the best BEV IoU above a gate, as
 :func:`cornerpoint3d.metrics.gcs_analysis.matched_gaps`) takes the label's BEV centre, its
-elevation, its size or its heading, one part at a time, and the set is evaluated again. What AP a part buys is what
-the detector loses through it; what is still missing with every part replaced is lost to
-ranking (scores), false positives and labels no detection came near. The ceiling is the
-labels themselves as detections (:func:`labels_as_detections`): on a small set it is far below
-100, since the KITTI devkit's R40 samples the recall at 40 points and a set of N < 41 labels
-fills at most N of them (19 labels: a perfect detector scores 45.0).
+elevation, its size or its heading, one part at a time, and the set is evaluated again. What
+AP a part buys is what the detector loses through it; what is still missing with every part
+replaced is lost to ranking (scores), false positives and labels no detection came near. The
+ceiling is the labels themselves as detections (:func:`labels_as_detections`): on a small set
+it is far below 100, since the KITTI devkit's R40 samples the recall at 40 points and a set of
+N < 41 labels fills at most N of them (19 labels: a perfect detector scores 45.0).
 
+    from cornerpoint3d.metrics.config import EvalConfig
     from cornerpoint3d.metrics.loading import load_frameset
     from cornerpoint3d.metrics.oracle import oracle_aps
     frames = load_frameset("runs/x/ground_truth", "runs/x/predictions")
@@ -18,8 +19,8 @@ fills at most N of them (19 labels: a perfect detector scores 45.0).
 Parts (camera evaluation boxes ``(x, y, z, l, h, w, ry)``, ``metrics.frameset``):
 ``bev_centre`` = ``x, z``, ``elevation`` = ``y`` (the bottom's height), ``size`` = ``l, h, w``,
 ``heading`` = ``ry``; ``all`` replaces them all (a matched detection becomes its label, its
-score kept). Pure
-functions of a :class:`~cornerpoint3d.metrics.frameset.FrameSet`; nothing is read or written.
+score kept). Pure functions of a :class:`~cornerpoint3d.metrics.frameset.FrameSet`; nothing is
+read or written.
 """
 
 from __future__ import annotations
@@ -40,6 +41,12 @@ PARTS: Dict[str, Tuple[int, ...]] = {"bev_centre": (0, 2), "elevation": (1,), "s
 
 #: the default match gate: looser than AP's 0.7 so that the boxes a part would rescue are in
 DEFAULT_GATE = 0.3
+
+
+def _aps(frames: FrameSet, config: EvalConfig, cls: str, level: str, sampling: str) -> Dict[str, float]:
+    """AP of ``cls`` at ``level`` per metric of ``config``."""
+    res = evaluate_frameset(frames, config)
+    return {m: round(float(res.ap[cls][m][sampling][level]), 4) for m in config.metrics}
 
 
 def with_label_part(frames: FrameSet, matched: MatchedGaps, part: str) -> FrameSet:
@@ -64,10 +71,7 @@ def oracle_aps(frames: FrameSet, config: EvalConfig, cls: str = "Car", level: st
     matched = matched_gaps(frames, cls=cls, cs_definition=config.cs_definition, iou_gate=gate)
     variants = {"as_detected": frames}
     variants.update({p: with_label_part(frames, matched, p) for p in PARTS})
-    ap = {}
-    for name, fs in variants.items():
-        res = evaluate_frameset(fs, config)
-        ap[name] = {m: round(float(res.ap[cls][m][sampling][level]), 4) for m in config.metrics}
+    ap = {name: _aps(fs, config, cls, level, sampling) for name, fs in variants.items()}
     labels = int(np.sum(frames.gt.name_lower == cls.lower()))
     return {"matched": int(len(matched.det_index)), "labels": labels, "gate": gate, "ap": ap}
 
@@ -95,5 +99,4 @@ def ceiling_aps(frames: FrameSet, config: EvalConfig, cls: str = "Car", level: s
                 sampling: str = "R40", keep: Optional[np.ndarray] = None) -> Dict[str, float]:
     """AP per metric of the perfect detector :func:`labels_as_detections` (the most a detector
     can reach on ``frames``, e.g. with ``keep`` the labels inside its range)."""
-    res = evaluate_frameset(labels_as_detections(frames, cls, keep), config)
-    return {m: round(float(res.ap[cls][m][sampling][level]), 4) for m in config.metrics}
+    return _aps(labels_as_detections(frames, cls, keep), config, cls, level, sampling)
