@@ -330,3 +330,61 @@ def test_a_tiny_two_stage_model_overfits_a_few_frames():
         gap = np.linalg.norm(np_nearest_corner(confident[match].double().numpy())
                              - np_nearest_corner(gt.double().numpy()), axis=1)
         assert gap.max() < 0.25, gap
+
+
+def test_the_first_stage_precision_changes_only_the_training_proposals_and_by_bfloat16_rounding():
+    """``first_stage_precision: bfloat16`` runs the first stage's 2D part in bfloat16 while the RoI
+    head trains: the sparse features the head pools are the float32 ones bit for bit, the dense
+    head's outputs are within bfloat16 rounding, and test time is float32 (the same boxes)."""
+    torch.manual_seed(0)
+    model32 = build_detector(two_stage_config(), ["Car"], GRID)
+    cfg16 = two_stage_config()
+    cfg16.roi_head = dataclasses.replace(cfg16.roi_head, first_stage_precision="bfloat16")
+    model16 = build_detector(cfg16, ["Car"], GRID)
+    model16.load_state_dict(model32.state_dict())
+    rng = np.random.default_rng(0)
+    batch = make_batch([synthetic_frame(rng), synthetic_frame(rng, 1)])
+    model32.train()
+    model16.train()
+    first = model32.first_stage
+    with torch.no_grad():  # float32: the proposals of the plain first stage, bit for bit
+        outputs = first.dense_head(first.extract(batch).bev)
+        plain = first.dense_head.proposals(outputs, model32.bev_grid, model32.roi_head.proposal_budget(True))
+    features32, proposals32 = model32._propose(batch, training=True)
+    for a, b in zip(plain, proposals32):
+        assert torch.equal(a.boxes, b.boxes) and torch.equal(a.scores, b.scores)
+    features16, proposals16 = model16._propose(batch, training=True)
+    for a, b in zip(features32.sparse.stages, features16.sparse.stages):
+        assert torch.equal(a.features, b.features)
+    assert all(p.boxes.dtype == torch.float32 and p.scores.dtype == torch.float32 for p in proposals16)
+    with torch.no_grad(), model16._bev_precision(batch.voxels.device, training=True):
+        outputs16 = first.dense_head(first.bev_features(features16.sparse))
+    for name, value in outputs.items():
+        assert outputs16[name].dtype == torch.bfloat16
+        scale = value.abs().max()
+        assert 0 < (outputs16[name].float() - value).abs().max() <= 0.05 * scale, name
+    model32.eval()
+    model16.eval()
+    for a, b in zip(model32.predict(batch), model16.predict(batch)):
+        assert torch.equal(a.boxes, b.boxes) and torch.equal(a.scores, b.scores)
+
+
+def test_auto_precision_is_bfloat16_only_where_the_device_computes_it_natively(monkeypatch):
+    from cornerpoint3d.errors import ConfigError
+    from cornerpoint3d.config_schema import from_dict
+    from cornerpoint3d.models.config import DetectorConfig
+    from cornerpoint3d.models.detectors import two_stage
+
+    cpu = torch.device("cpu")
+    assert two_stage.first_stage_dtype("float32", cpu) == torch.float32
+    assert two_stage.first_stage_dtype("bfloat16", cpu) == torch.bfloat16
+    for native in (False, True):
+        monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: native, raising=False)
+        monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: False, raising=False)
+        assert two_stage.native_bfloat16(cpu) is native
+        assert two_stage.first_stage_dtype("auto", cpu) == (torch.bfloat16 if native else torch.float32)
+    with pytest.raises(ValueError, match="first_stage_precision"):
+        two_stage.first_stage_dtype("float16", cpu)
+    with pytest.raises(ConfigError, match="roi_head.*first_stage_precision"):
+        from_dict(DetectorConfig, {"head": {"type": "centre_heatmap"},
+                                   "roi_head": {"type": "edgehead", "first_stage_precision": "float16"}})

@@ -68,7 +68,7 @@ def build_detector(cfg: DetectorConfig, class_names: Sequence[str],
         return first
     backbone = first.backbone_3d
     roi_head = EdgeHead(cfg.roi_head, backbone.stage_channels, backbone.stage_strides_zyx, grid)
-    return TwoStageDetector(first, roi_head)
+    return TwoStageDetector(first, roi_head, cfg.roi_head.first_stage_precision)
 
 
 def build_single_stage(cfg: DetectorConfig, class_names: Sequence[str], grid: GridConfig) -> SingleStageDetector:

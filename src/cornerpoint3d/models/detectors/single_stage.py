@@ -107,10 +107,19 @@ class SingleStageDetector(nn.Module):
 
     def extract(self, batch: VoxelBatch) -> DetectorFeatures:
         """Run everything up to (not including) the dense head (needs at least one voxel in the batch)."""
+        sparse = self.sparse_features(batch)
+        return DetectorFeatures(sparse=sparse, bev=self.bev_features(sparse))
+
+    def sparse_features(self, batch: VoxelBatch) -> SparseFeatures:
+        """The 3D part of :meth:`extract`: VFE and sparse backbone (needs at least one voxel)."""
         if batch.coords.shape[0] == 0:
             raise ValueError("the batch has no voxels (no points inside the point range)")
         voxel_features = self.vfe(batch.voxels, batch.num_points)
-        sparse = self.backbone_3d(voxel_features, batch.coords, batch.batch_size)
+        return self.backbone_3d(voxel_features, batch.coords, batch.batch_size)
+
+    def bev_features(self, sparse: SparseFeatures) -> torch.Tensor:
+        """The 2D part of :meth:`extract`: the sparse output as a BEV map, the BEV backbone and the
+        necks, ``(B, C, H, W)`` on :attr:`bev_grid`."""
         bev = self.bev_backbone(self.height_compression(sparse.out))
         for name in self.neck_names:
             bev = getattr(self, name)(bev, self.bev_grid)
@@ -118,7 +127,7 @@ class SingleStageDetector(nn.Module):
         if bev.shape[-2:] != (g.height, g.width):
             raise RuntimeError(f"feature map {tuple(bev.shape[-2:])} differs from the BEV grid's "
                                f"({g.height}, {g.width})")
-        return DetectorFeatures(sparse=sparse, bev=bev)
+        return bev
 
     def losses(self, batch: VoxelBatch) -> Dict[str, torch.Tensor]:
         """``{"loss": total, ...}`` (the head's terms) for a batch with ground truth (any mode)."""

@@ -14,32 +14,69 @@ while the RoI head trains: the first stage inside a two-stage checkpoint is bit-
 one-stage checkpoint it was initialised from, and proposals at test time are the ones that
 checkpoint gives (with drifting statistics they would come from a first stage that was never
 evaluated). It also makes stage-two training cheap: the first stage runs without autograd.
+
+While the RoI head trains, the first stage's 2D part (BEV backbone, necks, dense head) may run
+in bfloat16 (``first_stage_precision``): its proposals are decoded in float32, and the sparse
+backbone, whose features the RoI head pools, stays float32, so the RoI head's inputs are the
+float32 features and proposals within bfloat16 rounding of the float32 ones (about 0.4 % of a
+regressed value: millimetres to a few centimetres). At test time the whole model runs in float32.
 """
 
 from __future__ import annotations
 
-from typing import Dict, List
+from contextlib import nullcontext
+from typing import ContextManager, Dict, List, Optional
 
 import torch
 from torch import nn
 
 from cornerpoint3d.models.batch import Detections, VoxelBatch
-from cornerpoint3d.models.detectors.single_stage import SingleStageDetector, require_ground_truth
+from cornerpoint3d.models.detectors.single_stage import DetectorFeatures, SingleStageDetector, require_ground_truth
 from cornerpoint3d.models.shared_batch import batch_count
+
+#: ``first_stage_precision`` values
+PRECISIONS = ("float32", "bfloat16", "auto")
+
+
+def native_bfloat16(device: torch.device) -> bool:
+    """Whether ``device`` computes bfloat16 convolutions natively: a CUDA GPU with bfloat16, or a CPU with
+    AVX-512 BF16 or AMX (elsewhere oneDNN emulates bfloat16, slower than float32)."""
+    if device.type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    if device.type != "cpu":
+        return False
+    cpu = getattr(torch, "cpu", None)
+    checks = [getattr(cpu, name, None) for name in ("_is_avx512_bf16_supported", "_is_amx_tile_supported")]
+    return any(check is not None and check() for check in checks)
+
+
+def first_stage_dtype(precision: str, device: torch.device) -> torch.dtype:
+    """The number format of the first stage's 2D part while the RoI head trains (see the module doc):
+    ``float32``, ``bfloat16``, or for ``auto`` bfloat16 where :func:`native_bfloat16`, else float32."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"first_stage_precision must be one of {', '.join(PRECISIONS)}, not {precision!r}")
+    if precision == "bfloat16" or (precision == "auto" and native_bfloat16(device)):
+        return torch.bfloat16
+    return torch.float32
 
 
 class TwoStageDetector(nn.Module):
     """Args:
         first_stage: proposes boxes (frozen: ``requires_grad`` off, always in eval mode).
         roi_head: refines them (see the module doc).
+        first_stage_precision: ``float32``, ``bfloat16`` or ``auto``: the number format of the first
+            stage's 2D part while the RoI head trains (:func:`first_stage_dtype`; test time is float32).
 
     Attributes:
         bev_grid, class_names, grid: the first stage's.
     """
 
-    def __init__(self, first_stage: SingleStageDetector, roi_head: nn.Module):
+    def __init__(self, first_stage: SingleStageDetector, roi_head: nn.Module, first_stage_precision: str = "float32"):
         super().__init__()
+        first_stage_dtype(first_stage_precision, torch.device("cpu"))  # an unknown value fails here
         self.first_stage, self.roi_head = first_stage, roi_head
+        self.first_stage_precision = first_stage_precision
+        self._dtypes: Dict[torch.device, torch.dtype] = {}
         self.first_stage.requires_grad_(False)
         self.first_stage.eval()
         self.bev_grid, self.class_names, self.grid = first_stage.bev_grid, first_stage.class_names, first_stage.grid
@@ -50,11 +87,25 @@ class TwoStageDetector(nn.Module):
         self.first_stage.eval()
         return self
 
+    def _bev_precision(self, device: torch.device, training: bool) -> ContextManager[Optional[torch.dtype]]:
+        """Autocast to the first stage's training precision (a no-op at test time and in float32)."""
+        if not training:
+            return nullcontext()
+        if device not in self._dtypes:
+            self._dtypes[device] = first_stage_dtype(self.first_stage_precision, device)
+        if self._dtypes[device] == torch.float32:
+            return nullcontext()
+        return torch.autocast(device.type, dtype=self._dtypes[device])
+
     @torch.no_grad()
     def _propose(self, batch: VoxelBatch, training: bool):
         first = self.first_stage
-        features = first.extract(batch)
-        outputs = first.dense_head(features.bev)
+        sparse = first.sparse_features(batch)
+        with self._bev_precision(batch.voxels.device, training):
+            bev = first.bev_features(sparse)
+            outputs = first.dense_head(bev)
+        outputs = {name: value.float() for name, value in outputs.items()}
+        features = DetectorFeatures(sparse=sparse, bev=bev.float())
         return features, first.dense_head.proposals(outputs, self.bev_grid, self.roi_head.proposal_budget(training))
 
     def losses(self, batch: VoxelBatch) -> Dict[str, torch.Tensor]:
