@@ -84,12 +84,25 @@ def _identity_of_checkpoint_data(training_data: Optional[Mapping[str, Any]]) -> 
     return {"root": td.get("root")}
 
 
+#: config keys added after studies were first planned, with the value that trains as before they
+#: existed: at that value a key is left out of the weights hash, so the run keeps its id (and its
+#: folder, and a shipped checkpoint its match)
+KEYS_ADDED_LATER = {("model", "roi_head", "first_stage_precision"): "float32"}
+
+
 def _weights_config(plain: Mapping[str, Any]) -> Dict[str, Any]:
-    """The config without the keys that name files rather than shape the weights."""
+    """The config without the keys that name files rather than shape the weights (and without
+    :data:`KEYS_ADDED_LATER` at their earlier behaviour)."""
     out = json.loads(json.dumps(plain))
     out.get("data", {}).pop("root", None)
     out.get("train", {}).pop("init_from", None)
     out.pop("description", None)
+    for path, before in KEYS_ADDED_LATER.items():
+        parent = out
+        for key in path[:-1]:
+            parent = parent.get(key) if isinstance(parent, dict) else None
+        if isinstance(parent, dict) and parent.get(path[-1]) == before:
+            del parent[path[-1]]
     return out
 
 
