@@ -754,3 +754,16 @@ def test_the_training_line_says_which_times_are_missing():
     report["training"].update(runs=report["training"]["runs"][:1], unrecorded=[])
     assert training_line(report).startswith("Training: 1 trained models, 0.5 h of run time")
     assert training_line({"training": {"runs": [], "total_seconds": 0, "unrecorded": []}}) is None
+
+
+def test_a_key_added_later_keeps_the_run_id_at_its_earlier_behaviour():
+    """``model.roi_head.first_stage_precision: float32`` trains as before the key existed, so a
+    run's weights hash (its folder, a shipped checkpoint's match) is the one it had without the
+    key; any other value is another training and another id."""
+    before = {"model": {"roi_head": {"type": "edgehead"}}, "train": {"seed": 0}}
+    same = {"model": {"roi_head": {"type": "edgehead", "first_stage_precision": "float32"}}, "train": {"seed": 0}}
+    other = {"model": {"roi_head": {"type": "edgehead", "first_stage_precision": "auto"}}, "train": {"seed": 0}}
+    source = {"domain": "sim-waymo", "simulator_version": 2}
+    assert runner._hash(same, source, "abc") == runner._hash(before, source, "abc")
+    assert runner._hash(other, source, "abc") != runner._hash(before, source, "abc")
+    runner._hash({"model": {"roi_head": None}}, source, None)  # a one-stage config: nothing to look into
