@@ -21,7 +21,7 @@ def kitti_real_dir() -> Path:
 @pytest.fixture(scope="session")
 def small_sim_set(tmp_path_factory) -> Callable[..., Path]:
     """``small_sim_set(domain, frames, seed)``: a simulated set written by ``sim generate``
-    (half of it the val split), made once per session for each (domain, frames, seed)."""
+    (half of it the val split), made once per pytest run for each (domain, frames, seed)."""
     from cornerpoint3d.commands.main import main
 
     made: Dict[Tuple[str, int, int], Path] = {}
