@@ -88,3 +88,65 @@ def test_settings_are_validated():
         OneCycleSettings(total_steps=0, lr_max=0.01)
     with pytest.raises(ValueError):
         OneCycleSettings(total_steps=10, lr_max=0.01, pct_start=1.0)
+
+
+def _steps(fused: bool, n: int = 25):
+    """``n`` scheduled AdamW steps of a few parameters on fixed random gradients."""
+    g = torch.Generator().manual_seed(3)
+    params = [torch.nn.Parameter(torch.randn(shape, generator=g)) for shape in ((16, 8), (8,), (3, 16))]
+    opt, sched = build_adam_onecycle(params, OneCycleSettings(total_steps=n, lr_max=0.01), weight_decay=0.01,
+                                     fused=fused)
+    for k in range(n):
+        sched.apply(k)
+        for p in params:
+            p.grad = torch.randn(p.shape, generator=g)
+        opt.step()
+    return params, opt
+
+
+def test_the_fused_step_is_the_same_update_to_float_rounding():
+    """``fused=True`` is torch's fused AdamW: the loop's update (the schedule's lr and beta1 each
+    step, decoupled decay) to rounding, with the same state to resume from; the default is the loop."""
+    loop, loop_opt = _steps(fused=False)
+    fused, fused_opt = _steps(fused=True)
+    assert not loop_opt.param_groups[0].get("fused")
+    assert fused_opt.param_groups[0]["fused"]
+    moved = max((a - b).abs().max().item() for a, b in zip(loop, _steps(fused=False, n=1)[0]))
+    assert moved > 1e-3  # the steps move the weights, so the comparison below means something
+    for a, b in zip(loop, fused):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    for p_loop, p_fused in zip(loop, fused):
+        for key in ("exp_avg", "exp_avg_sq"):
+            torch.testing.assert_close(loop_opt.state[p_loop][key], fused_opt.state[p_fused][key],
+                                       rtol=1e-5, atol=1e-7)
+
+
+def test_a_fused_run_resumed_from_its_state_continues_bit_for_bit():
+    """A checkpoint's optimiser state restores a fused AdamW exactly (the trainer's resume path)."""
+    def make(params):
+        return build_adam_onecycle(params, OneCycleSettings(total_steps=10, lr_max=0.01), fused=True)
+
+    g = torch.Generator().manual_seed(5)
+    grads = [torch.randn(6, generator=g) for _ in range(10)]
+    straight = torch.nn.Parameter(torch.ones(6))
+    opt, sched = make([straight])
+    for k, grad in enumerate(grads):
+        sched.apply(k)
+        straight.grad = grad.clone()
+        opt.step()
+    resumed = torch.nn.Parameter(torch.ones(6))
+    opt, sched = make([resumed])
+    for k, grad in enumerate(grads[:4]):
+        sched.apply(k)
+        resumed.grad = grad.clone()
+        opt.step()
+    state, weights = opt.state_dict(), resumed.detach().clone()
+    again = torch.nn.Parameter(weights)
+    opt, sched = make([again])
+    opt.load_state_dict(state)
+    assert opt.param_groups[0]["fused"]
+    for k, grad in enumerate(grads[4:], start=4):
+        sched.apply(k)
+        again.grad = grad.clone()
+        opt.step()
+    assert torch.equal(again.detach(), straight.detach())

@@ -767,3 +767,8 @@ def test_a_key_added_later_keeps_the_run_id_at_its_earlier_behaviour():
     assert runner._hash(same, source, "abc") == runner._hash(before, source, "abc")
     assert runner._hash(other, source, "abc") != runner._hash(before, source, "abc")
     runner._hash({"model": {"roi_head": None}}, source, None)  # a one-stage config: nothing to look into
+    plain = {"train": {"seed": 0, "optimizer": {"lr": 0.003}}}
+    loop = {"train": {"seed": 0, "optimizer": {"lr": 0.003, "fused": False}}}
+    fused = {"train": {"seed": 0, "optimizer": {"lr": 0.003, "fused": True}}}
+    assert runner._hash(loop, source, None) == runner._hash(plain, source, None)
+    assert runner._hash(fused, source, None) != runner._hash(plain, source, None)

@@ -106,14 +106,17 @@ class OneCycleSchedule:
 
 def build_adam_onecycle(params: Iterable[torch.nn.Parameter], settings: OneCycleSettings,
                         weight_decay: float = 0.01, beta2: float = 0.99,
-                        eps: float = 1e-8) -> Tuple[torch.optim.AdamW, OneCycleSchedule]:
+                        eps: float = 1e-8, fused: bool = False) -> Tuple[torch.optim.AdamW, OneCycleSchedule]:
     """Adam with decoupled weight decay on every parameter, and its one-cycle schedule.
 
-    The optimiser starts at the schedule's iteration-0 values.
+    The optimiser starts at the schedule's iteration-0 values. ``fused`` runs torch's fused
+    update (one kernel over all parameters) instead of its per-parameter loop: the same
+    arithmetic to float rounding, not bit for bit.
     """
     trainable = [p for p in params if p.requires_grad]
     optimizer = torch.optim.AdamW(trainable, lr=settings.lr_max / settings.div_factor,
-                                  betas=(settings.moms[0], beta2), eps=eps, weight_decay=weight_decay)
+                                  betas=(settings.moms[0], beta2), eps=eps, weight_decay=weight_decay,
+                                  **({"fused": True} if fused else {}))
     schedule = OneCycleSchedule(optimizer, settings)
     schedule.apply(0)
     schedule.last_step = -1

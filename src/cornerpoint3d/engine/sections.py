@@ -89,7 +89,13 @@ class DataConfig:
 
 @dataclass
 class OptimizerConfig:
-    """``adam_onecycle`` (see ``engine.optim``)."""
+    """``adam_onecycle`` (see ``engine.optim``).
+
+    ``fused``: run AdamW's update as torch's fused kernel (``torch.optim.AdamW(fused=True)``)
+    instead of its loop of per-parameter operations. The same update, equal to float rounding
+    (about 1 ulp a step) rather than bit for bit; on a CPU the step is about 5x faster. Off by
+    default, so a recipe trains bit for bit as before the key existed.
+    """
 
     lr: float = 0.003
     weight_decay: float = 0.01
@@ -98,6 +104,7 @@ class OptimizerConfig:
     pct_start: float = 0.4
     div_factor: float = 10.0
     final_div_factor: float = 1e4
+    fused: bool = False
 
     def __post_init__(self) -> None:
         if self.lr <= 0:

@@ -164,7 +164,8 @@ def run_training(job: TrainingJob, run_dir: Path, ctx: DistContext, resume: bool
                                 moms=opt_cfg.moms)
     # only what trains (a two-stage model's frozen first stage has requires_grad off)
     trainable = [p for p in model.parameters() if p.requires_grad]
-    optimizer, schedule = build_adam_onecycle(trainable, settings, opt_cfg.weight_decay, opt_cfg.beta2)
+    optimizer, schedule = build_adam_onecycle(trainable, settings, opt_cfg.weight_decay, opt_cfg.beta2,
+                                              fused=opt_cfg.fused)
     scaler = torch.amp.GradScaler("cuda", enabled=use_amp)
 
     start = 0

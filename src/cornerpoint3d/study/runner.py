@@ -87,7 +87,8 @@ def _identity_of_checkpoint_data(training_data: Optional[Mapping[str, Any]]) -> 
 #: config keys added after studies were first planned, with the value that trains as before they
 #: existed: at that value a key is left out of the weights hash, so the run keeps its id (and its
 #: folder, and a shipped checkpoint its match)
-KEYS_ADDED_LATER = {("model", "roi_head", "first_stage_precision"): "float32"}
+KEYS_ADDED_LATER = {("model", "roi_head", "first_stage_precision"): "float32",
+                    ("train", "optimizer", "fused"): False}
 
 
 def _weights_config(plain: Mapping[str, Any]) -> Dict[str, Any]:
