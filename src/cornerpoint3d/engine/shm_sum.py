@@ -31,7 +31,11 @@ import torch
 SHM_FILE_ENV = "CORNERPOINT3D_SHM_SUM"
 #: float64 values per rank and plane; larger tensors are summed in chunks.
 CAPACITY = 4096
-_SPINS_BEFORE_SLEEP = 2000
+#: yields before the wait sleeps in 50 us steps. Few: a rank that finished first mostly waits for
+#: milliseconds (the frames of a batch differ in size), and a long spin (2,000 yields, 5-10 ms of
+#: Python) held a core that the slower rank or a data-loader worker could use; none at all
+#: (sleeping at once) made the short waits slower (docs/performance.md).
+_SPINS_BEFORE_SLEEP = 20
 
 
 def supported() -> bool:
