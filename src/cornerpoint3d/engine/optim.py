@@ -116,7 +116,7 @@ def build_adam_onecycle(params: Iterable[torch.nn.Parameter], settings: OneCycle
     trainable = [p for p in params if p.requires_grad]
     optimizer = torch.optim.AdamW(trainable, lr=settings.lr_max / settings.div_factor,
                                   betas=(settings.moms[0], beta2), eps=eps, weight_decay=weight_decay,
-                                  **({"fused": True} if fused else {}))
+                                  fused=True if fused else None)  # None: torch's default, the loop
     schedule = OneCycleSchedule(optimizer, settings)
     schedule.apply(0)
     schedule.last_step = -1
