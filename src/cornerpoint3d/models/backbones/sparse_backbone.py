@@ -22,6 +22,7 @@ import torch
 from torch import nn
 
 from cornerpoint3d.models.config import BackboneConfig
+from cornerpoint3d.models.ops.batchnorm_act import batchnorm_act
 from cornerpoint3d.models.spconv_compat import import_spconv
 
 spconv = import_spconv()
@@ -70,7 +71,8 @@ def _bn(channels: int, cfg: BackboneConfig) -> nn.BatchNorm1d:
 
 
 class SparseBasicBlock(spconv.SparseModule):
-    """Residual block: SubM 3^3 + BN + ReLU, SubM 3^3 + BN, add the input, ReLU."""
+    """Residual block: SubM 3^3 + BN + ReLU, SubM 3^3 + BN, add the input, ReLU (each BN + ReLU
+    through :func:`batchnorm_act`)."""
 
     def __init__(self, channels: int, cfg: BackboneConfig, indice_key: str):
         super().__init__()
@@ -78,29 +80,34 @@ class SparseBasicBlock(spconv.SparseModule):
         self.bn1 = _bn(channels, cfg)
         self.conv2 = spconv.SubMConv3d(channels, channels, 3, padding=1, bias=False, indice_key=indice_key)
         self.bn2 = _bn(channels, cfg)
-        self.relu = nn.ReLU()
 
     def forward(self, x: "spconv.SparseConvTensor") -> "spconv.SparseConvTensor":
         identity = x.features
         out = self.conv1(x)
-        out = out.replace_feature(self.relu(self.bn1(out.features)))
+        out = out.replace_feature(batchnorm_act(self.bn1, out.features))
         out = self.conv2(out)
-        out = out.replace_feature(self.relu(self.bn2(out.features) + identity))
-        return out
+        return out.replace_feature(batchnorm_act(self.bn2, out.features, residual=identity))
 
 
-def _subm_layer(cin: int, cout: int, cfg: BackboneConfig, key: str) -> "spconv.SparseSequential":
-    return spconv.SparseSequential(
-        spconv.SubMConv3d(cin, cout, 3, padding=1, bias=False, indice_key=key), _bn(cout, cfg), nn.ReLU()
-    )
+class SparseConvBNReLU(spconv.SparseSequential):
+    """A sparse convolution, BN and ReLU (the BN + ReLU through :func:`batchnorm_act`); the state
+    dict of ``SparseSequential(conv, bn, ReLU)``: ``0.weight``, ``1.running_mean``, ..."""
+
+    def __init__(self, conv: nn.Module, bn: nn.Module):
+        super().__init__(conv, bn)
+
+    def forward(self, x: "spconv.SparseConvTensor") -> "spconv.SparseConvTensor":
+        out = self[0](x)
+        return out.replace_feature(batchnorm_act(self[1], out.features))
 
 
-def _down_layer(cin: int, cout: int, cfg: BackboneConfig, padding, key: str, stride=2) -> "spconv.SparseSequential":
-    return spconv.SparseSequential(
-        spconv.SparseConv3d(cin, cout, 3, stride=stride, padding=padding, bias=False, indice_key=key),
-        _bn(cout, cfg),
-        nn.ReLU(),
-    )
+def _subm_layer(cin: int, cout: int, cfg: BackboneConfig, key: str) -> SparseConvBNReLU:
+    return SparseConvBNReLU(spconv.SubMConv3d(cin, cout, 3, padding=1, bias=False, indice_key=key), _bn(cout, cfg))
+
+
+def _down_layer(cin: int, cout: int, cfg: BackboneConfig, padding, key: str, stride=2) -> SparseConvBNReLU:
+    return SparseConvBNReLU(
+        spconv.SparseConv3d(cin, cout, 3, stride=stride, padding=padding, bias=False, indice_key=key), _bn(cout, cfg))
 
 
 def _blocks(n: int, channels: int, cfg: BackboneConfig, key: str) -> List[nn.Module]:
@@ -146,11 +153,10 @@ class VoxelResBackbone8x(nn.Module):
                         stride=(2, cfg.stage4_stride_xy, cfg.stage4_stride_xy)),
             *_blocks(b4, c4, cfg, "subm4")
         )
-        self.conv_out = spconv.SparseSequential(
+        self.conv_out = SparseConvBNReLU(
             spconv.SparseConv3d(c4, cfg.out_channels, (3, 1, 1), stride=(2, 1, 1), padding=0, bias=False,
                                 indice_key="spconv_down2"),
             _bn(cfg.out_channels, cfg),
-            nn.ReLU(),
         )
         self.out_channels = cfg.out_channels
         self.stride = cfg.stride

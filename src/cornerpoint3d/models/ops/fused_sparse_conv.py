@@ -178,7 +178,7 @@ def pair_lists(indice_pairs: torch.Tensor, indice_pair_num: torch.Tensor, n_rows
 
 #: the C++ source of the kernels, next to this module
 KERNEL_SOURCE = Path(__file__).with_name("sparse_conv_kernels.cpp")
-_KERNELS_VERSION = 3  # bump with cp3d_kernels_version() when the C interface changes
+_KERNELS_VERSION = 4  # bump with cp3d_kernels_version() when the C interface changes
 _COMPILE_FLAGS = ("-O3", "-march=native", "-shared", "-fPIC", "-std=c++17")
 _lib: Dict[str, object] = {}
 log = logging.getLogger(__name__)
@@ -240,6 +240,9 @@ def load_kernels() -> Optional[ctypes.CDLL]:
         lib.cp3d_rulebook.argtypes = [ptr, ctypes.c_int64, ptr, ptr, ptr, ptr, ptr, ptr, ctypes.c_int, ctypes.c_int64,
                                       ptr, ptr, ptr]
         lib.cp3d_rulebook.restype = ctypes.c_int64
+        lib.cp3d_batchnorm_act.argtypes = [ptr, ctypes.c_int64, ctypes.c_int, ptr, ptr, ptr, ptr, ctypes.c_float, ptr,
+                                           ctypes.c_int]
+        lib.cp3d_batchnorm_act.restype = None
         if lib.cp3d_kernels_version() != _KERNELS_VERSION:
             raise RuntimeError(f"{path} is version {lib.cp3d_kernels_version()}, expected {_KERNELS_VERSION}")
     except (OSError, RuntimeError, AttributeError) as e:

@@ -15,6 +15,7 @@
 // accumulators live in vector registers; other sizes take the generic loop.
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <type_traits>
@@ -212,6 +213,19 @@ void weight_grad_any(int A, int B, const float* x, const float* g, const int32_t
     }
 }
 
+// The elementwise pass of cp3d_batchnorm_act over n = rows x channels floats.
+template <bool RESIDUAL, bool RELU>
+void batchnorm_act(float* __restrict x, int64_t n, int channels, const float* __restrict alpha,
+                   const float* __restrict beta, const float* __restrict residual) {
+    for (int64_t r = 0; r < n; r += channels)
+        for (int c = 0; c < channels; ++c) {
+            float y = std::fma(x[r + c], alpha[c], beta[c]);
+            if (RESIDUAL) y = y + residual[r + c];
+            if (RELU) y = y < 0.0f ? 0.0f : y;
+            x[r + c] = y;
+        }
+}
+
 }  // namespace
 
 // The (A, B) sizes with fixed-size kernels: every pair of {4, 8, 16, 32, 64} whose
@@ -270,8 +284,32 @@ int cp3d_weight_grad(int A, int B, const float* x, const float* g, const int32_t
     return 0;
 }
 
+// An inference BatchNorm, a residual and a ReLU on a convolution's (rows x channels) output, in
+// place and in one pass: x = relu(x * alpha + beta (+ residual)), per channel c
+//   alpha[c] = weight[c] * (1 / sqrt(var[c] + eps)),  beta[c] = bias[c] - mean[c] * alpha[c],
+// with torch's CPU batch_norm roundings (beta and x * alpha + beta as fused multiply-adds), the
+// residual added after and relu keeping -0 and NaN as torch.relu does: the same floats as torch's
+// three operations (batchnorm_act.py checks that before it uses this). `residual` may be null.
+void cp3d_batchnorm_act(float* x, int64_t rows, int channels, const float* weight, const float* bias,
+                        const float* mean, const float* var, float eps, const float* residual, int relu) {
+    std::vector<float> alpha(channels), beta(channels);
+    for (int c = 0; c < channels; ++c) {
+        alpha[c] = weight[c] * (1.0f / std::sqrt(var[c] + eps));
+        beta[c] = std::fma(-mean[c], alpha[c], bias[c]);
+    }
+    const int64_t n = rows * channels;
+    if (residual && relu)
+        batchnorm_act<true, true>(x, n, channels, alpha.data(), beta.data(), residual);
+    else if (residual)
+        batchnorm_act<true, false>(x, n, channels, alpha.data(), beta.data(), residual);
+    else if (relu)
+        batchnorm_act<false, true>(x, n, channels, alpha.data(), beta.data(), residual);
+    else
+        batchnorm_act<false, false>(x, n, channels, alpha.data(), beta.data(), residual);
+}
+
 // The kernels' interface version, checked by the loader.
-int cp3d_kernels_version() { return 3; }
+int cp3d_kernels_version() { return 4; }
 
 }  // extern "C"
 
