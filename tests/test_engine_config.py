@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from cornerpoint3d.commands.main import main
+from cornerpoint3d.config_compose import parse_set
 from cornerpoint3d.config_schema import to_dict
 from cornerpoint3d.engine.config import experiment_from_dict, load_experiment
 
@@ -104,3 +105,27 @@ def test_train_cli_reports_a_bad_config_and_exits_1(tmp_path, capsys):
     assert "not valid YAML" in capsys.readouterr().err
     assert main(["train", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "run")]) == 1
     assert "cannot read config" in capsys.readouterr().err
+
+
+def test_a_set_inside_an_absent_optional_section_is_refused_by_name(tmp_path, capsys):
+    """One key inside model.roi_head would make a one-stage config two-stage with every other
+    EdgeHead key at its default; the line names the section and the way to give it."""
+    one_stage = CONFIGS / "cpu" / "cornerpoint3d_sim-waymo.yaml"
+    with pytest.raises(ConfigError, match=r"--set model\.roi_head\.first_stage_precision=auto: the config has no "
+                                          r"model\.roi_head section.*--set 'model\.roi_head=\{\.\.\.\}'"):
+        load_experiment(one_stage, [parse_set("model.roi_head.first_stage_precision=auto")])
+    with pytest.raises(ConfigError, match=r"no model\.msgm section"):
+        load_experiment(CONFIGS / "cpu" / "centerpoint_sim-waymo.yaml", [parse_set("model.msgm.kernel_sizes=[3]")])
+    code = main(["train", str(one_stage), "--out", str(tmp_path / "run"), "--iterations", "1",
+                 "--set", "model.roi_head.first_stage_precision=auto"])
+    assert code != 0 and "no model.roi_head section" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_set_may_give_an_optional_section_whole_or_set_into_a_present_one():
+    cfg = load_experiment(CONFIGS / "cpu" / "cornerpoint3d_sim-waymo.yaml",
+                          [parse_set("model.roi_head={type: edgehead}"), parse_set("model.roi_head.fc_channels=64")])
+    assert cfg.model.roi_head is not None and cfg.model.roi_head.fc_channels == 64
+    cfg = load_experiment(CONFIGS / "cpu" / "cornerpoint3d-edge_sim-waymo.yaml",
+                          [parse_set("model.roi_head.first_stage_precision=auto"), parse_set("train.optimizer.fused=true")])
+    assert cfg.model.roi_head.first_stage_precision == "auto" and cfg.train.optimizer.fused

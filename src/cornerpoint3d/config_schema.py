@@ -186,6 +186,33 @@ def _build(cls: Type[T], data: Mapping[str, Any], prefix: str, source: Optional[
         raise ConfigError(f"'{prefix or cls.__name__}': {e}", source) from None
 
 
+def absent_optional_section(cls: type, data: Optional[Mapping[str, Any]], parts: Sequence[str]) -> Optional[str]:
+    """The dotted name of the first section on the way to key ``parts`` that ``cls`` declares
+    ``Optional[...] = None`` and ``data`` leaves out (or sets to null), when ``parts`` reaches
+    below it; else None. Such a section's presence means something (``model.roi_head``: a
+    two-stage detector), so one key set inside it would create it with every other key at its
+    default: e.g. ``("model", "roi_head", "first_stage_precision")`` on a one-stage config
+    gives ``"model.roi_head"``. The walk stops at a key it does not know (``from_dict`` names
+    that) and at a union of several sections."""
+    current: Any = cls
+    value: Any = data
+    for i, name in enumerate(parts[:-1]):
+        if not dataclasses.is_dataclass(current):
+            return None
+        fields = {f.name: f for f in dataclasses.fields(current)}
+        if name not in fields:
+            return None
+        tp = typing.get_type_hints(current)[name]
+        sub = value.get(name) if isinstance(value, Mapping) else None
+        args = [a for a in typing.get_args(tp) if a is not type(None)] if typing.get_origin(tp) is Union else [tp]
+        if len(args) < len(typing.get_args(tp)) and fields[name].default is None and sub is None:
+            return ".".join(parts[:i + 1])
+        if len(args) != 1 or not dataclasses.is_dataclass(args[0]):
+            return None
+        current, value = args[0], sub
+    return None
+
+
 def from_dict(cls: Type[T], data: Optional[Mapping[str, Any]], source: Optional[str] = None) -> T:
     """Build the dataclass ``cls`` from ``data``, validating keys and types."""
     if data is None:

@@ -28,8 +28,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
-from cornerpoint3d.config_compose import Override, apply_overrides, load_composed
-from cornerpoint3d.config_schema import from_dict, to_dict
+from cornerpoint3d.config_compose import Override, apply_overrides, load_composed, override_text
+from cornerpoint3d.config_schema import absent_optional_section, from_dict, to_dict
 from cornerpoint3d.engine.config_migration import migrate_config, rename_old_keys, renamed_key
 from cornerpoint3d.engine.sections import (AugmentationConfig, DataConfig, EvalConfig, IntegrationConfig,
                                            OptimizerConfig, TrainConfig)
@@ -93,7 +93,15 @@ def load_experiment(path: Union[str, Path], overrides: Sequence[Override] = ()) 
     Keys renamed since (``config_migration.RENAMED_KEYS``) are read under today's names, file by
     file and override by override. A file from before the head type (e.g. a run's ``config.yaml``
     with ``model.head.anchor``) is refused with a line saying what today's schema calls it."""
-    data = load_composed(path, overrides, rename_old_keys)
+    data = load_composed(path, (), rename_old_keys)
+    for override in overrides:  # in order: an earlier --set may give a whole section a later one sets into
+        parts = renamed_key(tuple(override[0]))
+        absent = absent_optional_section(ExperimentConfig, data if isinstance(data, Mapping) else None, parts)
+        if absent is not None:
+            raise ConfigError(f"--set {override_text(override)}: the config has no {absent} section, and one key "
+                              f"would create it with every other key at its default; add the section to the "
+                              f"config, or give it whole (--set '{absent}={{...}}')", str(path))
+        data = apply_overrides(data, [override], rename_old_keys)
     model = data.get("model") if isinstance(data, Mapping) else None
     head = model.get("head") if isinstance(model, Mapping) else None
     if isinstance(head, Mapping) and "anchor" in head and "type" not in head:
