@@ -469,20 +469,47 @@ inline int axis_outputs(int64_t v, int ksize, int stride, int pad, int dil, int6
     return m;
 }
 
+// axis_outputs of every coordinate lo <= v < hi of one axis, solved once per call.
+struct AxisTable {
+    int64_t lo = 0;
+    int width = 0;                // at most this many (offset, output) per coordinate: the kernel size
+    std::vector<int> count, ks;   // count[v - lo]; ks[(v - lo) * width + i]
+    std::vector<int64_t> os;      // os[(v - lo) * width + i]
+    AxisTable(int64_t lo_, int64_t hi, int ksize, int stride, int pad, int dil, int64_t out_size)
+        : lo(lo_), width(ksize), count(hi - lo_), ks((hi - lo_) * ksize), os((hi - lo_) * ksize) {
+        for (int64_t v = lo; v < hi; ++v)
+            count[v - lo] = axis_outputs(v, ksize, stride, pad, dil, out_size, &ks[(v - lo) * ksize],
+                                         &os[(v - lo) * ksize]);
+    }
+    int64_t at(int64_t v) const { return v - lo; }
+};
+
 // Calls f(r, k, key) for every input row r and kernel offset k that reach an output
 // of a strided convolution (key: the output's linear index), rows in order, then offsets.
-// The three axes are solved apart: a stride-2 kernel of 3 leaves at most 2 x 2 x 2 of
-// the 27 offsets, found with 9 divisions instead of 81.
+// The three axes are solved apart, each coordinate once (AxisTable): a stride-2 kernel of 3
+// leaves at most 2 x 2 x 2 of the 27 offsets, and no division runs per row.
 template <typename F>
 void for_each_strided_output(const int32_t* indices, int64_t n, const Grid& g, const int32_t* ksize,
                              const int32_t* stride, const int32_t* pad, const int32_t* dil, F f) {
-    std::vector<int> kz(ksize[0]), ky(ksize[1]), kx(ksize[2]);
-    std::vector<int64_t> oz(ksize[0]), oy(ksize[1]), ox(ksize[2]);
+    int64_t lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};  // the input coordinates' range per axis (z, y, x)
+    for (int64_t r = 0; r < n; ++r)
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min<int64_t>(lo[a], indices[4 * r + 1 + a]);
+            hi[a] = std::max<int64_t>(hi[a], indices[4 * r + 1 + a] + 1);
+        }
+    const AxisTable tz(lo[0], hi[0], ksize[0], stride[0], pad[0], dil[0], g.d);
+    const AxisTable ty(lo[1], hi[1], ksize[1], stride[1], pad[1], dil[1], g.h);
+    const AxisTable tx(lo[2], hi[2], ksize[2], stride[2], pad[2], dil[2], g.w);
     for (int64_t r = 0; r < n; ++r) {
         const int32_t* v = indices + 4 * r;
-        const int nz = axis_outputs(v[1], ksize[0], stride[0], pad[0], dil[0], g.d, kz.data(), oz.data());
-        const int ny = axis_outputs(v[2], ksize[1], stride[1], pad[1], dil[1], g.h, ky.data(), oy.data());
-        const int nx = axis_outputs(v[3], ksize[2], stride[2], pad[2], dil[2], g.w, kx.data(), ox.data());
+        const int64_t iz = tz.at(v[1]), iy = ty.at(v[2]), ix = tx.at(v[3]);
+        const int nz = tz.count[iz], ny = ty.count[iy], nx = tx.count[ix];
+        const int* kz = &tz.ks[iz * tz.width];
+        const int* ky = &ty.ks[iy * ty.width];
+        const int* kx = &tx.ks[ix * tx.width];
+        const int64_t* oz = &tz.os[iz * tz.width];
+        const int64_t* oy = &ty.os[iy * ty.width];
+        const int64_t* ox = &tx.os[ix * tx.width];
         for (int a = 0; a < nz; ++a)
             for (int b = 0; b < ny; ++b)
                 for (int c = 0; c < nx; ++c)
@@ -500,29 +527,35 @@ void write_output_index(const Grid& g, int64_t key, int32_t* w) {
     w[0] = static_cast<int32_t>(key / g.d);
 }
 
-// Output grids up to this many cells (x batch) number their outputs through a dense table
-// (a CPU recipe's first down-sampling: 2 x 11 x 160 x 160); larger ones through a hash map.
+// Output grids up to this many cells (x batch) number their outputs through a dense bitmap
+// (a CPU recipe's first down-sampling: 2 x 11 x 160 x 160, 70 KB); larger ones through a hash map.
 constexpr int64_t kDenseCells = int64_t(1) << 23;
 
-// Dense table: mark the outputs, number them by one scan in raster order, then pair.
+// Dense bitmap: mark the outputs, number them in raster order (an output's row is the number of
+// marked cells before it: a word's running total plus a popcount within the word), then pair.
+// One bit a cell instead of a 4-byte table keeps the marking and the lookups in cache.
 int64_t strided_pairs_dense(const int32_t* indices, int64_t n, const Grid& g, int64_t n_batch, const int32_t* ksize,
                             const int32_t* stride, const int32_t* pad, const int32_t* dil, int64_t out_capacity,
                             int32_t* out_indices, int32_t* pair_in, int32_t* pair_out, int32_t* counts) {
-    std::vector<int32_t> table(n_batch * g.d * g.h * g.w, -1);
+    const int64_t words = (n_batch * g.d * g.h * g.w + 63) / 64;
+    std::vector<uint64_t> marked(words, 0);
     for_each_strided_output(indices, n, g, ksize, stride, pad, dil,
-                            [&](int64_t, int64_t, int64_t key) { table[key] = 0; });
+                            [&](int64_t, int64_t, int64_t key) { marked[key >> 6] |= uint64_t(1) << (key & 63); });
+    std::vector<int32_t> before(words);  // outputs in the words before
     int64_t n_out = 0;
-    for (int64_t key = 0; key < static_cast<int64_t>(table.size()); ++key) {
-        if (table[key] != 0) continue;
-        if (n_out >= out_capacity) return -1;
-        table[key] = static_cast<int32_t>(n_out);
-        write_output_index(g, key, out_indices + 4 * n_out);
-        ++n_out;
+    for (int64_t w = 0; w < words; ++w) {
+        before[w] = static_cast<int32_t>(n_out);
+        for (uint64_t bits = marked[w]; bits; bits &= bits - 1) {
+            if (n_out >= out_capacity) return -1;
+            write_output_index(g, w * 64 + __builtin_ctzll(bits), out_indices + 4 * n_out);
+            ++n_out;
+        }
     }
     for_each_strided_output(indices, n, g, ksize, stride, pad, dil, [&](int64_t r, int64_t k, int64_t key) {
+        const uint64_t below = marked[key >> 6] & ((uint64_t(1) << (key & 63)) - 1);
         const int64_t c = counts[k]++;
         pair_in[k * n + c] = static_cast<int32_t>(r);
-        pair_out[k * n + c] = table[key];
+        pair_out[k * n + c] = before[key >> 6] + __builtin_popcountll(below);
     });
     return n_out;
 }
