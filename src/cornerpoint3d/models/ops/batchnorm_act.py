@@ -68,6 +68,19 @@ def _matches_torch(lib, channels: int) -> bool:
     return _MATCHES[channels]
 
 
+def _one_pass_fits(bn: nn.Module, features: torch.Tensor, residual: Optional[torch.Tensor]) -> bool:
+    """No gradient is needed (a frozen BatchNorm with running statistics, autograd off) and every
+    tensor is a contiguous CPU float32 one of the expected shape."""
+    frozen = (isinstance(bn, nn.modules.batchnorm._BatchNorm) and not bn.training and bn.track_running_stats
+              and bn.affine and bn.running_mean is not None and not torch.is_grad_enabled())
+    if not frozen or bn.weight.dtype != torch.float32 or bn.running_var.dtype != torch.float32:
+        return False
+    tensors = [features] if residual is None else [features, residual]
+    return (features.dim() == 2 and features.shape[1] == bn.num_features
+            and all(t.shape == features.shape and t.device.type == "cpu" and t.dtype == torch.float32
+                    and t.is_contiguous() for t in tensors))
+
+
 def batchnorm_act(bn: nn.Module, features: torch.Tensor, residual: Optional[torch.Tensor] = None,
                   relu: bool = True) -> torch.Tensor:
     """``relu(bn(features) + residual)`` (residual and ReLU optional), the floats of torch's operations.
@@ -82,12 +95,7 @@ def batchnorm_act(bn: nn.Module, features: torch.Tensor, residual: Optional[torc
     Returns:
         ``(N, C)`` features.
     """
-    if (isinstance(bn, nn.modules.batchnorm._BatchNorm) and not bn.training and bn.track_running_stats
-            and bn.affine and bn.running_mean is not None and not torch.is_grad_enabled()
-            and features.dim() == 2 and features.shape[1] == bn.num_features and features.device.type == "cpu" and features.dtype == torch.float32
-            and features.is_contiguous() and bn.weight.dtype == torch.float32 and bn.running_var.dtype == torch.float32
-            and (residual is None or (residual.shape == features.shape and residual.dtype == torch.float32
-                                      and residual.device.type == "cpu" and residual.is_contiguous()))):
+    if _one_pass_fits(bn, features, residual):
         lib = load_kernels()
         if lib is not None and _matches_torch(lib, features.shape[1]):
             return _pass(lib, bn, features, residual, relu)

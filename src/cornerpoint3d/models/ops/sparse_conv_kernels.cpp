@@ -13,6 +13,9 @@
 // Each call runs on one thread, pairs in list order: the same result on every run.
 // The channel counts are template constants for the sizes the recipes use, so the
 // accumulators live in vector registers; other sizes take the generic loop.
+//
+// Also here: the rulebooks themselves (cp3d_rulebook, further down), and the inference
+// BatchNorm + residual + ReLU that ends a layer (cp3d_batchnorm_act, models/ops/batchnorm_act.py).
 
 #include <algorithm>
 #include <cmath>
