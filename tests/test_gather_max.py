@@ -39,7 +39,10 @@ def test_gather_max_passes_gradcheck_and_handles_no_output():
         gather_max(x, rows[:, :0])
 
 
-def test_neighbour_rows_equal_finding_each_neighbour_index():
+@pytest.mark.parametrize("ordered", [False, True])
+def test_neighbour_rows_equal_finding_each_neighbour_index(ordered):
+    """Cells in any order (a binary search each), and in lexicographic order with repeats, as the
+    pool's distinct cells come (merged with the voxels' sorted keys)."""
     shape = (4, 9, 11)
     g = torch.Generator().manual_seed(3)
     cells_all = torch.stack(torch.meshgrid(torch.arange(2), *[torch.arange(s) for s in shape], indexing="ij"),
@@ -49,6 +52,9 @@ def test_neighbour_rows_equal_finding_each_neighbour_index():
     # query cells inside, on the border and outside the grid (up to two beyond, as the pool clamps)
     cells = torch.stack([torch.randint(0, 2, (300,), generator=g)]
                         + [torch.randint(-2, s + 2, (300,), generator=g) for s in shape], dim=1)
+    if ordered:
+        key = (((cells[:, 0] * 8 + cells[:, 1] + 2) * 13 + cells[:, 2] + 2) * 15) + cells[:, 3] + 2
+        cells = cells[torch.argsort(key)]
     offsets = NEIGHBOUR_OFFSETS.flip(-1)
     query = torch.cat([cells[:, None, :1].expand(-1, 27, 1), cells[:, None, 1:] + offsets[None]], dim=-1)
     want = look.find(query)
