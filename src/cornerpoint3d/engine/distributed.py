@@ -106,7 +106,13 @@ def wrap_model(model: nn.Module, ctx: DistContext, find_unused_parameters: bool 
     if sync_batchnorm:
         model = nn.SyncBatchNorm.convert_sync_batchnorm(model)
     device_ids = [ctx.device.index] if ctx.device.type == "cuda" else None
-    return nn.parallel.DistributedDataParallel(model, device_ids=device_ids,
+    # No buffer broadcast before each forward (DDP's default): the models' buffers are BatchNorm
+    # statistics and constants. In training a BatchNorm normalises with its batch's statistics, so
+    # no rank's forward reads another's running statistics; a frozen first stage's are its
+    # checkpoint's on every rank; only rank 0's are saved, and a resumed run loads them on every
+    # rank. The broadcast only cost time (4 % of a 2-process CPU EdgeHead iteration, in a py-spy
+    # profile), and rank 0 computes the same floats without it.
+    return nn.parallel.DistributedDataParallel(model, device_ids=device_ids, broadcast_buffers=False,
                                                find_unused_parameters=find_unused_parameters)
 
 
