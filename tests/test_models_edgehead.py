@@ -15,6 +15,7 @@ from cornerpoint3d.geometry.boxes import nearest_corner as np_nearest_corner
 from cornerpoint3d.models.batch import Detections
 from cornerpoint3d.models.config import EdgeHeadConfig, PostProcessConfig
 from cornerpoint3d.models.build import build_detector
+from cornerpoint3d.models.ops.fused_sparse_conv import MIN_BFLOAT16_CHANNELS, bfloat16_products_available
 from cornerpoint3d.models.ops.roi_grid import roi_grid_points
 from cornerpoint3d.models.ops.sampler import sample_rois
 from cornerpoint3d.models.roi_heads.edge_coding import decode_edge_boxes, encode_edge_targets, fold_half_turn
@@ -333,9 +334,11 @@ def test_a_tiny_two_stage_model_overfits_a_few_frames():
 
 
 def test_the_first_stage_precision_changes_only_the_training_proposals_and_by_bfloat16_rounding():
-    """``first_stage_precision: bfloat16`` runs the first stage's 2D part in bfloat16 while the RoI
-    head trains: the sparse features the head pools are the float32 ones bit for bit, the dense
-    head's outputs are within bfloat16 rounding, and test time is float32 (the same boxes)."""
+    """``first_stage_precision: bfloat16`` runs the first stage in bfloat16 while the RoI head
+    trains: the sparse features the head pools are float32, the float32 ones bit for bit in the
+    layers without bfloat16 products (under 16 channels, or a CPU without AMX) and within
+    bfloat16 rounding in the others; the dense head's outputs are within bfloat16 rounding, and
+    test time is float32 (the same boxes)."""
     torch.manual_seed(0)
     model32 = build_detector(two_stage_config(), ["Car"], GRID)
     cfg16 = two_stage_config()
@@ -354,8 +357,14 @@ def test_the_first_stage_precision_changes_only_the_training_proposals_and_by_bf
     for a, b in zip(plain, proposals32):
         assert torch.equal(a.boxes, b.boxes) and torch.equal(a.scores, b.scores)
     features16, proposals16 = model16._propose(batch, training=True)
+    products = bfloat16_products_available()
     for a, b in zip(features32.sparse.stages, features16.sparse.stages):
-        assert torch.equal(a.features, b.features)
+        assert b.features.dtype == torch.float32
+        if a.features.shape[1] < MIN_BFLOAT16_CHANNELS or not products:
+            assert torch.equal(a.features, b.features)
+        else:  # a 16-channel stage: its convolutions multiplied in bfloat16
+            gap = (a.features - b.features).abs().max()
+            assert 0 < gap <= 0.02 * a.features.abs().max()
     assert all(p.boxes.dtype == torch.float32 and p.scores.dtype == torch.float32 for p in proposals16)
     with torch.no_grad(), model16._bev_precision(batch.voxels.device, training=True):
         outputs16 = first.dense_head(first.bev_features(features16.sparse))

@@ -570,12 +570,13 @@ class EdgeHeadConfig:
         postprocess: the refined boxes kept per frame (score above 0.1, 4096 -> class-agnostic
             rotated NMS at 0.01 -> 500).
         corner_origin: the BEV point the closest vertex is measured from (the sensor).
-        first_stage_precision: the number format of the frozen first stage's 2D part (BEV
-            backbone, necks, dense head) while this head trains: ``float32`` (the released code);
-            ``bfloat16`` (autocast; the proposals decoded and the sparse features pooled in float32);
-            ``auto``: bfloat16 where the device computes it natively (a CPU with AVX-512 BF16 or AMX,
-            a CUDA GPU with bfloat16), else float32. Test time is always float32
-            (``models.detectors.two_stage``; docs/performance.md measures it).
+        first_stage_precision: the number format of the frozen first stage while this head
+            trains: ``float32`` (the released code); ``bfloat16`` (the 2D part, BEV backbone, necks
+            and dense head, under autocast; the sparse convolutions as bfloat16 products summed in
+            float32 where the CPU has AMX tiles; the proposals decoded and the sparse features
+            pooled in float32); ``auto``: bfloat16 where the device computes it natively (a CPU
+            with AVX-512 BF16 or AMX, a CUDA GPU with bfloat16), else float32. Test time is always
+            float32 (``models.detectors.two_stage``; docs/performance.md measures it).
     """
 
     type: Literal["edgehead"]

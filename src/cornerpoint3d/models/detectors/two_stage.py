@@ -15,9 +15,11 @@ one-stage checkpoint it was initialised from, and proposals at test time are the
 checkpoint gives (with drifting statistics they would come from a first stage that was never
 evaluated). It also makes stage-two training cheap: the first stage runs without autograd.
 
-While the RoI head trains, the first stage's 2D part (BEV backbone, necks, dense head) may run
-in bfloat16 (``first_stage_precision``): its proposals are decoded in float32, and the sparse
-backbone, whose features the RoI head pools, stays float32, so the RoI head's inputs are the
+While the RoI head trains, the first stage may compute in bfloat16 (``first_stage_precision``):
+its 2D part (BEV backbone, necks, dense head) under autocast, its sparse convolutions as bfloat16
+products summed in float32 where the CPU has AMX tiles
+(:func:`~cornerpoint3d.models.ops.fused_sparse_conv.bfloat16_products`; float32 elsewhere). The
+proposals are decoded and the sparse features kept in float32, so the RoI head's inputs are the
 float32 features and proposals within bfloat16 rounding of the float32 ones (about 0.4 % of a
 regressed value: millimetres to a few centimetres). At test time the whole model runs in float32.
 """
@@ -32,6 +34,7 @@ from torch import nn
 
 from cornerpoint3d.models.batch import Detections, VoxelBatch
 from cornerpoint3d.models.detectors.single_stage import DetectorFeatures, SingleStageDetector, require_ground_truth
+from cornerpoint3d.models.ops.fused_sparse_conv import bfloat16_products
 from cornerpoint3d.models.shared_batch import batch_count
 
 #: ``first_stage_precision`` values
@@ -51,7 +54,7 @@ def native_bfloat16(device: torch.device) -> bool:
 
 
 def first_stage_dtype(precision: str, device: torch.device) -> torch.dtype:
-    """The number format of the first stage's 2D part while the RoI head trains (see the module doc):
+    """The number format of the first stage while the RoI head trains (see the module doc):
     ``float32``, ``bfloat16``, or for ``auto`` bfloat16 where :func:`native_bfloat16`, else float32."""
     if precision not in PRECISIONS:
         raise ValueError(f"first_stage_precision must be one of {', '.join(PRECISIONS)}, not {precision!r}")
@@ -65,7 +68,7 @@ class TwoStageDetector(nn.Module):
         first_stage: proposes boxes (frozen: ``requires_grad`` off, always in eval mode).
         roi_head: refines them (see the module doc).
         first_stage_precision: ``float32``, ``bfloat16`` or ``auto``: the number format of the first
-            stage's 2D part while the RoI head trains (:func:`first_stage_dtype`; test time is float32).
+            stage while the RoI head trains (:func:`first_stage_dtype`; test time is float32).
 
     Attributes:
         bev_grid, class_names, grid: the first stage's.
@@ -87,20 +90,31 @@ class TwoStageDetector(nn.Module):
         self.first_stage.eval()
         return self
 
-    def _bev_precision(self, device: torch.device, training: bool) -> ContextManager[Optional[torch.dtype]]:
-        """Autocast to the first stage's training precision (a no-op at test time and in float32)."""
+    def _reduced_precision(self, device: torch.device, training: bool) -> bool:
+        """Whether the first stage computes in bfloat16 now (training, and :func:`first_stage_dtype` says so)."""
         if not training:
-            return nullcontext()
+            return False
         if device not in self._dtypes:
             self._dtypes[device] = first_stage_dtype(self.first_stage_precision, device)
-        if self._dtypes[device] == torch.float32:
-            return nullcontext()
-        return torch.autocast(device.type, dtype=self._dtypes[device])
+        return self._dtypes[device] == torch.bfloat16
+
+    def _sparse_precision(self, device: torch.device, training: bool) -> ContextManager[None]:
+        """bfloat16 products in the sparse convolutions (CPU) while training in bfloat16, else a no-op."""
+        if device.type == "cpu" and self._reduced_precision(device, training):
+            return bfloat16_products()
+        return nullcontext()
+
+    def _bev_precision(self, device: torch.device, training: bool) -> ContextManager[Optional[torch.dtype]]:
+        """Autocast to bfloat16 while training in bfloat16 (a no-op at test time and in float32)."""
+        if self._reduced_precision(device, training):
+            return torch.autocast(device.type, dtype=torch.bfloat16)
+        return nullcontext()
 
     @torch.no_grad()
     def _propose(self, batch: VoxelBatch, training: bool):
         first = self.first_stage
-        sparse = first.sparse_features(batch)
+        with self._sparse_precision(batch.voxels.device, training):
+            sparse = first.sparse_features(batch)
         with self._bev_precision(batch.voxels.device, training):
             bev = first.bev_features(sparse)
             outputs = first.dense_head(bev)

@@ -45,6 +45,7 @@ unchanged. The pair lists depend only on the rulebook: layers sharing an
 
 from __future__ import annotations
 
+import contextvars
 import ctypes
 import hashlib
 import logging
@@ -54,9 +55,10 @@ import platform
 import subprocess
 import tempfile
 import weakref
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numba
 import numpy as np
@@ -178,7 +180,7 @@ def pair_lists(indice_pairs: torch.Tensor, indice_pair_num: torch.Tensor, n_rows
 
 #: the C++ source of the kernels, next to this module
 KERNEL_SOURCE = Path(__file__).with_name("sparse_conv_kernels.cpp")
-_KERNELS_VERSION = 4  # bump with cp3d_kernels_version() when the C interface changes
+_KERNELS_VERSION = 5  # bump with cp3d_kernels_version() when the C interface changes
 _COMPILE_FLAGS = ("-O3", "-march=native", "-shared", "-fPIC", "-std=c++17")
 _lib: Dict[str, object] = {}
 log = logging.getLogger(__name__)
@@ -243,6 +245,10 @@ def load_kernels() -> Optional[ctypes.CDLL]:
         lib.cp3d_batchnorm_act.argtypes = [ptr, ctypes.c_int64, ctypes.c_int, ptr, ptr, ptr, ptr, ctypes.c_float, ptr,
                                            ctypes.c_int]
         lib.cp3d_batchnorm_act.restype = None
+        lib.cp3d_pair_product_bf16.argtypes = lib.cp3d_pair_product.argtypes
+        lib.cp3d_pair_product_bf16.restype = ctypes.c_int
+        lib.cp3d_bfloat16_products.argtypes = []
+        lib.cp3d_bfloat16_products.restype = ctypes.c_int
         if lib.cp3d_kernels_version() != _KERNELS_VERSION:
             raise RuntimeError(f"{path} is version {lib.cp3d_kernels_version()}, expected {_KERNELS_VERSION}")
     except (OSError, RuntimeError, AttributeError) as e:
@@ -366,6 +372,89 @@ def fusable(features: torch.Tensor, weight: torch.Tensor) -> bool:
             and load_kernels() is not None)
 
 
+# ----------------------------------------------------------------------------- bfloat16 products
+
+_BFLOAT16 = contextvars.ContextVar("cornerpoint3d_bfloat16_products", default=False)
+#: the narrowest layer the bfloat16 products run: below 16 channels in or out a pair's product is
+#: too small to repay the tiles' gather and scatter, and the float32 kernels are faster
+MIN_BFLOAT16_CHANNELS = 16
+#: (C_in, C_out) -> whether the bfloat16 kernel passed its check (:func:`_bfloat16_matches`)
+_BFLOAT16_CHECKED: Dict[Tuple[int, int], bool] = {}
+
+
+@contextmanager
+def bfloat16_products(enabled: bool = True) -> Iterator[None]:
+    """Within it, a fused convolution that needs no gradient multiplies in bfloat16 where the CPU
+    has AMX tiles (:func:`bfloat16_products_available`): the features and the kernel rounded to
+    bfloat16 (to nearest even), the products summed in float32 and the output float32 (a relative
+    difference of about 2^-9 per product from the float32 path). Elsewhere, and for every
+    convolution that needs a gradient, the float32 kernels run unchanged. For a frozen first stage
+    (:class:`~cornerpoint3d.models.detectors.two_stage.TwoStageDetector`), whose products are most
+    of a RoI head's training step; ``sparse_conv_kernels.cpp`` describes the kernel."""
+    token = _BFLOAT16.set(enabled)
+    try:
+        yield
+    finally:
+        _BFLOAT16.reset(token)
+
+
+def bfloat16_products_available() -> bool:
+    """Whether :func:`bfloat16_products` changes anything here: the kernels built with AMX (``-march=native``
+    on a CPU with AMX-BF16) and the tile state granted by the operating system."""
+    lib = load_kernels()
+    return lib is not None and bool(lib.cp3d_bfloat16_products())
+
+
+def _bfloat16_product(lib, a: np.ndarray, w: np.ndarray, lists: PairLists, n_out: int) -> np.ndarray:
+    out = np.zeros((n_out, w.shape[2]), dtype=np.float32)
+    ran = lib.cp3d_pair_product_bf16(w.shape[1], w.shape[2], _ptr(a), _ptr(w), _ptr(lists.rows_in),
+                                     _ptr(lists.rows_out), _ptr(lists.start), w.shape[0], _ptr(out))
+    if not ran:
+        raise RuntimeError("the bfloat16 products are not available (see bfloat16_products_available)")
+    return out
+
+
+def _bfloat16_matches(lib, c_in: int, c_out: int) -> bool:
+    """The bfloat16 kernel against float64 sums of the same bfloat16-rounded numbers, on random
+    features and a rulebook with partial blocks and an empty offset: within float32 summation error."""
+    gen = torch.Generator().manual_seed(c_in * 1000 + c_out)
+    rows = 70
+    a = torch.randn(rows, c_in, generator=gen)
+    w = torch.randn(4, c_in, c_out, generator=gen)
+    counts = [37, 0, 16, 70]
+    rows_in = np.concatenate([torch.randperm(rows, generator=gen)[:n].numpy() for n in counts]).astype(np.int32)
+    rows_out = np.concatenate([torch.randperm(rows, generator=gen)[:n].numpy() for n in counts]).astype(np.int32)
+    lists = PairLists(rows_in=rows_in, rows_out=rows_out, start=np.cumsum([0] + counts).astype(np.int64))
+    got = torch.from_numpy(_bfloat16_product(lib, a.numpy(), w.numpy(), lists, rows)).double()
+    ab, wb = a.bfloat16().double(), w.bfloat16().double()
+    want, bound = torch.zeros(rows, c_out, dtype=torch.float64), torch.zeros(rows, c_out, dtype=torch.float64)
+    for k in range(len(counts)):
+        p = slice(int(lists.start[k]), int(lists.start[k + 1]))
+        want.index_add_(0, torch.from_numpy(rows_out[p]).long(), ab[torch.from_numpy(rows_in[p]).long()] @ wb[k])
+        bound.index_add_(0, torch.from_numpy(rows_out[p]).long(),
+                         ab[torch.from_numpy(rows_in[p]).long()].abs() @ wb[k].abs())
+    return bool(((got - want).abs() <= bound * (c_in + 2) * 2.0 ** -23).all())
+
+
+def _bfloat16_conv(features: torch.Tensor, weight: torch.Tensor, lists: PairLists, n_out: int) -> Optional[torch.Tensor]:
+    """The convolution in bfloat16 products, or ``None`` where they are unavailable or failed their check."""
+    lib = load_kernels()
+    if lib is None or not lib.cp3d_bfloat16_products():
+        return None
+    c_out, c_in = weight.shape[0], weight.shape[-1]
+    if min(c_in, c_out) < MIN_BFLOAT16_CHANNELS:
+        return None
+    if (c_in, c_out) not in _BFLOAT16_CHECKED:
+        _BFLOAT16_CHECKED[(c_in, c_out)] = ok = _bfloat16_matches(lib, c_in, c_out)
+        if not ok:
+            log.warning("the bfloat16 sparse-convolution kernel disagrees with its reference for %d -> %d channels: "
+                        "those convolutions run in float32", c_in, c_out)
+    if not _BFLOAT16_CHECKED[(c_in, c_out)]:
+        return None
+    w_kio = weight.detach().reshape(c_out, -1, c_in).permute(1, 2, 0).contiguous()  # (K, C_in, C_out)
+    return torch.from_numpy(_bfloat16_product(lib, features.detach().numpy(), w_kio.numpy(), lists, n_out))
+
+
 def fused_sparse_conv(features: torch.Tensor, weight: torch.Tensor, indice_pairs: torch.Tensor,
                       indice_pair_num: torch.Tensor, num_activate_out: int, subm: bool) -> torch.Tensor:
     """A sparse convolution over spconv's rulebook, on CPU tensors.
@@ -383,4 +472,8 @@ def fused_sparse_conv(features: torch.Tensor, weight: torch.Tensor, indice_pairs
     if not features.is_contiguous():
         features = features.contiguous()
     lists = pair_lists(indice_pairs, indice_pair_num, features.shape[0], subm, int(num_activate_out))
+    if _BFLOAT16.get() and not (torch.is_grad_enabled() and (features.requires_grad or weight.requires_grad)):
+        out = _bfloat16_conv(features, weight, lists, int(num_activate_out))
+        if out is not None:
+            return out
     return FusedSparseConv.apply(features, weight, lists, int(num_activate_out))

@@ -260,6 +260,141 @@ bool run_fixed(int A, int B, Args... args) {
     return false;
 }
 
+// ----------------------------------------------------------------------------- bfloat16 products
+//
+// out[rows_b[p]] += bf16(a[rows_a[p]]) @ bf16(w[k]) on the CPU's AMX tile unit (Sapphire Rapids and
+// later): the inputs and the kernel rounded to bfloat16 (to nearest even), the products summed in
+// float32. For a frozen first stage, where no gradient is needed (fused_sparse_conv.py,
+// bfloat16_products). Per kernel offset, blocks of 16 pairs: their input rows are gathered and
+// rounded into one A tile (16 rows x up to 32 channels per tile), multiplied with the offset's
+// kernel tiles (up to 32 channels x 16 outputs each) into two float32 C tiles (32 outputs), whose
+// rows are then added to the pairs' output rows. A block's 16 pairs have 16 different output rows
+// (one neighbour per offset), and the blocks run in list order: the same result on every run.
+#if defined(__AMX_TILE__) && defined(__AMX_BF16__) && defined(__AVX512BF16__) && defined(__linux__)
+#include <immintrin.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+namespace {
+
+constexpr int kTileRows = 16;   // pairs per block, and rows of every tile
+constexpr int kTileBytes = 64;  // bytes per tile row: 32 bfloat16 or 16 float32
+constexpr int kChunkIn = 32;    // input channels per A tile
+constexpr int kChunkOut = 16;   // output channels per C tile
+
+struct __attribute__((packed)) TileConfig {
+    uint8_t palette, start_row;
+    uint8_t reserved[14];
+    uint16_t colsb[16];
+    uint8_t rows[16];
+};
+
+// Linux hands out the AMX tile state only to a process that asks for it (once).
+bool amx_permitted() {
+    static const bool ok = [] {
+        constexpr long kArchReqXcompPerm = 0x1023, kXfeatureXtiledata = 18;
+        return syscall(SYS_arch_prctl, kArchReqXcompPerm, kXfeatureXtiledata) == 0;
+    }();
+    return ok;
+}
+
+inline uint16_t to_bfloat16(float f) {  // round to nearest even (no NaN in a kernel)
+    uint32_t x;
+    std::memcpy(&x, &f, sizeof x);
+    return static_cast<uint16_t>((x + 0x7fffu + ((x >> 16) & 1u)) >> 16);
+}
+
+// Tiles: 0, 1 the C tiles of a group of 32 outputs; 2 the A tile of one input chunk; 3, 4 the
+// kernel tiles of that chunk and group (held for a whole offset when there is one chunk and one group).
+void pair_product_bf16(int A, int B, const float* a, const float* w, const int32_t* rows_a, const int32_t* rows_b,
+                       const int64_t* start, int64_t kernel_volume, float* out) {
+    const int chunks_in = (A + kChunkIn - 1) / kChunkIn;
+    const int width_in = chunks_in == 1 ? (A + 1) / 2 * 2 : chunks_in * kChunkIn;  // bf16 per A row, zero padded
+    const int chunks_out = (B + kChunkOut - 1) / kChunkOut;
+    const int width_out = chunks_out == 1 ? B : kChunkOut;  // outputs per C tile
+    const int chunk_in = chunks_in == 1 ? width_in : kChunkIn;
+    const int groups = (chunks_out + 1) / 2;
+    // the kernel as tiles [k][chunk_in][chunk_out]: (chunk_in / 2) rows x width_out pairs of bf16
+    const int64_t tile = static_cast<int64_t>(chunk_in / 2) * width_out * 2;
+    std::vector<uint16_t> wt(static_cast<size_t>(kernel_volume * chunks_in * chunks_out * tile), 0);
+    for (int64_t k = 0; k < kernel_volume; ++k)
+        for (int i = 0; i < A; ++i) {
+            const float* wr = w + (k * A + i) * B;
+            uint16_t* chunk = wt.data() + (k * chunks_in + i / chunk_in) * chunks_out * tile;
+            const int row = i % chunk_in;
+            for (int co = 0, j = 0; co < chunks_out; ++co) {
+                uint16_t* dst = chunk + co * tile + (row / 2) * width_out * 2 + (row & 1);
+                for (int jj = 0; jj < width_out && j < B; ++jj, ++j) dst[jj * 2] = to_bfloat16(wr[j]);
+            }
+        }
+    TileConfig cfg{};
+    cfg.palette = 1;
+    for (int t : {0, 1}) cfg.colsb[t] = static_cast<uint16_t>(width_out * 4), cfg.rows[t] = kTileRows;
+    cfg.colsb[2] = static_cast<uint16_t>(chunk_in * 2), cfg.rows[2] = kTileRows;
+    for (int t : {3, 4}) cfg.colsb[t] = static_cast<uint16_t>(width_out * 4), cfg.rows[t] = static_cast<uint8_t>(chunk_in / 2);
+    _tile_loadconfig(&cfg);
+    std::vector<uint16_t> abuf(static_cast<size_t>(kTileRows) * width_in, 0);
+    alignas(64) float cbuf[2][kTileRows * kChunkOut];
+    const int stride_a = width_in * 2, stride_w = width_out * 4;
+    const bool held = chunks_in == 1 && groups == 1;
+    const __mmask16 out_mask = static_cast<__mmask16>((1u << width_out) - 1);
+    auto load_kernel_tiles = [&](int64_t k, int ci, int g) {
+        const uint16_t* base = wt.data() + (k * chunks_in + ci) * chunks_out * tile;
+        _tile_loadd(3, base + (2 * g) * tile, stride_w);
+        if (2 * g + 1 < chunks_out) _tile_loadd(4, base + (2 * g + 1) * tile, stride_w);
+    };
+    for (int64_t k = 0; k < kernel_volume; ++k) {
+        if (held) load_kernel_tiles(k, 0, 0);
+        for (int64_t p = start[k]; p < start[k + 1]; p += kTileRows) {
+            const int n = static_cast<int>(std::min<int64_t>(kTileRows, start[k + 1] - p));
+            for (int q = 0; q < n; ++q) {  // gather and round the block's input rows
+                const float* src = a + static_cast<int64_t>(rows_a[p + q]) * A;
+                uint16_t* dst = abuf.data() + static_cast<int64_t>(q) * width_in;
+                for (int c = 0; c < A; c += 32) {
+                    const int left = A - c;
+                    const __mmask16 lo = static_cast<__mmask16>(left >= 16 ? 0xffffu : (1u << left) - 1);
+                    const __mmask16 hi = static_cast<__mmask16>(left >= 32 ? 0xffffu : left <= 16 ? 0u : (1u << (left - 16)) - 1);
+                    const __m512bh v = _mm512_cvtne2ps_pbh(_mm512_maskz_loadu_ps(hi, src + c + 16),
+                                                           _mm512_maskz_loadu_ps(lo, src + c));
+                    const int width = std::min(32, width_in - c);
+                    _mm512_mask_storeu_epi16(dst + c, static_cast<__mmask32>(width >= 32 ? 0xffffffffu : (1u << width) - 1),
+                                             reinterpret_cast<__m512i>(v));
+                }
+            }
+            for (int g = 0; g < groups; ++g) {
+                const bool pair_of_tiles = 2 * g + 1 < chunks_out;
+                _tile_zero(0);
+                if (pair_of_tiles) _tile_zero(1);
+                for (int ci = 0; ci < chunks_in; ++ci) {
+                    _tile_loadd(2, abuf.data() + ci * chunk_in, stride_a);
+                    if (!held) load_kernel_tiles(k, ci, g);
+                    _tile_dpbf16ps(0, 2, 3);
+                    if (pair_of_tiles) _tile_dpbf16ps(1, 2, 4);
+                }
+                _tile_stored(0, cbuf[0], kTileBytes);
+                if (pair_of_tiles) _tile_stored(1, cbuf[1], kTileBytes);
+                for (int q = 0; q < n; ++q) {  // the C rows onto the pairs' output rows
+                    float* o = out + static_cast<int64_t>(rows_b[p + q]) * B + g * 2 * kChunkOut;
+                    for (int t = 0; t < (pair_of_tiles ? 2 : 1); ++t) {
+                        const int cols = std::min(width_out, B - (2 * g + t) * width_out);
+                        const __mmask16 m = static_cast<__mmask16>(cols >= 16 ? out_mask : (1u << cols) - 1);
+                        float* ot = o + t * width_out;
+                        _mm512_mask_storeu_ps(ot, m, _mm512_add_ps(_mm512_maskz_loadu_ps(m, ot),
+                                                                   _mm512_load_ps(cbuf[t] + q * kChunkOut)));
+                    }
+                }
+            }
+        }
+    }
+    _tile_release();
+}
+
+}  // namespace
+#define CP3D_BFLOAT16_PRODUCTS 1
+#else
+#define CP3D_BFLOAT16_PRODUCTS 0
+#endif
+
 struct PairProduct {
     template <int A, int B, typename... Args>
     static void run(Args... args) { pair_product_fixed<A, B, VEC(B)>(args...); }
@@ -278,6 +413,30 @@ int cp3d_pair_product(int A, int B, const float* a, const float* w, const int32_
     if (run_fixed<PairProduct>(A, B, a, w, rows_a, rows_b, start, kernel_volume, out)) return 1;
     pair_product_any(A, B, a, w, rows_a, rows_b, start, kernel_volume, out);
     return 0;
+}
+
+// Whether cp3d_pair_product_bf16 runs here: built with AMX (-march=native on such a CPU) and the tile
+// state granted by the kernel.
+int cp3d_bfloat16_products() {
+#if CP3D_BFLOAT16_PRODUCTS
+    return amx_permitted() ? 1 : 0;
+#else
+    return 0;
+#endif
+}
+
+// out[rows_b[p]] += bf16(a[rows_a[p]]) @ bf16(w[k]), sums in float32 (see pair_product_bf16);
+// returns 0 where cp3d_bfloat16_products() is 0 (then out is untouched).
+int cp3d_pair_product_bf16(int A, int B, const float* a, const float* w, const int32_t* rows_a,
+                           const int32_t* rows_b, const int64_t* start, int64_t kernel_volume, float* out) {
+#if CP3D_BFLOAT16_PRODUCTS
+    if (!amx_permitted()) return 0;
+    pair_product_bf16(A, B, a, w, rows_a, rows_b, start, kernel_volume, out);
+    return 1;
+#else
+    (void)A, (void)B, (void)a, (void)w, (void)rows_a, (void)rows_b, (void)start, (void)kernel_volume, (void)out;
+    return 0;
+#endif
 }
 
 int cp3d_weight_grad(int A, int B, const float* x, const float* g, const int32_t* rows_in, const int32_t* rows_out,
@@ -312,7 +471,7 @@ void cp3d_batchnorm_act(float* x, int64_t rows, int channels, const float* weigh
 }
 
 // The kernels' interface version, checked by the loader.
-int cp3d_kernels_version() { return 4; }
+int cp3d_kernels_version() { return 5; }
 
 }  // extern "C"
 
@@ -392,37 +551,49 @@ struct Grid {
 // Submanifold pairs by merging: with rows sorted by key, the rows at a fixed (dz, dy)
 // offset from row r form a key range that only moves forward as r does, so one pointer
 // per (kz, ky) walks the rows once. No hashing; memory is read in order.
+// The rulebook is symmetric: offset k pairs (in j, out r) where the mirrored offset K-1-k
+// pairs (in r, out j), and in the same order, since one offset moves every key by the same amount
+// (rows ascending are neighbours ascending). So only the offsets before the centre are searched,
+// the centre pairs each row with itself, and the offsets after it are the mirrored lists.
 void subm_pairs_sorted(const int32_t* indices, const int64_t* keys, int64_t n, const Grid& g, const int32_t* ksize,
                        const int32_t* pad, const int32_t* dil, int32_t* pair_in, int32_t* pair_out, int32_t* counts) {
     const int kzy = ksize[0] * ksize[1];
-    std::vector<int64_t> ptr(kzy, 0);
+    const int64_t kvol = static_cast<int64_t>(kzy) * ksize[2], centre = kvol / 2;
+    const int centre_row = kzy / 2, centre_x = ksize[2] / 2;
+    std::vector<int64_t> ptr(centre_row + 1, 0);
     for (int64_t r = 0; r < n; ++r) {
         const int32_t* v = indices + 4 * r;
-        int c = 0;
-        for (int kz = 0; kz < ksize[0]; ++kz) {
-            const int64_t z = v[1] - pad[0] + kz * dil[0];
-            for (int ky = 0; ky < ksize[1]; ++ky, ++c) {
-                const int64_t y = v[2] - pad[1] + ky * dil[1];
-                if (z < 0 || z >= g.d || y < 0 || y >= g.h) continue;
-                const int64_t x_lo = v[3] - pad[2], x_hi = v[3] - pad[2] + (ksize[2] - 1) * dil[2];
-                const int64_t lo = g.key(v[0], z, y, x_lo < 0 ? 0 : x_lo);
-                const int64_t hi = g.key(v[0], z, y, x_hi >= g.w ? g.w - 1 : x_hi);
-                int64_t j = ptr[c];
-                while (j < n && keys[j] < lo) ++j;
-                ptr[c] = j;
-                for (; j < n && keys[j] <= hi; ++j) {
-                    int64_t dx = indices[4 * j + 3] - x_lo;
-                    if (dil[2] != 1) {  // (the division only where the kernel is dilated)
-                        if (dx % dil[2]) continue;
-                        dx /= dil[2];
-                    }
-                    const int64_t k = static_cast<int64_t>(c) * ksize[2] + dx;
-                    const int64_t cnt = counts[k]++;
-                    pair_in[k * n + cnt] = static_cast<int32_t>(j);
-                    pair_out[k * n + cnt] = static_cast<int32_t>(r);
+        for (int c = 0; c <= centre_row; ++c) {  // the (z, y) rows up to the centre's
+            const int64_t z = v[1] - pad[0] + (c / ksize[1]) * dil[0];
+            const int64_t y = v[2] - pad[1] + (c % ksize[1]) * dil[1];
+            if (z < 0 || z >= g.d || y < 0 || y >= g.h) continue;
+            const int64_t x_lo = v[3] - pad[2], x_hi = v[3] - pad[2] + (ksize[2] - 1) * dil[2];
+            const int64_t lo = g.key(v[0], z, y, x_lo < 0 ? 0 : x_lo);
+            const int64_t hi = g.key(v[0], z, y, x_hi >= g.w ? g.w - 1 : x_hi);
+            int64_t j = ptr[c];
+            while (j < n && keys[j] < lo) ++j;
+            ptr[c] = j;
+            for (; j < n && keys[j] <= hi; ++j) {
+                int64_t dx = indices[4 * j + 3] - x_lo;
+                if (dil[2] != 1) {  // (the division only where the kernel is dilated)
+                    if (dx % dil[2]) continue;
+                    dx /= dil[2];
                 }
+                if (c == centre_row && dx >= centre_x) break;  // the centre and after: below
+                const int64_t k = static_cast<int64_t>(c) * ksize[2] + dx;
+                const int64_t cnt = counts[k]++;
+                pair_in[k * n + cnt] = static_cast<int32_t>(j);
+                pair_out[k * n + cnt] = static_cast<int32_t>(r);
             }
         }
+    }
+    for (int64_t r = 0; r < n; ++r) pair_in[centre * n + r] = pair_out[centre * n + r] = static_cast<int32_t>(r);
+    counts[centre] = static_cast<int32_t>(n);
+    for (int64_t k = 0; k < centre; ++k) {
+        const int64_t m = kvol - 1 - k;
+        counts[m] = counts[k];
+        std::memcpy(pair_in + m * n, pair_out + k * n, sizeof(int32_t) * counts[k]);
+        std::memcpy(pair_out + m * n, pair_in + k * n, sizeof(int32_t) * counts[k]);
     }
 }
 
