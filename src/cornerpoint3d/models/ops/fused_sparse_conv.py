@@ -17,6 +17,9 @@ materialised in between:
 - input gradient: the same kernel, ``dx[i] += dout[o] @ W_k^T``;
 - weight gradient: ``dW_k += x[i]^T dout[o]``.
 
+Where no gradient is needed, :func:`bfloat16_products` runs the forward product in bfloat16 on
+the CPU's AMX tiles instead (a frozen first stage under a RoI head; float32 sums).
+
 The rulebook itself comes from ``cp3d_rulebook`` in the same file (:func:`rulebook`, which
 ``get_indice_pairs`` dispatches to): sorted rows merged for submanifold layers, a dense
 table for strided ones, a hash map where the input is unsorted or the grid too large.

@@ -14,8 +14,9 @@
 // The channel counts are template constants for the sizes the recipes use, so the
 // accumulators live in vector registers; other sizes take the generic loop.
 //
-// Also here: the rulebooks themselves (cp3d_rulebook, further down), and the inference
-// BatchNorm + residual + ReLU that ends a layer (cp3d_batchnorm_act, models/ops/batchnorm_act.py).
+// Also here: the same product in bfloat16 on AMX tiles where no gradient is needed
+// (cp3d_pair_product_bf16), the rulebooks themselves (cp3d_rulebook, further down), and the
+// inference BatchNorm + residual + ReLU that ends a layer (cp3d_batchnorm_act, models/ops/batchnorm_act.py).
 
 #include <algorithm>
 #include <cmath>
