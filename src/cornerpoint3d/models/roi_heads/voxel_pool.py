@@ -38,6 +38,18 @@ NEIGHBOUR_OFFSETS = torch.stack(torch.meshgrid(*[torch.arange(-1, 2)] * 3, index
 
 
 @numba.njit(cache=True)
+def _lexicographic(cells: np.ndarray) -> bool:
+    """Whether the rows of ``cells (U, 4)`` are in lexicographic order (repeats allowed)."""
+    for u in range(1, cells.shape[0]):
+        for c in range(cells.shape[1]):
+            if cells[u - 1, c] != cells[u, c]:
+                if cells[u - 1, c] > cells[u, c]:
+                    return False
+                break
+    return True
+
+
+@numba.njit(cache=True)
 def _neighbour_rows(sorted_keys: np.ndarray, rows: np.ndarray, cells: np.ndarray, offsets: np.ndarray,
                     d: int, h: int, w: int, missing: int, out: np.ndarray) -> None:
     """``out[u, j]``: row of voxel ``cells[u] + (0, offsets[j])``, ``missing`` if empty or outside.
@@ -46,42 +58,8 @@ def _neighbour_rows(sorted_keys: np.ndarray, rows: np.ndarray, cells: np.ndarray
     gives them) are merged with the sorted keys: one offset moves every cell alike, so its queries
     come in key order and one forward pointer per offset finds them all. Other cells are searched
     one by one (binary search). Either way, the same rows."""
-    ordered = True
-    for u in range(1, cells.shape[0]):
-        a, b = cells[u - 1], cells[u]
-        if (a[0], a[1], a[2], a[3]) > (b[0], b[1], b[2], b[3]):
-            ordered = False
-            break
-    if ordered:
-        _merged_neighbour_rows(sorted_keys, rows, cells, offsets, d, h, w, missing, out)
-        return
     n = sorted_keys.shape[0]
-    for u in range(cells.shape[0]):
-        b = cells[u, 0]
-        for j in range(offsets.shape[0]):
-            z = cells[u, 1] + offsets[j, 0]
-            y = cells[u, 2] + offsets[j, 1]
-            x = cells[u, 3] + offsets[j, 2]
-            out[u, j] = missing
-            if z < 0 or z >= d or y < 0 or y >= h or x < 0 or x >= w:
-                continue
-            key = ((b * d + z) * h + y) * w + x
-            lo, hi = 0, n  # the first position whose key is >= key (torch.searchsorted's left side)
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if sorted_keys[mid] < key:
-                    lo = mid + 1
-                else:
-                    hi = mid
-            if lo < n and sorted_keys[lo] == key:
-                out[u, j] = rows[lo]
-
-
-@numba.njit(cache=True)
-def _merged_neighbour_rows(sorted_keys: np.ndarray, rows: np.ndarray, cells: np.ndarray, offsets: np.ndarray,
-                           d: int, h: int, w: int, missing: int, out: np.ndarray) -> None:
-    """:func:`_neighbour_rows` for cells in lexicographic order: a forward pointer per offset."""
-    n = sorted_keys.shape[0]
+    ordered = _lexicographic(cells)
     pointer = np.zeros(offsets.shape[0], np.int64)
     for u in range(cells.shape[0]):
         b = cells[u, 0]
@@ -93,12 +71,21 @@ def _merged_neighbour_rows(sorted_keys: np.ndarray, rows: np.ndarray, cells: np.
             if z < 0 or z >= d or y < 0 or y >= h or x < 0 or x >= w:
                 continue
             key = ((b * d + z) * h + y) * w + x
-            p = pointer[j]
-            while p < n and sorted_keys[p] < key:
-                p += 1
-            pointer[j] = p
-            if p < n and sorted_keys[p] == key:
-                out[u, j] = rows[p]
+            if ordered:  # the first position whose key is >= key, from where this offset's last query ended
+                lo = pointer[j]
+                while lo < n and sorted_keys[lo] < key:
+                    lo += 1
+                pointer[j] = lo
+            else:  # the same position by binary search (torch.searchsorted's left side)
+                lo, hi = 0, n
+                while lo < hi:
+                    mid = (lo + hi) // 2
+                    if sorted_keys[mid] < key:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+            if lo < n and sorted_keys[lo] == key:
+                out[u, j] = rows[lo]
 
 
 class SparseVoxelLookup:
