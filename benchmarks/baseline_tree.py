@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import tempfile
 from contextlib import contextmanager
@@ -13,15 +14,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @contextmanager
 def worktree(revision: Optional[str], prefix: str = "baseline_") -> Iterator[Optional[Path]]:
-    """A detached git worktree of ``revision`` in a temporary folder, removed afterwards
-    (``None`` for no revision: nothing is checked out)."""
+    """A detached git worktree of ``revision`` in a temporary folder, removed afterwards with the
+    folder (``None`` for no revision: nothing is checked out)."""
     if revision is None:
         yield None
         return
     path = Path(tempfile.mkdtemp(prefix=prefix)) / "tree"
-    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), revision],
-                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), revision],
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         yield path
     finally:
         subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(path)], check=False)
+        shutil.rmtree(path.parent, ignore_errors=True)
