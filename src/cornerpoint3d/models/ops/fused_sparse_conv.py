@@ -439,7 +439,8 @@ def _bfloat16_matches(lib, c_in: int, c_out: int) -> bool:
     return bool(((got - want).abs() <= bound * (c_in + 2) * 2.0 ** -23).all())
 
 
-def _bfloat16_conv(features: torch.Tensor, weight: torch.Tensor, lists: PairLists, n_out: int) -> Optional[torch.Tensor]:
+def _bfloat16_conv(features: torch.Tensor, weight: torch.Tensor, lists: PairLists,
+                   n_out: int) -> Optional[torch.Tensor]:
     """The convolution in bfloat16 products, or ``None`` where they are unavailable or failed their check."""
     lib = load_kernels()
     if lib is None or not lib.cp3d_bfloat16_products():

@@ -299,6 +299,10 @@ bool amx_permitted() {
     return ok;
 }
 
+// Masks of the first n lanes (n clamped to the lanes there are).
+inline __mmask16 first16(int n) { return static_cast<__mmask16>(n >= 16 ? 0xffffu : n <= 0 ? 0u : (1u << n) - 1); }
+inline __mmask32 first32(int n) { return static_cast<__mmask32>(n >= 32 ? 0xffffffffu : n <= 0 ? 0u : (1u << n) - 1); }
+
 inline uint16_t to_bfloat16(float f) {  // round to nearest even (no NaN in a kernel)
     uint32_t x;
     std::memcpy(&x, &f, sizeof x);
@@ -332,13 +336,13 @@ void pair_product_bf16(int A, int B, const float* a, const float* w, const int32
     cfg.palette = 1;
     for (int t : {0, 1}) cfg.colsb[t] = static_cast<uint16_t>(width_out * 4), cfg.rows[t] = kTileRows;
     cfg.colsb[2] = static_cast<uint16_t>(chunk_in * 2), cfg.rows[2] = kTileRows;
-    for (int t : {3, 4}) cfg.colsb[t] = static_cast<uint16_t>(width_out * 4), cfg.rows[t] = static_cast<uint8_t>(chunk_in / 2);
+    for (int t : {3, 4})
+        cfg.colsb[t] = static_cast<uint16_t>(width_out * 4), cfg.rows[t] = static_cast<uint8_t>(chunk_in / 2);
     _tile_loadconfig(&cfg);
     std::vector<uint16_t> abuf(static_cast<size_t>(kTileRows) * width_in, 0);
     alignas(64) float cbuf[2][kTileRows * kChunkOut];
     const int stride_a = width_in * 2, stride_w = width_out * 4;
     const bool held = chunks_in == 1 && groups == 1;
-    const __mmask16 out_mask = static_cast<__mmask16>((1u << width_out) - 1);
     auto load_kernel_tiles = [&](int64_t k, int ci, int g) {
         const uint16_t* base = wt.data() + (k * chunks_in + ci) * chunks_out * tile;
         _tile_loadd(3, base + (2 * g) * tile, stride_w);
@@ -351,15 +355,10 @@ void pair_product_bf16(int A, int B, const float* a, const float* w, const int32
             for (int q = 0; q < n; ++q) {  // gather and round the block's input rows
                 const float* src = a + static_cast<int64_t>(rows_a[p + q]) * A;
                 uint16_t* dst = abuf.data() + static_cast<int64_t>(q) * width_in;
-                for (int c = 0; c < A; c += 32) {
-                    const int left = A - c;
-                    const __mmask16 lo = static_cast<__mmask16>(left >= 16 ? 0xffffu : (1u << left) - 1);
-                    const __mmask16 hi = static_cast<__mmask16>(left >= 32 ? 0xffffu : left <= 16 ? 0u : (1u << (left - 16)) - 1);
-                    const __m512bh v = _mm512_cvtne2ps_pbh(_mm512_maskz_loadu_ps(hi, src + c + 16),
-                                                           _mm512_maskz_loadu_ps(lo, src + c));
-                    const int width = std::min(32, width_in - c);
-                    _mm512_mask_storeu_epi16(dst + c, static_cast<__mmask32>(width >= 32 ? 0xffffffffu : (1u << width) - 1),
-                                             reinterpret_cast<__m512i>(v));
+                for (int c = 0; c < A; c += 32) {  // 32 channels (zeros past A) -> 32 bfloat16
+                    const __m512bh v = _mm512_cvtne2ps_pbh(_mm512_maskz_loadu_ps(first16(A - c - 16), src + c + 16),
+                                                           _mm512_maskz_loadu_ps(first16(A - c), src + c));
+                    _mm512_mask_storeu_epi16(dst + c, first32(width_in - c), reinterpret_cast<__m512i>(v));
                 }
             }
             for (int g = 0; g < groups; ++g) {
@@ -377,8 +376,7 @@ void pair_product_bf16(int A, int B, const float* a, const float* w, const int32
                 for (int q = 0; q < n; ++q) {  // the C rows onto the pairs' output rows
                     float* o = out + static_cast<int64_t>(rows_b[p + q]) * B + g * 2 * kChunkOut;
                     for (int t = 0; t < (pair_of_tiles ? 2 : 1); ++t) {
-                        const int cols = std::min(width_out, B - (2 * g + t) * width_out);
-                        const __mmask16 m = static_cast<__mmask16>(cols >= 16 ? out_mask : (1u << cols) - 1);
+                        const __mmask16 m = first16(std::min(width_out, B - (2 * g + t) * width_out));
                         float* ot = o + t * width_out;
                         _mm512_mask_storeu_ps(ot, m, _mm512_add_ps(_mm512_maskz_loadu_ps(m, ot),
                                                                    _mm512_load_ps(cbuf[t] + q * kChunkOut)));
