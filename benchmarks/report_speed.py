@@ -6,9 +6,11 @@ difference, ``spec.bootstrap`` replicates each) and its pictures; this times the
 cut down to those tables (sweeps, heatmaps and G_cs panels left out), as a study still under
 way is reported (``partial``: the rows that are tested). With ``--baseline REV`` the same of
 git revision REV (a temporary worktree, ``PYTHONPATH`` at its ``src``) is timed too, the two
-alternating over ``--rounds``, and the ratio of the medians printed.
+alternating over ``--rounds``, and the ratio of the medians printed, and whether the two reports
+are the same (a digest of each). ``--jobs N``: this checkout's report computes its intervals in N
+processes (CPU seconds then count theirs too).
 
-    .venv/bin/python benchmarks/report_speed.py runs/study_paper --tables 'main_w2k_*' --baseline HEAD
+    .venv/bin/python benchmarks/report_speed.py runs/study_paper --tables 'main_w2k_*' --baseline HEAD --jobs 2
 """
 
 from __future__ import annotations
@@ -30,14 +32,16 @@ from baseline_tree import worktree
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: run in a child with the package of one tree on PYTHONPATH: prints wall and CPU seconds
+#: run in a child with the package of one tree on PYTHONPATH: prints wall and CPU seconds (its own
+#: and its forked processes') and a digest of the report (the same numbers give the same digest)
 _TIME_REPORT = (
-    "import json, sys, time, resource; from pathlib import Path; "
+    "import hashlib, json, sys, time, resource; from pathlib import Path; "
     "from cornerpoint3d.study.spec import load_study; from cornerpoint3d.study.report import build_report; "
-    "spec = load_study(sys.argv[1]); t = time.perf_counter(); "
-    "report = build_report(spec, Path(sys.argv[2]), None, partial=True); "
-    "print(json.dumps({'wall': time.perf_counter() - t, "
-    "'cpu': resource.getrusage(resource.RUSAGE_SELF).ru_utime, 'claims': report['claims']}))")
+    "spec = load_study(sys.argv[1]); jobs = json.loads(sys.argv[3]); t = time.perf_counter(); "
+    "report = build_report(spec, Path(sys.argv[2]), None, partial=True, **jobs); "
+    "cpu = sum(resource.getrusage(w).ru_utime for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)); "
+    "print(json.dumps({'wall': time.perf_counter() - t, 'cpu': cpu, 'claims': report['claims'], "
+    "'digest': hashlib.sha256(json.dumps(report, sort_keys=True, default=str).encode()).hexdigest()[:12]}))")
 
 
 def cut_spec(spec_file: Path, patterns: List[str], dst: Path) -> Tuple[Path, List[str]]:
@@ -53,8 +57,10 @@ def cut_spec(spec_file: Path, patterns: List[str], dst: Path) -> Tuple[Path, Lis
     return dst, [t["name"] for t in tables]
 
 
-def time_report(src: Path, spec: Path, study: Path) -> dict:
-    out = subprocess.run([sys.executable, "-c", _TIME_REPORT, str(spec), str(study)], cwd=ROOT, check=True,
+def time_report(src: Path, spec: Path, study: Path, jobs: Optional[int] = None) -> dict:
+    """One report's figures with the package of ``src`` (``jobs``: ``build_report``'s, where it has them)."""
+    options = json.dumps({} if jobs is None else {"jobs": jobs})
+    out = subprocess.run([sys.executable, "-c", _TIME_REPORT, str(spec), str(study), options], cwd=ROOT, check=True,
                          env=dict(os.environ, PYTHONPATH=str(src)), stdout=subprocess.PIPE, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -66,6 +72,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--tables", nargs="+", default=["*"], metavar="PATTERN", help="tables to report (shell patterns)")
     p.add_argument("--rounds", type=int, default=1, help="timings of each tree, alternating")
     p.add_argument("--baseline", default=None, metavar="REV", help="also time git revision REV, side by side")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="this checkout's processes for the intervals (default: build_report's, 1)")
+    p.add_argument("--baseline-jobs", type=int, default=None,
+                   help="the baseline's (only for a revision whose build_report takes jobs)")
     a = p.parse_args(argv)
     spec_file = a.spec or Path(json.loads((a.study / "study.json").read_text())["spec"])
     with tempfile.TemporaryDirectory() as tmp, worktree(a.baseline, "report_speed_base_") as base:
@@ -75,16 +85,18 @@ def main(argv: Optional[List[str]] = None) -> int:
         now: List[dict] = []
         old: List[dict] = []
         for _ in range(a.rounds):
-            now.append(time_report(ROOT / "src", spec, a.study))
+            now.append(time_report(ROOT / "src", spec, a.study, a.jobs))
             if base is not None:
-                old.append(time_report(base / "src", spec, a.study))
+                old.append(time_report(base / "src", spec, a.study, a.baseline_jobs))
         line = (f"this checkout: {statistics.median(t['wall'] for t in now):.1f} s wall, "
-                f"{statistics.median(t['cpu'] for t in now):.1f} s CPU (median of {a.rounds}); claims {now[0]['claims']}")
+                f"{statistics.median(t['cpu'] for t in now):.1f} s CPU (median of {a.rounds}); "
+                f"claims {now[0]['claims']}, report {now[0]['digest']}")
         if base is not None:
             ratio = statistics.median(t["wall"] for t in old) / statistics.median(t["wall"] for t in now)
             line += (f"\n{a.baseline}: {statistics.median(t['wall'] for t in old):.1f} s wall, "
-                     f"{statistics.median(t['cpu'] for t in old):.1f} s CPU; claims {old[0]['claims']}; "
-                     f"speed-up {ratio:.2f}x")
+                     f"{statistics.median(t['cpu'] for t in old):.1f} s CPU; claims {old[0]['claims']}, "
+                     f"report {old[0]['digest']}; speed-up {ratio:.2f}x; the same report: "
+                     f"{old[0]['digest'] == now[0]['digest']}")
         print(line)
     return 0
 

@@ -1,11 +1,11 @@
-"""Bootstrap intervals over frames: a resampled evaluation equals evaluating the resampled frames."""
+"""Bootstrap intervals over frames: a replicate's evaluation of its draw equals evaluating the drawn frames."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from cornerpoint3d.metrics.bootstrap import bootstrap_ap, bootstrap_difference, resample
+from cornerpoint3d.metrics.bootstrap import bootstrap_ap, bootstrap_difference
 from cornerpoint3d.metrics.config import EvalConfig
 from cornerpoint3d.metrics.evaluate import evaluate_frames, prepare_evaluation
 from cornerpoint3d.metrics.frameset import FrameSet
@@ -15,9 +15,10 @@ CONFIG = EvalConfig(protocol="kitti", classes=("Car", "Pedestrian"))
 
 
 @pytest.mark.parametrize("protocol", ["kitti", "overall"])
-def test_resampled_arrays_give_the_ap_of_the_resampled_frames(protocol):
-    """Every class, metric and level: re-indexing the prepared arrays by a draw with repeats gives
-    exactly the AP of evaluating those frames from scratch (DontCare, ignored GTs and all)."""
+def test_a_draw_of_frames_gives_the_ap_of_the_drawn_frames(protocol):
+    """Every class, metric and level: matching the prepared arrays' frames in the order of a draw
+    with repeats gives exactly the AP of evaluating those frames from scratch (DontCare, ignored
+    GTs and all)."""
     from cornerpoint3d.metrics.bootstrap import _all_ap
 
     config = EvalConfig(protocol=protocol, classes=("Car", "Pedestrian"))
@@ -26,10 +27,10 @@ def test_resampled_arrays_give_the_ap_of_the_resampled_frames(protocol):
     prep = prepare_evaluation(FrameSet.from_objects(ids, gts, dets), config)
     draw = np.random.default_rng(1).integers(0, 30, 30)
     assert len(set(draw.tolist())) < 30  # repeats
-    got = _all_ap(resample(prep, draw))
+    got = _all_ap(prep, draw)
     direct = evaluate_frames([gts[i] for i in draw], [dets[i] for i in draw], config)
     for (cls, m, s, level), value in got.items():
-        assert value == pytest.approx(direct.ap[cls][m][s][level], abs=1e-12), (cls, m, s, level)
+        assert value == direct.ap[cls][m][s][level], (cls, m, s, level)
     assert any(v > 0 for v in got.values())
 
 

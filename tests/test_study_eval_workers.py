@@ -86,3 +86,54 @@ def test_a_worker_writes_what_one_test_per_process_writes(sim_kitti, tmp_path, c
     stamp = done.stat().st_mtime_ns
     assert run_share(WorkerTests(tests[:1])) == 0
     assert done.stat().st_mtime_ns == stamp and "finished before, skipped" in capfd.readouterr().out
+
+
+#: a first stage, the EdgeHead built on it, and another first stage reading the same frames
+FAMILY = [ROOT / "checkpoints" / f"{n}.pt" for n in ("second_sim-waymo", "second-edgehead_sim-waymo",
+                                                     "centerpoint_sim-waymo")]
+
+
+def _requests(sim_kitti: Path, folder: Path, **options):
+    return [TestRequest(str(ckpt), str(sim_kitti), str(folder / ckpt.stem), split="val", device="cpu", **options)
+            for ckpt in FAMILY]
+
+
+def test_a_worker_runs_a_first_stage_and_its_edgehead_in_one_pass(sim_kitti, tmp_path, capfd):
+    for request in _requests(sim_kitti, tmp_path / "alone"):
+        api.test(request, echo=False)
+    logs = [tmp_path / "logs" / f"{c.stem}.log" for c in FAMILY]
+    tests = tuple((f"test {c.stem}", r, log) for c, r, log in zip(FAMILY, _requests(sim_kitti, tmp_path / "one"), logs))
+    assert run_share(WorkerTests(tests, families=("w", "w", "w"))) == 0
+    out = capfd.readouterr().out
+    assert "test second_sim-waymo, test second-edgehead_sim-waymo: one pass through their first stage" in out
+    assert "prepared frames reused 2 times" in out
+    for c in FAMILY:
+        _same_tree(tmp_path / "alone" / c.stem, tmp_path / "one" / c.stem)
+    for log in logs[:2]:  # the group's output is in each member's log
+        assert "tested in one pass through their shared first stage" in log.read_text()
+    assert "one pass" not in logs[2].read_text()
+
+
+def test_tests_share_a_first_stage_only_when_its_maps_are_the_same(sim_kitti, tmp_path):
+    from cornerpoint3d.config_compose import parse_set
+    from cornerpoint3d.engine.first_stage_sharing import sharing_groups
+
+    runs = [api.resolve_test(r) for r in _requests(sim_kitti, tmp_path / "a")]
+    assert sharing_groups(runs) == [[0, 1], [2]]
+    # the first stage decoded otherwise: the same maps, so still one pass
+    decoded = _requests(sim_kitti, tmp_path / "b", overrides=(parse_set("model.head.postprocess.score_threshold=0.3"),))
+    assert sharing_groups([api.resolve_test(decoded[0]), runs[1]]) == [[0, 1]]
+    # another batch size, or other frames: each on its own
+    batched = _requests(sim_kitti, tmp_path / "c", batch_size=1)
+    assert sharing_groups([runs[0], api.resolve_test(batched[1])]) == [[0], [1]]
+    fewer = _requests(sim_kitti, tmp_path / "d", limit=2)
+    assert sharing_groups([runs[0], api.resolve_test(fewer[1])]) == [[0], [1]]
+
+
+def test_shares_keep_a_family_together_and_balance_its_weight():
+    items = [("k", "a", 1.0), ("k", "a", 0.3), ("k", "b", 1.0), ("k", "b", 0.3), ("n", "c", 1.0), ("n", "c", 0.3)]
+    out = shares(items, lambda i: i[:2], 2, family=lambda i: i[:2], weight=lambda i: i[2])
+    assert out == [items[:4], items[4:]]  # never a cut inside a family; 2.6 against 1.3 beats 1.3 against 2.6 no worse
+    out = shares(items, lambda i: i[:2], 3, family=lambda i: i[:2], weight=lambda i: i[2])
+    assert out == [items[:2], items[2:4], items[4:]]
+    assert shares(items, lambda i: i[:2], 5, family=lambda i: i[0]) == [items[:4], items[4:]]  # two families only

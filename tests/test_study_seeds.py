@@ -130,9 +130,9 @@ def _car(x: float, y: float, score=None) -> str:
     return line + ("" if score is None else f" {score:.3f}") + "\n"
 
 
-def test_the_report_of_a_study_of_several_seeds(tmp_path, tiny_config):
-    """Known APs without training: each seed's test output is written by hand (every frame's car
-    found, or missed, per seed), so each seed's AP, their mean and the spread are known."""
+def _hand_written_study(tmp_path: Path, tiny_config):
+    """A study of three rows of one or three seeds, each seed's test output written by hand
+    (every frame's car found, or missed, per seed): its spec, folder, plan and rows' counts."""
     spec_path = _seeded_spec(tmp_path, tiny_config, "[0, 1, 2]", "[0, 1, 2]")
     text = spec_path.read_text().split("tables:")[0] + """tables:
   - name: e
@@ -157,6 +157,12 @@ def test_the_report_of_a_study_of_several_seeds(tmp_path, tiny_config):
         for member, n in zip(spec.members(row), counts):
             preds = {f: (_car(10 + i, 0, 0.9) if i < n else "") for i, f in enumerate(frames)}
             _fake_output(runner.test_folder(out, planned[member], "tgt"), gt, preds)
+    return spec, out, planned, found
+
+
+def test_the_report_of_a_study_of_several_seeds(tmp_path, tiny_config):
+    """Known APs without training: so each seed's AP, their mean and the spread are known."""
+    spec, out, planned, found = _hand_written_study(tmp_path, tiny_config)
     report = build_report(spec, out, shipped=None)
     rows = {r["run"]: r for r in report["tables"][0]["rows"]}
     from cornerpoint3d.metrics.config import EvalConfig
@@ -258,3 +264,24 @@ def test_the_listed_commands_start_with_the_missing_domains(tmp_path, tiny_confi
     assert sum("sim generate" in c for c in runner.commands(spec, tmp_path / "out", shipped=None)) == 1
     (tmp_path / "src" / "domain.json").write_text(json.dumps({"splits": {"train": 3, "val": 3}, "seed": 5}))
     assert sum("sim generate" in c for c in runner.commands(spec, tmp_path / "out", shipped=None)) == 2
+
+
+def test_the_report_computes_its_intervals_in_processes_to_the_same_numbers(tmp_path, tiny_config, monkeypatch):
+    from cornerpoint3d.metrics import bootstrap
+    from cornerpoint3d.study import report as report_module
+
+    spec, out, planned, _ = _hand_written_study(tmp_path, tiny_config)
+    alone = build_report(spec, out, shipped=None)
+    calls = report_module.interval_calls(spec, out, planned)
+    # 3 rows' intervals and 2 comparisons, all of seeds but the one-seed row's
+    assert [kind for kind, _ in calls] == ["ap", "seed_mean", "seed_mean", "seed_mean", "seed_mean"]
+    prefetch = report_module._Intervals.prefetch
+
+    def prefetch_then_forbid(self, calls, jobs):
+        prefetch(self, calls, jobs)
+        assert len(self._done) == 5
+        for name in ("bootstrap_ap", "bootstrap_difference", "bootstrap_mean_difference"):
+            monkeypatch.setattr(bootstrap, name, lambda *a, **k: pytest.fail("an interval not prefetched"))
+
+    monkeypatch.setattr(report_module._Intervals, "prefetch", prefetch_then_forbid)
+    assert build_report(spec, out, shipped=None, jobs=2) == alone

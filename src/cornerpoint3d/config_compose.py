@@ -49,8 +49,13 @@ Override = Tuple[Tuple[str, ...], Any]
 Migrate = Callable[[Mapping[str, Any]], Dict[str, Any]]
 
 
-class _BoundedSafeLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that counts the nodes of a document with its aliases expanded before
+#: PyYAML's safe loader, its scanner and parser in C (libyaml) where PyYAML was built with it:
+#: the same documents, several times faster to read than the pure-Python one
+_SafeLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class _BoundedSafeLoader(_SafeLoader):
+    """PyYAML's safe loader that counts the nodes of a document with its aliases expanded before
     building it: an alias shares its anchor's node, so nine levels of ten aliases each are a few
     hundred bytes standing for 10^9 values, which every later step (merging, checking, storing)
     would visit one by one."""

@@ -6,7 +6,8 @@
                             [--executor local|slurm] [--slurm-partition P] [--slurm-time MIN] [--slurm-cpus N] ...
     cornerpoint3d study list SPEC --out DIR [--root NAME=PATH]   # one self-contained command per missing step
     cornerpoint3d study generate SPEC [--domain NAME ...] [--root NAME=PATH]   # the spec's simulated domains
-    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE ...] [--partial] [--root NAME=PATH]
+    cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE ...] [--partial] [--jobs N]
+                               [--root NAME=PATH]
     cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR] [--root NAME=PATH]   # DIR/MANIFEST.json
     cornerpoint3d study publish SPEC --study DIR --tables PATTERN... [--checkpoints DIR] [--tolerance AP] [--jobs N]
                                 [--finished] [--root NAME=PATH]
@@ -72,6 +73,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rep.add_argument("folder", help="study folder written by `study run`")
     rep.add_argument("--out", required=True, help="report folder")
     rep.add_argument("--spec", default=None, help="study YAML (default: the one `study run` used)")
+    rep.add_argument("--jobs", type=positive_int, default=1,
+                     help="processes computing the bootstrap intervals (the same numbers with any count)")
     rep.add_argument("--partial", action="store_true",
                      help="report what is done of a study still under way (the rows whose runs are tested)")
     rep.add_argument("--readme", action="append", default=None, metavar="FILE",
@@ -167,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
         if not Path(readme).is_file():
             raise InputError("no such file", readme)
     report = write_report(load_study(spec_path, roots), Path(args.folder), Path(args.out), shipped,
-                          partial=args.partial)
+                          partial=args.partial, jobs=args.jobs)
     if args.readme:
         update_readme([Path(r) for r in args.readme], report)
         print(f"study report: tables written into {', '.join(args.readme)}")

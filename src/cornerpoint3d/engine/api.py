@@ -27,9 +27,10 @@ from __future__ import annotations
 import os
 import shutil
 import sys
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, Optional
+from typing import Any, Callable, Dict, List, Optional, Sequence
 
 import torch
 import yaml
@@ -49,7 +50,7 @@ from cornerpoint3d.engine.provenance import simulator_mismatch
 from cornerpoint3d.engine.requests import TestRequest, TrainRequest
 from cornerpoint3d.engine.run_folder import RunFolder
 from cornerpoint3d.engine.run_log import training_seconds
-from cornerpoint3d.engine.target_eval import TargetRun, evaluate_on_target
+from cornerpoint3d.engine.target_eval import TargetRun, evaluate_on_target, evaluate_sharing_first_stage
 from cornerpoint3d.engine.target_inputs import TargetInputs
 from cornerpoint3d.engine.trainer import TrainingJob, run_training, seed_everything
 from cornerpoint3d.errors import InputError
@@ -277,20 +278,40 @@ def test(request: TestRequest, echo: bool = True, inputs: Optional[TargetInputs]
     ``inputs``: the target's prepared frames kept across the tests of one process
     (:class:`~cornerpoint3d.engine.target_inputs.TargetInputs`; the outputs are the same).
     """
-    run = resolve_test(request)
-    mismatch = run.simulator_mismatch
-    if mismatch:
-        print(f"warning: {mismatch}", file=sys.stderr)
-    with replaced_directory(run.out) as staging:
-        summary = evaluate_on_target(run.model, run.cfg, run.target, staging, run.device, inputs)
-        result = summary.pop("metrics")
-        summary["checkpoint"] = str(request.ckpt)
-        summary["config_overrides"] = [override_text(o) for o in request.overrides]
-        summary["training_data"] = run.training_data
-        summary["simulator_mismatch"] = mismatch
-        atomic_write_json(staging / SUMMARY_FILE, summary)
+    return test_resolved([resolve_test(request)], echo, inputs)[0]
+
+
+def test_resolved(runs: Sequence[ResolvedTest], echo: bool = False,
+                  inputs: Optional[TargetInputs] = None) -> List[Dict[str, Any]]:
+    """:func:`test` of each resolved request: one, or several whose models share a first stage and
+    read the same kept samples of ``inputs`` (:func:`cornerpoint3d.engine.first_stage_sharing.sharing_groups`),
+    which then run through it once a batch. Each writes exactly what it writes alone; each output
+    folder is replaced as a whole only once every test of the group is done."""
+    for run in runs:
+        if run.simulator_mismatch:
+            print(f"warning: {run.simulator_mismatch}", file=sys.stderr)
+    with ExitStack() as stack:
+        stagings = [stack.enter_context(replaced_directory(run.out)) for run in runs]
+        if len(runs) == 1:
+            run = runs[0]
+            summaries = [evaluate_on_target(run.model, run.cfg, run.target, stagings[0], run.device, inputs)]
+        else:
+            if inputs is None:
+                raise ValueError("tests that share a first stage need the TargetInputs that prepared their frames")
+            summaries = evaluate_sharing_first_stage(
+                [(run.model, run.cfg, run.target, staging) for run, staging in zip(runs, stagings)],
+                runs[0].device, inputs)
+        results = []
+        for run, staging, summary in zip(runs, stagings, summaries):
+            results.append(summary.pop("metrics"))
+            summary["checkpoint"] = str(run.request.ckpt)
+            summary["config_overrides"] = [override_text(o) for o in run.request.overrides]
+            summary["training_data"] = run.training_data
+            summary["simulator_mismatch"] = run.simulator_mismatch
+            atomic_write_json(staging / SUMMARY_FILE, summary)
     if echo:
-        if result is not None:
-            print(format_table(result))
-        print(f"test: {summary['frames']} frames, {summary['detections']} detections -> {run.out / 'predictions'}")
-    return {**summary, "metrics": result}
+        for run, result, summary in zip(runs, results, summaries):
+            if result is not None:
+                print(format_table(result))
+            print(f"test: {summary['frames']} frames, {summary['detections']} detections -> {run.out / 'predictions'}")
+    return [{**summary, "metrics": result} for summary, result in zip(summaries, results)]

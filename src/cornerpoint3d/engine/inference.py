@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Iterator, Sequence, Tuple, Union
+from typing import TYPE_CHECKING, Any, Dict, Iterator, List, Sequence, Tuple, Union
 
 import numpy as np
 import torch
@@ -21,6 +21,9 @@ from cornerpoint3d.engine.config import ExperimentConfig, check_test_time_overri
 from cornerpoint3d.process_lifetime import worker_dies_with
 from cornerpoint3d.engine.samples import FrameSamples
 from cornerpoint3d.errors import InputError
+
+if TYPE_CHECKING:
+    from cornerpoint3d.models.batch import Detections
 
 PathLike = Union[str, Path]
 
@@ -94,17 +97,42 @@ def weights_mismatch(model: nn.Module, state: object) -> str:
     return "; ".join(parts)
 
 
+def _batches(samples: FrameSamples, batch_size: int, num_workers: int) -> DataLoader:
+    return DataLoader(samples, batch_size=batch_size, shuffle=False, collate_fn=collate_voxel_samples,
+                      num_workers=num_workers, worker_init_fn=worker_dies_with(os.getpid()))
+
+
+def frame_prediction(frame: FrameSample, det: "Detections") -> FramePrediction:
+    """One frame's detections as a :class:`FramePrediction` (the data-integration z-shift undone)."""
+    boxes = det.boxes.detach().double().cpu().numpy().reshape(-1, 7).copy()
+    boxes[:, 2] -= z_shift_of(frame)
+    return FramePrediction(frame=frame, boxes=boxes, scores=det.scores.double().cpu().numpy(),
+                           labels=det.labels.cpu().numpy().astype(np.int64))
+
+
 @torch.no_grad()
 def predict_frames(model: nn.Module, samples: FrameSamples, device: torch.device, batch_size: int = 4,
                    num_workers: int = 0) -> Iterator[FramePrediction]:
     """Detections of every frame of ``samples`` (built with ``keep_sample=True``), in order."""
     model.eval()
-    loader = DataLoader(samples, batch_size=batch_size, shuffle=False, collate_fn=collate_voxel_samples,
-                        num_workers=num_workers, worker_init_fn=worker_dies_with(os.getpid()))
-    for collated in loader:
+    for collated in _batches(samples, batch_size, num_workers):
         detections = model.predict(collated.batch.to(device))
         for frame, det in zip(collated.samples, detections):
-            boxes = det.boxes.detach().double().cpu().numpy().reshape(-1, 7).copy()
-            boxes[:, 2] -= z_shift_of(frame)
-            yield FramePrediction(frame=frame, boxes=boxes, scores=det.scores.double().cpu().numpy(),
-                                  labels=det.labels.cpu().numpy().astype(np.int64))
+            yield frame_prediction(frame, det)
+
+
+@torch.no_grad()
+def predict_frames_sharing(models: Sequence[nn.Module], samples: FrameSamples, device: torch.device,
+                           batch_size: int = 4, num_workers: int = 0) -> Iterator[List[FramePrediction]]:
+    """For every frame of ``samples``, in order, each model's :func:`predict_frames` item; the models
+    share a first stage, run once a batch
+    (:class:`~cornerpoint3d.models.detectors.shared_first_stage.SharedFirstStage`)."""
+    from cornerpoint3d.models.detectors.shared_first_stage import SharedFirstStage
+
+    for model in models:
+        model.eval()
+    shared = SharedFirstStage(models)
+    for collated in _batches(samples, batch_size, num_workers):
+        per_model = shared.predict(collated.batch.to(device))
+        for k, frame in enumerate(collated.samples):
+            yield [frame_prediction(frame, detections[k]) for detections in per_model]

@@ -26,7 +26,7 @@ from cornerpoint3d.errors import InputError
 PathLike = Union[str, Path]
 
 
-def _first_stage_view(cfg) -> dict:
+def first_stage_view(cfg) -> dict:
     """What a first stage is defined by, as plain data."""
     model = to_dict(cfg.model.first_stage())
     model.pop("name", None)
@@ -37,7 +37,7 @@ def _first_stage_view(cfg) -> dict:
 def first_stage_difference(cfg, stored) -> Optional[str]:
     """Dotted key where the first stage declared by ``cfg`` differs from the one-stage config
     ``stored`` (both ``ExperimentConfig``), or None."""
-    return first_difference(_first_stage_view(stored), _first_stage_view(cfg))
+    return first_difference(first_stage_view(stored), first_stage_view(cfg))
 
 
 def check_initial_config(config: Mapping[str, Any], path: PathLike):

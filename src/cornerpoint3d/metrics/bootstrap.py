@@ -3,8 +3,9 @@
 The frames of a target set are the sampling unit: a replicate draws F frames with replacement
 and recomputes every AP on them (the whole KITTI / overall matching, thresholds and curves, not
 a resampling of matches). The similarity tables, match candidates and protocol flags are computed
-once (``metrics.evaluate.prepare_evaluation``); a replicate only re-indexes these flat per-frame
-arrays (:func:`resample`), so a thousand replicates of a 200-frame set take seconds.
+once (``metrics.evaluate.prepare_evaluation``); a replicate is only its draw of frame indices,
+which the matching kernel walks over those flat per-frame arrays (``metrics.evaluate.curve_of``),
+so a thousand replicates of a 200-frame set take seconds.
 
 :func:`bootstrap_difference` draws the *same* frames for two result sets on the same ground
 truth (a paired bootstrap): the interval of ``AP_B - AP_A``; when it contains 0 the difference
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Dict, Optional, Sequence, Tuple
+from typing import Dict, Optional, Sequence
 
 import numpy as np
 
@@ -53,51 +54,14 @@ class Interval:
         return {"value": self.value, "low": self.low, "high": self.high, "std": self.std}
 
 
-def _gather_rows(start: np.ndarray, frames: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """``(new start (K + 1,), old row of each new row)`` of the rows of ``frames`` (K indices), in order."""
-    counts = np.diff(start)[frames]
-    new_start = np.zeros(len(frames) + 1, dtype=np.int64)
-    np.cumsum(counts, out=new_start[1:])
-    rows = np.repeat(start[frames] - new_start[:-1], counts) + np.arange(new_start[-1], dtype=np.int64)
-    return new_start, rows
-
-
-def _gather_csr(cand_start: np.ndarray, rows: np.ndarray, shift: np.ndarray, *values: np.ndarray):
-    """The CSR lists of ``rows`` (new row i = old row ``rows[i]``), their detection indices moved by ``shift[i]``."""
-    counts = np.diff(cand_start)[rows]
-    new_start = np.zeros(len(rows) + 1, dtype=np.int64)
-    np.cumsum(counts, out=new_start[1:])
-    old = np.repeat(cand_start[rows] - new_start[:-1], counts) + np.arange(new_start[-1], dtype=np.int64)
-    moved = values[0][old] + np.repeat(shift, counts)
-    return (new_start, moved, *(v[old] for v in values[1:]))
-
-
-def resample(prep: PreparedEvaluation, frames: np.ndarray) -> PreparedEvaluation:
-    """``prep`` on the frames ``frames`` (indices, repeats allowed), in that order."""
-    gt_start, gt_rows = _gather_rows(prep.gt_start, frames)
-    det_start, det_rows = _gather_rows(prep.det_start, frames)
-    # a detection index d of frame f becomes d - old start of f + new start of its copy
-    det_shift = np.repeat(det_start[:-1] - prep.det_start[frames], np.diff(gt_start))
-    candidates = {}
-    for key, (cs, cd, cv, dcs, dcd) in prep.candidates.items():
-        new_cs, new_cd, new_cv = _gather_csr(cs, gt_rows, det_shift, cd, cv)
-        new_dcs, new_dcd = _gather_csr(dcs, gt_rows, det_shift, dcd)
-        candidates[key] = (new_cs, new_cd, new_cv, new_dcs, new_dcd)
-    flags = {key: (ig[gt_rows], idt[det_rows]) for key, (ig, idt) in prep.flags.items()}
-    return PreparedEvaluation(config=prep.config, gt_start=gt_start, det_start=det_start,
-                              dontcare=prep.dontcare[gt_rows], score=prep.score[det_rows], candidates=candidates,
-                              flags=flags, levels=prep.levels, thresholds=prep.thresholds, gate=prep.gate,
-                              frame_ids=[prep.frame_ids[i] for i in frames])
-
-
-def _all_ap(prep: PreparedEvaluation) -> Dict[tuple, float]:
-    """``{(cls, metric, sampling, level): AP}`` of ``prep``."""
+def _all_ap(prep: PreparedEvaluation, frames: Optional[np.ndarray] = None) -> Dict[tuple, float]:
+    """``{(cls, metric, sampling, level): AP}`` of ``prep`` on its frames ``frames`` (default all)."""
     out = {}
     cfg = prep.config
     for cls in cfg.classes:
         for m in cfg.metrics:
             for level in prep.levels:
-                prec, _ = curve_of(prep, cls, m, level)
+                prec, _ = curve_of(prep, cls, m, level, frames)
                 out[(cls, m, "R40", level)] = ap_r40(prec)
                 out[(cls, m, "R11", level)] = ap_r11(prec)
     return out
@@ -105,7 +69,7 @@ def _all_ap(prep: PreparedEvaluation) -> Dict[tuple, float]:
 
 def _only_levels(prep: PreparedEvaluation, levels: Optional[Sequence[str]]) -> PreparedEvaluation:
     """``prep`` computing only ``levels`` (all of them when ``None``): a report that shows one
-    difficulty need not resample and match the others in every replicate."""
+    difficulty need not match the others in every replicate."""
     if levels is None:
         return prep
     unknown = [lv for lv in levels if lv not in prep.levels]
@@ -144,7 +108,7 @@ def bootstrap_ap(frames: FrameSet, config: EvalConfig, replicates: int = 1000, s
     point = _all_ap(prep)
     reps = {k: np.empty(replicates) for k in point}
     for i, draw in enumerate(_draws(len(frames.frame_ids), replicates, seed)):
-        for k, v in _all_ap(resample(prep, draw)).items():
+        for k, v in _all_ap(prep, draw).items():
             reps[k][i] = v
     return _table(point, reps, confidence)
 
@@ -162,7 +126,7 @@ def bootstrap_difference(frames_a: FrameSet, frames_b: FrameSet, config: EvalCon
     point = {k: b[k] - a[k] for k in a}
     reps = {k: np.empty(replicates) for k in point}
     for i, draw in enumerate(_draws(len(frames_a.frame_ids), replicates, seed)):
-        ra, rb = _all_ap(resample(prep_a, draw)), _all_ap(resample(prep_b, draw))
+        ra, rb = _all_ap(prep_a, draw), _all_ap(prep_b, draw)
         for k in point:
             reps[k][i] = rb[k] - ra[k]
     return _table(point, reps, confidence)
@@ -191,8 +155,8 @@ def bootstrap_mean_difference(sets_b: Sequence[FrameSet], sets_a: Sequence[Frame
     point = mean_difference([_all_ap(p) for p in preps_b], [_all_ap(p) for p in preps_a])
     reps = {k: np.empty(replicates) for k in point}
     for i, draw in enumerate(_draws(len(ids), replicates, seed)):
-        got = mean_difference([_all_ap(resample(p, draw)) for p in preps_b],
-                              [_all_ap(resample(p, draw)) for p in preps_a])
+        got = mean_difference([_all_ap(p, draw) for p in preps_b],
+                              [_all_ap(p, draw) for p in preps_a])
         for k, v in got.items():
             reps[k][i] = v
     return _table(point, reps, confidence)
@@ -204,5 +168,4 @@ def interval_table_json(table: Table) -> dict:
                 for m, by_s in by_m.items()} for c, by_m in table.items()}
 
 
-__all__ = ["Interval", "bootstrap_ap", "bootstrap_difference", "bootstrap_mean_difference", "interval_table_json",
-           "resample"]
+__all__ = ["Interval", "bootstrap_ap", "bootstrap_difference", "bootstrap_mean_difference", "interval_table_json"]

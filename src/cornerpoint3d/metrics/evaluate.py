@@ -145,12 +145,20 @@ def prepare_evaluation(frames: FrameSet, config: EvalConfig) -> PreparedEvaluati
                               thresholds=thresholds, gate=gate, frame_ids=list(frames.frame_ids))
 
 
-def curve_of(prep: PreparedEvaluation, cls: str, metric: str, level: str) -> tuple:
-    """``(precision (41,), valid GT count)`` of one class, metric and level of ``prep``."""
+def curve_of(prep: PreparedEvaluation, cls: str, metric: str, level: str,
+             frames: Optional[np.ndarray] = None) -> tuple:
+    """``(precision (41,), valid GT count)`` of one class, metric and level of ``prep``, on its
+    frames ``frames`` (indices, repeats allowed: a bootstrap draw; default all, in order)."""
     ignored_gt, ignored_det = prep.flags[(cls, level)]
-    n_gt = int(np.count_nonzero(ignored_gt == 0))
+    if frames is None:
+        frames = np.arange(len(prep.gt_start) - 1, dtype=np.int64)
+        n_gt = int(np.count_nonzero(ignored_gt == 0))
+    else:
+        frames = np.asarray(frames, dtype=np.int64)
+        valid = np.concatenate([[0], np.cumsum(ignored_gt == 0)])
+        n_gt = int(np.sum(valid[prep.gt_start[frames + 1]] - valid[prep.gt_start[frames]]))
     prec, _ = precision_curve(prep.gt_start, prep.det_start, ignored_gt, prep.dontcare, ignored_det, prep.score,
-                              *prep.candidates[(cls, metric)], n_gt)
+                              *prep.candidates[(cls, metric)], frames)
     return prec, n_gt
 
 

@@ -178,22 +178,29 @@ def score_thresholds(scores: np.ndarray, n_gt: int) -> np.ndarray:
 
 @kernel
 def precision_curve(gt_start, det_start, ignored_gt, is_dontcare, ignored_det, score,
-                    cand_start, cand_det, cand_sim, dc_start, dc_det, n_gt):
-    """The 41-point interpolated precision of one class/difficulty/metric (devkit ``eval_class``).
+                    cand_start, cand_det, cand_sim, dc_start, dc_det, frames):
+    """The 41-point interpolated precision of one class/difficulty/metric (devkit ``eval_class``)
+    on the frames ``frames`` (indices; repeats allowed: a bootstrap replicate is its draw of
+    frames, the arrays stay those of the whole set).
 
     ``cand_*``: match candidates per GT (:func:`build_candidates` on the similarity);
     ``dc_*``: per DontCare row, the detections whose DontCare overlap exceeds the threshold
     (empty ranges disable the suppression). Returns ``(precision (41,), n_thresholds)``;
     unused slots are 0.
     """
-    n_frames = len(gt_start) - 1
     max_det = 0
-    for f in range(n_frames):
+    n_rows = 0
+    n_gt = 0
+    for f in frames:
         max_det = max(max_det, det_start[f + 1] - det_start[f])
+        n_rows += gt_start[f + 1] - gt_start[f]
+        for g in range(gt_start[f], gt_start[f + 1]):
+            if ignored_gt[g] == 0:
+                n_gt += 1
     assigned = np.zeros(max(max_det, 1), dtype=np.bool_)
-    tp_scores = np.empty(max(len(ignored_gt), 1))
+    tp_scores = np.empty(max(n_rows, 1))
     n_scores = 0
-    for f in range(n_frames):
+    for f in frames:
         tp, fp, fn = _frame_statistics(f, gt_start, det_start, ignored_gt, is_dontcare, ignored_det, score,
                                        cand_start, cand_det, cand_sim, dc_start, dc_det, False, 0.0,
                                        assigned, tp_scores, n_scores)
@@ -205,28 +212,60 @@ def precision_curve(gt_start, det_start, ignored_gt, is_dontcare, ignored_det, s
     nt = len(thresholds)
     tps = np.zeros(nt, dtype=np.int64)
     fps = np.zeros(nt, dtype=np.int64)
-    for f in range(n_frames):
-        # Thresholds descend, so a frame's set of active detections (considered, score >= t) only
-        # grows; while its size stays the same the set, hence the frame's TP/FP, is unchanged.
-        prev_active = -1
+    # the first threshold (they descend) at which each detection is active (score >= it; nt: never)
+    first = np.empty(len(score), dtype=np.int64)
+    for d in range(len(score)):
+        lo, hi = 0, nt
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if score[d] >= thresholds[mid]:
+                hi = mid
+            else:
+                lo = mid + 1
+        first[d] = lo
+    linked = np.zeros(max(max_det, 1), dtype=np.bool_)
+    new_tied = np.zeros(nt + 1, dtype=np.int64)
+    new_lone = np.zeros(nt + 1, dtype=np.int64)
+    for f in frames:
+        # A considered detection that is no GT's match candidate and in no DontCare area ("lone")
+        # is never matched nor suppressed: once active it is one more FP if valid, nothing if too
+        # small, and changes no match. The others ("tied") decide the frame's matches. The active
+        # tied set only grows as the thresholds descend; while it stays the same, so do the
+        # frame's matches and the TP and FP among the tied: only a threshold at which a tied
+        # detection becomes active needs the frame matched again.
+        d0 = det_start[f]
+        for d in range(d0, det_start[f + 1]):
+            linked[d - d0] = False
+        for g in range(gt_start[f], gt_start[f + 1]):
+            for c in range(cand_start[g], cand_start[g + 1]):
+                linked[cand_det[c] - d0] = True
+            if is_dontcare[g]:
+                for c in range(dc_start[g], dc_start[g + 1]):
+                    linked[dc_det[c] - d0] = True
+        new_tied[:] = 0
+        new_lone[:] = 0
+        for d in range(d0, det_start[f + 1]):
+            if ignored_det[d] == -1:
+                continue
+            if linked[d - d0]:
+                new_tied[first[d]] += 1
+            elif ignored_det[d] == 0:
+                new_lone[first[d]] += 1
+        active_tied = 0
+        active_lone = 0
         tp = 0
-        fp = 0
+        tied_fp = 0
         for t in range(nt):
-            active = 0
-            for d in range(det_start[f], det_start[f + 1]):
-                if ignored_det[d] != -1 and score[d] >= thresholds[t]:
-                    active += 1
-            if active != prev_active:
-                if active == 0:
-                    tp, fp = 0, 0  # no detection: no TP, no FP (FNs do not enter precision)
-                else:
-                    tp, fp, fn = _frame_statistics(f, gt_start, det_start, ignored_gt, is_dontcare,
-                                                   ignored_det, score, cand_start, cand_det, cand_sim,
-                                                   dc_start, dc_det, True, thresholds[t], assigned,
-                                                   tp_scores, 0)
-                prev_active = active
+            active_lone += new_lone[t]
+            if new_tied[t] > 0:
+                active_tied += new_tied[t]
+                tp, fp, fn = _frame_statistics(f, gt_start, det_start, ignored_gt, is_dontcare,
+                                               ignored_det, score, cand_start, cand_det, cand_sim,
+                                               dc_start, dc_det, True, thresholds[t], assigned,
+                                               tp_scores, 0)
+                tied_fp = fp - active_lone  # its FPs counted the active lone valid ones too
             tps[t] += tp
-            fps[t] += fp
+            fps[t] += tied_fp + active_lone
     for t in range(nt):
         denom = tps[t] + fps[t]
         precision[t] = tps[t] / denom if denom > 0 else 0.0

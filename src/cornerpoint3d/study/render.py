@@ -473,15 +473,16 @@ def to_html(report: Dict[str, Any]) -> str:
 
 
 def write_report(spec: StudySpec, out: Path, report_dir: Path,
-                 shipped: Optional[Path] = Path("checkpoints"), partial: bool = False) -> Dict[str, Any]:
-    """Build the report and write it under ``report_dir`` (module doc); returns the report."""
+                 shipped: Optional[Path] = Path("checkpoints"), partial: bool = False, jobs: int = 1) -> Dict[str, Any]:
+    """Build the report (``jobs``: :func:`~cornerpoint3d.study.report.build_report`'s) and write it
+    under ``report_dir`` (module doc); returns the report."""
     from cornerpoint3d.io_utils import atomic_write_json, atomic_write_text
     from cornerpoint3d.study.report_folder import check_report_folder, record_report_files
 
     report_dir = Path(report_dir)
     check_report_folder(report_dir)
     (report_dir / "figures").mkdir(parents=True, exist_ok=True)
-    report = build_report(spec, out, report_dir / "figures", shipped, partial)
+    report = build_report(spec, out, report_dir / "figures", shipped, partial, jobs)
     atomic_write_json(report_dir / "report.json", report)
     atomic_write_text(report_dir / "report.md", to_markdown(report))
     for t in report["tables"]:

@@ -26,7 +26,7 @@ import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.study.runner import STUDY_FILE, TESTS_DIR, PlannedRun, plan, simulated, test_folder
@@ -46,20 +46,26 @@ class _Loaded:
 def _load(folder: Path, gt_folder: Optional[Path] = None) -> _Loaded:
     from cornerpoint3d.metrics.loading import load_frameset
 
+    protocol = _protocol(folder)
+    metrics = json.loads((folder / "metrics.json").read_text())
+    frames = load_frameset(gt_folder or folder / "ground_truth", folder / "predictions")
+    return _Loaded(frames, protocol, metrics.get("cs_definition", "paper"))
+
+
+def _protocol(folder: Path) -> str:
+    """The evaluation protocol of the test output in ``folder`` (its ``summary.json``)."""
     summary_file = folder / "summary.json"
     if not summary_file.is_file():
         raise InputError("no test output here (summary.json missing): run `cornerpoint3d study run` first", folder)
-    summary = json.loads(summary_file.read_text())
-    metrics = json.loads((folder / "metrics.json").read_text())
-    frames = load_frameset(gt_folder or folder / "ground_truth", folder / "predictions")
-    return _Loaded(frames, summary["protocol"], metrics.get("cs_definition", "paper"))
+    return json.loads(summary_file.read_text())["protocol"]
 
 
 class _Intervals:
     """The bootstrap intervals of a report, each computed once at the one level it shows.
 
     The same test output is a row of several tables (a run's main-comparison row is also its
-    ablation and alpha rows), and a paired difference of two outputs recurs the same way."""
+    ablation and alpha rows), and a paired difference of two outputs recurs the same way.
+    :meth:`prefetch` computes those a report will ask for in several processes first."""
 
     def __init__(self, replicates: int):
         self.replicates = replicates
@@ -76,7 +82,7 @@ class _Intervals:
         """``{metric: Interval}`` of the output in ``folder`` at ``level``, R40."""
         from cornerpoint3d.metrics.bootstrap import bootstrap_ap
 
-        key = ("ap", folder, table.alpha, tuple(table.metrics), level)
+        key = _interval_key("ap", (folder, table, level))
         if key not in self._done:
             ld = self.load(folder)
             got = bootstrap_ap(ld.frames, _eval_config(ld, table), self.replicates, levels=[level])["Car"]
@@ -87,7 +93,7 @@ class _Intervals:
         """``{metric: Interval}`` of AP(other) - AP(base) at ``level``, R40, paired over frames."""
         from cornerpoint3d.metrics.bootstrap import bootstrap_difference
 
-        key = ("difference", base, other, table.alpha, tuple(table.metrics), level)
+        key = _interval_key("difference", (base, other, table, level))
         if key not in self._done:
             bl = self.load(base)
             # the baseline's labels for both: the paired bootstrap needs the same frames and ground truth
@@ -97,7 +103,6 @@ class _Intervals:
             self._done[key] = {m: got[m]["R40"][level] for m in table.metrics}
         return self._done[key]
 
-
     def seed_mean(self, base: Tuple[Path, ...], other: Tuple[Path, ...], table: TableSpec,
                   level: str) -> Dict[str, Any]:
         """``{metric: Interval}`` of the mean AP over the test outputs ``other`` (one per training
@@ -105,7 +110,7 @@ class _Intervals:
         in each replicate, every output on the ground truth of the first of ``base + other``."""
         from cornerpoint3d.metrics.bootstrap import bootstrap_mean_difference
 
-        key = ("seed_mean", base, other, table.alpha, tuple(table.metrics), level)
+        key = _interval_key("seed_mean", (base, other, table, level))
         if key not in self._done:
             gt = (base + other)[0] / "ground_truth"
             first = self.load((base + other)[0])
@@ -114,6 +119,108 @@ class _Intervals:
                                             self.replicates, levels=[level])["Car"]
             self._done[key] = {m: got[m]["R40"][level] for m in table.metrics}
         return self._done[key]
+
+    def prefetch(self, calls: Sequence[Tuple[str, tuple]], jobs: int) -> None:
+        """Compute the intervals of ``calls`` (``(method, args)`` each: :func:`interval_calls`) not
+        done yet in ``jobs`` forked processes (1, or a platform without ``fork``: none, they are
+        computed when asked for). Each is the same numbers as computed here: every bootstrap draws
+        its frames from its own seed."""
+        import multiprocessing
+
+        todo = list({_interval_key(kind, args): (kind, args) for kind, args in calls
+                     if _interval_key(kind, args) not in self._done}.values())
+        if jobs <= 1 or len(todo) < 2 or "fork" not in multiprocessing.get_all_start_methods():
+            return
+        global _FORKED
+        _FORKED = self
+        try:
+            with multiprocessing.get_context("fork").Pool(min(jobs, len(todo))) as pool:
+                # chunks of consecutive calls: a process loads the outputs of a table once
+                for key, value in pool.imap_unordered(_interval_in_child, todo, chunksize=_chunk(len(todo), jobs)):
+                    self._done[key] = value
+        finally:
+            _FORKED = None
+
+
+#: the report's intervals while its processes are forked (they start with its state)
+_FORKED: Optional[_Intervals] = None
+
+
+def _interval_key(kind: str, args: tuple) -> tuple:
+    """What identifies an interval of :class:`_Intervals` (``kind``: its method; ``args``: the method's)."""
+    *outputs, table, level = args
+    return (kind, *outputs, table.alpha, tuple(table.metrics), level)
+
+
+def _interval_in_child(call: Tuple[str, tuple]) -> Tuple[tuple, Dict[str, Any]]:
+    kind, args = call
+    assert _FORKED is not None
+    return _interval_key(kind, args), getattr(_FORKED, kind)(*args)
+
+
+def _chunk(count: int, jobs: int) -> int:
+    return max(1, count // (4 * jobs))
+
+
+class _Calls:
+    """Stands in for :class:`_Intervals` to record what a report asks for (``calls``), computing nothing."""
+
+    def __init__(self) -> None:
+        self.calls: List[Tuple[str, tuple]] = []
+
+    def ap(self, *args: Any) -> None:
+        self.calls.append(("ap", args))
+
+    def difference(self, *args: Any) -> None:
+        self.calls.append(("difference", args))
+
+    def seed_mean(self, *args: Any) -> None:
+        self.calls.append(("seed_mean", args))
+
+
+def _row_interval(intervals: Any, table: TableSpec, folders: Tuple[Path, ...], level: str) -> Dict[str, Any]:
+    """A row's AP interval: the mean over its training seeds' outputs, or its one output's."""
+    if len(folders) > 1:
+        return intervals.seed_mean((), folders, table, level)
+    return intervals.ap(folders[0], table, level)
+
+
+def _comparison_interval(intervals: Any, table: TableSpec, base: Tuple[Path, ...], other: Tuple[Path, ...],
+                         level: str) -> Dict[str, Any]:
+    """A row's paired difference to its baseline: of the seed means where either has several seeds."""
+    if len(base) > 1 or len(other) > 1:
+        return intervals.seed_mean(base, other, table, level)
+    return intervals.difference(base[0], other[0], table, level)
+
+
+def _seeded(spec: StudySpec, table: TableSpec, out: Path,
+            planned: Dict[str, PlannedRun]) -> Dict[str, Tuple[Path, ...]]:
+    """Each row's test outputs, one per training seed."""
+    return {r: tuple(test_folder(out, planned[m], table.target) for m in spec.members(r)) for r in table.rows}
+
+
+def _sweep_table(sweep: SweepSpec, target: str, run: str) -> TableSpec:
+    return TableSpec(sweep.name, sweep.title, target, (run,), sweep.metrics, sweep.alpha)
+
+
+def interval_calls(spec: StudySpec, out: Path, planned: Dict[str, PlannedRun]) -> List[Tuple[str, tuple]]:
+    """The intervals :func:`table_result` and :func:`sweep_result` ask for, in their order (for
+    :meth:`_Intervals.prefetch`; one they ask for that is not here is computed then, in-process)."""
+    calls = _Calls()
+    for table in spec.tables:
+        seeded = _seeded(spec, table, out, planned)
+        level = _level(table, _protocol(seeded[table.rows[0]][0]))
+        for r in table.rows:
+            _row_interval(calls, table, seeded[r], level)
+            base = table.baselines.get(r)
+            if base is not None:
+                _comparison_interval(calls, table, seeded[base], seeded[r], level)
+    for sweep in spec.sweeps:
+        for target in sweep.targets:
+            for r in sweep.runs:
+                folder, table = test_folder(out, planned[r], target), _sweep_table(sweep, target, r)
+                calls.ap(folder, table, _level(table, _protocol(folder)))
+    return calls.calls
 
 
 def _eval_config(loaded: _Loaded, table: TableSpec):
@@ -167,7 +274,7 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
 
     intervals = intervals or _Intervals(spec.bootstrap)
     members = {r: spec.members(r) for r in table.rows}  # a row's runs, one per training seed
-    seeded = {r: tuple(test_folder(out, planned[m], table.target) for m in members[r]) for r in table.rows}
+    seeded = _seeded(spec, table, out, planned)
     folders = {r: seeded[r][0] for r in table.rows}  # the first seed's: errors and G_cs of a row
     loaded = {r: intervals.load(folders[r]) for r in table.rows}
     first = loaded[table.rows[0]]
@@ -182,17 +289,16 @@ def table_result(spec: StudySpec, table: TableSpec, out: Path, planned: Dict[str
         if len(members[r]) > 1:
             _seed_cells(row, spec, members[r], seeded[r], table, level, intervals)
         else:
-            row["sim"] = {m: _cell(iv) for m, iv in intervals.ap(folders[r], table, level).items()}
+            row["sim"] = {m: _cell(iv) for m, iv in _row_interval(intervals, table, seeded[r], level).items()}
             curves = evaluate_frameset(ld.frames, _eval_config(ld, table)).precision["Car"]
             row["precision"] = {m: [round(float(p), 5) for p in curves[m][level]] for m in table.metrics}
         base = table.baselines.get(r)
+        if base is not None:
+            diff = _comparison_interval(intervals, table, seeded[base], seeded[r], level)
         if base is not None and (len(members[r]) > 1 or len(members[base]) > 1):
-            diff = intervals.seed_mean(seeded[base], seeded[r], table, level)
             aps_a = rows_by(rows, base).get("seed_aps") or [_point_aps(loaded[base], table, level)]
             aps_b = row.get("seed_aps") or [_point_aps(ld, table, level)]
             row["seed_pairs"] = {m: [round(b[m] - a[m], 2) for a in aps_a for b in aps_b] for m in table.metrics}
-        elif base is not None:
-            diff = intervals.difference(folders[base], folders[r], table, level)
         if base is not None:
             row["baseline"] = base
             row["baseline_label"] = table.labels.get(base, base)
@@ -240,7 +346,7 @@ def _seed_cells(row: Dict[str, Any], spec: StudySpec, members: Tuple[str, ...], 
     gt = folders[0] / "ground_truth"
     loaded = [intervals.load(f, gt) for f in folders]
     aps = [_point_aps(ld, table, level) for ld in loaded]
-    row["sim"] = {m: _cell(iv) for m, iv in intervals.seed_mean((), folders, table, level).items()}
+    row["sim"] = {m: _cell(iv) for m, iv in _row_interval(intervals, table, folders, level).items()}
     row["seeds"] = {"runs": list(members), "seeds": [spec.runs[m].seed for m in members],
                     "ap": {m: [round(a[m], 2) for a in aps] for m in table.metrics},
                     "min": {m: round(min(a[m] for a in aps), 2) for m in table.metrics},
@@ -308,7 +414,7 @@ def sweep_result(spec: StudySpec, sweep: SweepSpec, out: Path, planned: Dict[str
         for r in sweep.runs:
             folder = test_folder(out, planned[r], target)
             protocol = intervals.load(folder).protocol
-            table = TableSpec(sweep.name, sweep.title, target, (r,), sweep.metrics, sweep.alpha)
+            table = _sweep_table(sweep, target, r)
             level = _level(table, protocol)
             cells[r] = {m: _cell(iv) for m, iv in intervals.ap(folder, table, level).items()}
         points.append({"target": target, "value": value, "protocol": protocol, "runs": cells})
@@ -363,12 +469,13 @@ def _what_is_done(spec: StudySpec, out: Path, planned: Dict[str, PlannedRun]):
 
 
 def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
-                 shipped: Optional[Path] = Path("checkpoints"), partial: bool = False) -> Dict[str, Any]:
+                 shipped: Optional[Path] = Path("checkpoints"), partial: bool = False, jobs: int = 1) -> Dict[str, Any]:
     """Every table of ``spec`` from the study folder ``out`` and the claim summary.
 
     ``partial``: report what is done of a study still under way (the rows whose runs are
     tested; a comparison only where both rows are), listing the rest under ``left_out``;
-    otherwise a missing test output is an error."""
+    otherwise a missing test output is an error. ``jobs``: processes computing the bootstrap
+    intervals (the same numbers with any count)."""
     out = Path(out)
     if not (out / STUDY_FILE).is_file() and not (out / TESTS_DIR).is_dir():  # TESTS_DIR: `study list`'s tests
         raise InputError(f"not a study folder (no {STUDY_FILE} or {TESTS_DIR}/): run `cornerpoint3d study run` "
@@ -378,6 +485,7 @@ def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
     if partial:
         spec, left_out = _what_is_done(spec, out, planned)
     intervals = _Intervals(spec.bootstrap)
+    intervals.prefetch(interval_calls(spec, out, planned), jobs)
     tables = [table_result(spec, t, out, planned, figures, intervals) for t in spec.tables]
     counts = {HOLDS: 0, NOISE: 0, OPPOSITE: 0}
     for t in tables:

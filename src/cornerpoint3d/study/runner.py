@@ -563,25 +563,45 @@ def study_jobs(spec: StudySpec, planned: Mapping[str, PlannedRun], to_train: Seq
     return jobs
 
 
+#: a stage-two test's cost, as a share of a test of its own, when it shares its first stage's pass
+#: (about 0.54 measured: docs/performance.md, "Studies")
+SHARED_TEST_COST = 0.5
+
+
 def test_share_jobs(spec: StudySpec, steps: Sequence[TestStep], planned: Mapping[str, PlannedRun], logs: Path,
                     slots: int, threads: Optional[int] = None) -> List["Job"]:
     """``steps`` as at most ``slots`` jobs, each running its share of the tests in one worker
-    process (:func:`cornerpoint3d.study.eval_workers.shares`: by target, config file and test
-    settings); each test's log is the one a job of its own writes."""
+    process (:func:`cornerpoint3d.study.eval_workers.shares`): by target, then by family (a first
+    stage and the runs built on it, tested one after the other so that they share its pass over
+    the frames: :mod:`cornerpoint3d.engine.first_stage_sharing`), config file and test settings; each
+    test's log is the one a job of its own writes."""
     from cornerpoint3d.study.parallel import Job
     from cornerpoint3d.study.eval_workers import WorkerTests, run_share, shares
 
-    def key(step: TestStep) -> Tuple[str, str, str]:
-        run = spec.runs[step[0]]
-        return step[1], run.config, json.dumps([list(o) for o in run.test_overrides], default=str)
+    tested = {(n, t) for n, t, _ in steps}
 
-    groups = shares(steps, key, slots)
+    def family(step: TestStep) -> Tuple[str, str]:
+        root = _stages(spec, step[0])[-1]
+        return step[1], f"{spec.runs[root].config}/{root}"
+
+    def key(step: TestStep) -> Tuple[Tuple[str, str], int, str, str]:
+        run = spec.runs[step[0]]
+        return (family(step), len(_stages(spec, step[0])), run.config,
+                json.dumps([list(o) for o in run.test_overrides], default=str))
+
+    def weight(step: TestStep) -> float:
+        # a stage two whose first stage is tested beside it: its RoI head, its files and its evaluation
+        first = spec.runs[step[0]].first_stage
+        return SHARED_TEST_COST if first and (first, step[1]) in tested else 1.0
+
+    groups = shares(steps, key, slots, family=family, weight=weight)
     jobs = []
     for k, group in enumerate(groups, 1):
         tests = tuple((f"test {n} on {t}", evaluation_request(spec, planned[n], t, f), Path(logs) / f"{f.name}.log")
                       for n, t, f in group)
         targets = ", ".join(sorted({t for _, t, _ in group}))
-        jobs.append(Job(f"tests {k}/{len(groups)} ({len(group)} on {targets})", run_share, WorkerTests(tests),
+        jobs.append(Job(f"tests {k}/{len(groups)} ({len(group)} on {targets})", run_share,
+                        WorkerTests(tests, tuple(family(step) for step in group)),
                         Path(logs) / f"tests-{k}-of-{len(groups)}.log", threads=threads))
     return jobs
 

@@ -151,4 +151,15 @@ class SingleStageDetector(nn.Module):
             dev = batch.voxels.device
             return [Detections(torch.zeros((0, 7), device=dev), torch.zeros(0, device=dev),
                                torch.zeros(0, dtype=torch.int64, device=dev)) for _ in range(batch.batch_size)]
-        return self.dense_head.decode(self.dense_head(self.extract(batch).bev), self.bev_grid)
+        return self.predict_from(*self.maps(batch))
+
+    def maps(self, batch: VoxelBatch) -> Tuple[DetectorFeatures, Dict[str, torch.Tensor]]:
+        """``(features, the dense head's raw output maps)`` of a batch with at least one voxel: the
+        part of :meth:`predict` that a second stage built on this detector computes too
+        (:mod:`cornerpoint3d.models.detectors.shared_first_stage`)."""
+        features = self.extract(batch)
+        return features, self.dense_head(features.bev)
+
+    def predict_from(self, features: DetectorFeatures, outputs: Dict[str, torch.Tensor]) -> List[Detections]:
+        """The detections of :meth:`maps`' output (not changed: other detectors may decode it too)."""
+        return self.dense_head.decode(outputs, self.bev_grid)

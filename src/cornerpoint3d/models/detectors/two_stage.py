@@ -27,7 +27,7 @@ regressed value: millimetres to a few centimetres). At test time the whole model
 from __future__ import annotations
 
 from contextlib import nullcontext
-from typing import ContextManager, Dict, List, Optional
+from typing import ContextManager, Dict, List, Optional, Tuple
 
 import torch
 from torch import nn
@@ -111,7 +111,8 @@ class TwoStageDetector(nn.Module):
         return nullcontext()
 
     @torch.no_grad()
-    def _propose(self, batch: VoxelBatch, training: bool):
+    def _first_stage_maps(self, batch: VoxelBatch, training: bool) -> Tuple[DetectorFeatures, Dict[str, torch.Tensor]]:
+        """The first stage's :meth:`~SingleStageDetector.maps` in the precision of the moment, as float32."""
         first = self.first_stage
         with self._sparse_precision(batch.voxels.device, training):
             sparse = first.sparse_features(batch)
@@ -119,8 +120,15 @@ class TwoStageDetector(nn.Module):
             bev = first.bev_features(sparse)
             outputs = first.dense_head(bev)
         outputs = {name: value.float() for name, value in outputs.items()}
-        features = DetectorFeatures(sparse=sparse, bev=bev.float())
-        return features, first.dense_head.proposals(outputs, self.bev_grid, self.roi_head.proposal_budget(training))
+        return DetectorFeatures(sparse=sparse, bev=bev.float()), outputs
+
+    def _proposals(self, outputs: Dict[str, torch.Tensor], training: bool) -> List[Detections]:
+        return self.first_stage.dense_head.proposals(outputs, self.bev_grid, self.roi_head.proposal_budget(training))
+
+    @torch.no_grad()
+    def _propose(self, batch: VoxelBatch, training: bool) -> Tuple[DetectorFeatures, List[Detections]]:
+        features, outputs = self._first_stage_maps(batch, training)
+        return features, self._proposals(outputs, training)
 
     def losses(self, batch: VoxelBatch) -> Dict[str, torch.Tensor]:
         """The RoI head's losses on RoIs sampled from the first stage's proposals (total under ``"loss"``).
@@ -151,7 +159,13 @@ class TwoStageDetector(nn.Module):
         """The refined proposals, one :class:`Detections` per frame (no voxel or no proposal: none)."""
         if batch.coords.shape[0] == 0:
             return self.first_stage.predict(batch)
-        features, proposals = self._propose(batch, training=False)
+        return self.predict_from(*self._first_stage_maps(batch, training=False))
+
+    @torch.no_grad()
+    def predict_from(self, features: DetectorFeatures, outputs: Dict[str, torch.Tensor]) -> List[Detections]:
+        """The refined proposals of the first stage's float32 :meth:`~SingleStageDetector.maps` output
+        (not changed: other detectors may decode it too)."""
+        proposals = self._proposals(outputs, training=False)
         if sum(p.boxes.shape[0] for p in proposals) == 0:
             return proposals
         return self.roi_head.decode(self.roi_head(features.sparse, [p.boxes for p in proposals]), proposals)
