@@ -15,7 +15,7 @@ from cornerpoint3d.geometry.frames import lidar_to_pseudo_camera
 from cornerpoint3d.sim.calib import PSEUDO_TR_VELO_TO_CAM, domain_calib
 from cornerpoint3d.sim.config import load_domain
 from cornerpoint3d.sim.frame import frame_rng, simulate_frame
-from cornerpoint3d.sim.generate import SIMULATOR_VERSION, generate
+from cornerpoint3d.sim.generate import RECORD_NAME, SIMULATOR_VERSION, generate, splits_complete
 from cornerpoint3d.sim.labels import frame_labels, occlusion_levels
 
 REQUIRED_KEYS = {"name", "format_version", "point_features", "sensor", "points_frame", "ground_z", "z_shift",
@@ -67,6 +67,31 @@ def test_same_seed_same_bytes_any_worker_count_and_resume(tmp_path):
     c = tmp_path / "c"
     generate("nuscenes", c, frames=2, seed=12, progress=False)
     assert _digest(c)["training/velodyne/000000.bin"] != _digest(a)["training/velodyne/000000.bin"]
+
+
+def test_a_domain_generated_for_testing_only_gets_its_other_frames_later(tmp_path):
+    """``splits=("val",)`` writes the val frames, the lists and domain.json, and stays under way;
+    generating again with every split writes the train frames: the same bytes as in one go."""
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    generate("nuscenes", whole, frames=5, seed=4, val_fraction=0.4, progress=False)
+    summary = generate("nuscenes", part, frames=5, seed=4, val_fraction=0.4, progress=False, splits=("val",))
+    assert summary.generated == 2 and (summary.n_train, summary.n_val) == (3, 2)
+    assert sorted(p.name for p in (part / "training" / "label_2").iterdir()) == ["000003.txt", "000004.txt"]
+    assert (part / "ImageSets" / "train.txt").read_text().split() == ["000000", "000001", "000002"]
+    assert (part / "domain.json").is_file() and json.loads((part / RECORD_NAME).read_text())["frames_requested"] == 5
+    assert splits_complete(part, 5, 0.4, ("val",)) and not splits_complete(part, 5, 0.4)
+    again = generate("nuscenes", part, frames=5, seed=4, val_fraction=0.4, progress=False, splits=("val",))
+    assert again.generated == 0 and again.skipped == 2
+    from cornerpoint3d.data.dataset import KittiLayoutDataset
+
+    assert len(KittiLayoutDataset(part, "val")) == 2
+    with pytest.raises(InputError, match="generated only in part"):
+        KittiLayoutDataset(part, "train")
+    assert generate("nuscenes", part, frames=5, seed=4, val_fraction=0.4, progress=False).generated == 3
+    assert _digest(part) == _digest(whole) and splits_complete(part, 5, 0.4)
+    assert "frames_requested" not in json.loads((part / RECORD_NAME).read_text())
+    with pytest.raises(InputError, match="splits train and val, not 'test'"):
+        generate("nuscenes", tmp_path / "x", frames=5, seed=4, progress=False, splits=("test",))
 
 
 def test_refuses_to_mix_arguments(tmp_path):

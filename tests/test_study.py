@@ -509,6 +509,27 @@ def test_the_html_report_renders_in_a_headless_browser(tmp_path):
     assert "<table id=\"t__errors\">" in dom and "<td>17.2</td>" in dom and "<td>6.5</td>" in dom
 
 
+def test_a_domain_only_tested_on_gets_only_the_frames_its_tests_read(tmp_path, tiny_config):
+    spec = load_study(_spec(tmp_path, tiny_config))
+    out = tmp_path / "study"
+    assert runner.needed_splits(spec, runner.plan(spec, out, None)) == {"src": ("train", "val"), "tgt": ("val",)}
+    for name in ("base", "ros"):  # trained: their source is needed no more
+        planned = runner.plan(spec, out, None)
+        planned[name].folder.mkdir(parents=True, exist_ok=True)
+        planned[name].checkpoint.write_bytes(b"")
+    needed = runner.needed_splits(spec, runner.plan(spec, out, None))
+    assert needed == {"tgt": ("val",)}
+    runner.generate_domains(spec, needed, log=lambda line: None)
+    tgt = spec.domains["tgt"]
+    assert len(list((tmp_path / "tgt" / "training" / "label_2").iterdir())) == 12  # the 12 val frames of 24
+    assert not runner.domain_missing(tgt, ("val",)) and runner.domain_missing(tgt)
+    # a test that reads the train split needs it generated too
+    spec = load_study(_spec(tmp_path, tiny_config, f"  on_train: {{config: {tiny_config}, source: src, "
+                                                   "test_set: {eval.split: train}}",
+                            "  - {name: u, title: train split, target: tgt, rows: [on_train]}"))
+    assert runner.needed_splits(spec, runner.plan(spec, out, None))["tgt"] == ("train", "val")
+
+
 def test_the_sensor_whatif_study_plans_its_sweeps(monkeypatch, tmp_path):
     """configs/studies/sensor_whatif.yaml: the shipped models only (nothing to train), targets that
     differ from the KITTI preset only where the spec says."""

@@ -251,15 +251,15 @@ augmentations:""") + "  - {name: h, title: h, target: tgt_high, rows: [base]}\n"
 
 def test_the_listed_commands_start_with_the_missing_domains(tmp_path, tiny_config):
     """`study list` first generates every domain a listed step reads that is not there as the spec
-    describes it (frames and seed of its domain.json), `sim generate` of the spec's values."""
+    describes it (frames and seed of its domain.json, every frame on disk), `sim generate` of the
+    spec's values."""
     spec = load_study(_spec(tmp_path, tiny_config))
     listed = runner.commands(spec, tmp_path / "out", shipped=None)
     assert [shlex.split(c)[1:3] for c in listed[:2]] == [["sim", "generate"]] * 2
     assert shlex.split(listed[0])[3:] == ["--domain", "waymo", "--frames", "6", "--seed", "4", "--val-fraction",
                                           "0.5", "--out", str(tmp_path / "src"), "--no-progress"]
     assert [c.split()[1] for c in listed[2:]] == ["train"] * 2 + ["test"] * 2
-    (tmp_path / "src").mkdir()
-    (tmp_path / "src" / "domain.json").write_text(json.dumps({"splits": {"train": 3, "val": 3}, "seed": 4}))
+    runner.ensure_domain(spec.domains["src"])
     assert "--out " + str(tmp_path / "tgt") in runner.commands(spec, tmp_path / "out", shipped=None)[0]
     assert sum("sim generate" in c for c in runner.commands(spec, tmp_path / "out", shipped=None)) == 1
     (tmp_path / "src" / "domain.json").write_text(json.dumps({"splits": {"train": 3, "val": 3}, "seed": 5}))

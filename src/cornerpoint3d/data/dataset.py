@@ -147,7 +147,10 @@ class KittiLayoutDataset:
             if not points.is_file():
                 if self.with_labels and self.label_path(fid).is_file():
                     raise InputError(f"label for frame {fid} has no points file {points}", self.label_path(fid))
-                raise InputError(f"points file of frame {fid} not found", points)
+                simulated = self.domain is not None and self.domain.extra.get("generator") == "cornerpoint3d.sim"
+                hint = (" (a simulated domain generated only in part, e.g. only its val frames for testing: "
+                        "`cornerpoint3d sim generate` with its arguments again writes the rest)") if simulated else ""
+                raise InputError(f"points file of frame {fid} not found{hint}", points)
             if not self.calib_path(fid).is_file():
                 raise InputError(f"calib file of frame {fid} not found", self.calib_path(fid))
             if self.with_labels and not self.label_path(fid).is_file():

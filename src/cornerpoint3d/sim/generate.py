@@ -18,8 +18,10 @@ A rerun with other arguments into the same folder is refused.
 ``sim_generate.json`` never claims a frame that is not on disk: while a generation is under
 way (or after it failed, e.g. on a full disk) its ``frames`` is the number of complete frames
 and ``frames_requested`` the count asked for; when every frame is written, ``frames`` is that
-count and ``frames_requested`` is gone. The folder's lock (:mod:`cornerpoint3d.folder_lock`)
-is held throughout, so two generations never write one folder.
+count and ``frames_requested`` is gone. A generation of some splits only (``splits``: a domain
+that is only tested on needs its val frames) writes the split lists and ``domain.json`` and
+leaves the record under way; generating with every split writes the rest. The folder's lock
+(:mod:`cornerpoint3d.folder_lock`) is held throughout, so two generations never write one folder.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import multiprocessing as mp
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import List, Optional, Tuple, Union
+from typing import List, Optional, Sequence, Tuple, Union
 
 from cornerpoint3d.data.formats.kitti import write_kitti_file
 from cornerpoint3d.errors import InputError
@@ -46,6 +48,8 @@ from cornerpoint3d.sim.mesh_raycast import require_embree
 
 FORMAT_VERSION = 1
 RECORD_NAME = "sim_generate.json"
+#: the splits of a generated domain
+SPLITS = ("train", "val")
 
 
 @dataclass
@@ -214,9 +218,31 @@ def _complete(out: Path, index: int) -> bool:
     return all(p.exists() for p in frame_paths(out, index))
 
 
+def split_indices(frames: int, val_fraction: float, split: str) -> range:
+    """The frame indices of ``split`` (``train`` or ``val``) of a generation of ``frames`` frames."""
+    n_train, _ = split_counts(frames, val_fraction)
+    if split == "train":
+        return range(n_train)
+    if split == "val":
+        return range(n_train, frames)
+    raise InputError(f"a simulated domain has the splits train and val, not {split!r}")
+
+
+def splits_complete(out: Union[str, Path], frames: int, val_fraction: float,
+                    splits: Sequence[str] = SPLITS) -> bool:
+    """Whether every frame of ``splits`` of a generation of ``frames`` frames is on disk in ``out``."""
+    return all(_complete(Path(out), i) for split in splits for i in split_indices(frames, val_fraction, split))
+
+
 def generate(domain: Union[str, Path, DomainConfig], out: Union[str, Path], frames: int, seed: int,
-             val_fraction: float = 0.2, workers: int = 1, progress: bool = True) -> GenerateSummary:
-    """Generate (or resume) ``frames`` frames of ``domain`` into ``out``."""
+             val_fraction: float = 0.2, workers: int = 1, progress: bool = True,
+             splits: Sequence[str] = SPLITS) -> GenerateSummary:
+    """Generate (or resume) ``frames`` frames of ``domain`` into ``out``.
+
+    ``splits``: write only the frames of these splits (e.g. ``("val",)`` for a domain that is only
+    tested on). The split lists and ``domain.json`` are written all the same, and the record stays
+    under way until every frame is there: generating again with all splits writes the rest, the
+    frames the same bytes as in one go."""
     cfg = domain if isinstance(domain, DomainConfig) else load_domain(domain)
     if frames < 1:
         raise InputError(f"--frames must be >= 1, got {frames}")
@@ -226,22 +252,25 @@ def generate(domain: Union[str, Path, DomainConfig], out: Union[str, Path], fram
         raise InputError(f"--val-fraction must lie in [0, 1], got {val_fraction}")
     if workers < 1:
         raise InputError(f"--workers must be >= 1, got {workers}")
+    for split in splits:
+        split_indices(frames, val_fraction, split)  # an unknown split fails here, before any file
     if cfg.vehicles.model == "meshes":
         require_embree(None if isinstance(domain, DomainConfig) or str(domain) in PRESET_NAMES else domain)
     out = Path(out)
     with hold_folder(out, "dataset folder"), disk_full_as_input_error(out):
-        return _generate(cfg, out, frames, seed, val_fraction, workers, progress)
+        return _generate(cfg, out, frames, seed, val_fraction, workers, progress, splits)
 
 
 def _generate(cfg: DomainConfig, out: Path, frames: int, seed: int, val_fraction: float, workers: int,
-              progress: bool) -> GenerateSummary:
+              progress: bool, splits: Sequence[str]) -> GenerateSummary:
     """:func:`generate`'s body, run while holding the folder's lock."""
     record = _record(cfg, frames, seed, val_fraction)
+    wanted = sorted({i for split in splits for i in split_indices(frames, val_fraction, split)})
     _check_or_write_record(out, record)
     _remove_stale_temporaries(out)
-    todo = [i for i in range(frames) if not _complete(out, i)]
+    todo = [i for i in wanted if not _complete(out, i)]
     try:
-        _write_frames(cfg, out, seed, frames, todo, workers, progress)
+        _write_frames(cfg, out, seed, len(wanted), todo, workers, progress)
     except BaseException:
         with contextlib.suppress(Exception):  # say how many frames are there (the disk may be full)
             atomic_write_json(out / RECORD_NAME, _record_under_way(record, _count_complete(out, frames)))
@@ -251,18 +280,20 @@ def _generate(cfg: DomainConfig, out: Path, frames: int, seed: int, val_fraction
     atomic_write_text(out / "ImageSets" / "train.txt", "".join(f"{i}\n" for i in ids[:n_train]))
     atomic_write_text(out / "ImageSets" / "val.txt", "".join(f"{i}\n" for i in ids[n_train:]))
     atomic_write_json(out / "domain.json", domain_json(cfg, seed, frames, val_fraction))
-    atomic_write_json(out / RECORD_NAME, record)  # last: every frame it names is on disk
-    return GenerateSummary(out, frames, len(todo), frames - len(todo), n_train, n_val)
+    complete = _count_complete(out, frames)
+    # last: every frame it names is on disk (some splits only: still under way)
+    atomic_write_json(out / RECORD_NAME, record if complete == frames else _record_under_way(record, complete))
+    return GenerateSummary(out, frames, len(todo), len(wanted) - len(todo), n_train, n_val)
 
 
-def _write_frames(cfg: DomainConfig, out: Path, seed: int, frames: int, todo: List[int], workers: int,
+def _write_frames(cfg: DomainConfig, out: Path, seed: int, total: int, todo: List[int], workers: int,
                   progress: bool) -> None:
-    """Write the frames ``todo`` (here, or in ``workers`` processes)."""
+    """Write the frames ``todo`` of the ``total`` wanted (here, or in ``workers`` processes)."""
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=frames, initial=frames - len(todo), unit="frame", desc=f"sim {cfg.name}")
+        bar = tqdm(total=total, initial=total - len(todo), unit="frame", desc=f"sim {cfg.name}")
     try:
         if workers == 1 or len(todo) <= 1:
             _init_worker(cfg, str(out), seed)

@@ -24,7 +24,7 @@ import json
 import shlex
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 from cornerpoint3d.config_compose import Override, override_text
 from cornerpoint3d.errors import InputError
@@ -46,6 +46,7 @@ class PlannedRun:
             first one's id and folder (e.g. two decodings of one model).
         overrides: what ``train --set`` gets: the augmentation's, then the run's own.
         shipped: a matching checkpoint under ``checkpoints/`` (used instead of training).
+        eval_split: the split its tests read (its config's ``eval.split``, or its test overrides').
     """
 
     spec: RunSpec
@@ -54,6 +55,7 @@ class PlannedRun:
     overrides: Tuple[Override, ...]
     folder: Path
     shipped: Optional[Path]
+    eval_split: str = "val"
 
     @property
     def checkpoint(self) -> Path:
@@ -203,8 +205,9 @@ def plan(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints
         weights = _hash(config, source_identity(spec.domains[run.source]), first)
         same = by_hash.get(weights)  # another run of the study with the same weights: trained once
         run_id = same.run_id if same is not None else f"{name}-{weights}"
+        split = dict(run.test_overrides).get(("eval", "split"), config["eval"]["split"])
         planned[name] = PlannedRun(run, run_id, weights, overrides, Path(out) / RUNS_DIR / run_id,
-                                   shipped_ids.get(weights))
+                                   shipped_ids.get(weights), str(split))
         by_hash.setdefault(weights, planned[name])
     return planned
 
@@ -289,19 +292,21 @@ def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpo
     ones it needs are done."""
     planned = plan(spec, out, shipped)
     trains, tests, listed = [], [], set()
-    domains = set(used_domains(spec, planned))
+    from cornerpoint3d.sim.generate import SPLITS
+
+    domains = dict(needed_splits(spec, planned))
     for name in spec.training_order():
         run = planned[name]
         if run.shipped is None and not run.trained and run.folder not in listed:
             listed.add(run.folder)
             trains.append(train_command(spec, run, planned))
-            domains.add(run.spec.source)
+            domains[run.spec.source] = SPLITS
     for name, target in spec.evaluations():
         run = planned[name]
         if not (test_folder(out, run, target) / "metrics.json").is_file():
             tests.append(test_command(spec, out, run, target))
     generate = [domain_command(spec, spec.domains[name], roots) for name in sorted(domains)
-                if domain_missing(spec.domains[name])]
+                if domain_missing(spec.domains[name], domains[name])]
     return generate + trains + tests
 
 
@@ -335,8 +340,20 @@ def needed_runs(spec: StudySpec) -> List[str]:
 
 def used_domains(spec: StudySpec, planned: Mapping[str, PlannedRun]) -> List[str]:
     """The domains a study needs now, sorted: the sources of the runs still to train and every target."""
-    used = {spec.runs[n].source for n in needed_runs(spec) if not planned[n].trained}
-    return sorted(used | {t for _, t in spec.evaluations()})
+    return sorted(needed_splits(spec, planned))
+
+
+def needed_splits(spec: StudySpec, planned: Mapping[str, PlannedRun]) -> Dict[str, Tuple[str, ...]]:
+    """The domains a study needs now, each with the splits of it that it reads: all of a source
+    of a run still to train, only those the tests read of a domain only tested on (all where a
+    test reads a frame list of its own)."""
+    from cornerpoint3d.sim.generate import SPLITS
+
+    needed: Dict[str, set] = {spec.runs[n].source: set(SPLITS) for n in needed_runs(spec) if not planned[n].trained}
+    for name, target in spec.evaluations():
+        split = planned[name].eval_split
+        needed.setdefault(target, set()).update({split} if split in SPLITS else SPLITS)
+    return {name: tuple(s for s in SPLITS if s in splits) for name, splits in needed.items()}
 
 
 def simulated(domain: DomainSpec) -> bool:
@@ -350,9 +367,12 @@ def simulated(domain: DomainSpec) -> bool:
         return False
 
 
-def domain_missing(domain: DomainSpec) -> bool:
+def domain_missing(domain: DomainSpec, splits: Optional[Sequence[str]] = None) -> bool:
     """Whether a simulated domain is not there as the spec describes it (no finished
-    ``domain.json``, or one of another frame count or seed); a real one is never generated."""
+    ``domain.json``, one of another frame count or seed, or a frame of ``splits`` missing:
+    default all); a real one is never generated."""
+    from cornerpoint3d.sim.generate import SPLITS, splits_complete
+
     if domain.preset is None:
         return False
     record = Path(domain.root) / "domain.json"
@@ -360,9 +380,11 @@ def domain_missing(domain: DomainSpec) -> bool:
         return True
     try:
         info = json.loads(record.read_text())
-        return sum(info["splits"].values()) != domain.frames or info["seed"] != domain.seed
+        if sum(info["splits"].values()) != domain.frames or info["seed"] != domain.seed:
+            return True
     except (ValueError, KeyError, TypeError, AttributeError):
         return True
+    return not splits_complete(domain.root, domain.frames, domain.val_fraction, splits or SPLITS)
 
 
 def domain_command(spec: StudySpec, domain: DomainSpec, roots: Optional[Mapping[str, str]] = None) -> str:
@@ -377,25 +399,30 @@ def domain_command(spec: StudySpec, domain: DomainSpec, roots: Optional[Mapping[
                        "--no-progress"])
 
 
-def generate_domains(spec: StudySpec, names: Sequence[str], log=print) -> None:
-    """Generate (or resume) the simulated domains ``names`` of ``spec``; a real one must exist."""
+def generate_domains(spec: StudySpec, names: Union[Sequence[str], Mapping[str, Sequence[str]]], log=print) -> None:
+    """Generate (or resume) the simulated domains ``names`` of ``spec`` (a mapping: each only
+    the splits it names, :func:`needed_splits`); a real one must exist."""
     for name in names:
         if name not in spec.domains:
             raise InputError(f"no domain {name} in the study (domains: {', '.join(spec.domains)})", spec.path)
-        log(f"study: domain {name} ({spec.domains[name].root})")
-        ensure_domain(spec.domains[name])
+        splits = names[name] if isinstance(names, Mapping) else None
+        only = f"; its {' and '.join(splits)} frames" if splits else ""
+        log(f"study: domain {name} ({spec.domains[name].root}{only})")
+        ensure_domain(spec.domains[name], splits=splits)
 
 
-def ensure_domain(domain: DomainSpec, workers: int = 2) -> None:
-    """Generate a simulated domain that is missing or incomplete (resumes); check a real one exists."""
+def ensure_domain(domain: DomainSpec, workers: int = 2, splits: Optional[Sequence[str]] = None) -> None:
+    """Generate a simulated domain that is missing or incomplete (resumes; ``splits``: only their
+    frames, default all); check a real one exists."""
     root = Path(domain.root)
     if domain.preset is None:
         if not root.is_dir():
             raise InputError(f"domain {domain.name}: no dataset at {root}")
         return
-    from cornerpoint3d.sim.generate import generate
+    from cornerpoint3d.sim.generate import SPLITS, generate
 
-    generate(domain_config(domain), root, domain.frames, domain.seed, domain.val_fraction, workers, progress=False)
+    generate(domain_config(domain), root, domain.frames, domain.seed, domain.val_fraction, workers, progress=False,
+             splits=splits or SPLITS)
 
 
 def domain_config(domain: DomainSpec):
@@ -452,7 +479,7 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
         check_gpus(spec, needed_runs(spec), slurm, train_options.get("device"))
         load_submitit()  # before any work: without submitit nothing can be submitted
     planned = plan(spec, out, shipped)
-    generate_domains(spec, used_domains(spec, planned), log)
+    generate_domains(spec, needed_splits(spec, planned), log)
     atomic_write_json(out / STUDY_FILE, {"spec": spec.path, "name": spec.name,
                                          "runs": {n: {"id": r.run_id, "weights": r.weights_hash,
                                                       "checkpoint": str(r.checkpoint),
