@@ -11,6 +11,15 @@ seconds per test (docs/performance.md: how the paper study's tests are counted).
 
     .venv/bin/python benchmarks/study_regen_speed.py --baseline 7e14616 --jobs 2 --extrapolate 97 \\
         --root sim-kitti=data/sim/kitti --root sim-nuscenes=data/sim/nuscenes
+
+The whole regeneration of a report from published checkpoints, as on a fresh clone: with
+``--fresh-domains`` every simulated domain of the spec not given by ``--root`` is generated
+into the side's temporary folder (its time is part of ``study run``'s), and with ``--report``
+each side then also runs ``cornerpoint3d study report OUT --out OUT/report`` (with
+``--jobs N`` where that side's command has it); the table gives each part and the sum.
+
+    .venv/bin/python benchmarks/study_regen_speed.py --spec configs/studies/paper.yaml --baseline 8d1ef43 \\
+        --jobs 2 --fresh-domains --report
 """
 
 from __future__ import annotations
@@ -31,19 +40,46 @@ ROOT = Path(__file__).resolve().parents[1]
 SPEC = Path(__file__).resolve().parent / "study_regen_small.yaml"
 
 
-def regenerate(src: Path, spec: Path, out: Path, jobs: int, roots: Sequence[str]) -> float:
-    """Seconds of ``study run SPEC --out OUT --no-train --jobs N`` with the package of ``src``."""
-    args = [sys.executable, "-m", "cornerpoint3d", "study", "run", str(spec), "--out", str(out), "--no-train",
-            "--jobs", str(jobs)]
-    for root in roots:
-        args += ["--root", root]
+def _timed(src: Path, args: List[str]) -> float:
+    """Seconds of ``cornerpoint3d ARGS`` with the package of ``src`` (from the repository root)."""
     start = time.monotonic()
-    done = subprocess.run(args, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(src)), stdout=subprocess.PIPE,
+    done = subprocess.run([sys.executable, "-m", "cornerpoint3d", *args], cwd=ROOT,
+                          env=dict(os.environ, PYTHONPATH=str(src)), stdout=subprocess.PIPE,
                           stderr=subprocess.STDOUT, text=True)
     seconds = time.monotonic() - start
     if done.returncode != 0:
-        sys.exit(f"study run with {src} failed:\n{done.stdout[-3000:]}")
+        sys.exit(f"{' '.join(args[:2])} with {src} failed:\n{done.stdout[-3000:]}")
     return seconds
+
+
+def regenerate(src: Path, spec: Path, out: Path, jobs: int, roots: Sequence[str]) -> float:
+    """Seconds of ``study run SPEC --out OUT --no-train --jobs N`` with the package of ``src``."""
+    args = ["study", "run", str(spec), "--out", str(out), "--no-train", "--jobs", str(jobs)]
+    for root in roots:
+        args += ["--root", root]
+    return _timed(src, args)
+
+
+def report(src: Path, out: Path, jobs: int, roots: Sequence[str]) -> float:
+    """Seconds of ``study report OUT --out OUT/report`` with the package of ``src`` (``--jobs N``
+    where its command has the flag)."""
+    args = ["study", "report", str(out), "--out", str(out / "report")]
+    helped = subprocess.run([sys.executable, "-m", "cornerpoint3d", "study", "report", "--help"], cwd=ROOT,
+                            env=dict(os.environ, PYTHONPATH=str(src)), stdout=subprocess.PIPE, text=True).stdout
+    if "--jobs" in helped:
+        args += ["--jobs", str(jobs)]
+    for root in roots:
+        args += ["--root", root]
+    return _timed(src, args)
+
+
+def fresh_roots(spec: Path, given: Sequence[str], folder: Path) -> List[str]:
+    """``NAME=PATH`` for every simulated domain of ``spec`` not in ``given``: a folder under ``folder``."""
+    import yaml
+
+    named = {g.split("=", 1)[0] for g in given}
+    domains = yaml.safe_load(spec.read_text()).get("domains", {})
+    return [f"{name}={folder / name}" for name, d in domains.items() if name not in named and "preset" in d]
 
 
 def outputs(out: Path) -> List[Path]:
@@ -53,11 +89,20 @@ def outputs(out: Path) -> List[Path]:
                   if p.is_file() and len(p.relative_to(out).parts) > 2)
 
 
-def differing_outputs(a: Path, b: Path) -> List[str]:
-    """The test files that are not byte-identical in study folders ``a`` and ``b`` (or in one only)."""
+def differing_outputs(a: Path, b: Path, own_domains: bool = False) -> List[str]:
+    """The test files that are not byte-identical in study folders ``a`` and ``b`` (or in one only);
+    ``own_domains``: each side read domains of its own folder, so a ``summary.json`` is compared
+    without the ``data`` path it records."""
+    import json
+
+    def same(f: Path) -> bool:
+        if own_domains and f.name == "summary.json":
+            return ({k: v for k, v in json.loads((a / f).read_text()).items() if k != "data"}
+                    == {k: v for k, v in json.loads((b / f).read_text()).items() if k != "data"})
+        return filecmp.cmp(a / f, b / f, shallow=False)
+
     files_a, files_b = set(outputs(a)), set(outputs(b))
-    return sorted([str(f) for f in files_a ^ files_b]
-                  + [str(f) for f in files_a & files_b if not filecmp.cmp(a / f, b / f, shallow=False)])
+    return sorted([str(f) for f in files_a ^ files_b] + [str(f) for f in files_a & files_b if not same(f)])
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -69,29 +114,41 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument("--root", action="append", default=[], metavar="NAME=PATH", help="study run --root")
     parser.add_argument("--extrapolate", type=int, default=None, metavar="TESTS",
                         help="also print each side's time for this many tests")
+    parser.add_argument("--fresh-domains", action="store_true",
+                        help="generate the spec's simulated domains (those without --root) into each side's folder")
+    parser.add_argument("--report", action="store_true", help="also time each side's `study report`")
     args = parser.parse_args(argv)
     with worktree(args.baseline, "study_regen_") as base, tempfile.TemporaryDirectory(prefix="study_regen_") as tmp:
         sides = [("new", ROOT / "src")] + ([(f"old {args.baseline}", base / "src")] if base is not None else [])
         times = {name: [] for name, _ in sides}
+        reports = {name: [] for name, _ in sides}
         for k in range(args.repeats):
             for name, src in sides:
                 out = Path(tmp) / f"{name.split()[0]}-{k}"
-                times[name].append(regenerate(src, args.spec.resolve(), out, args.jobs, args.root))
-                print(f"{name}: {times[name][-1]:.1f} s", flush=True)
+                roots = list(args.root) + (fresh_roots(args.spec, args.root, Path(tmp) / f"domains-{out.name}")
+                                           if args.fresh_domains else [])
+                times[name].append(regenerate(src, args.spec.resolve(), out, args.jobs, roots))
+                line = f"{name}: study run {times[name][-1]:.1f} s"
+                if args.report:
+                    reports[name].append(report(src, out, args.jobs, roots))
+                    line += f", study report {reports[name][-1]:.1f} s"
+                print(line, flush=True)
         tests = len({p.parts[1] for p in outputs(Path(tmp) / "new-0")})  # tests/<test folder>/...
         print(f"\n{args.spec.name}: {tests} tests, --jobs {args.jobs}, {os.cpu_count()} cores, "
-              f"load average {os.getloadavg()[0]:.1f}")
-        print(f"{'side':<16}{'wall s':>10}{'s/test':>10}" + (f"{f'{args.extrapolate} tests, min':>18}"
-                                                            if args.extrapolate else ""))
+              f"load average {os.getloadavg()[0]:.1f}" + (", domains generated" if args.fresh_domains else ""))
+        print(f"{'side':<16}{'run s':>10}{'s/test':>10}" + (f"{'report s':>10}{'total min':>11}" if args.report else "")
+              + (f"{f'{args.extrapolate} tests, min':>18}" if args.extrapolate else ""))
         for name, _ in sides:
             wall = min(times[name])
             row = f"{name:<16}{wall:>10.1f}{wall / tests:>10.1f}"
+            if args.report:
+                row += f"{min(reports[name]):>10.1f}{(wall + min(reports[name])) / 60:>11.1f}"
             if args.extrapolate:
                 row += f"{wall / tests * args.extrapolate / 60:>18.1f}"
             print(row)
         if base is not None:
             old, new = min(times[sides[1][0]]), min(times["new"])
-            differ = differing_outputs(Path(tmp) / "new-0", Path(tmp) / "old-0")
+            differ = differing_outputs(Path(tmp) / "new-0", Path(tmp) / "old-0", args.fresh_domains)
             print(f"speed-up {old / new:.2f}x; outputs byte-identical: {not differ}")
             for name in differ[:20]:
                 print(f"  differs: {name}")
