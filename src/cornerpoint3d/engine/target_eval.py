@@ -28,12 +28,12 @@ from torch import nn
 
 from cornerpoint3d.data.formats.kitti import KittiObjects, as_written, write_kitti_file
 from cornerpoint3d.data.domain import DomainInfo
+from cornerpoint3d.data.integration import DataIntegration
 from cornerpoint3d.data.sample import META_LABELS
 from cornerpoint3d.engine.config import ExperimentConfig
-from cornerpoint3d.data.integration import DataIntegration
 from cornerpoint3d.engine.data_setup import evaluation_samples
-from cornerpoint3d.engine.samples import FrameSamples
 from cornerpoint3d.engine.inference import FramePrediction, predict_frames, predict_frames_sharing
+from cornerpoint3d.engine.samples import FrameSamples
 from cornerpoint3d.geometry.calib import KittiCalib
 from cornerpoint3d.engine.kitti_output import boxes_in_image, to_kitti_objects
 from cornerpoint3d.engine.target_inputs import TargetInputs

@@ -290,10 +290,10 @@ def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpo
     first (:func:`domain_command`, given the ``--root`` options ``roots``), then first stages
     before second stages, training before testing; each can run on its own machine once the
     ones it needs are done."""
-    planned = plan(spec, out, shipped)
-    trains, tests, listed = [], [], set()
     from cornerpoint3d.sim.generate import SPLITS
 
+    planned = plan(spec, out, shipped)
+    trains, tests, listed = [], [], set()
     domains = dict(needed_splits(spec, planned))
     for name in spec.training_order():
         run = planned[name]
