@@ -449,7 +449,9 @@ def run_study(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkp
     ``jobs``: steps run side by side (:mod:`cornerpoint3d.study.parallel`; each in its own
     process, output in ``OUT/logs/``); the machine's cores are shared among them, so a new CPU
     run gets ``cores // jobs`` processes unless ``processes`` says otherwise (a resumed run
-    keeps its count). ``train_options``: fields of :class:`~cornerpoint3d.engine.api.TrainRequest`
+    keeps its count); with one job the trainings and then the tests run here, the tests as one
+    worker runs its share (:mod:`cornerpoint3d.study.eval_workers`: each test's output in
+    ``OUT/logs/``). ``train_options``: fields of :class:`~cornerpoint3d.engine.api.TrainRequest`
     for every training run (``device``, ``processes``, ``threads``). The study folder's lock is held
     throughout (:mod:`cornerpoint3d.folder_lock`): a second ``study run`` on it fails at once;
     each run's and test's folder has a lock of its own.
@@ -498,8 +500,12 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
             log(f"study: train {name} -> {planned[name].folder}")
             if train_run(train_request(spec, planned[name], planned, **train_options)) != 0:
                 raise InputError(f"training run {name} failed ({planned[name].folder})")
-        run_tests([(f"test {n} on {t}", evaluation_request(spec, planned[n], t, f)) for n, t, f in to_test], 1,
-                  out / LOGS_DIR, log)
+        if to_test:  # here, as one worker would: a first stage and its stage twos share a pass
+            from cornerpoint3d.study.eval_workers import run_share
+
+            (tests,) = test_share_jobs(spec, to_test, planned, out / LOGS_DIR, 1)
+            if run_share(tests.payload) != 0:
+                raise InputError(f"tests did not complete: see the FAILED lines above (logs in {out / LOGS_DIR})")
         return planned
 
     from cornerpoint3d.engine.local_launch import usable_cpus
