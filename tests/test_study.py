@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import shutil
 from pathlib import Path
 
@@ -519,7 +520,10 @@ def test_a_domain_only_tested_on_gets_only_the_frames_its_tests_read(tmp_path, t
         planned[name].checkpoint.write_bytes(b"")
     needed = runner.needed_splits(spec, runner.plan(spec, out, None))
     assert needed == {"tgt": ("val",)}
-    runner.generate_domains(spec, needed, log=lambda line: None)
+    (generate, *tests) = runner.commands(spec, out, shipped=None)  # `study list` prints the same
+    assert shlex.split(generate)[1:3] == ["sim", "generate"] and "--split val" in generate and len(tests) == 2
+    assert main(shlex.split(generate)[1:]) == 0
+    assert runner.commands(spec, out, shipped=None) == tests
     tgt = spec.domains["tgt"]
     assert len(list((tmp_path / "tgt" / "training" / "label_2").iterdir())) == 12  # the 12 val frames of 24
     assert not runner.domain_missing(tgt, ("val",)) and runner.domain_missing(tgt)

@@ -1,7 +1,7 @@
 """``cornerpoint3d sim``: generate simulated LiDAR domains in the KITTI layout, or describe a dataset.
 
     cornerpoint3d sim generate --domain kitti|nuscenes|waymo|FILE.yaml --frames N --seed S --out OUT
-                               [--val-fraction F] [--workers K] [--no-progress]
+                               [--val-fraction F] [--workers K] [--split train|val] [--no-progress]
     cornerpoint3d sim stats OUT [--json] [--max-frames N]
     cornerpoint3d sim default OUT [--frames N] [--seed S] [--workers K] [--domains D ...]
 """
@@ -16,6 +16,7 @@ from cornerpoint3d.commands.arg_types import positive_int
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.sim.config import PRESET_NAMES
 from cornerpoint3d.sim.default_set import DEFAULT_FRAMES, DEFAULT_SEED, DEFAULT_VAL_FRACTION
+from cornerpoint3d.sim.generate import SPLITS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--out", required=True, help="output folder (created; resumed when it holds the same run)")
     g.add_argument("--val-fraction", type=float, default=0.2, help="share of frames in ImageSets/val.txt")
     g.add_argument("--workers", type=int, default=1, help="processes generating frames in parallel")
+    g.add_argument("--split", action="append", choices=SPLITS, default=None,
+                   help="write only the frames of this split (repeatable; default both): e.g. val for a domain "
+                        "that is only tested on; the same command without it later writes the rest")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     s = sub.add_parser("stats", help="points per frame, labels, the vehicle class's sizes against the published figures, points per vehicle by distance, occlusion")
     s.add_argument("root", help="dataset folder in the KITTI layout")
@@ -60,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
         from cornerpoint3d.sim.generate import generate
 
         summary = generate(args.domain, args.out, frames=args.frames, seed=args.seed,
-                           val_fraction=args.val_fraction, workers=args.workers, progress=not args.no_progress)
+                           val_fraction=args.val_fraction, workers=args.workers, progress=not args.no_progress,
+                           splits=tuple(args.split or SPLITS))
         print(f"{summary.out}: {summary.frames} frames ({summary.generated} generated, {summary.skipped} already "
               f"complete); train {summary.n_train}, val {summary.n_val}")
         return 0

@@ -5,7 +5,7 @@
     cornerpoint3d study run SPEC --out DIR [--checkpoints DIR | --no-shipped] [--no-train] [--jobs N] [--root NAME=PATH]
                             [--executor local|slurm] [--slurm-partition P] [--slurm-time MIN] [--slurm-cpus N] ...
     cornerpoint3d study list SPEC --out DIR [--root NAME=PATH]   # one self-contained command per missing step
-    cornerpoint3d study generate SPEC [--domain NAME ...] [--root NAME=PATH]   # the spec's simulated domains
+    cornerpoint3d study generate SPEC [--domain NAME ...] [--split train|val] [--root NAME=PATH]   # its sim domains
     cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE ...] [--partial] [--jobs N]
                                [--root NAME=PATH]
     cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR] [--root NAME=PATH]   # DIR/MANIFEST.json
@@ -69,6 +69,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     gen.add_argument("spec")
     gen.add_argument("--domain", action="append", default=None, metavar="NAME",
                      help="only this domain of the spec (repeatable; default: every simulated domain)")
+    gen.add_argument("--split", action="append", choices=("train", "val"), default=None,
+                     help="only the frames of this split (repeatable; default both)")
     rep = sub.add_parser("report", help="tables (Markdown, CSV, JSON) and an HTML page of a study folder")
     rep.add_argument("folder", help="study folder written by `study run`")
     rep.add_argument("--out", required=True, help="report folder")
@@ -126,7 +128,8 @@ def run(args: argparse.Namespace) -> int:
         from cornerpoint3d.study.runner import generate_domains
 
         spec = load_study(args.spec, roots)
-        generate_domains(spec, args.domain or [d.name for d in spec.domains.values() if d.preset is not None])
+        names = args.domain or [d.name for d in spec.domains.values() if d.preset is not None]
+        generate_domains(spec, {n: tuple(args.split) for n in names} if args.split else names)
         return 0
     shipped = None if args.no_shipped else Path(args.checkpoints)
     if args.study_command == "list":

@@ -305,7 +305,7 @@ def commands(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpo
         run = planned[name]
         if not (test_folder(out, run, target) / "metrics.json").is_file():
             tests.append(test_command(spec, out, run, target))
-    generate = [domain_command(spec, spec.domains[name], roots) for name in sorted(domains)
+    generate = [domain_command(spec, spec.domains[name], roots, domains[name]) for name in sorted(domains)
                 if domain_missing(spec.domains[name], domains[name])]
     return generate + trains + tests
 
@@ -387,16 +387,21 @@ def domain_missing(domain: DomainSpec, splits: Optional[Sequence[str]] = None) -
     return not splits_complete(domain.root, domain.frames, domain.val_fraction, splits or SPLITS)
 
 
-def domain_command(spec: StudySpec, domain: DomainSpec, roots: Optional[Mapping[str, str]] = None) -> str:
-    """The command that generates a simulated domain: ``sim generate`` of its preset, or, when
-    the spec changes the preset (``set``), ``study generate SPEC --domain NAME`` with the
-    ``--root`` options ``roots`` (the spec is read again, its roots as the study's)."""
+def domain_command(spec: StudySpec, domain: DomainSpec, roots: Optional[Mapping[str, str]] = None,
+                   splits: Optional[Sequence[str]] = None) -> str:
+    """The command that generates a simulated domain (``splits``: only their frames, default
+    all): ``sim generate`` of its preset, or, when the spec changes the preset (``set``),
+    ``study generate SPEC --domain NAME`` with the ``--root`` options ``roots`` (the spec is
+    read again, its roots as the study's)."""
+    from cornerpoint3d.sim.generate import SPLITS
+
+    only = [a for s in splits for a in ("--split", s)] if splits and tuple(splits) != SPLITS else []
     if domain.overrides:
-        return shlex.join(["cornerpoint3d", "study", "generate", spec.path, "--domain", domain.name]
+        return shlex.join(["cornerpoint3d", "study", "generate", spec.path, "--domain", domain.name, *only]
                           + root_options(roots))
     return shlex.join(["cornerpoint3d", "sim", "generate", "--domain", domain.preset, "--frames", str(domain.frames),
                        "--seed", str(domain.seed), "--val-fraction", repr(domain.val_fraction), "--out", domain.root,
-                       "--no-progress"])
+                       *only, "--no-progress"])
 
 
 def generate_domains(spec: StudySpec, names: Union[Sequence[str], Mapping[str, Sequence[str]]], log=print) -> None:
