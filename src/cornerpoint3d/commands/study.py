@@ -29,6 +29,7 @@ from typing import Optional
 from cornerpoint3d.commands.arg_types import int_at_least, positive_int
 from cornerpoint3d.commands.train import processes_arg
 from cornerpoint3d.errors import InputError
+from cornerpoint3d.sim.generate import SPLITS
 from cornerpoint3d.study.slurm import DEFAULT_CPUS, DEFAULT_MINUTES, SlurmFlags
 
 
@@ -69,7 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     gen.add_argument("spec")
     gen.add_argument("--domain", action="append", default=None, metavar="NAME",
                      help="only this domain of the spec (repeatable; default: every simulated domain)")
-    gen.add_argument("--split", action="append", choices=("train", "val"), default=None,
+    gen.add_argument("--split", action="append", choices=SPLITS, default=None,
                      help="only the frames of this split (repeatable; default both)")
     rep = sub.add_parser("report", help="tables (Markdown, CSV, JSON) and an HTML page of a study folder")
     rep.add_argument("folder", help="study folder written by `study run`")
