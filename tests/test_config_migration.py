@@ -4,6 +4,7 @@ sections keep the head's defaults; one spelling (``centre``) in every config key
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import typing
 from pathlib import Path
@@ -59,15 +60,43 @@ def test_an_old_style_config_dict_migrates_to_the_postprocess_sections():
         from_dict(ExperimentConfig, old)  # without the migration the old keys are unknown
 
 
-def test_a_shipped_checkpoint_with_the_old_keys_loads_with_its_values():
-    """The shipped checkpoints store the old keys; SECOND + EdgeHead's proposals are its own."""
+def _in_old_spelling(config: dict) -> dict:
+    """``config`` (today's schema) with the keys of ``RENAMED_KEYS`` under their old names, as
+    checkpoints stored them before the ``postprocess`` sections: migration 2 backwards."""
+    out = copy.deepcopy(config)
+    for old, new in reversed(list(RENAMED_KEYS.items())):
+        parent = out
+        for part in new[:-1]:
+            parent = parent.get(part, {})
+        if new[-1] not in parent:
+            continue
+        value = parent.pop(new[-1])
+        target = out
+        for part in old[:-1]:
+            target = target.setdefault(part, {})
+        target[old[-1]] = value
+    for head in ("head", "roi_head"):
+        if out["model"].get(head, {}).get("postprocess") == {}:
+            del out["model"][head]["postprocess"]
+    return out
+
+
+def test_a_checkpoint_with_the_old_keys_loads_with_its_values(tmp_path):
+    """A checkpoint that stores the old keys (the shipped SECOND + EdgeHead's config written in
+    them, its weights) loads with the values they name; its proposals are its own."""
     from cornerpoint3d.engine.inference import load_trained_model
 
-    path = ROOT / "checkpoints" / "second-edgehead_sim-waymo.pt"
-    stored = torch.load(path, weights_only=True)["config"]["model"]
-    assert {"nms_iou_threshold", "proposals_test", "proposals_train"} <= set(stored["head"]) | set(stored["roi_head"])
+    ckpt = torch.load(ROOT / "checkpoints" / "second-edgehead_sim-waymo.pt", weights_only=True)
+    today = migrate_config(ckpt["config"])
+    stored = _in_old_spelling(today)
+    assert migrate_config(stored) == today and stored != today
+    assert {"nms_iou_threshold", "proposals_test", "proposals_train"} <= (set(stored["model"]["head"])
+                                                                           | set(stored["model"]["roi_head"]))
+    assert "postprocess" not in stored["model"]["head"] and "proposals" not in stored["model"]["roi_head"]
+    path = tmp_path / "old_keys.pt"
+    torch.save({**ckpt, "config": stored}, path)
     model, cfg = load_trained_model(path, torch.device("cpu"))
-    head, roi = stored["head"], stored["roi_head"]
+    head, roi = stored["model"]["head"], stored["model"]["roi_head"]
     assert cfg.model.head.postprocess == PostProcessConfig(head["score_threshold"], head["nms_iou_threshold"],
                                                            head["nms_pre_max"], head["nms_post_max"])
     assert cfg.model.head.post_centre_margin == head["post_center_margin"]
