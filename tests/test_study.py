@@ -650,6 +650,11 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
     assert [p.run for p in half] == ["base", "ros", "edge"] and {p.storage for p in half} == {"float16"}
     assert all(p.tests[0] == "src" and "tgt" in p.tests for p in half)
     assert all(set(p.changes) == {"float16"} for p in half)  # float16 passed: nothing else tried
+    passes = [line for f in (tmp_path / "two" / "logs").glob("tests-*-of-*.log") for line in f.read_text().splitlines()
+              if "one pass through their first stage" in line]
+    for target in ("src", "tgt"):  # the stage two's float16 candidate shares its first stage's
+        assert any(f"test base (float16) on {target}" in line and f"test edge (float16) on {target}" in line
+                   for line in passes), passes
     # published as it goes: a run still training is refused, or with finished_only left for later
     import shutil
 

@@ -156,7 +156,7 @@ def publish(spec: StudySpec, study_dir: Path, checkpoints: Path, tables: Sequenc
     changes: Dict[str, Dict[str, float]] = {n: {} for n in todo}
     undecided = list(todo)
     for storage in CANDIDATE_STORAGES:  # each candidate only for the runs the smaller ones failed
-        tests: List[Tuple[str, Any]] = []
+        tests: List[Tuple[str, Any, Tuple[str, str]]] = []
         pairs: Dict[str, List[Tuple[Path, Path]]] = {}
         for name in undecided:
             run = planned[name]
@@ -171,8 +171,10 @@ def publish(spec: StudySpec, study_dir: Path, checkpoints: Path, tables: Sequenc
                 pairs.setdefault(name, []).append((full, stored))
                 for ckpt, folder, kind in ((run.checkpoint, full, "float32"), (candidate, stored, storage)):
                     if not (folder / "metrics.json").is_file():
+                        # a family: a first stage and the runs built on it, stored alike (they may share its pass)
                         tests.append((f"test {name} ({kind}) on {target}",
-                                      evaluation_request(spec, run, target, folder, ckpt)))
+                                      evaluation_request(spec, run, target, folder, ckpt),
+                                      (spec.stages(name)[-1], kind)))
         run_tests(tests, jobs, study_dir / LOGS_DIR, log)
         for name, measured in pairs.items():
             changes[name][storage] = round(max(

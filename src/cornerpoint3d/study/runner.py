@@ -24,7 +24,7 @@ import json
 import shlex
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import TYPE_CHECKING, Any, Dict, Hashable, List, Mapping, Optional, Sequence, Tuple, Union
 
 from cornerpoint3d.config_compose import Override, override_text
 from cornerpoint3d.errors import InputError
@@ -580,7 +580,7 @@ def study_jobs(spec: StudySpec, planned: Mapping[str, PlannedRun], to_train: Seq
     folder_job = {planned[n].folder: f"train {n}" for n in to_train}
     tests: Dict[str, List[Job]] = {}  # by the last training each needs ("" for none)
     for name, target, folder in to_test:
-        needs = tuple(folder_job[planned[n].folder] for n in _stages(spec, name) if planned[n].folder in folder_job)
+        needs = tuple(folder_job[planned[n].folder] for n in spec.stages(name) if planned[n].folder in folder_job)
         tests.setdefault(needs[0] if needs else "", []).append(
             Job(f"test {name} on {target}", _test_step, evaluation_request(spec, planned[name], target, folder),
                 Path(logs) / f"{folder.name}.log", needs, threads=share))
@@ -588,7 +588,7 @@ def study_jobs(spec: StudySpec, planned: Mapping[str, PlannedRun], to_train: Seq
     jobs: List[Job] = list(tests.get("", []))
     if test_slots is not None and jobs:
         jobs = test_share_jobs(spec, [step for step in to_test if not any(
-            planned[n].folder in folder_job for n in _stages(spec, step[0]))], planned, logs, test_slots, share)
+            planned[n].folder in folder_job for n in spec.stages(step[0]))], planned, logs, test_slots, share)
     for name in to_train:
         request = train_request(spec, planned[name], planned, **train_options)
         if share is not None:
@@ -619,12 +619,12 @@ def test_share_jobs(spec: StudySpec, steps: Sequence[TestStep], planned: Mapping
     tested = {(n, t) for n, t, _ in steps}
 
     def family(step: TestStep) -> Tuple[str, str]:
-        root = _stages(spec, step[0])[-1]
+        root = spec.stages(step[0])[-1]
         return step[1], f"{spec.runs[root].config}/{root}"
 
     def key(step: TestStep) -> Tuple[Tuple[str, str], int, str, str]:
         run = spec.runs[step[0]]
-        return (family(step), len(_stages(spec, step[0])), run.config,
+        return (family(step), len(spec.stages(step[0])), run.config,
                 json.dumps([list(o) for o in run.test_overrides], default=str))
 
     def weight(step: TestStep) -> float:
@@ -642,14 +642,6 @@ def test_share_jobs(spec: StudySpec, steps: Sequence[TestStep], planned: Mapping
                         WorkerTests(tests, tuple(family(step) for step in group)),
                         Path(logs) / f"tests-{k}-of-{len(groups)}.log", threads=threads))
     return jobs
-
-
-def _stages(spec: StudySpec, name: str) -> List[str]:
-    """The run and its first stages, down to the first."""
-    chain = [name]
-    while spec.runs[chain[-1]].first_stage:
-        chain.append(spec.runs[chain[-1]].first_stage)
-    return chain
 
 
 def _sharing_cores(request, cores: int):
@@ -681,30 +673,35 @@ def _test_step(request) -> int:
     return 0
 
 
-def run_tests(tests: Sequence[Tuple[str, Any]], jobs: int, logs: Path, log=print) -> None:
-    """Run ``(label, TestRequest)`` pairs in ``jobs`` worker processes, each its share of them by
-    target (:mod:`cornerpoint3d.study.eval_workers`; ``jobs`` 1: here, one after the other); an
-    :class:`InputError` names the shares where a test failed (each test's output in ``logs``,
-    the failed ones named in ``logs/tests-K-of-N.log``)."""
-    if jobs <= 1:
-        from cornerpoint3d.engine.api import test
-        from cornerpoint3d.engine.target_inputs import TargetInputs
+def run_tests(tests: Sequence[Tuple[str, Any, Hashable]], jobs: int, logs: Path, log=print) -> None:
+    """Run ``(label, TestRequest, family)`` triples in ``jobs`` worker processes (``jobs`` 1: here),
+    each its share of them by target and family (:mod:`cornerpoint3d.study.eval_workers`): the
+    tests of one family on one target (a first stage and the runs built on it, stored alike) run
+    one after the other, so that those holding the same first stage share its pass over the frames.
+    An :class:`InputError` names the shares where a test failed (each test's output in ``logs``,
+    the failed ones named in ``logs/tests-K-of-N.log`` or above).
+    """
+    from cornerpoint3d.study.eval_workers import WorkerTests, run_share, shares
 
-        inputs = TargetInputs()  # the tests of one target share its prepared frames
-        for label, request in tests:
-            log(f"study: {label} -> {request.out}")
-            test(request, echo=False, inputs=inputs)
+    def key(test: Tuple[str, Any, Hashable]) -> Tuple[str, str, str, str]:
+        request = test[1]
+        return str(request.data), str(request.domain), str(test[2]), str(request.overrides)
+
+    groups = shares(list(tests), key, max(1, jobs), family=lambda t: (key(t)[:3]))
+    payloads = [WorkerTests(tuple((label, r, Path(logs) / f"{Path(r.out).name}.log") for label, r, _ in group),
+                            tuple(key(t)[:3] for t in group)) for group in groups]
+    if jobs <= 1:
+        for payload in payloads:
+            if run_share(payload) != 0:
+                raise InputError(f"tests did not complete: see the FAILED lines above (logs in {logs})")
         return
     from cornerpoint3d.engine.local_launch import usable_cpus
     from cornerpoint3d.study import parallel
-    from cornerpoint3d.study.eval_workers import WorkerTests, run_share, shares
 
     share = max(1, usable_cpus() // jobs)
-    groups = shares(list(tests), lambda t: (t[1].data, t[1].domain, str(t[1].overrides)), jobs)
-    steps = [parallel.Job(f"tests {k}/{len(groups)}", run_share,
-                          WorkerTests(tuple((label, r, Path(logs) / f"{Path(r.out).name}.log") for label, r in group)),
+    steps = [parallel.Job(f"tests {k}/{len(groups)}", run_share, payload,
                           Path(logs) / f"tests-{k}-of-{len(groups)}.log", threads=share)
-             for k, group in enumerate(groups, 1)]
+             for k, payload in enumerate(payloads, 1)]
     failed = [name for name, code in parallel.run_jobs(steps, jobs, log).items() if code != 0]
     if failed:
         raise InputError(f"{len(failed)} tests did not complete: {', '.join(failed)} (logs in {logs})")

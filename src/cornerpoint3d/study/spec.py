@@ -189,6 +189,14 @@ class StudySpec:
                     seen.setdefault((r, target), None)
         return list(seen)
 
+    def stages(self, name: str) -> List[str]:
+        """Run ``name`` and the first stages it starts from, down to the first (``[name]`` for a
+        first stage)."""
+        chain = [name]
+        while self.runs[chain[-1]].first_stage:
+            chain.append(self.runs[chain[-1]].first_stage)
+        return chain
+
     def training_order(self) -> List[str]:
         """Run names with every first stage before the runs that start from it."""
         order: List[str] = []
