@@ -68,6 +68,9 @@ def test_a_spec_reads_with_its_evaluations_and_training_order(tmp_path, tiny_con
     ("  bad: {config: CFG, source: src, first_stage: nope}", "", r"runs\.bad\.first_stage: names no run"),
     ("  bad: {config: CFG, source: src, colour: red}", "", r"runs\.bad\.colour: unknown key"),
     ("  bad: {config: CFG, source: src, iterations: many}", "", r"runs\.bad\.iterations: must be int"),
+    ("  bad: {config: CFG, source: src, release: ../up.pt}", "", r"runs\.bad\.release: must be a file name ending"),
+    ("  bad: {config: CFG, source: src, release: model.pth}", "", r"runs\.bad\.release: must be a file name ending"),
+    ("  bad: {config: CFG, source: src, release: ros.pt}", "", r"runs\.bad: publishes to ros\.pt, as runs\.ros"),
     ("", "  - {name: u, title: u, target: tgt, rows: [base, ros], baselines: {base: ros}}",
      r"tables\[1\]\.baselines: base -> ros: both must be rows of the table, the baseline first"),
     ("", "  - {name: u, title: u, target: tgt, rows: [base], paper: {base: [1, 2]}}",
@@ -88,6 +91,19 @@ def test_a_bad_spec_names_the_file_and_the_key(tmp_path, tiny_config, body, tabl
     with pytest.raises(InputError, match=message) as err:
         load_study(path)
     assert str(path) in str(err.value)
+
+
+def test_a_run_publishes_to_its_release_name_and_its_other_seeds_to_their_own(tmp_path, tiny_config):
+    """``release`` names the file of the run (of a ``seeds`` run: the one of the config's own seed)."""
+    body = (f"  named: {{config: {tiny_config}, source: src, release: named_model.pt, seeds: [0, 1]}}\n"
+            f"  named-two: {{config: {tiny_config}, source: src, first_stage: named, seeds: [0, 1]}}")
+    spec = load_study(_spec(tmp_path, tiny_config, body))
+    from cornerpoint3d.engine.config import load_experiment
+
+    assert load_experiment(tiny_config).train.seed == 0  # the config's own seed: the run "named" itself
+    assert spec.runs["named"].release == "named_model.pt" and spec.runs["named@seed1"].release is None
+    assert spec.runs["base"].release is None and spec.runs["named-two@seed1"].first_stage == "named@seed1"
+    assert spec.stages("named-two@seed1") == ["named-two@seed1", "named@seed1"] and spec.stages("base") == ["base"]
 
 
 def test_first_stages_that_form_a_cycle_are_refused(tmp_path, tiny_config):
@@ -621,7 +637,8 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
     from test_engine_stage_two import _stage_two_config
 
     edge = _stage_two_config(tmp_path, tiny_config)
-    spec_path = _spec(tmp_path, tiny_config, f"  edge: {{config: {edge}, source: src, first_stage: base}}",
+    spec_path = _spec(tmp_path, tiny_config,
+                      f"  edge: {{config: {edge}, source: src, first_stage: base, release: edge_model.pt}}",
                       "  - {name: e, title: edge, target: tgt, rows: [base, edge], baselines: {edge: base}}")
     common = ["study", "run", str(spec_path), "--no-shipped", "--device", "cpu"]
     assert main(common + ["--out", str(tmp_path / "one"), "--processes", "1", "--threads", "1"]) == 0
@@ -681,7 +698,7 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
     then = publish(spec, tmp_path / "part", tmp_path / "asgo", ["t", "e"], tolerance=1e9, log=lambda _: None,
                    finished_only=True)
     assert [p.run for p in then] == ["edge"]  # the rest is shipped already
-    edge_ckpt = torch.load(tmp_path / "asgo" / "edge.pt", weights_only=True)
+    edge_ckpt = torch.load(tmp_path / "asgo" / "edge_model.pt", weights_only=True)  # its release name
     assert edge_ckpt["config"]["train"]["init_from"] == str(tmp_path / "asgo" / "base.pt")
     for p in half:  # the same weights as a publish in one go
         a, b = (torch.load(f, weights_only=True)["model"] for f in (p.file, tmp_path / "asgo" / p.file.name))
@@ -702,7 +719,8 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
     assert {v.dtype for v in stored.values() if v.is_floating_point()} == {torch.float16, torch.float32}
     for folder in ("half", "full"):
         shipped = runner.plan(spec, tmp_path / "fresh", tmp_path / folder)
-        assert all(shipped[n].shipped == tmp_path / folder / f"{n}.pt" for n in ("base", "ros", "edge"))
+        files = {"base": "base.pt", "ros": "ros.pt", "edge": "edge_model.pt"}
+        assert all(shipped[n].shipped == tmp_path / folder / f for n, f in files.items())
         manifest = json.loads((tmp_path / folder / "MANIFEST.json").read_text())
         entries = {e["run"]: e for e in manifest["checkpoints"]}
         assert set(entries) == {"base", "ros", "edge"} and entries["edge"]["first_stage"] == "base.pt"
@@ -717,7 +735,7 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
         assert json.loads((tmp_path / folder / "MANIFEST.json").read_text()) == manifest
     # the float32 copy predicts as the run's own checkpoint did (the study's metrics)
     again = tmp_path / "again"
-    main(["test", "--ckpt", str(tmp_path / "full" / "edge.pt"), "--data", str(tmp_path / "tgt"), "--out", str(again)])
+    main(["test", "--ckpt", str(tmp_path / "full" / "edge_model.pt"), "--data", str(tmp_path / "tgt"), "--out", str(again)])
     edge_test = runner.test_folder(tmp_path / "two", two["edge"], "tgt")
     assert json.loads((again / "metrics.json").read_text())["results"] == \
         json.loads((edge_test / "metrics.json").read_text())["results"]

@@ -35,9 +35,12 @@ augmentations:
   sn-w2n: {data.augmentation.sn_delta: {Car: [-0.16, -0.15, -0.06]}}
   sn-n2k: {data.augmentation.sn_delta: {Car: [-0.75, -0.34, -0.20]}}
 runs:
+  # `release`: the file `study publish` writes a run to (default <run name>.pt): the six sim-waymo
+  # models of `make demo` keep their names.
   # ---------------------------------------------------------------- SECOND
-  second_w: {config: configs/cpu/second_sim-waymo.yaml, source: sim-waymo}
-  second_w-edge: {config: configs/cpu/second-edgehead_sim-waymo.yaml, source: sim-waymo, first_stage: second_w}
+  second_w: {config: configs/cpu/second_sim-waymo.yaml, source: sim-waymo, release: second_sim-waymo.pt}
+  second_w-edge: {config: configs/cpu/second-edgehead_sim-waymo.yaml, source: sim-waymo, first_stage: second_w,
+                  release: second-edgehead_sim-waymo.pt}
   second_w-refine: {config: configs/cpu/second-refine_sim-waymo.yaml, source: sim-waymo, first_stage: second_w}
   second_w_ros-w2k: {config: configs/cpu/second_sim-waymo.yaml, source: sim-waymo, augmentation: ros-w2k}
   second_w_ros-w2k-edge: {config: configs/cpu/second-edgehead_sim-waymo.yaml, source: sim-waymo,
@@ -73,9 +76,10 @@ runs:
   second_k-edge: {config: configs/cpu/second-edgehead_sim-waymo.yaml, source: sim-kitti, set: *second_k,
                   first_stage: second_k}
   # ---------------------------------------------------------------- CenterPoint
-  centerpoint_w: {config: configs/cpu/centerpoint_sim-waymo.yaml, source: sim-waymo}
+  centerpoint_w: {config: configs/cpu/centerpoint_sim-waymo.yaml, source: sim-waymo,
+                  release: centerpoint_sim-waymo.pt}
   centerpoint_w-edge: {config: configs/cpu/centerpoint-edgehead_sim-waymo.yaml, source: sim-waymo,
-                       first_stage: centerpoint_w}
+                       first_stage: centerpoint_w, release: centerpoint-edgehead_sim-waymo.pt}
   centerpoint_w_ros-w2k: {config: configs/cpu/centerpoint_sim-waymo.yaml, source: sim-waymo, augmentation: ros-w2k}
   centerpoint_w_ros-w2k-edge: {config: configs/cpu/centerpoint-edgehead_sim-waymo.yaml, source: sim-waymo,
                                augmentation: ros-w2k, first_stage: centerpoint_w_ros-w2k}
@@ -104,9 +108,10 @@ runs:
   centerpoint_k-edge: {config: configs/cpu/centerpoint-edgehead_sim-waymo.yaml, source: sim-kitti,
                        first_stage: centerpoint_k}
   # ---------------------------------------------------------------- CornerPoint3D
-  cornerpoint3d_w: {config: configs/cpu/cornerpoint3d_sim-waymo.yaml, source: sim-waymo}
+  cornerpoint3d_w: {config: configs/cpu/cornerpoint3d_sim-waymo.yaml, source: sim-waymo,
+                    release: cornerpoint3d_sim-waymo.pt}
   cornerpoint3d_w-edge: {config: configs/cpu/cornerpoint3d-edge_sim-waymo.yaml, source: sim-waymo,
-                         first_stage: cornerpoint3d_w}
+                         first_stage: cornerpoint3d_w, release: cornerpoint3d-edge_sim-waymo.pt}
   cornerpoint3d_w_ros-w2k: {config: configs/cpu/cornerpoint3d_sim-waymo.yaml, source: sim-waymo,
                             augmentation: ros-w2k}
   cornerpoint3d_w_ros-w2k-edge: {config: configs/cpu/cornerpoint3d-edge_sim-waymo.yaml, source: sim-waymo,

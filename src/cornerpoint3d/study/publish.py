@@ -9,11 +9,11 @@ folder does not hold yet:
 2. where float16 moves an AP by more than ``tolerance`` and the model has large tensors (a
    two-stage model's RoI head), the same again with only those in float16 (``float16-large``,
    ``engine.release_storage``);
-3. it is written to ``CHECKPOINTS/<run name>.pt`` in the first of float16, float16-large and
-   float32 whose every AP of every one of those tests (the table's level, R40, all four
-   metrics) stayed within ``tolerance`` points; a second stage's stored ``train.init_from``
-   is pointed at its published first stage, so that the folder alone identifies both
-   (``shipped_run_ids``);
+3. it is written to ``CHECKPOINTS/<run name>.pt`` (or the file its ``release`` key names) in
+   the first of float16, float16-large and float32 whose every AP of every one of those tests
+   (the table's level, R40, all four metrics) stayed within ``tolerance`` points; a second
+   stage's stored ``train.init_from`` is pointed at its published first stage, so that the
+   folder alone identifies both (``shipped_run_ids``);
 4. the folder's ``MANIFEST.json`` is rewritten (:mod:`cornerpoint3d.study.manifest`).
 
 Every step that is done is skipped when the command runs again; each file is written whole.
@@ -190,7 +190,7 @@ def publish(spec: StudySpec, study_dir: Path, checkpoints: Path, tables: Sequenc
         storage = choose_storage(changes[name], tolerance)
         first = run.spec.first_stage
         init_from = str(published_file[first]) if first else None
-        dst = checkpoints / f"{name}.pt"
+        dst = checkpoints / (run.spec.release or f"{name}.pt")
         _release_copy(run.checkpoint, dst, storage, init_from)
         published_file[name] = dst
         targets = tuple(_targets(spec, name))

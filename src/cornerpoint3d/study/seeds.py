@@ -5,7 +5,8 @@ has, so that run, its id, its folder and a published checkpoint of it stay what 
 ``NAME@seed<S>`` for every other seed ``S`` (``train.seed`` set to ``S``). A second stage with
 ``seeds`` starts, for each seed, from its first stage's run of the same seed, so both list the
 same seeds. Table rows keep naming ``NAME``: :meth:`~cornerpoint3d.study.spec.StudySpec.members`
-gives the runs behind it (docs/studies.md, "Training seeds").
+gives the runs behind it (docs/studies.md, "Training seeds"). A ``release`` file name stays with
+the run of the config's own seed; the others publish as ``NAME@seed<S>.pt``.
 """
 
 from __future__ import annotations
@@ -69,7 +70,9 @@ def expand_seeds(runs: Dict[str, Run], seeds: Mapping[str, Tuple[int, ...]],
             member = member_name(name, seed, own[name])
             overrides = run.overrides if seed == own[name] else tuple(run.overrides) + ((SEED_KEY, seed),)
             first = member_name(run.first_stage, seed, own[run.first_stage]) if run.first_stage else None
-            expanded[member] = dataclasses.replace(run, name=member, overrides=overrides, first_stage=first, seed=seed)
+            release = run.release if seed == own[name] else None  # the others: <member>.pt
+            expanded[member] = dataclasses.replace(run, name=member, overrides=overrides, first_stage=first, seed=seed,
+                                                   release=release)
             members.append(member)
         groups[name] = tuple(members)
     return expanded, groups

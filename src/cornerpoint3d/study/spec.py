@@ -83,6 +83,8 @@ class RunSpec:
     iterations: Optional[int] = None
     test_overrides: Tuple[Override, ...] = ()
     seed: Optional[int] = None  # the training seed a ``seeds`` run sets (None: the config's own)
+    #: the file name ``study publish`` writes it to in the release folder (None: ``<name>.pt``)
+    release: Optional[str] = None
     #: its jobs' SLURM resources, kind -> key -> value (:mod:`cornerpoint3d.study.spec_resources`)
     resources: Dict[str, Dict[str, Any]] = field(default_factory=dict, compare=False)
 
@@ -310,12 +312,13 @@ def load_study(path: str | Path, roots: Optional[Mapping[str, str]] = None) -> S
         if not isinstance(body, dict):
             raise r.fail("", "must be a mapping")
         r.check_keys(("config", "source", "augmentation", "set", "first_stage", "iterations", "test_set", "seeds",
-                      "resources"))
+                      "resources", "release"))
         if "seeds" in r.data:
             seeds[name] = read_seeds(r)
         run = RunSpec(name, r.get("config", str, required=True), r.get("source", str, required=True),
                       r.get("augmentation", str, None), _overrides(r, "set"), r.get("first_stage", str, None),
-                      r.get("iterations", int, None), _overrides(r, "test_set"), resources=read_resources(r))
+                      r.get("iterations", int, None), _overrides(r, "test_set"), resources=read_resources(r),
+                      release=_release_name(r))
         if run.source not in domains:
             raise r.fail("source", f"names no domain of the study ({', '.join(domains)})")
         if run.augmentation is not None and run.augmentation not in augmentations:
@@ -328,6 +331,7 @@ def load_study(path: str | Path, roots: Optional[Mapping[str, str]] = None) -> S
             raise InputError(f"runs.{run.name}.first_stage: names no run of the study", path)
     _check_acyclic(runs, path)
     runs, seed_groups = expand_seeds(runs, seeds, augmentations, path)
+    _check_release_names(runs, path)
     known = set(runs) | set(seed_groups)
     tables = []
     for i, body in enumerate(top.get("tables", list, [])):
@@ -484,6 +488,25 @@ def _paper(reader: _Reader, rows: Tuple[str, ...], metrics: Tuple[str, ...]) -> 
             raise reader.fail(f"paper.{row}", "must map metrics to finite numbers")
         out[row] = {m: float(v) for m, v in values.items()}
     return out
+
+
+def _release_name(r: _Reader) -> Optional[str]:
+    """``release``: a plain ``.pt`` file name (it lands inside the release folder)."""
+    name = r.get("release", str, None)
+    if name is not None and (not name.endswith(".pt") or Path(name).name != name or name.startswith(".")):
+        raise r.fail("release", f"must be a file name ending in .pt, without a folder (not {name!r})")
+    return name
+
+
+def _check_release_names(runs: Mapping[str, RunSpec], path: Path) -> None:
+    """No two runs publish to the same file (a ``release`` name or another run's ``<name>.pt``)."""
+    owner: Dict[str, str] = {}
+    for name, run in runs.items():
+        file = run.release or f"{name}.pt"
+        if file in owner:
+            raise InputError(f"runs.{name}: publishes to {file}, as runs.{owner[file]} does; "
+                             f"give one of them another release name", path)
+        owner[file] = name
 
 
 def _check_acyclic(runs: Dict[str, RunSpec], path: Path) -> None:
