@@ -7,7 +7,9 @@ at the ``src`` of REV checked out in a temporary worktree. The two sides alterna
 times, so both see the same load; the figures are each side's wall time, its seconds per test,
 the ratio, and whether the two sides wrote the same predictions, ground truth and metrics
 (byte for byte). ``--extrapolate N`` also prints each side's time for N tests at its measured
-seconds per test (docs/performance.md: how the paper study's tests are counted).
+seconds per test (docs/performance.md: how the paper study's tests are counted). The baseline
+reads a copy of the spec without the run keys only ``study publish`` reads (``release``), which
+a revision from before them refuses as unknown.
 
     .venv/bin/python benchmarks/study_regen_speed.py --baseline 7e14616 --jobs 2 --extrapolate 97 \\
         --root sim-kitti=data/sim/kitti --root sim-nuscenes=data/sim/nuscenes
@@ -73,6 +75,25 @@ def report(src: Path, out: Path, jobs: int, roots: Sequence[str]) -> float:
     return _timed(src, args)
 
 
+#: run keys only ``study publish`` reads (what a baseline from before them does not know)
+PUBLISH_ONLY_RUN_KEYS = ("release",)
+
+
+def baseline_spec(spec: Path, folder: Path) -> Path:
+    """``spec``, or where a run has :data:`PUBLISH_ONLY_RUN_KEYS`, a copy in ``folder`` without
+    them: they change neither a run nor a test, and an older ``study`` refuses them as unknown."""
+    import yaml
+
+    data = yaml.safe_load(spec.read_text())
+    runs = data.get("runs") or {}
+    if not any(isinstance(r, dict) and set(PUBLISH_ONLY_RUN_KEYS) & set(r) for r in runs.values()):
+        return spec.resolve()
+    data["runs"] = {n: {k: v for k, v in r.items() if k not in PUBLISH_ONLY_RUN_KEYS} for n, r in runs.items()}
+    copy = folder / spec.name
+    copy.write_text(yaml.safe_dump(data, sort_keys=False))
+    return copy
+
+
 def fresh_roots(spec: Path, given: Sequence[str], folder: Path) -> List[str]:
     """``NAME=PATH`` for every simulated domain of ``spec`` not in ``given``: a folder under ``folder``."""
     import yaml
@@ -127,7 +148,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 out = Path(tmp) / f"{name.split()[0]}-{k}"
                 roots = list(args.root) + (fresh_roots(args.spec, args.root, Path(tmp) / f"domains-{out.name}")
                                            if args.fresh_domains else [])
-                times[name].append(regenerate(src, args.spec.resolve(), out, args.jobs, roots))
+                spec = args.spec.resolve() if name == "new" else baseline_spec(args.spec, Path(tmp))
+                times[name].append(regenerate(src, spec, out, args.jobs, roots))
                 line = f"{name}: study run {times[name][-1]:.1f} s"
                 if args.report:
                     reports[name].append(report(src, out, args.jobs, roots))

@@ -1,5 +1,5 @@
-"""benchmarks/study_regen_speed.py: which test outputs of two study folders differ, and the
-simulated domains each side generates for itself."""
+"""benchmarks/study_regen_speed.py: which test outputs of two study folders differ, the
+simulated domains each side generates for itself, and the baseline's copy of the spec."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from study_regen_speed import differing_outputs, fresh_roots  # noqa: E402
+from study_regen_speed import baseline_spec, differing_outputs, fresh_roots  # noqa: E402
 
 
 def _test_output(study: Path, data: str, boxes: str) -> None:
@@ -35,3 +35,22 @@ def test_each_simulated_domain_not_given_gets_a_folder_of_the_side(tmp_path):
     spec.write_text("domains:\n  src: {root: data/sim/waymo, preset: waymo}\n"
                     "  tgt: {root: data/sim/kitti, preset: kitti}\n  real: {root: /data/kitti, domain: kitti}\n")
     assert fresh_roots(spec, ["tgt=/elsewhere"], tmp_path / "side") == [f"src={tmp_path / 'side' / 'src'}"]
+
+
+def test_the_baseline_reads_the_paper_study_without_its_publish_only_keys(tmp_path, monkeypatch):
+    """The paper study names release files; the baseline's copy leaves them out and plans the
+    same runs, ids and tests (a spec without them is read as it is)."""
+    from cornerpoint3d.study import runner
+    from cornerpoint3d.study.spec import load_study
+
+    monkeypatch.chdir(ROOT)
+    paper = ROOT / "configs" / "studies" / "paper.yaml"
+    copy = baseline_spec(paper, tmp_path)
+    assert copy != paper and "release" not in copy.read_text() and "release:" in paper.read_text()
+    a, b = load_study(paper), load_study(copy)
+    assert {n: r.release for n, r in b.runs.items() if r.release} == {}
+    plan_a, plan_b = runner.plan(a, tmp_path / "study", None), runner.plan(b, tmp_path / "study", None)
+    assert {n: p.run_id for n, p in plan_a.items()} == {n: p.run_id for n, p in plan_b.items()}
+    assert a.evaluations() == b.evaluations() and [t.name for t in a.tables] == [t.name for t in b.tables]
+    small = ROOT / "benchmarks" / "study_regen_small.yaml"
+    assert baseline_spec(small, tmp_path) == small.resolve()
