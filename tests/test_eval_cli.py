@@ -149,6 +149,43 @@ def test_compare_writes_png_and_json(tmp_path, capsys):
     assert "P_B" in capsys.readouterr().out
 
 
+def test_oracle_prints_and_writes_what_each_part_of_the_boxes_costs(tmp_path, capsys):
+    """``eval oracle``: the AP with each part of the matched detections replaced by its label's,
+    the ceiling, and with --bootstrap each gain's paired interval around it."""
+    out = tmp_path / "oracle.json"
+    assert run_cli("oracle", "--gt", EXAMPLE / "label_2", "--pred", EXAMPLE / "pred_a", "--classes", "Car",
+                   "--metrics", "bev,3d", "--bootstrap", "20", "--json", out) == 0
+    printed = capsys.readouterr().out
+    assert "125 labels" in printed and "BEV IoU > 0.3" in printed and "heading" in printed
+    js = json.loads(out.read_text())
+    assert js["level"] == "moderate" and js["iou_gate"] == 0.3 and js["frames"] == 30
+    car = js["classes"]["Car"]
+    assert set(car["ap"]) == {"as_detected", "bev_centre", "elevation", "size", "heading", "all"}
+    ap = car["ap"]
+    assert ap["elevation"]["bev"] == ap["as_detected"]["bev"]  # a bottom's height is not in the BEV box
+    assert ap["all"]["3d"] > ap["as_detected"]["3d"] and ap["all"]["bev"] <= car["ceiling"]["bev"]
+    assert 0 < car["matched"] <= car["labels"] == 125
+    for part, by_metric in car["gain_intervals"]["parts"].items():
+        for m, iv in by_metric.items():
+            assert iv["low"] <= iv["value"] <= iv["high"]
+            assert iv["value"] == pytest.approx(ap[part][m] - ap["as_detected"][m], abs=1e-3)
+    # a looser gate matches more detections; the overall protocol reads its own level
+    assert run_cli("oracle", "--gt", EXAMPLE / "label_2", "--pred", EXAMPLE / "pred_a", "--classes", "Car",
+                   "--protocol", "overall", "--iou-gate", "0.1", "--json", out) == 0
+    wide = json.loads(out.read_text())
+    assert wide["level"] == "overall" and wide["classes"]["Car"]["matched"] > car["matched"]
+    assert "gain_intervals" not in wide["classes"]["Car"]
+
+
+def test_oracle_usage_errors(tmp_path):
+    for args in (["oracle", EXAMPLE / "pred_a", "--gt", EXAMPLE / "label_2"],  # the results go to --pred
+                 ["oracle", "--gt", EXAMPLE / "label_2"],
+                 ["oracle", "--gt", EXAMPLE / "label_2", "--pred", EXAMPLE / "pred_a", "--markdown", tmp_path / "x"]):
+        with pytest.raises(SystemExit) as e:
+            run_cli(*args)
+        assert e.value.code == 2
+
+
 def test_eval_does_not_import_torch():
     code = ("import sys; from cornerpoint3d.commands.main import main; "
             f"rc = main(['eval', '--gt', {str(EXAMPLE / 'label_2')!r}, '--pred', {str(EXAMPLE / 'pred_a')!r}]); "

@@ -1,6 +1,6 @@
 """``cornerpoint3d eval``: AP_BEV, AP_3D, AP_CS-BEV, AP_CS-ABS of KITTI-format results; G_cs comparison.
 
-Two forms::
+Three forms::
 
     cornerpoint3d eval --gt LABEL_DIR --pred RESULT_DIR [--split FILE|all] [--protocol kitti|overall]
                        [--classes Car,...] [--metrics bev,3d,cs_bev,cs_abs]
@@ -10,7 +10,14 @@ Two forms::
                                [--name-a NAME] [--name-b NAME] [--bins N] [--interval LO,HI]
                                [--iou-gate V] [--min-score S] [--normalize interval|all]
                                [--bootstrap N [--seed S]]
+    cornerpoint3d eval oracle --gt LABEL_DIR --pred RESULT_DIR [--split FILE|all] [--protocol kitti|overall]
+                              [--classes Car,...] [--metrics ...] [--iou-gate V] [--bootstrap N [--seed S]]
+                              [--json OUT]
 
+``oracle`` says where the AP is lost: each detection matched to a label (BEV IoU above
+``--iou-gate``, default 0.3) takes its label's BEV centre, elevation, size or heading, one part
+at a time, and the set is evaluated again (``metrics.oracle``); the ceiling is the labels as
+detections. With ``--bootstrap N`` each gain carries its paired interval over the frames.
 ``compare`` draws the paper's G_cs proportion difference ``P_B - P_A`` of two
 result directories. ``--bootstrap N`` adds 95 % bootstrap intervals over the frames
 (``metrics.bootstrap``): of every AP, or (compare) of ``AP_B - AP_A`` on the same frames,
@@ -81,8 +88,9 @@ def _interval(text: str) -> Tuple[float, float]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.description = __doc__
-    parser.add_argument("action", nargs="?", choices=["compare"],
-                        help="'compare A B': G_cs proportion difference of two result dirs (omit to evaluate)")
+    parser.add_argument("action", nargs="?", choices=["compare", "oracle"],
+                        help="'compare A B': G_cs proportion difference of two result dirs; 'oracle': the AP "
+                             "each part of the boxes costs (omit to evaluate)")
     parser.add_argument("runs", nargs="*", metavar="RESULT_DIR", help="(compare) result directories A and B")
     parser.add_argument("--gt", required=True, metavar="LABEL_DIR", help="KITTI label directory (label_2)")
     parser.add_argument("--pred", metavar="RESULT_DIR", help="KITTI result directory (16 columns, score last)")
@@ -109,8 +117,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bins", type=positive_int, default=20, help="(compare) sub-intervals (default 20)")
     parser.add_argument("--interval", type=_interval, default=(0.0, 2.0), metavar="LO,HI",
                         help="(compare) G_cs interval in metres (default 0,2)")
-    parser.add_argument("--iou-gate", type=non_negative_float, default=0.5,
-                        help="(compare) BEV IoU a GT's best detection must exceed (default 0.5)")
+    parser.add_argument("--iou-gate", type=non_negative_float, default=None,
+                        help="(compare, oracle) BEV IoU a GT's best detection must exceed (default 0.5; "
+                             "oracle: 0.3)")
     parser.add_argument("--min-score", type=float, default=0.0,
                         help="(compare) ignore detections scoring below it (default 0)")
     parser.add_argument("--name-a", metavar="NAME", default=None,
@@ -120,7 +129,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="(compare) proportions of the pairs inside the interval (default) or of all")
     parser.add_argument("--bootstrap", type=int, default=0, metavar="N",
                         help="95 %% bootstrap intervals over frames from N replicates (default 0: none); "
-                             "compare: of AP_B - AP_A, paired")
+                             "compare: of AP_B - AP_A, oracle: of each gain, paired")
     parser.add_argument("--seed", type=int, default=0, help="(--bootstrap) seed of the frame draws (default 0)")
     parser.set_defaults(_eval_parser=parser)
 
@@ -143,6 +152,10 @@ def run(args: argparse.Namespace) -> int:
         parser.error(f"unexpected argument(s): {' '.join(args.runs)}")
     if not args.pred:
         parser.error("--pred RESULT_DIR is required")
+    if args.action == "oracle":
+        if args.markdown:
+            parser.error("--markdown is for the evaluation; oracle writes --json")
+        return _run_oracle(args)
     return _run_eval(args)
 
 
@@ -225,16 +238,17 @@ def _run_compare(args: argparse.Namespace) -> int:
     classes = args.classes or ["Car"]
     run_a, run_b = args.runs
     name_a, name_b = run_names(run_a, run_b, args.name_a, args.name_b)
-    comparison = compare_results(args.gt, run_a, run_b, args.split, classes, args.cs_definition, args.iou_gate,
+    gate = 0.5 if args.iou_gate is None else args.iou_gate
+    comparison = compare_results(args.gt, run_a, run_b, args.split, classes, args.cs_definition, gate,
                                  args.min_score, args.bins, args.interval, args.normalize)
     _require_ground_truth({cls: c.num_gt for cls, c in comparison.classes.items()}, args.gt)
-    report = {"cs_definition": args.cs_definition, "iou_gate": args.iou_gate, "min_score": args.min_score,
+    report = {"cs_definition": args.cs_definition, "iou_gate": gate, "min_score": args.min_score,
               "interval": list(args.interval), "bins": args.bins, "a": str(run_a), "b": str(run_b),
               "name_a": name_a, "name_b": name_b,
               "classes": {cls: c.to_json() for cls, c in comparison.classes.items()}}
     for cls, c in comparison.classes.items():
         pd = c.difference
-        print(f"{cls}: {c.num_gt} GT; matched pairs (BEV IoU > {args.iou_gate:g}): A = {name_a} {len(c.gaps_a)}, "
+        print(f"{cls}: {c.num_gt} GT; matched pairs (BEV IoU > {gate:g}): A = {name_a} {len(c.gaps_a)}, "
               f"B = {name_b} {len(c.gaps_b)}")
         print(f"  G_cs ({args.cs_definition}) median: A {report['classes'][cls]['a']['median']}, "
               f"B {report['classes'][cls]['b']['median']}")
@@ -267,3 +281,83 @@ def _run_compare(args: argparse.Namespace) -> int:
     if args.json:
         atomic_write_json(args.json, report)
     return 0
+
+
+#: how the oracle's variants read in the printout (``metrics.oracle.PARTS``, then all of them)
+_ORACLE_ROWS = {"as_detected": "nothing (as detected)", "bev_centre": "BEV centre", "elevation": "elevation",
+                "size": "size", "heading": "heading", "all": "every part"}
+
+
+def _run_oracle(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from cornerpoint3d.io_utils import atomic_write_json
+    from cornerpoint3d.metrics.loading import load_frameset
+    from cornerpoint3d.metrics.oracle import DEFAULT_GATE, ceiling_aps, oracle_aps, oracle_framesets
+    from cornerpoint3d.metrics.report import METRIC_LABELS
+
+    frames = load_frameset(args.gt, args.pred, args.split)
+    config = _eval_config(args, frames)
+    level = "moderate" if args.protocol == "kitti" else "overall"
+    gate = DEFAULT_GATE if args.iou_gate is None else args.iou_gate
+    report = {"protocol": args.protocol, "level": level, "sampling": "R40", "iou_gate": gate,
+              "cs_definition": args.cs_definition, "frames": len(frames.frame_ids), "classes": {}}
+    found = {}
+    for cls in config.classes:
+        out = oracle_aps(frames, config, cls, level, "R40", gate)
+        found[cls] = out["labels"]
+        if not out["labels"]:
+            continue
+        entry = {"labels": out["labels"], "matched": out["matched"], "ap": out["ap"],
+                 "ceiling": ceiling_aps(frames, config, cls, level, "R40")}
+        gains = {}
+        if args.bootstrap:
+            from cornerpoint3d.metrics.bootstrap import bootstrap_difference
+
+            one = dataclasses.replace(config, classes=(cls,))
+            variants, _ = oracle_framesets(frames, cls, config.cs_definition, gate)
+            for part, fs in variants.items():
+                if part != "as_detected":
+                    table = bootstrap_difference(variants["as_detected"], fs, one, args.bootstrap, args.seed,
+                                                 levels=[level])
+                    gains[part] = {m: table[cls][m]["R40"][level] for m in config.metrics}
+            entry["gain_intervals"] = {"replicates": args.bootstrap, "seed": args.seed, "confidence": 0.95,
+                                       "unit": "frames", "parts": {p: {m: {"value": round(iv.value, 4),
+                                                                           "low": round(iv.low, 4),
+                                                                           "high": round(iv.high, 4)}
+                                                                       for m, iv in by_m.items()}
+                                                                   for p, by_m in gains.items()}}
+        report["classes"][cls] = entry
+        _print_oracle(cls, args.protocol, level, gate, entry, gains, [METRIC_LABELS.get(m, m) for m in config.metrics],
+                      config.metrics)
+    _require_ground_truth(found, args.gt)
+    if args.json:
+        atomic_write_json(args.json, report)
+    return 0
+
+
+def _print_oracle(cls: str, protocol: str, level: str, gate: float, entry: dict, gains: dict,
+                  labels: List[str], metrics) -> None:
+    print(f"{cls} ({protocol} protocol, {level}, R40): {entry['labels']} labels, {entry['matched']} of them matched "
+          f"by a detection (BEV IoU > {gate:g}). AP, and its gain, with each matched detection given its label's:")
+    base = entry["ap"]["as_detected"]
+    rows = []
+    for part, name in _ORACLE_ROWS.items():
+        cells = []
+        for m in metrics:
+            ap = entry["ap"][part][m]
+            if part == "as_detected":
+                cells.append(f"{ap:.2f}")
+            elif part in gains:
+                iv = gains[part][m]
+                cells.append(f"{ap:.2f} {iv.value:+.2f} [{iv.low:+.2f}, {iv.high:+.2f}]")
+            else:
+                cells.append(f"{ap:.2f} {ap - base[m]:+.2f}")
+        rows.append((name, cells))
+    rows.append(("ceiling (the labels)", [f"{entry['ceiling'][m]:.2f}" for m in metrics]))
+    width = max(len(c) for _, cells in rows for c in cells + labels) + 3
+    print(f"  {'':<22}" + "".join(f"{name:>{width}}" for name in labels))
+    for name, cells in rows:
+        print(f"  {name:<22}" + "".join(f"{c:>{width}}" for c in cells))
+    if gains:
+        print(f"  (gain [95 % paired bootstrap interval over the frames])")

@@ -60,20 +60,30 @@ def with_label_part(frames: FrameSet, matched: MatchedGaps, part: str) -> FrameS
     return dataclasses.replace(frames, det=dataclasses.replace(frames.det, boxes=boxes))
 
 
+def oracle_framesets(frames: FrameSet, cls: str = "Car", cs_definition: str = "paper",
+                     gate: float = DEFAULT_GATE) -> Tuple[Dict[str, FrameSet], int]:
+    """``({variant: frames}, matched)``: ``as_detected`` (``frames`` itself) and, for every key of
+    :data:`PARTS`, ``frames`` with that part of each detection of ``cls`` matched to a label (BEV
+    IoU > ``gate``) replaced by its label's; ``matched`` counts those detections. The variants
+    cover the same frames in the same order, so any two compare paired (``metrics.bootstrap``)."""
+    matched = matched_gaps(frames, cls=cls, cs_definition=cs_definition, iou_gate=gate)
+    variants = {"as_detected": frames}
+    variants.update({p: with_label_part(frames, matched, p) for p in PARTS})
+    return variants, int(len(matched.det_index))
+
+
 def oracle_aps(frames: FrameSet, config: EvalConfig, cls: str = "Car", level: str = "moderate",
                sampling: str = "R40", gate: float = DEFAULT_GATE) -> Dict[str, object]:
     """AP of ``cls`` at ``level`` as detected and with each part of the matched detections replaced.
 
     Returns ``{"matched": K, "labels": N, "gate": gate, "ap": {variant: {metric: AP}}}`` with
-    the variants ``as_detected`` and every key of :data:`PARTS`; ``labels`` counts the labels of
-    ``cls`` (every difficulty) and ``matched`` those a detection matched (BEV IoU > ``gate``).
+    the variants of :func:`oracle_framesets`; ``labels`` counts the labels of ``cls`` (every
+    difficulty) and ``matched`` those a detection matched (BEV IoU > ``gate``).
     """
-    matched = matched_gaps(frames, cls=cls, cs_definition=config.cs_definition, iou_gate=gate)
-    variants = {"as_detected": frames}
-    variants.update({p: with_label_part(frames, matched, p) for p in PARTS})
+    variants, matched = oracle_framesets(frames, cls, config.cs_definition, gate)
     ap = {name: _aps(fs, config, cls, level, sampling) for name, fs in variants.items()}
     labels = int(np.sum(frames.gt.name_lower == cls.lower()))
-    return {"matched": int(len(matched.det_index)), "labels": labels, "gate": gate, "ap": ap}
+    return {"matched": matched, "labels": labels, "gate": gate, "ap": ap}
 
 
 def labels_as_detections(frames: FrameSet, cls: str = "Car", keep: Optional[np.ndarray] = None) -> FrameSet:
