@@ -643,6 +643,7 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
     common = ["study", "run", str(spec_path), "--no-shipped", "--device", "cpu"]
     assert main(common + ["--out", str(tmp_path / "one"), "--processes", "1", "--threads", "1"]) == 0
     assert main(common + ["--out", str(tmp_path / "two"), "--jobs", "2"]) == 0
+    assert not list((tmp_path / "two" / "logs").glob("test-claims-*"))  # the run's claims go with it
     spec = load_study(spec_path)
     one, two = runner.plan(spec, tmp_path / "one", None), runner.plan(spec, tmp_path / "two", None)
     for name in ("base", "ros", "edge"):

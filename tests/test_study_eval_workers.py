@@ -45,7 +45,7 @@ def test_the_tests_waiting_for_no_training_become_one_job_per_slot(tmp_path, two
     to_train, to_test = missing_steps(spec, planned, out)
     jobs = study_jobs(spec, planned, to_train, to_test, out / "logs", 1, 2, device="cpu")
     assert [(j.name, j.needs) for j in jobs] == [
-        ("tests 1/1 (1 on tgt)", ()), ("train ros", ()), ("test ros on tgt", ("train ros",)),
+        ("tests 1/1 (from 1 on tgt)", ()), ("train ros", ()), ("test ros on tgt", ("train ros",)),
         ("train edge", ()), ("test edge on tgt", ("train edge",))]
     share = jobs[0].payload
     assert jobs[0].target is run_share and jobs[0].threads == 1
@@ -55,6 +55,38 @@ def test_the_tests_waiting_for_no_training_become_one_job_per_slot(tmp_path, two
     # without test_slots (SLURM, or as before): a job per test
     alone = study_jobs(spec, planned, to_train, to_test, out / "logs", 1, device="cpu")
     assert alone[0].name == "test base on tgt"
+
+
+def test_workers_claim_each_block_once_and_one_done_early_takes_over(tmp_path, monkeypatch):
+    """Every worker holds the whole list and starts at its share; a block (a family's tests) runs
+    in the worker that claims it first, so a worker done early goes on with another's blocks."""
+    from types import SimpleNamespace
+
+    from cornerpoint3d.study import eval_workers
+    from cornerpoint3d.study.eval_workers import claiming_workers, remove_claims
+
+    ran: list = []
+    monkeypatch.setattr(eval_workers, "_run_family", lambda todo, inputs: ran.append([t[0] for t in todo]) or [])
+
+    def test(name: str):
+        return (name, SimpleNamespace(out=str(tmp_path / "tests" / name)), tmp_path / "logs" / f"{name}.log")
+
+    groups = [[test("a1"), test("a2")], [test("b1"), test("c1")]]
+    families = [["A", "A"], ["B", "C"]]
+    first, second = claiming_workers(groups, families, tmp_path / "logs")
+    assert first.tests == second.tests and first.claims == second.claims is not None
+    assert (first.start, second.start) == (0, 2)
+    assert run_share(second) == 0  # its share, then on into the first's, which has not started
+    assert ran == [["b1"], ["c1"], ["a1", "a2"]]
+    ran.clear()
+    assert run_share(first) == 0 and ran == []  # every block claimed already
+    (tmp_path / "tests" / "b1").mkdir(parents=True)
+    (tmp_path / "tests" / "b1" / "metrics.json").write_text("{}")
+    (alone,) = claiming_workers([groups[0] + groups[1]], [families[0] + families[1]], tmp_path / "logs")
+    assert alone.claims is None and run_share(alone) == 0  # one worker: every test in order, none claimed
+    assert ran == [["a1", "a2"], [], ["c1"]]  # b1 finished before: skipped
+    remove_claims(tmp_path / "logs")
+    assert not list((tmp_path / "logs").glob("test-claims-*"))
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,14 @@ stage (an EdgeHead and the one-stage detector it was built on) run through it on
 (:mod:`cornerpoint3d.engine.first_stage_sharing`): the first stage is most of an EdgeHead's test time
 (docs/studies.md, docs/performance.md: the figures).
 
+The shares are where the workers start, not walls between them: every worker of a run holds the
+whole ordered list and a claims folder of the run, starts at the first test of its share and
+takes the blocks (a family's tests on one target) in order from there, wrapping around, each
+block it is the first to claim (an exclusively created file per block). A worker whose share
+took less time than the weights said then goes on with the blocks another has not reached, so
+the run ends when the work does, not when the slowest share does, and each worker still reads
+a target's frames in long runs of that target.
+
 A worker writes each test's outputs and log exactly as a test of its own would, skips a test
 finished meanwhile (its ``metrics.json`` there), and goes on after a failed test; a study run
 again resumes with the tests left unfinished.
@@ -20,8 +28,10 @@ again resumes with the tests left unfinished.
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 import traceback
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Hashable, List, Optional, Sequence, Tuple, TypeVar
@@ -41,6 +51,43 @@ class WorkerTests:
 
     tests: Tuple[Tuple[str, Any, Path], ...]
     families: Tuple[Hashable, ...] = ()
+    #: the folder the workers of one run claim blocks in (module doc); None: every test is this worker's
+    claims: Optional[str] = None
+    #: the test it starts at (its share's first; a block's first), then on in order, wrapping
+    start: int = 0
+
+
+#: the claims folders of the runs of a study, inside its logs folder (removed when the run ends)
+CLAIMS_PREFIX = "test-claims-"
+
+
+def claiming_workers(groups: Sequence[Sequence[Tuple[str, Any, Path]]], families: Sequence[Sequence[Hashable]],
+                     logs: Path) -> List[WorkerTests]:
+    """One :class:`WorkerTests` per share of ``groups`` (the output of :func:`shares`, as tests with
+    their family labels): each holds every test, starts at its share's first and claims blocks in
+    a claims folder of this run under ``logs`` (module doc); a single share claims nothing."""
+    tests = tuple(t for g in groups for t in g)
+    labels = tuple(f for fs in families for f in fs)
+    claims = str(Path(logs) / f"{CLAIMS_PREFIX}{uuid.uuid4().hex[:12]}") if len(groups) > 1 else None
+    starts = [sum(len(g) for g in groups[:k]) for k in range(len(groups))]
+    return [WorkerTests(tests, labels, claims, start) for start in starts]
+
+
+def remove_claims(logs: Path) -> None:
+    """Remove the claims folders of finished or interrupted runs under ``logs`` (the study
+    folder's lock holder only: a running worker's folder must stay)."""
+    for folder in Path(logs).glob(f"{CLAIMS_PREFIX}*"):
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _claim(claims: Path, block: int) -> bool:
+    """Whether this worker is the first to claim ``block`` (creates its file exclusively)."""
+    claims.mkdir(parents=True, exist_ok=True)
+    try:
+        os.close(os.open(claims / str(block), os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
+    except FileExistsError:
+        return False
+    return True
 
 
 def shares(items: Sequence[T], key: Callable[[T], Hashable], slots: int,
@@ -79,13 +126,19 @@ def run_share(share: WorkerTests) -> int:
     not finished yet, in order, each with its output in its own log; 0 when all succeeded."""
     from cornerpoint3d.engine.target_inputs import TargetInputs
 
-    inputs, failed = TargetInputs(), []
+    inputs, failed, ran = TargetInputs(), [], 0
     families = share.families or tuple(range(len(share.tests)))
-    start = 0
+    blocks, start = [], 0
     while start < len(share.tests):
         end = start + 1
         while end < len(share.tests) and families[end] == families[start]:
             end += 1
+        blocks.append((start, end))
+        start = end
+    first = next((k for k, (b, _) in enumerate(blocks) if b >= share.start), 0)
+    for start, end in blocks[first:] + blocks[:first]:
+        if share.claims is not None and not _claim(Path(share.claims), start):
+            continue  # another worker has it
         todo = []
         for label, request, log in share.tests[start:end]:
             if (Path(request.out) / "metrics.json").is_file():
@@ -93,9 +146,10 @@ def run_share(share: WorkerTests) -> int:
             else:
                 todo.append((label, request, Path(log)))
         failed += _run_family(todo, inputs)
-        start = end
-    print(f"study: {len(share.tests) - len(failed)} of {len(share.tests)} tests done; "
-          f"prepared frames reused {inputs.reused} times", flush=True)
+        ran += end - start
+    print(f"study: {ran - len(failed)} of {ran} tests done" + (f" (of {len(share.tests)} claimed in turn)"
+                                                               if share.claims is not None else "")
+          + f"; prepared frames reused {inputs.reused} times", flush=True)
     for label in failed:
         print(f"study: FAILED {label}", flush=True)
     return 1 if failed else 0

@@ -518,8 +518,13 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
 
     share = max(1, usable_cpus() // jobs)  # the cores each side-by-side step may use
     logs = out / LOGS_DIR
-    status = parallel.run_jobs(study_jobs(spec, planned, to_train, to_test, logs, share, jobs, **train_options),
-                               jobs, log)
+    try:
+        status = parallel.run_jobs(study_jobs(spec, planned, to_train, to_test, logs, share, jobs, **train_options),
+                                   jobs, log)
+    finally:
+        from cornerpoint3d.study.eval_workers import remove_claims
+
+        remove_claims(logs)
     failed = [name for name, code in status.items() if code != 0]
     if failed:
         raise InputError(f"{len(failed)} study steps did not complete: {', '.join(failed)} (logs in {logs})")
@@ -608,13 +613,14 @@ SHARED_TEST_COST = 0.5
 
 def test_share_jobs(spec: StudySpec, steps: Sequence[TestStep], planned: Mapping[str, PlannedRun], logs: Path,
                     slots: int, threads: Optional[int] = None) -> List["Job"]:
-    """``steps`` as at most ``slots`` jobs, each running its share of the tests in one worker
-    process (:func:`cornerpoint3d.study.eval_workers.shares`): by target, then by family (a first
+    """``steps`` as at most ``slots`` jobs, each a worker process that starts at its share of the
+    tests (:func:`cornerpoint3d.study.eval_workers.shares`: by target, then by family (a first
     stage and the runs built on it, tested one after the other so that they share its pass over
-    the frames: :mod:`cornerpoint3d.engine.first_stage_sharing`), config file and test settings; each
+    the frames: :mod:`cornerpoint3d.engine.first_stage_sharing`), config file and test settings)
+    and then takes the blocks the others have not claimed (``eval_workers.claiming_workers``); each
     test's log is the one a job of its own writes."""
     from cornerpoint3d.study.parallel import Job
-    from cornerpoint3d.study.eval_workers import WorkerTests, run_share, shares
+    from cornerpoint3d.study.eval_workers import claiming_workers, run_share, shares
 
     tested = {(n, t) for n, t, _ in steps}
 
@@ -633,13 +639,13 @@ def test_share_jobs(spec: StudySpec, steps: Sequence[TestStep], planned: Mapping
         return SHARED_TEST_COST if first and (first, step[1]) in tested else 1.0
 
     groups = shares(steps, key, slots, family=family, weight=weight)
+    workers = claiming_workers(
+        [[(f"test {n} on {t}", evaluation_request(spec, planned[n], t, f), Path(logs) / f"{f.name}.log")
+          for n, t, f in group] for group in groups], [[family(step) for step in group] for group in groups], logs)
     jobs = []
-    for k, group in enumerate(groups, 1):
-        tests = tuple((f"test {n} on {t}", evaluation_request(spec, planned[n], t, f), Path(logs) / f"{f.name}.log")
-                      for n, t, f in group)
+    for k, (group, payload) in enumerate(zip(groups, workers), 1):
         targets = ", ".join(sorted({t for _, t, _ in group}))
-        jobs.append(Job(f"tests {k}/{len(groups)} ({len(group)} on {targets})", run_share,
-                        WorkerTests(tests, tuple(family(step) for step in group)),
+        jobs.append(Job(f"tests {k}/{len(groups)} (from {len(group)} on {targets})", run_share, payload,
                         Path(logs) / f"tests-{k}-of-{len(groups)}.log", threads=threads))
     return jobs
 
@@ -681,15 +687,15 @@ def run_tests(tests: Sequence[Tuple[str, Any, Hashable]], jobs: int, logs: Path,
     An :class:`InputError` names the shares where a test failed (each test's output in ``logs``,
     the failed ones named in ``logs/tests-K-of-N.log`` or above).
     """
-    from cornerpoint3d.study.eval_workers import WorkerTests, run_share, shares
+    from cornerpoint3d.study.eval_workers import claiming_workers, remove_claims, run_share, shares
 
     def key(test: Tuple[str, Any, Hashable]) -> Tuple[str, str, str, str]:
         request = test[1]
         return str(request.data), str(request.domain), str(test[2]), str(request.overrides)
 
     groups = shares(list(tests), key, max(1, jobs), family=lambda t: (key(t)[:3]))
-    payloads = [WorkerTests(tuple((label, r, Path(logs) / f"{Path(r.out).name}.log") for label, r, _ in group),
-                            tuple(key(t)[:3] for t in group)) for group in groups]
+    payloads = claiming_workers([[(label, r, Path(logs) / f"{Path(r.out).name}.log") for label, r, _ in group]
+                                 for group in groups], [[key(t)[:3] for t in group] for group in groups], logs)
     if jobs <= 1:
         for payload in payloads:
             if run_share(payload) != 0:
@@ -702,6 +708,10 @@ def run_tests(tests: Sequence[Tuple[str, Any, Hashable]], jobs: int, logs: Path,
     steps = [parallel.Job(f"tests {k}/{len(groups)}", run_share, payload,
                           Path(logs) / f"tests-{k}-of-{len(groups)}.log", threads=share)
              for k, payload in enumerate(payloads, 1)]
-    failed = [name for name, code in parallel.run_jobs(steps, jobs, log).items() if code != 0]
+    try:
+        status = parallel.run_jobs(steps, jobs, log)
+    finally:
+        remove_claims(logs)
+    failed = [name for name, code in status.items() if code != 0]
     if failed:
         raise InputError(f"{len(failed)} tests did not complete: {', '.join(failed)} (logs in {logs})")
