@@ -147,9 +147,9 @@ def run_share(share: WorkerTests) -> int:
                 todo.append((label, request, Path(log)))
         failed += _run_family(todo, inputs)
         ran += end - start
-    print(f"study: {ran - len(failed)} of {ran} tests done" + (f" (of {len(share.tests)} claimed in turn)"
-                                                               if share.claims is not None else "")
-          + f"; prepared frames reused {inputs.reused} times", flush=True)
+    claimed = f" (this worker's claims of the run's {len(share.tests)})" if share.claims is not None else ""
+    print(f"study: {ran - len(failed)} of {ran} tests done{claimed}; prepared frames reused {inputs.reused} times",
+          flush=True)
     for label in failed:
         print(f"study: FAILED {label}", flush=True)
     return 1 if failed else 0
