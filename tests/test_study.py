@@ -736,7 +736,8 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
         assert json.loads((tmp_path / folder / "MANIFEST.json").read_text()) == manifest
     # the float32 copy predicts as the run's own checkpoint did (the study's metrics)
     again = tmp_path / "again"
-    main(["test", "--ckpt", str(tmp_path / "full" / "edge_model.pt"), "--data", str(tmp_path / "tgt"), "--out", str(again)])
+    main(["test", "--ckpt", str(tmp_path / "full" / "edge_model.pt"), "--data", str(tmp_path / "tgt"),
+          "--out", str(again)])
     edge_test = runner.test_folder(tmp_path / "two", two["edge"], "tgt")
     assert json.loads((again / "metrics.json").read_text())["results"] == \
         json.loads((edge_test / "metrics.json").read_text())["results"]
