@@ -65,6 +65,14 @@ def test_release_storages_halve_all_or_only_the_largest_tensors(monkeypatch):
     assert large["fc.weight"].data_ptr() != state["fc.weight"].data_ptr()  # copies, never the model's own tensors
     with pytest.raises(ValueError, match="storage"):
         stored_weights(state, "bfloat16")
+    # a second stage's first-stage tensors kept as its published first stage keeps them
+    two = {"first_stage.conv.weight": state["conv.weight"], "roi_head.fc.weight": state["fc.weight"]}
+    kept = stored_weights(two, "float16", first_stage_storage="float32")
+    assert kept["first_stage.conv.weight"].dtype == torch.float32 and kept["roi_head.fc.weight"].dtype == torch.float16
+    rounded = stored_weights(two, "float16-large", first_stage_storage="float16")
+    assert rounded["first_stage.conv.weight"].dtype == rounded["roi_head.fc.weight"].dtype == torch.float16
+    with pytest.raises(ValueError, match="storage"):
+        stored_weights(two, "float16", first_stage_storage="half")
     # publish keeps the smallest storage within the tolerance, float32 when none is
     assert choose_storage({"float16": 0.05}, 0.1) == "float16"
     assert choose_storage({"float16": 1.67, "float16-large": 0.0}, 0.1) == "float16-large"

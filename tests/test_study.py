@@ -668,11 +668,6 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
     assert [p.run for p in half] == ["base", "ros", "edge"] and {p.storage for p in half} == {"float16"}
     assert all(p.tests[0] == "src" and "tgt" in p.tests for p in half)
     assert all(set(p.changes) == {"float16"} for p in half)  # float16 passed: nothing else tried
-    passes = [line for f in (tmp_path / "two" / "logs").glob("tests-*-of-*.log") for line in f.read_text().splitlines()
-              if "one pass through their first stage" in line]
-    for target in ("src", "tgt"):  # the stage two's float16 candidate shares its first stage's
-        assert any(f"test base (float16) on {target}" in line and f"test edge (float16) on {target}" in line
-                   for line in passes), passes
     # published as it goes: a run still training is refused, or with finished_only left for later
     import shutil
 
@@ -704,6 +699,11 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
     for p in half:  # the same weights as a publish in one go
         a, b = (torch.load(f, weights_only=True)["model"] for f in (p.file, tmp_path / "asgo" / p.file.name))
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), p.run
+    # the second stage keeps its first stage's tensors as that one is published: the same weights
+    base_w, edge_w = (torch.load(p.file, weights_only=True)["model"] for p in (half[0], half[2]))
+    assert half[2].first_stage_storage == "float16" and half[0].first_stage_storage is None
+    assert all(torch.equal(edge_w[f"first_stage.{k}"], v) for k, v in base_w.items())
+    assert torch.load(half[2].file, weights_only=True)["release"]["first_stage_storage"] == "float16"
     # the tiny models have no tensor of a RoI head's size: call the second stage's largest large
     from cornerpoint3d.engine import release_storage
 
@@ -712,9 +712,26 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
                         max(v.numel() for v in edge_state.values() if v.is_floating_point()))
     full = publish(spec, tmp_path / "two", tmp_path / "full", ["t", "e"], tolerance=-1, log=lambda _: None)
     assert {p.storage for p in full} == {"float32"}  # every change exceeds a negative tolerance
-    for p, q in zip(half, full):
-        assert p.changes["float16"] == q.changes["float16"] and p.file.stat().st_size < q.file.stat().st_size
+    for p, q in zip(half, full):  # a float32 first stage: the second stage's candidates keep it so
+        assert p.file.stat().st_size < q.file.stat().st_size and q.first_stage_storage in (None, "float32")
+        assert p.changes["float16"] == q.changes["float16"] or p.run == "edge"
     assert set(full[2].changes) == {"float16", "float16-large"}  # both tried before float32
+    # a first stage published in float32, its second stage then in float16: that keeps the first
+    # stage's tensors float32, as published, so a regeneration tests the two in one pass
+    mixed = tmp_path / "mixed"
+    assert {p.storage for p in publish(spec, tmp_path / "two", mixed, ["t"], tolerance=-1, log=lambda _: None)} \
+        == {"float32"}
+    (late,) = publish(spec, tmp_path / "two", mixed, ["e"], tolerance=1e9, log=lambda _: None)
+    assert (late.run, late.storage, late.first_stage_storage) == ("edge", "float16", "float32")
+    base_w, edge_w = (torch.load(mixed / f, weights_only=True)["model"] for f in ("base.pt", "edge_model.pt"))
+    assert all(torch.equal(edge_w[f"first_stage.{k}"], v) for k, v in base_w.items())
+    assert {v.dtype for k, v in edge_w.items() if v.is_floating_point() and not k.startswith("first_stage.")} \
+        == {torch.float16}
+    assert main(["study", "run", str(spec_path), "--out", str(tmp_path / "regen"), "--checkpoints", str(mixed),
+                 "--no-train", "--jobs", "2", "--device", "cpu"]) == 0
+    passes = [line for f in (tmp_path / "regen" / "logs").glob("tests-*-of-*.log")
+              for line in f.read_text().splitlines() if "one pass through their first stage" in line]
+    assert any("test base on tgt" in line and "test edge on tgt" in line for line in passes), passes
     large = tmp_path / "two" / "publish" / f"{two['edge'].run_id}.float16-large.pt"
     stored = torch.load(large, weights_only=True)["model"]
     assert {v.dtype for v in stored.values() if v.is_floating_point()} == {torch.float16, torch.float32}

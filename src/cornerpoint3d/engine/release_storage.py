@@ -6,7 +6,7 @@ without loading torch.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Dict
+from typing import TYPE_CHECKING, Dict, Optional
 
 if TYPE_CHECKING:
     import torch
@@ -20,22 +20,31 @@ STORAGES = ("float32", "float16", "float16-large")
 LARGE_TENSOR_ELEMENTS = 1 << 20
 
 
-def stored_weights(state: Dict[str, "torch.Tensor"], storage: str) -> Dict[str, "torch.Tensor"]:
-    """Detached copies of a state dict's tensors as ``storage`` keeps them (:data:`STORAGES`).
+#: the state-dict prefix of a two-stage model's first stage (``TwoStageDetector.first_stage``)
+FIRST_STAGE_PREFIX = "first_stage."
+
+
+def stored_weights(state: Dict[str, "torch.Tensor"], storage: str,
+                   first_stage_storage: Optional[str] = None) -> Dict[str, "torch.Tensor"]:
+    """Detached copies of a state dict's tensors as ``storage`` keeps them (:data:`STORAGES`);
+    with ``first_stage_storage``, a two-stage model's first-stage tensors (:data:`FIRST_STAGE_PREFIX`)
+    as that one keeps them instead (so that they equal its published first stage's).
 
     Integer buffers stay as they are; a float16 tensor is widened back to the model's float32
     when loaded (``load_state_dict`` copies across dtypes).
     """
     import torch
 
-    if storage not in STORAGES:
-        raise ValueError(f"storage {storage!r}: expected one of {', '.join(STORAGES)}")
+    for s in (storage, first_stage_storage or storage):
+        if s not in STORAGES:
+            raise ValueError(f"storage {s!r}: expected one of {', '.join(STORAGES)}")
 
-    def halved(v: torch.Tensor) -> bool:
-        return v.is_floating_point() and (storage == "float16" or (storage == "float16-large"
-                                                                    and v.numel() >= LARGE_TENSOR_ELEMENTS))
+    def halved(k: str, v: torch.Tensor) -> bool:
+        s = first_stage_storage if first_stage_storage and k.startswith(FIRST_STAGE_PREFIX) else storage
+        return v.is_floating_point() and (s == "float16"
+                                          or (s == "float16-large" and v.numel() >= LARGE_TENSOR_ELEMENTS))
 
-    return {k: (v.detach().to(torch.float16) if halved(v) else v.detach()).clone() for k, v in state.items()}
+    return {k: (v.detach().to(torch.float16) if halved(k, v) else v.detach()).clone() for k, v in state.items()}
 
 
 def has_large_tensors(state: Dict[str, "torch.Tensor"]) -> bool:
