@@ -721,7 +721,11 @@ def test_a_study_run_side_by_side_gives_the_same_models_and_metrics(tmp_path, ti
     mixed = tmp_path / "mixed"
     assert {p.storage for p in publish(spec, tmp_path / "two", mixed, ["t"], tolerance=-1, log=lambda _: None)} \
         == {"float32"}
+    work = tmp_path / "two" / "publish"  # a candidate of that name another publish wrote otherwise is not reused
+    shutil.copy(work / f"{two['edge'].run_id}.float16.first-float16.pt", work / f"{two['edge'].run_id}.float16.pt")
     (late,) = publish(spec, tmp_path / "two", mixed, ["e"], tolerance=1e9, log=lambda _: None)
+    rewritten = torch.load(work / f"{two['edge'].run_id}.float16.pt", weights_only=True)
+    assert rewritten["release"]["first_stage_storage"] == "float32"  # tested as what it is
     assert (late.run, late.storage, late.first_stage_storage) == ("edge", "float16", "float32")
     base_w, edge_w = (torch.load(mixed / f, weights_only=True)["model"] for f in ("base.pt", "edge_model.pt"))
     assert all(torch.equal(edge_w[f"first_stage.{k}"], v) for k, v in base_w.items())

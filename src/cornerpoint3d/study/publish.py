@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import fnmatch
 import json
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
@@ -161,11 +162,14 @@ def _try_storages(spec: StudySpec, planned: Dict[str, PlannedRun], study_dir: Pa
                 continue
             tag = storage + (".first-float16" if first_as == "float16" else "")
             candidate = work / f"{run.run_id}.{tag}.pt"
-            if not candidate.is_file():
+            fresh = not _candidate_as(candidate, first_as)  # none yet, or one an older publish wrote otherwise
+            if fresh:
                 _release_copy(run.checkpoint, candidate, storage, None, first_as)
             for target in _targets(spec, name):
                 full = test_folder(study_dir, run, target)
                 stored = work / "tests" / f"{full.name}.{tag}"
+                if fresh:  # its tests were of another candidate
+                    shutil.rmtree(stored, ignore_errors=True)
                 pairs.setdefault(name, []).append((full, stored))
                 for ckpt, folder, kind, weights in ((run.checkpoint, full, "float32", "float32"),
                                                     (candidate, stored, tag, first_as or storage)):
@@ -181,6 +185,16 @@ def _try_storages(spec: StudySpec, planned: Dict[str, PlannedRun], study_dir: Pa
                 for a, b in ((table_aps(full / "metrics.json"), table_aps(stored / "metrics.json"))
                              for full, stored in measured)), 3)
         undecided = [n for n in undecided if not any(v <= tolerance for v in changes[n].values())]
+
+
+def _candidate_as(candidate: Path, first_stage_storage: Optional[str]) -> bool:
+    """Whether ``candidate`` exists and keeps a second stage's first-stage tensors as
+    ``first_stage_storage`` says (its release note; a first stage's has none)."""
+    if not candidate.is_file():
+        return False
+    from cornerpoint3d.engine.checkpoint import load_checkpoint
+
+    return (load_checkpoint(candidate).get("release") or {}).get("first_stage_storage") == first_stage_storage
 
 
 def _applies(checkpoint: Path, storage: str, first_stage_storage: Optional[str] = None) -> bool:
