@@ -2,12 +2,13 @@
 
 from cornerpoint3d.data.domain import DomainInfo
 from cornerpoint3d.engine.provenance import simulator_mismatch, simulator_version, training_data_provenance
-from cornerpoint3d.sim.config import load_domain
+from cornerpoint3d.sim.config import VehicleConfig, load_domain, replace
+from cornerpoint3d.sim.config_scenery import SceneryConfig
 from cornerpoint3d.sim.generate import SIMULATOR_VERSION, domain_json
 
 
-def _domain(name: str, version=SIMULATOR_VERSION) -> DomainInfo:
-    obj = domain_json(load_domain(name), seed=0, frames=10, val_fraction=0.2)
+def _domain(name: str, version=SIMULATOR_VERSION, **sections) -> DomainInfo:
+    obj = domain_json(replace(load_domain(name), **sections), seed=0, frames=10, val_fraction=0.2)
     if version is None:
         obj.pop("simulator_version")
     else:
@@ -17,8 +18,12 @@ def _domain(name: str, version=SIMULATOR_VERSION) -> DomainInfo:
 
 def test_provenance_records_domain_and_simulator_version():
     rec = training_data_provenance(_domain("waymo"), "data/sim/waymo")
-    assert rec == {"domain": "waymo", "simulator_version": SIMULATOR_VERSION, "root": "data/sim/waymo"}
-    assert training_data_provenance(None, "kitti")["simulator_version"] is None  # real data
+    assert rec == {"domain": "waymo", "simulator_version": SIMULATOR_VERSION, "root": "data/sim/waymo",
+                   "vehicle_model": "boxes", "scenery_model": "boxes"}
+    meshes = training_data_provenance(_domain("waymo", vehicles=VehicleConfig(model="meshes")), "w")
+    assert meshes["vehicle_model"] == "meshes" and meshes["scenery_model"] == "boxes"
+    real = training_data_provenance(None, "kitti")
+    assert real["simulator_version"] is None and real["vehicle_model"] is None  # real data
     assert simulator_version(_domain("kitti", version=None)) is None  # a version-1 set has none
 
 
@@ -35,3 +40,18 @@ def test_other_or_unrecorded_version_warns_naming_both():
     assert msg and "simulator version 1 (waymo)" in msg and f"version {SIMULATOR_VERSION}" in msg
     msg = simulator_mismatch(None, _domain("kitti"))  # a checkpoint from before provenance existed
     assert msg and "not recorded" in msg and "'kitti'" in msg
+
+
+def test_other_models_of_the_world_at_the_same_version_warn_naming_them():
+    meshes = _domain("waymo", vehicles=VehicleConfig(model="meshes"), scenery=SceneryConfig(model="detailed"))
+    trained = training_data_provenance(meshes, "w")
+    assert simulator_mismatch(trained, _domain("kitti", vehicles=VehicleConfig(model="meshes"),
+                                                scenery=SceneryConfig(model="detailed"))) is None
+    msg = simulator_mismatch(trained, _domain("kitti"))
+    assert msg and "vehicles meshes against boxes" in msg and "scenery detailed against boxes" in msg
+    assert "'kitti'" in msg and "\n" not in msg
+    msg = simulator_mismatch(trained, _domain("kitti", scenery=SceneryConfig(model="detailed")))
+    assert "vehicles meshes against boxes" in msg and "scenery detailed against" not in msg
+    # a checkpoint written before the models were recorded is compared by its version alone
+    older = {k: v for k, v in trained.items() if k not in ("vehicle_model", "scenery_model")}
+    assert simulator_mismatch(older, _domain("kitti")) is None
