@@ -43,7 +43,8 @@ def test_shipped_config_loads_and_round_trips(path):
     assert (cfg.model.roi_head is not None) == bool(stage_two)
     if stage_two:
         assert cfg.model.roi_head.target == ("centre" if stage_two == "refine" else "closest_vertex")
-        expected = f"checkpoints/{model}_sim-waymo.pt" if path.parent.name == "cpu" else None  # paper: --init
+        source = path.stem.split("_", 1)[1] if path.parent.name == "cpu" else None  # paper: --init
+        expected = f"checkpoints/{model}_{source}.pt" if source else None
         assert cfg.train.init_from == expected
 
 

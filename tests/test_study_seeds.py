@@ -4,6 +4,7 @@ a comparison of several seeds holds by; and `study list`'s commands running on a
 from __future__ import annotations
 
 import json
+import os
 import shlex
 import subprocess
 import sys
@@ -234,8 +235,12 @@ def test_the_listed_commands_run_in_order_on_a_fresh_folder(tmp_path, tiny_confi
 augmentations:""") + "  - {name: h, title: h, target: tgt_high, rows: [base]}\n")
     out = tmp_path / "study"
     exe = Path(sys.executable).parent / "cornerpoint3d"
+    import cornerpoint3d
+
+    # the steps run the package under test, wherever the interpreter would find another copy
+    env = {**os.environ, "PYTHONPATH": str(Path(cornerpoint3d.__file__).resolve().parents[1])}
     listing = subprocess.run([str(exe), "study", "list", str(spec_path), "--out", str(out), "--no-shipped"],
-                             capture_output=True, text=True, cwd=tmp_path)
+                             capture_output=True, text=True, cwd=tmp_path, env=env)
     assert listing.returncode == 0, listing.stderr
     printed = listing.stdout.splitlines()
     steps = [shlex.split(line) for line in printed]
@@ -244,7 +249,7 @@ augmentations:""") + "  - {name: h, title: h, target: tgt_high, rows: [base]}\n"
     for step in steps:
         step = [str(exe)] + step[1:] + (["--device", "cpu", "--threads", "1", "--processes", "1"]
                                         if step[1] == "train" else [])
-        done = subprocess.run(step, capture_output=True, text=True, cwd=tmp_path)
+        done = subprocess.run(step, capture_output=True, text=True, cwd=tmp_path, env=env)
         assert done.returncode == 0, (step, done.stderr[-2000:])
     assert runner.commands(load_study(spec_path), out, shipped=None) == []
 
