@@ -7,6 +7,10 @@ from cornerpoint3d.sim.config_scenery import SceneryConfig
 from cornerpoint3d.sim.generate import SIMULATOR_VERSION, domain_json
 
 
+#: the box vehicles and the box scenery, whatever a preset casts
+BOXES = {"vehicles": VehicleConfig(model="boxes"), "scenery": SceneryConfig()}
+
+
 def _domain(name: str, version=SIMULATOR_VERSION, **sections) -> DomainInfo:
     obj = domain_json(replace(load_domain(name), **sections), seed=0, frames=10, val_fraction=0.2)
     if version is None:
@@ -17,10 +21,10 @@ def _domain(name: str, version=SIMULATOR_VERSION, **sections) -> DomainInfo:
 
 
 def test_provenance_records_domain_and_simulator_version():
-    rec = training_data_provenance(_domain("waymo"), "data/sim/waymo")
+    rec = training_data_provenance(_domain("waymo", **BOXES), "data/sim/waymo")
     assert rec == {"domain": "waymo", "simulator_version": SIMULATOR_VERSION, "root": "data/sim/waymo",
                    "vehicle_model": "boxes", "scenery_model": "boxes"}
-    meshes = training_data_provenance(_domain("waymo", vehicles=VehicleConfig(model="meshes")), "w")
+    meshes = training_data_provenance(_domain("waymo", **{**BOXES, "vehicles": VehicleConfig(model="meshes")}), "w")
     assert meshes["vehicle_model"] == "meshes" and meshes["scenery_model"] == "boxes"
     real = training_data_provenance(None, "kitti")
     assert real["simulator_version"] is None and real["vehicle_model"] is None  # real data
@@ -47,11 +51,11 @@ def test_other_models_of_the_world_at_the_same_version_warn_naming_them():
     trained = training_data_provenance(meshes, "w")
     assert simulator_mismatch(trained, _domain("kitti", vehicles=VehicleConfig(model="meshes"),
                                                 scenery=SceneryConfig(model="detailed"))) is None
-    msg = simulator_mismatch(trained, _domain("kitti"))
+    msg = simulator_mismatch(trained, _domain("kitti", **BOXES))
     assert msg and "vehicles meshes against boxes" in msg and "scenery detailed against boxes" in msg
     assert "'kitti'" in msg and "\n" not in msg
-    msg = simulator_mismatch(trained, _domain("kitti", scenery=SceneryConfig(model="detailed")))
+    msg = simulator_mismatch(trained, _domain("kitti", **{**BOXES, "scenery": SceneryConfig(model="detailed")}))
     assert "vehicles meshes against boxes" in msg and "scenery detailed against" not in msg
     # a checkpoint written before the models were recorded is compared by its version alone
     older = {k: v for k, v in trained.items() if k not in ("vehicle_model", "scenery_model")}
-    assert simulator_mismatch(older, _domain("kitti")) is None
+    assert simulator_mismatch(older, _domain("kitti", **BOXES)) is None
