@@ -238,6 +238,18 @@ def test_a_class_name_typo_in_the_labels_gets_one_warning_line(tmp_path, capsys)
     assert sum("class name" in line for line in capsys.readouterr().err.splitlines()) == 1
 
 
+def test_another_datasets_class_names_in_the_labels_get_no_warning(tmp_path, capsys):
+    from cornerpoint3d.metrics.label_names import unknown_names
+
+    assert unknown_names(["bus", "Car", "traffic_cone", "Sign", "Cra", "Cra", "buss"]) == {"Cra": 2, "buss": 1}
+    gt = tmp_path / "label_2"
+    shutil.copytree(EXAMPLE / "label_2", gt)
+    path = sorted(gt.glob("*.txt"))[0]
+    path.write_text(path.read_text().replace("Car ", "bus ", 1))
+    assert run_cli("--gt", gt, "--pred", EXAMPLE / "pred_a", "--json", tmp_path / "r.json") == 0
+    assert not [line for line in capsys.readouterr().err.splitlines() if "class name" in line]
+
+
 def test_an_empty_result_folder_gets_one_warning_line(tmp_path, capsys):
     (tmp_path / "pred").mkdir()
     assert run_cli("--gt", EXAMPLE / "label_2", "--pred", tmp_path / "pred", "--classes", "Car") == 0

@@ -1,6 +1,9 @@
 """Class names in label and result files: KITTI's own names, unknown ones, the classes to evaluate.
 
-Names are compared case-insensitively, as the KITTI devkit does.
+Names are compared case-insensitively, as the KITTI devkit does. A name that is not KITTI's but
+another dataset's class (nuScenes' ``bus``, Waymo's ``Sign``) is evaluated under no class, as the
+KITTI protocol does for any other class, without a warning; any other name is likely a typo and
+gets one.
 """
 
 from __future__ import annotations
@@ -14,13 +17,19 @@ from cornerpoint3d.metrics.config import DEFAULT_CLASSES
 
 #: The object types of KITTI's ``label_2`` files (the devkit's readme).
 KITTI_NAMES = ("Car", "Van", "Truck", "Pedestrian", "Person_sitting", "Cyclist", "Tram", "Misc", "DontCare")
-_KNOWN = {n.lower() for n in KITTI_NAMES}
+#: nuScenes' ten detection classes (nuscenes-devkit ``eval/detection/configs/detection_cvpr_2019.json``).
+NUSCENES_NAMES = ("car", "truck", "bus", "trailer", "construction_vehicle", "pedestrian", "motorcycle",
+                  "bicycle", "traffic_cone", "barrier")
+#: Waymo Open Dataset's labelled object types (its ``label.proto``), as OpenPCDet's infos name them.
+WAYMO_NAMES = ("Vehicle", "Pedestrian", "Cyclist", "Sign")
+_KNOWN = {n.lower() for n in KITTI_NAMES + NUSCENES_NAMES + WAYMO_NAMES}
 #: Unknown names listed in the warning line (the rest are counted).
 _LISTED = 8
 
 
 def unknown_names(names: Iterable[str]) -> Dict[str, int]:
-    """``{name: count}`` of the ``names`` that are none of :data:`KITTI_NAMES` (most frequent first)."""
+    """``{name: count}`` of the ``names`` that are none of :data:`KITTI_NAMES`, :data:`NUSCENES_NAMES`
+    or :data:`WAYMO_NAMES` (most frequent first)."""
     counts = Counter(str(n) for n in names if str(n).lower() not in _KNOWN)
     return dict(counts.most_common())
 
@@ -33,8 +42,9 @@ def warn_unknown_names(names: Iterable[str], where: Union[str, Path]) -> Dict[st
     if unknown:
         items = list(unknown.items())
         listed = ", ".join(f"{n!r} x{c}" for n, c in items[:_LISTED]) + (", ..." if len(items) > _LISTED else "")
-        print(f"warning: {where}: {sum(unknown.values())} object(s) with a class name that is not KITTI's "
-              f"({', '.join(KITTI_NAMES)}), evaluated under no class: {listed}", file=sys.stderr)
+        print(f"warning: {where}: {sum(unknown.values())} object(s) with a class name that is neither KITTI's "
+              f"({', '.join(KITTI_NAMES)}) nor a nuScenes or Waymo class, evaluated under no class: {listed}",
+              file=sys.stderr)
     return unknown
 
 
