@@ -1,7 +1,8 @@
 """Training-data provenance in checkpoints and the simulator-version warning of ``test``."""
 
 from cornerpoint3d.data.domain import DomainInfo
-from cornerpoint3d.engine.provenance import simulator_mismatch, simulator_version, training_data_provenance
+from cornerpoint3d.engine.provenance import (initial_weights_mismatch, simulator_mismatch, simulator_version,
+                                             training_data_provenance)
 from cornerpoint3d.sim.config import VehicleConfig, load_domain, replace
 from cornerpoint3d.sim.config_scenery import SceneryConfig
 from cornerpoint3d.sim.generate import SIMULATOR_VERSION, domain_json
@@ -59,3 +60,21 @@ def test_other_models_of_the_world_at_the_same_version_warn_naming_them():
     # a checkpoint written before the models were recorded is compared by its version alone
     older = {k: v for k, v in trained.items() if k not in ("vehicle_model", "scenery_model")}
     assert simulator_mismatch(older, _domain("kitti", **BOXES)) is None
+
+
+def test_initial_weights_from_another_world_warn():
+    meshes = {"vehicles": VehicleConfig(model="meshes"), "scenery": SceneryConfig(model="detailed")}
+    here = training_data_provenance(_domain("waymo", **meshes), "w")
+    assert initial_weights_mismatch(here, here, two_stage=True) is None
+    msg = initial_weights_mismatch(training_data_provenance(_domain("waymo", version=1, **meshes), "w"), here, True)
+    assert msg and f"simulator version 1 against {SIMULATOR_VERSION}" in msg and "frozen first stage" in msg
+    msg = initial_weights_mismatch(training_data_provenance(_domain("waymo", **BOXES), "w"), here, False)
+    assert msg and "vehicles boxes against meshes" in msg and "scenery boxes against detailed" in msg
+    # a first stage of another domain under a RoI head trained here; fine-tuning on it is deliberate
+    kitti = training_data_provenance(_domain("kitti", **meshes), "k")
+    assert "domain 'kitti' against 'waymo'" in initial_weights_mismatch(kitti, here, two_stage=True)
+    assert initial_weights_mismatch(kitti, here, two_stage=False) is None
+    # real data on either side, and unrecorded weights, never warn
+    real = training_data_provenance(None, "kitti_real", "kitti")
+    assert initial_weights_mismatch(real, here, False) is None and initial_weights_mismatch(here, real, False) is None
+    assert initial_weights_mismatch(None, here, True) is None

@@ -49,6 +49,7 @@ def test_stage_two_trains_on_a_frozen_first_stage_and_tests_alone(sim_data, tmp_
 
     assert main(["train", str(edge_cfg), "--out", str(run), "--device", "cpu", "--threads", "1",
                  "--init", str(first_ckpt)]) == 0
+    assert "initial weights" not in capsys.readouterr().err  # the first stage's own training data
     ckpt = run / "checkpoints" / "iter_00000002.pt"
     state = torch.load(ckpt, weights_only=True)["model"]
     first_state = torch.load(first_ckpt, weights_only=True)["model"]
@@ -66,6 +67,13 @@ def test_stage_two_trains_on_a_frozen_first_stage_and_tests_alone(sim_data, tmp_
                  "--init", str(first_ckpt)]) == 0
     resumed = torch.load(ckpt, weights_only=True)["model"]
     assert all(torch.equal(straight[k], resumed[k]) for k in straight)
+
+    # a RoI head trained on another domain than its first stage: one warning line, and it trains
+    elsewhere = tmp_path / "edge_elsewhere"
+    assert main(["train", str(edge_cfg), "--out", str(elsewhere), "--device", "cpu", "--threads", "1",
+                 "--init", str(first_ckpt), "--data", str(sim_data["kitti"])]) == 0
+    warned = [line for line in capsys.readouterr().err.splitlines() if "initial weights" in line]
+    assert len(warned) == 1 and "domain 'waymo' against 'kitti'" in warned[0]
 
     # a two-stage checkpoint is not a first stage
     again = tmp_path / "again"

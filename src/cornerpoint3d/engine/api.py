@@ -46,7 +46,7 @@ from cornerpoint3d.engine.distributed import init_distributed, resolve_device, s
 from cornerpoint3d.engine.inference import load_trained_checkpoint
 from cornerpoint3d.engine.initial_weights import check_initial_config, require_first_stage
 from cornerpoint3d.engine.local_launch import launch, processes_for_batch, usable_cpus
-from cornerpoint3d.engine.provenance import simulator_mismatch
+from cornerpoint3d.engine.provenance import initial_weights_mismatch, simulator_mismatch, training_data_provenance
 from cornerpoint3d.engine.requests import TestRequest, TrainRequest
 from cornerpoint3d.engine.run_folder import RunFolder
 from cornerpoint3d.engine.run_log import training_seconds
@@ -136,12 +136,24 @@ def _launch(run: ResolvedTrain) -> int:
         plain = to_dict(cfg)
         require_first_stage(plain)
         if cfg.train.init_from:
-            check_initial_config(plain, cfg.train.init_from)
+            initial = check_initial_config(plain, cfg.train.init_from)
+            mismatch = initial_weights_mismatch(initial.get("training_data"), _source_provenance(cfg),
+                                                cfg.model.roi_head is not None)
+            if mismatch:
+                print(f"warning: {mismatch}", file=sys.stderr)
     processes = local_process_count(run.request, cfg.train.batch_size_per_gpu, folder=run.folder)
     if processes > 1:
         check_source(cfg.data, cfg.grid)  # a bad source is one message, not one per process
         return launch(processes, launched_process, run)
     return train_here(run)
+
+
+def _source_provenance(cfg: ExperimentConfig) -> Dict[str, Any]:
+    """The ``training_data`` a run of ``cfg`` will record (``engine.provenance``), from its root's
+    ``domain.json`` where it has one."""
+    domain_file = Path(cfg.data.root) / DOMAIN_FILE
+    domain = DomainInfo.from_file(domain_file) if domain_file.is_file() else None
+    return training_data_provenance(domain, str(cfg.data.root), cfg.data.domain)
 
 
 def launched_process(run: ResolvedTrain) -> int:

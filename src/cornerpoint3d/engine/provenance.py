@@ -6,7 +6,9 @@ dataset's domain name and, for a simulated domain, the simulator version of its
 change between simulator versions (label taxonomy, sizes, sensor model), and within
 a version a domain file may ask for the box vehicles or the box scenery, so a model
 trained on one and tested on a target of another is measured across a gap nobody
-asked for: :func:`simulator_mismatch` says so.
+asked for: :func:`simulator_mismatch` says so. A run started from another run's weights
+(``train.init_from``) whose data comes from another simulated world than those weights' gets the
+same kind of line (:func:`initial_weights_mismatch`).
 """
 
 from __future__ import annotations
@@ -76,3 +78,37 @@ def simulator_mismatch(training_data: Optional[Mapping[str, Any]], target: Optio
         source = f"simulator version {trained_version} ({trained.get('domain')})"
     return (f"the model was trained on {source}, the target {target.name!r} comes from simulator version "
             f"{target_version}: the numbers include that gap; retrain or regenerate to compare like with like")
+
+
+def initial_weights_mismatch(initial: Optional[Mapping[str, Any]], training: Mapping[str, Any],
+                             two_stage: bool) -> Optional[str]:
+    """A one-line warning when a run's ``train.init_from`` weights were trained on another simulated
+    world than the run's own data, else ``None``.
+
+    Args:
+        initial: the ``training_data`` of the checkpoint the run starts from (``None``: not recorded).
+        training: the run's own ``training_data`` (:func:`training_data_provenance`).
+        two_stage: whether the weights are a frozen first stage under a RoI head trained here; its
+            RoI head then also learns from another domain than its first stage did.
+
+    Both simulated: another simulator version, or at the same version another of the
+    :data:`WORLD_MODELS`, warns. A two-stage run also warns when the two domains' names differ.
+    Real data on either side, and weights that do not record a version, never warn: fine-tuning a
+    simulated model on real data is deliberate.
+    """
+    initial = dict(initial or UNRECORDED)
+    before, now = initial.get("simulator_version"), training.get("simulator_version")
+    differ = []
+    if before is not None and now is not None:
+        if before != now:
+            differ.append(f"simulator version {before} against {now}")
+        else:
+            differ += [f"{name} {initial[key]} against {training.get(key)}" for key, name in WORLD_MODELS
+                       if initial.get(key) is not None and initial[key] != training.get(key)]
+    if two_stage and initial.get("domain") and training.get("domain") and initial["domain"] != training["domain"]:
+        differ.insert(0, f"domain {initial['domain']!r} against {training['domain']!r}")
+    if not differ:
+        return None
+    what = ("its RoI head learns on other data than its frozen first stage was trained on" if two_stage
+            else "it goes on from weights trained on another world")
+    return f"train.init_from: the initial weights and this run's data differ ({', '.join(differ)}): {what}"
