@@ -34,6 +34,39 @@ def test_a_draw_of_frames_gives_the_ap_of_the_drawn_frames(protocol):
     assert any(v > 0 for v in got.values())
 
 
+@pytest.mark.parametrize("protocol,ties", [("kitti", False), ("overall", False), ("kitti", True)])
+def test_the_curves_of_many_draws_are_those_of_matching_each_draw(protocol, ties):
+    """Every class, metric and level: the curves computed from each frame's steps equal the
+    matching kernel's on the drawn frames value for value, for draws with repeats, a draw of
+    fewer frames, and scores rounded so that detections tie within and across frames."""
+    from cornerpoint3d.metrics.evaluate import curve_of
+    from cornerpoint3d.metrics.frame_steps import draw_precision, frame_steps
+
+    config = EvalConfig(protocol=protocol, classes=("Car", "Pedestrian"))
+    gts, dets = random_set(40, seed=8)
+    if ties:
+        dets = [d.__class__(**{**d.__dict__, "score": np.round(d.score, 1)}) for d in dets]
+    prep = prepare_evaluation(FrameSet.from_objects([str(i) for i in range(40)], gts, dets), config)
+    rng = np.random.default_rng(2)
+    draws = rng.integers(0, 40, size=(25, 40))
+    draws[0] = np.arange(40)  # the whole set
+    fewer = rng.integers(0, 40, size=(3, 12))
+    checked = 0
+    for cls in config.classes:
+        for m in config.metrics:
+            for level in prep.levels:
+                ignored_gt, ignored_det = prep.flags[(cls, level)]
+                steps = frame_steps(prep.gt_start, prep.det_start, ignored_gt, prep.dontcare, ignored_det,
+                                    prep.score, *prep.candidates[(cls, m)])
+                for batch in (draws, fewer):
+                    got = draw_precision(steps, batch)
+                    for row, draw in zip(got, batch):
+                        want, _ = curve_of(prep, cls, m, level, draw)
+                        assert np.array_equal(row, want), (cls, m, level, draw)
+                        checked += int(want.any())
+    assert checked > 100
+
+
 def test_intervals_bracket_the_value_and_shrink_with_more_frames():
     gts, dets = random_set(60, seed=5)
     ids = [str(i) for i in range(60)]

@@ -158,6 +158,9 @@ def test_kernel_cache_stamp_covers_every_kernel_module():
 
     for rel in kernel_cache.KERNEL_MODULES:
         assert (kernel_cache._PACKAGE / rel).is_file(), rel
+    with_kernels = {str(p.relative_to(kernel_cache._PACKAGE)) for p in kernel_cache._PACKAGE.rglob("*.py")
+                    if "\n@kernel" in p.read_text()}
+    assert with_kernels and with_kernels <= set(kernel_cache.KERNEL_MODULES)
     fp = kernel_cache.kernels_fingerprint()
     for disp in (similarity._pair_tables, matching.precision_curve):
         stamp = getattr(getattr(disp._cache, "_cache_file", None), "_source_stamp", None)

@@ -25,7 +25,8 @@ _PACKAGE = Path(__file__).resolve().parents[1]
 
 #: Every module holding cached kernels, relative to the package root.
 KERNEL_MODULES = ("geometry/iou.py", "geometry/closer_surface.py", "geometry/released_overlap.py",
-                  "metrics/similarity.py", "metrics/matching.py", "models/ops/nms.py", "geometry/kernel_cache.py")
+                  "metrics/similarity.py", "metrics/matching.py", "metrics/frame_steps.py", "models/ops/nms.py",
+                  "geometry/kernel_cache.py")
 
 
 @functools.lru_cache(maxsize=1)

@@ -3,9 +3,11 @@
 The frames of a target set are the sampling unit: a replicate draws F frames with replacement
 and recomputes every AP on them (the whole KITTI / overall matching, thresholds and curves, not
 a resampling of matches). The similarity tables, match candidates and protocol flags are computed
-once (``metrics.evaluate.prepare_evaluation``); a replicate is only its draw of frame indices,
-which the matching kernel walks over those flat per-frame arrays (``metrics.evaluate.curve_of``),
-so a thousand replicates of a 200-frame set take seconds.
+once (``metrics.evaluate.prepare_evaluation``), and so is each frame's matching at every score
+where it changes (``metrics.frame_steps``): a replicate is only its draw of frame indices, whose
+curves are sums over those steps, the curves the matching kernel gives on the drawn frames
+(``metrics.evaluate.curve_of``) value for value. A thousand replicates of a 200-frame set take
+well under a second a curve.
 
 :func:`bootstrap_difference` draws the *same* frames for two result sets on the same ground
 truth (a paired bootstrap): the interval of ``AP_B - AP_A``; when it contains 0 the difference
@@ -24,6 +26,7 @@ import numpy as np
 
 from cornerpoint3d.metrics.config import EvalConfig
 from cornerpoint3d.metrics.evaluate import PreparedEvaluation, curve_of, prepare_evaluation
+from cornerpoint3d.metrics.frame_steps import draw_precision, frame_steps
 from cornerpoint3d.metrics.frameset import FrameSet
 from cornerpoint3d.metrics.matching import ap_r11, ap_r40
 
@@ -67,6 +70,24 @@ def _all_ap(prep: PreparedEvaluation, frames: Optional[np.ndarray] = None) -> Di
     return out
 
 
+def _replicate_aps(prep: PreparedEvaluation, draws: np.ndarray) -> Dict[tuple, np.ndarray]:
+    """``{(cls, metric, sampling, level): (R,) AP}`` of ``prep`` on each row of ``draws`` ``(R, F)``:
+    row ``i`` is ``_all_ap(prep, draws[i])``, computed from each frame's steps at once."""
+    out = {}
+    cfg = prep.config
+    for cls in cfg.classes:
+        for m in cfg.metrics:
+            cand = prep.candidates[(cls, m)]
+            for level in prep.levels:
+                ignored_gt, ignored_det = prep.flags[(cls, level)]
+                steps = frame_steps(prep.gt_start, prep.det_start, ignored_gt, prep.dontcare, ignored_det,
+                                    prep.score, *cand)
+                prec = draw_precision(steps, draws)
+                out[(cls, m, "R40", level)] = np.array([ap_r40(p) for p in prec])
+                out[(cls, m, "R11", level)] = np.array([ap_r11(p) for p in prec])
+    return out
+
+
 def _only_levels(prep: PreparedEvaluation, levels: Optional[Sequence[str]]) -> PreparedEvaluation:
     """``prep`` computing only ``levels`` (all of them when ``None``): a report that shows one
     difficulty need not match the others in every replicate."""
@@ -106,10 +127,7 @@ def bootstrap_ap(frames: FrameSet, config: EvalConfig, replicates: int = 1000, s
     hence the intervals of the levels computed, do not depend on it."""
     prep = _only_levels(prepare_evaluation(frames, config), levels)
     point = _all_ap(prep)
-    reps = {k: np.empty(replicates) for k in point}
-    for i, draw in enumerate(_draws(len(frames.frame_ids), replicates, seed)):
-        for k, v in _all_ap(prep, draw).items():
-            reps[k][i] = v
+    reps = _replicate_aps(prep, _draws(len(frames.frame_ids), replicates, seed))
     return _table(point, reps, confidence)
 
 
@@ -124,11 +142,9 @@ def bootstrap_difference(frames_a: FrameSet, frames_b: FrameSet, config: EvalCon
     prep_b = _only_levels(prepare_evaluation(frames_b, config), levels)
     a, b = _all_ap(prep_a), _all_ap(prep_b)
     point = {k: b[k] - a[k] for k in a}
-    reps = {k: np.empty(replicates) for k in point}
-    for i, draw in enumerate(_draws(len(frames_a.frame_ids), replicates, seed)):
-        ra, rb = _all_ap(prep_a, draw), _all_ap(prep_b, draw)
-        for k in point:
-            reps[k][i] = rb[k] - ra[k]
+    draws = _draws(len(frames_a.frame_ids), replicates, seed)
+    ra, rb = _replicate_aps(prep_a, draws), _replicate_aps(prep_b, draws)
+    reps = {k: rb[k] - ra[k] for k in point}
     return _table(point, reps, confidence)
 
 
@@ -154,9 +170,12 @@ def bootstrap_mean_difference(sets_b: Sequence[FrameSet], sets_a: Sequence[Frame
 
     point = mean_difference([_all_ap(p) for p in preps_b], [_all_ap(p) for p in preps_a])
     reps = {k: np.empty(replicates) for k in point}
-    for i, draw in enumerate(_draws(len(ids), replicates, seed)):
-        got = mean_difference([_all_ap(p, draw) for p in preps_b],
-                              [_all_ap(p, draw) for p in preps_a])
+    draws = _draws(len(ids), replicates, seed)
+    reps_b = [_replicate_aps(p, draws) for p in preps_b]
+    reps_a = [_replicate_aps(p, draws) for p in preps_a]
+    for i in range(replicates):
+        got = mean_difference([{k: float(r[k][i]) for k in r} for r in reps_b],
+                              [{k: float(r[k][i]) for k in r} for r in reps_a])
         for k, v in got.items():
             reps[k][i] = v
     return _table(point, reps, confidence)
