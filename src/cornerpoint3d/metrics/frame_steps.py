@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cornerpoint3d.geometry.kernel_cache import kernel
-from cornerpoint3d.metrics.matching import N_SAMPLE_PTS, _frame_statistics
+from cornerpoint3d.metrics.matching import N_SAMPLE_PTS, _frame_statistics, mark_linked
 
 
 @dataclass(frozen=True)
@@ -80,14 +80,7 @@ def _steps(gt_start, det_start, ignored_gt, is_dontcare, ignored_det, score,
         # ("tied") decide the matches, so the frame is matched again where one becomes active.
         d0 = det_start[f]
         d1 = det_start[f + 1]
-        for d in range(d0, d1):
-            linked[d - d0] = False
-        for g in range(gt_start[f], gt_start[f + 1]):
-            for c in range(cand_start[g], cand_start[g + 1]):
-                linked[cand_det[c] - d0] = True
-            if is_dontcare[g]:
-                for c in range(dc_start[g], dc_start[g + 1]):
-                    linked[dc_det[c] - d0] = True
+        mark_linked(f, gt_start, det_start, is_dontcare, cand_start, cand_det, dc_start, dc_det, linked)
         order = np.argsort(-score[d0:d1], kind="mergesort") + d0
         tp_now = 0
         fp_now = 0

@@ -153,6 +153,22 @@ def _frame_statistics(f, gt_start, det_start, ignored_gt, is_dontcare, ignored_d
 
 
 @kernel
+def mark_linked(f, gt_start, det_start, is_dontcare, cand_start, cand_det, dc_start, dc_det, linked):
+    """``linked[d - det_start[f]]``: whether detection ``d`` of frame ``f`` is a match candidate of
+    one of its GTs or lies in one of its DontCare areas (the "tied" detections of
+    :func:`precision_curve`; the others are "lone")."""
+    d0 = det_start[f]
+    for d in range(d0, det_start[f + 1]):
+        linked[d - d0] = False
+    for g in range(gt_start[f], gt_start[f + 1]):
+        for c in range(cand_start[g], cand_start[g + 1]):
+            linked[cand_det[c] - d0] = True
+        if is_dontcare[g]:
+            for c in range(dc_start[g], dc_start[g + 1]):
+                linked[dc_det[c] - d0] = True
+
+
+@kernel
 def score_thresholds(scores: np.ndarray, n_gt: int) -> np.ndarray:
     """The devkit's recall-discretising score thresholds (at most 41) from TP scores."""
     v = np.sort(scores)[::-1]
@@ -234,14 +250,7 @@ def precision_curve(gt_start, det_start, ignored_gt, is_dontcare, ignored_det, s
         # frame's matches and the TP and FP among the tied: only a threshold at which a tied
         # detection becomes active needs the frame matched again.
         d0 = det_start[f]
-        for d in range(d0, det_start[f + 1]):
-            linked[d - d0] = False
-        for g in range(gt_start[f], gt_start[f + 1]):
-            for c in range(cand_start[g], cand_start[g + 1]):
-                linked[cand_det[c] - d0] = True
-            if is_dontcare[g]:
-                for c in range(dc_start[g], dc_start[g + 1]):
-                    linked[dc_det[c] - d0] = True
+        mark_linked(f, gt_start, det_start, is_dontcare, cand_start, cand_det, dc_start, dc_det, linked)
         new_tied[:] = 0
         new_lone[:] = 0
         for d in range(d0, det_start[f + 1]):
