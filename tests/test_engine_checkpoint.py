@@ -33,6 +33,9 @@ def test_round_trip_with_weights_only(tmp_path):
     sched2.load_state_dict(loaded["schedule"])
     assert torch.equal(opt2.state_dict()["state"][0]["exp_avg"], opt.state_dict()["state"][0]["exp_avg"])
     assert torch.load(path, weights_only=True)["format"] == "cornerpoint3d-checkpoint"
+    mapped = load_checkpoint(path, mmap=True)  # the same entries, the weights mapped from the file
+    assert mapped["config"] == loaded["config"] and all(torch.equal(mapped["model"][k], v)
+                                                        for k, v in loaded["model"].items())
 
 
 def test_rng_states_restore_every_generator():

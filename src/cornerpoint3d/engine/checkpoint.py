@@ -82,12 +82,15 @@ def restore_rng_state(state: Dict[str, Any]) -> None:
 
 
 # ---------------------------------------------------------------- files
-def load_checkpoint(path: PathLike) -> Dict[str, Any]:
-    """Read a checkpoint with ``weights_only=True``; a bad file is an :class:`InputError`."""
+def load_checkpoint(path: PathLike, mmap: bool = False) -> Dict[str, Any]:
+    """Read a checkpoint with ``weights_only=True``; a bad file is an :class:`InputError`.
+
+    ``mmap``: map the tensors' storage from the file instead of reading it (a zip archive as
+    ``torch.save`` writes it), for a caller that reads the config and metadata only."""
     path = Path(path)
     if not path.is_file():
         raise InputError("checkpoint not found", path)
-    obj = _torch_load_plain(path)
+    obj = _torch_load_plain(path, mmap)
     if not isinstance(obj, dict) or obj.get("format") != CHECKPOINT_FORMAT:
         raise InputError("not a cornerpoint3d checkpoint (no 'format' marker)", path)
     if obj.get("version") != CHECKPOINT_VERSION:
@@ -105,8 +108,9 @@ _TORCH_MAGIC = (b"PK\x03\x04", b"\x80")
 _REFUSED_GLOBAL = re.compile(r"GLOBAL ([\w.]+)")
 
 
-def _torch_load_plain(path: Path) -> Any:
-    """``torch.load(weights_only=True)`` with every failure said in one line (never "retry unsafely")."""
+def _torch_load_plain(path: Path, mmap: bool = False) -> Any:
+    """``torch.load(weights_only=True)`` with every failure said in one line (never "retry unsafely");
+    ``mmap`` as :func:`load_checkpoint` says (a legacy pickle is read whole)."""
     with open(path, "rb") as f:
         head = f.read(4)
     if not head:
@@ -116,7 +120,7 @@ def _torch_load_plain(path: Path) -> Any:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # torch's pickle-protocol notes
-            return torch.load(path, map_location="cpu", weights_only=True)
+            return torch.load(path, map_location="cpu", weights_only=True, mmap=mmap and head == _TORCH_MAGIC[0])
     except pickle.UnpicklingError as e:
         refused = _REFUSED_GLOBAL.search(str(e))
         if refused:

@@ -149,7 +149,7 @@ def shipped_run_ids(folder: Path) -> Dict[str, Path]:
     found: Dict[Path, Tuple[dict, dict]] = {}
     for path in sorted(Path(folder).glob("*.pt")):
         try:
-            ckpt = load_checkpoint(path)
+            ckpt = load_checkpoint(path, mmap=True)  # the configs only: the weights stay on disk
             found[path.resolve()] = (to_dict(stored_experiment(ckpt["config"])), ckpt.get("training_data") or {})
         except (InputError, KeyError):
             continue  # not a release checkpoint of this project: never reused
