@@ -8,7 +8,10 @@ way is reported (``partial``: the rows that are tested). With ``--baseline REV``
 git revision REV (a temporary worktree, ``PYTHONPATH`` at its ``src``) is timed too, the two
 alternating over ``--rounds``, and the ratio of the medians printed, and whether the two reports
 are the same (a digest of each). ``--jobs N``: this checkout's report computes its intervals in N
-processes (CPU seconds then count theirs too).
+processes (CPU seconds then count theirs too). Paths are read as ``study report`` reads them: the
+study folder, the spec and the spec's own relative paths from the current directory, so that a
+study run in another checkout is timed from there (``python /path/to/benchmarks/report_speed.py
+runs/study_paper`` in that checkout).
 
     .venv/bin/python benchmarks/report_speed.py runs/study_paper --tables 'main_w2k_*' --baseline HEAD --jobs 2
 """
@@ -58,9 +61,10 @@ def cut_spec(spec_file: Path, patterns: List[str], dst: Path) -> Tuple[Path, Lis
 
 
 def time_report(src: Path, spec: Path, study: Path, jobs: Optional[int] = None) -> dict:
-    """One report's figures with the package of ``src`` (``jobs``: ``build_report``'s, where it has them)."""
+    """One report's figures with the package of ``src`` (``jobs``: ``build_report``'s, where it has them),
+    run in the current directory, against which the spec's relative paths are read."""
     options = json.dumps({} if jobs is None else {"jobs": jobs})
-    out = subprocess.run([sys.executable, "-c", _TIME_REPORT, str(spec), str(study), options], cwd=ROOT, check=True,
+    out = subprocess.run([sys.executable, "-c", _TIME_REPORT, str(spec), str(study), options], check=True,
                          env=dict(os.environ, PYTHONPATH=str(src)), stdout=subprocess.PIPE, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -79,8 +83,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     a = p.parse_args(argv)
     spec_file = a.spec or Path(json.loads((a.study / "study.json").read_text())["spec"])
     with tempfile.TemporaryDirectory() as tmp, worktree(a.baseline, "report_speed_base_") as base:
-        spec, names = cut_spec(ROOT / spec_file if not spec_file.is_absolute() else spec_file, a.tables,
-                               Path(tmp) / "spec.yaml")
+        spec, names = cut_spec(spec_file.resolve(), a.tables, Path(tmp) / "spec.yaml")
         print(f"report of {len(names)} tables of {spec_file}: {', '.join(names)}")
         now: List[dict] = []
         old: List[dict] = []
