@@ -131,9 +131,10 @@ def _car(x: float, y: float, score=None) -> str:
     return line + ("" if score is None else f" {score:.3f}") + "\n"
 
 
-def _hand_written_study(tmp_path: Path, tiny_config):
+def _hand_written_study(tmp_path: Path, tiny_config, first_label: str = ""):
     """A study of three rows of one or three seeds, each seed's test output written by hand
-    (every frame's car found, or missed, per seed): its spec, folder, plan and rows' counts."""
+    (every frame's car found, or missed, per seed): its spec, folder, plan and rows' counts.
+    ``first_label``: a line added to the first frame's labels."""
     spec_path = _seeded_spec(tmp_path, tiny_config, "[0, 1, 2]", "[0, 1, 2]")
     text = spec_path.read_text().split("tables:")[0] + """tables:
   - name: e
@@ -152,6 +153,7 @@ def _hand_written_study(tmp_path: Path, tiny_config):
     planned = runner.plan(spec, out, shipped=None)
     frames = [f"{i:06d}" for i in range(10)]
     gt = {f: _car(10 + i, 0) for i, f in enumerate(frames)}
+    gt[frames[0]] += first_label
     # ros finds 5 of 10 cars, base's seeds 6, 7 and 8, edge's seeds 9, 10 and 7
     found = {"ros": [5], "base": [6, 7, 8], "edge": [9, 10, 7]}
     for row, counts in found.items():
@@ -203,6 +205,15 @@ def test_the_report_of_a_study_of_several_seeds(tmp_path, tiny_config):
     assert head.endswith("bev_seeds_min,bev_seeds_max,gcs_median,matched_pairs,matched_matched_share,"
                          "matched_centre_median,matched_heading_median_deg,matched_heading_p90_deg,"
                          "matched_flipped_share,matched_length_mean,matched_width_mean")
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_typo_in_the_labels_is_reported_once_per_target(tmp_path, tiny_config, capsys, jobs):
+    """Each of the 7 test outputs holds a copy of the target's labels, which name a `Cra`."""
+    spec, out, planned, _ = _hand_written_study(tmp_path, tiny_config, _car(30, 5).replace("Car", "Cra", 1))
+    build_report(spec, out, shipped=None, jobs=jobs)
+    warned = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning:")]
+    assert len(warned) == 1 and "'Cra' x1" in warned[0] and "the labels of every test on tgt" in warned[0]
 
 
 def test_one_seed_each_gives_the_usual_intervals():

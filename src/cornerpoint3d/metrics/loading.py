@@ -259,14 +259,25 @@ def _read_flat(paths: List[Optional[str]], require_score: bool) -> FlatObjects:
     return FlatObjects.concatenate(frames)
 
 
-def load_frameset(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike] = None) -> FrameSet:
+def load_frameset(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike] = None,
+                  warn_names: bool = True) -> FrameSet:
     """The evaluation set as flat arrays (the fast route used by ``evaluate_kitti``).
 
-    Label names that are not KITTI's get one warning line (:func:`warn_unknown_names`)."""
+    Label names that are not KITTI's get one warning line (:func:`warn_unknown_names`) unless not
+    ``warn_names`` (a caller that warns once for several copies of the same labels)."""
     ids, gt_paths, pred_paths = _frame_paths(gt_dir, pred_dir, split)
     gt = _read_flat(gt_paths, False)
-    warn_unknown_names(gt.name, gt_dir)
+    if warn_names:
+        warn_unknown_names(gt.name, gt_dir)
     return FrameSet(ids, gt, _read_flat(pred_paths, True))
+
+
+def label_names(gt_dir: PathLike) -> np.ndarray:
+    """The class name of every object in the label files ``NNNNNN.txt`` of ``gt_dir``."""
+    gt_root = Path(gt_dir)
+    if not gt_root.is_dir():
+        raise InputError("label directory not found", gt_root)
+    return _read_flat([str(gt_root / name) for name in sorted(frame_files(gt_root))], False).name
 
 
 def load_frames(gt_dir: PathLike, pred_dir: PathLike, split: Optional[PathLike] = None,

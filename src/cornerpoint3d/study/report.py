@@ -48,7 +48,8 @@ def _load(folder: Path, gt_folder: Optional[Path] = None) -> _Loaded:
 
     protocol = _protocol(folder)
     metrics = json.loads((folder / "metrics.json").read_text())
-    frames = load_frameset(gt_folder or folder / "ground_truth", folder / "predictions")
+    # names: checked once per target (warn_label_names), not in each of its outputs' copies
+    frames = load_frameset(gt_folder or folder / "ground_truth", folder / "predictions", warn_names=False)
     return _Loaded(frames, protocol, metrics.get("cs_definition", "paper"))
 
 
@@ -484,6 +485,7 @@ def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
     left_out: List[tuple] = []
     if partial:
         spec, left_out = _what_is_done(spec, out, planned)
+    warn_label_names(spec, out, planned)
     intervals = _Intervals(spec.bootstrap)
     intervals.prefetch(interval_calls(spec, out, planned), jobs)
     tables = [table_result(spec, t, out, planned, figures, intervals) for t in spec.tables]
@@ -501,6 +503,27 @@ def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
     if partial:
         report["left_out"] = [{"where": where, "run": run} for where, run in left_out]
     return report
+
+
+def warn_label_names(spec: StudySpec, out: Path, planned: Dict[str, PlannedRun]) -> None:
+    """One warning line for each target whose labels hold a class name that is neither KITTI's
+    nor a nuScenes or Waymo class (:func:`~cornerpoint3d.metrics.label_names.warn_unknown_names`),
+    a likely typo. Every test output on a target holds a copy of its labels and the report reads
+    each, so the names are checked once per target, in its first test output."""
+    from cornerpoint3d.metrics.label_names import warn_unknown_names
+    from cornerpoint3d.metrics.loading import label_names
+
+    targets: Dict[str, List[str]] = {}
+    for table in spec.tables:
+        targets.setdefault(table.target, []).extend(table.rows)
+    for sweep in spec.sweeps:
+        for target in sweep.targets:
+            targets.setdefault(target, []).extend(sweep.runs)
+    for target, rows in targets.items():
+        folders = (test_folder(out, planned[m], target) / "ground_truth" for r in rows for m in spec.members(r))
+        first = next((f for f in folders if f.is_dir()), None)
+        if first is not None:
+            warn_unknown_names(label_names(first), f"{first} (the labels of every test on {target})")
 
 
 def training_result(planned: Dict[str, PlannedRun]) -> Dict[str, Any]:
