@@ -2,7 +2,8 @@
 
 The report's cost is its bootstrap intervals (every row's AP and every compared pair's paired
 difference, ``spec.bootstrap`` replicates each) and its pictures; this times the computation
-(``figures`` off) of the tables matching ``--tables`` (default all) of the study folder's spec,
+(``figures`` off; ``--figures``: on, the tables' precision-recall and G_cs pictures drawn into a
+temporary folder) of the tables matching ``--tables`` (default all) of the study folder's spec,
 cut down to those tables (sweeps, heatmaps and G_cs panels left out), as a study still under
 way is reported (``partial``: the rows that are tested). With ``--baseline REV`` the same of
 git revision REV (a temporary worktree, ``PYTHONPATH`` at its ``src``) is timed too, the two
@@ -41,7 +42,8 @@ _TIME_REPORT = (
     "import hashlib, json, sys, time, resource; from pathlib import Path; "
     "from cornerpoint3d.study.spec import load_study; from cornerpoint3d.study.report import build_report; "
     "spec = load_study(sys.argv[1]); jobs = json.loads(sys.argv[3]); t = time.perf_counter(); "
-    "report = build_report(spec, Path(sys.argv[2]), None, partial=True, **jobs); "
+    "figures = Path(sys.argv[4]) if sys.argv[4] else None; "
+    "report = build_report(spec, Path(sys.argv[2]), figures, partial=True, **jobs); "
     "cpu = sum(resource.getrusage(w).ru_utime for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)); "
     "print(json.dumps({'wall': time.perf_counter() - t, 'cpu': cpu, 'claims': report['claims'], "
     "'digest': hashlib.sha256(json.dumps(report, sort_keys=True, default=str).encode()).hexdigest()[:12]}))")
@@ -60,11 +62,14 @@ def cut_spec(spec_file: Path, patterns: List[str], dst: Path) -> Tuple[Path, Lis
     return dst, [t["name"] for t in tables]
 
 
-def time_report(src: Path, spec: Path, study: Path, jobs: Optional[int] = None) -> dict:
-    """One report's figures with the package of ``src`` (``jobs``: ``build_report``'s, where it has them),
-    run in the current directory, against which the spec's relative paths are read."""
+def time_report(src: Path, spec: Path, study: Path, jobs: Optional[int] = None,
+                figures: Optional[Path] = None) -> dict:
+    """One report's timings with the package of ``src`` (``jobs``: ``build_report``'s, where it has
+    them; ``figures``: where it draws its pictures, none if not given), run in the current
+    directory, against which the spec's relative paths are read."""
     options = json.dumps({} if jobs is None else {"jobs": jobs})
-    out = subprocess.run([sys.executable, "-c", _TIME_REPORT, str(spec), str(study), options], check=True,
+    args = [str(spec), str(study), options, "" if figures is None else str(figures)]
+    out = subprocess.run([sys.executable, "-c", _TIME_REPORT, *args], check=True,
                          env=dict(os.environ, PYTHONPATH=str(src)), stdout=subprocess.PIPE, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -78,6 +83,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--baseline", default=None, metavar="REV", help="also time git revision REV, side by side")
     p.add_argument("--jobs", type=int, default=None,
                    help="this checkout's processes for the intervals (default: build_report's, 1)")
+    p.add_argument("--figures", action="store_true",
+                   help="also draw the tables' pictures (into a temporary folder, a new one each time)")
     p.add_argument("--baseline-jobs", type=int, default=None,
                    help="the baseline's (only for a revision whose build_report takes jobs)")
     a = p.parse_args(argv)
@@ -87,10 +94,17 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"report of {len(names)} tables of {spec_file}: {', '.join(names)}")
         now: List[dict] = []
         old: List[dict] = []
-        for _ in range(a.rounds):
-            now.append(time_report(ROOT / "src", spec, a.study, a.jobs))
+        def figures(side: str, i: int) -> Optional[Path]:
+            if not a.figures:
+                return None
+            folder = Path(tmp) / f"figures_{side}_{i}"
+            folder.mkdir()
+            return folder
+
+        for i in range(a.rounds):
+            now.append(time_report(ROOT / "src", spec, a.study, a.jobs, figures("now", i)))
             if base is not None:
-                old.append(time_report(base / "src", spec, a.study, a.baseline_jobs))
+                old.append(time_report(base / "src", spec, a.study, a.baseline_jobs, figures("base", i)))
         line = (f"this checkout: {statistics.median(t['wall'] for t in now):.1f} s wall, "
                 f"{statistics.median(t['cpu'] for t in now):.1f} s CPU (median of {a.rounds}); "
                 f"claims {now[0]['claims']}, report {now[0]['digest']}")

@@ -18,7 +18,7 @@ def test_it_times_a_study_folder_of_another_directory(tmp_path, tiny_config):
     out.rename(elsewhere / "runs" / "study")
     (elsewhere / "spec.yaml").write_text(Path(spec.path).read_text())
     done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "report_speed.py"), "runs/study",
-                           "--spec", "spec.yaml"], cwd=elsewhere, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           "--spec", "spec.yaml", "--figures", "--jobs", "2"], cwd=elsewhere, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                           text=True, env={"PYTHONPATH": str(ROOT / "src"), "PATH": "/usr/bin:/bin"})
     assert done.returncode == 0, done.stderr[-2000:]
     assert "report of 1 tables of spec.yaml: e" in done.stdout

@@ -301,3 +301,26 @@ def test_the_report_computes_its_intervals_in_processes_to_the_same_numbers(tmp_
 
     monkeypatch.setattr(report_module._Intervals, "prefetch", prefetch_then_forbid)
     assert build_report(spec, out, shipped=None, jobs=2) == alone
+
+
+def test_the_report_computes_its_tables_and_pictures_in_processes_to_the_same_report(tmp_path, tiny_config,
+                                                                                      monkeypatch):
+    import dataclasses
+
+    from cornerpoint3d.study import report as report_module
+
+    spec, out, planned, _ = _hand_written_study(tmp_path, tiny_config)
+    second = dataclasses.replace(spec.tables[0], name="e2", rows=("base", "edge"), baselines={"edge": "base"})
+    spec = dataclasses.replace(spec, tables=spec.tables + (second,))
+    alone, forked = tmp_path / "alone", tmp_path / "forked"
+    for folder in (alone, forked):
+        folder.mkdir()
+    report = build_report(spec, out, alone, shipped=None)
+    assert build_report(spec, out, forked, shipped=None, jobs=2) == report
+    assert sorted(p.name for p in forked.iterdir()) == sorted(p.name for p in alone.iterdir())
+    assert {"e__precision_recall.png", "e2__precision_recall.png", "e2__edge_vs_base.png"} <= {
+        p.name for p in forked.iterdir()}
+    table_result = report_module.table_result
+    monkeypatch.setattr(report_module, "table_result", lambda *a: {**table_result(*a), "pid": os.getpid()})
+    pids = {t["pid"] for t in build_report(spec, out, forked, shipped=None, jobs=2)["tables"]}
+    assert os.getpid() not in pids

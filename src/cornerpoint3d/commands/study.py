@@ -77,7 +77,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rep.add_argument("--out", required=True, help="report folder")
     rep.add_argument("--spec", default=None, help="study YAML (default: the one `study run` used)")
     rep.add_argument("--jobs", type=positive_int, default=1,
-                     help="processes computing the bootstrap intervals (the same numbers with any count)")
+                     help="processes computing the bootstrap intervals, then the tables with their pictures "
+                          "(the same numbers with any count)")
     rep.add_argument("--partial", action="store_true",
                      help="report what is done of a study still under way (the rows whose runs are tested)")
     rep.add_argument("--readme", action="append", default=None, metavar="FILE",

@@ -26,7 +26,7 @@ import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 from cornerpoint3d.errors import InputError
 from cornerpoint3d.study.runner import STUDY_FILE, TESTS_DIR, PlannedRun, plan, simulated, test_folder
@@ -157,6 +157,33 @@ def _interval_in_child(call: Tuple[str, tuple]) -> Tuple[tuple, Dict[str, Any]]:
     kind, args = call
     assert _FORKED is not None
     return _interval_key(kind, args), getattr(_FORKED, kind)(*args)
+
+
+#: the function :func:`forked_map`'s processes call (they start with it set)
+_FORKED_CALL: Optional[Callable[[int], Any]] = None
+
+
+def forked_map(function: Callable[[Any], Any], items: Sequence[Any], jobs: int) -> List[Any]:
+    """``[function(item) for item in items]``, computed in ``jobs`` forked processes, an item at a
+    time, where there are several items and the platform forks; in-process otherwise. The same
+    results either way: each item is computed alone, from the state the processes start with
+    (a report's tables from its prefetched intervals, each drawing its own pictures)."""
+    import multiprocessing
+
+    if jobs <= 1 or len(items) < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return [function(item) for item in items]
+    global _FORKED_CALL
+    _FORKED_CALL = lambda i: function(items[i])  # noqa: E731
+    try:
+        with multiprocessing.get_context("fork").Pool(min(jobs, len(items))) as pool:
+            return pool.map(_call_in_child, range(len(items)), chunksize=1)
+    finally:
+        _FORKED_CALL = None
+
+
+def _call_in_child(index: int) -> Any:
+    assert _FORKED_CALL is not None
+    return _FORKED_CALL(index)
 
 
 def _chunk(count: int, jobs: int) -> int:
@@ -476,7 +503,7 @@ def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
     ``partial``: report what is done of a study still under way (the rows whose runs are
     tested; a comparison only where both rows are), listing the rest under ``left_out``;
     otherwise a missing test output is an error. ``jobs``: processes computing the bootstrap
-    intervals (the same numbers with any count)."""
+    intervals, then the tables and sweeps with their pictures (the same numbers with any count)."""
     out = Path(out)
     if not (out / STUDY_FILE).is_file() and not (out / TESTS_DIR).is_dir():  # TESTS_DIR: `study list`'s tests
         raise InputError(f"not a study folder (no {STUDY_FILE} or {TESTS_DIR}/): run `cornerpoint3d study run` "
@@ -488,13 +515,13 @@ def build_report(spec: StudySpec, out: Path, figures: Optional[Path] = None,
     warn_label_names(spec, out, planned)
     intervals = _Intervals(spec.bootstrap)
     intervals.prefetch(interval_calls(spec, out, planned), jobs)
-    tables = [table_result(spec, t, out, planned, figures, intervals) for t in spec.tables]
+    tables = forked_map(lambda t: table_result(spec, t, out, planned, figures, intervals), spec.tables, jobs)
     counts = {HOLDS: 0, NOISE: 0, OPPOSITE: 0}
     for t in tables:
         for row in t["rows"]:
             for outcome in row.get("claims", {}).values():
                 counts[outcome] += 1
-    sweeps = [sweep_result(spec, sw, out, planned, figures, intervals) for sw in spec.sweeps]
+    sweeps = forked_map(lambda sw: sweep_result(spec, sw, out, planned, figures, intervals), spec.sweeps, jobs)
     heatmaps = [heatmap_result(spec, h, planned, figures) for h in spec.heatmaps] if figures is not None else []
     panels = [gcs_panels_result(g, tables, figures) for g in spec.gcs_panels]
     report = {"study": spec.name, "spec": spec.path, "description": spec.description, "tables": tables,
