@@ -102,7 +102,9 @@ def replaced_directory(path: PathLike) -> Iterator[Path]:
     """A new empty sibling folder to write into; on success it replaces ``path`` as a whole.
 
     What ``path`` held before (an earlier run's files) is gone afterwards, never
-    mixed with the new files. On an exception the new folder is removed and
+    mixed with the new files. Every file of the new folder is flushed to disk before it
+    replaces ``path``, so its files may be written plainly (:func:`write_staged_text`): no
+    reader ever sees the folder before they are whole. On an exception the new folder is removed and
     ``path`` is left as it was (or absent, if it was), and so are its parents: the
     folders this call created for it are removed again (:func:`_remove_created`).
     """
@@ -155,6 +157,7 @@ def _replaced_directory(path: Path) -> Iterator[Path]:
         try:
             _honour_umask(tmp, 0o777)
             yield tmp
+            _flush_files(tmp)
         except BaseException as e:
             shutil.rmtree(tmp, ignore_errors=True)
             if isinstance(e, DiskFullError) and e.path and Path(e.path).is_relative_to(tmp):
@@ -195,6 +198,25 @@ def remove_temporaries(folder: PathLike, of: Optional[str] = None) -> int:
             entry.unlink(missing_ok=True)
         removed += 1
     return removed
+
+
+def _flush_files(folder: Path) -> None:
+    """``fsync`` every file under ``folder``."""
+    for root, _, files in os.walk(folder):
+        for name in files:
+            fd = os.open(os.path.join(root, name), os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+
+
+def write_staged_text(path: PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` in place, for a file of a folder that :func:`replaced_directory`
+    publishes as a whole (which flushes it to disk first): no temporary sibling and no flush of
+    its own, which for a test's few hundred frame files cost more than their writing."""
+    with disk_full_as_input_error(path), open(path, "w", encoding="utf-8") as f:
+        f.write(text)
 
 
 def atomic_write_text(path: PathLike, text: str) -> None:

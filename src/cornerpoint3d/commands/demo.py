@@ -115,6 +115,7 @@ def _cross_domain_part(out: Path, ckpts: Dict[str, Path], frames: int, seed: int
     from cornerpoint3d.engine.distributed import resolve_device
     from cornerpoint3d.engine.inference import load_trained_model
     from cornerpoint3d.engine.target_eval import PREDICTIONS_DIR, TargetRun, evaluate_on_target
+    from cornerpoint3d.io_utils import replaced_directory
 
     target = _target_set(out, frames, seed)
     device = resolve_device("auto")
@@ -124,8 +125,9 @@ def _cross_domain_part(out: Path, ckpts: Dict[str, Path], frames: int, seed: int
         t = time.perf_counter()
         model, cfg = load_trained_model(ckpt, device)
         run_dir = out / f"w2k_{ckpt.stem}"
-        summary = evaluate_on_target(model, cfg, TargetRun(data_root=str(target), split="val",
-                                                           batch_size=2, num_workers=1), run_dir, device)
+        with replaced_directory(run_dir) as staging:
+            summary = evaluate_on_target(model, cfg, TargetRun(data_root=str(target), split="val",
+                                                               batch_size=2, num_workers=1), staging, device)
         result = summary["metrics"]
         ap = [result.ap["Car"][m]["R40"]["moderate"] for m, _ in TABLE_METRICS]
         rows.append((name, *ap))

@@ -152,7 +152,11 @@ class TargetOutputs:
     ``predictions/*.txt``, and on :meth:`finish` with ``target.evaluate`` ``ground_truth/*.txt``
     (the labels exactly as evaluated: common names, inside the evaluation range; so that
     ``cornerpoint3d eval`` and ``eval compare`` on two models' predictions reproduce these
-    metrics) and ``metrics.json``."""
+    metrics) and ``metrics.json``.
+
+    ``out_dir`` is a folder its caller publishes as a whole once the test is done
+    (``io_utils.replaced_directory``, which flushes its files first): the frame files are
+    written in place, not each atomically."""
 
     def __init__(self, cfg: ExperimentConfig, target: TargetRun, out_dir: Path, samples: FrameSamples,
                  integration: DataIntegration):
@@ -171,7 +175,7 @@ class TargetOutputs:
         _, objects = target_detections(p, self.cfg.data.class_names, self.fov_filter, self.image_size)
         # evaluated as written, so that `eval` on the files gives metrics.json's numbers
         objects = as_written(objects)
-        write_kitti_file(self.pred_dir / f"{p.frame.frame_id}.txt", objects)
+        write_kitti_file(self.pred_dir / f"{p.frame.frame_id}.txt", objects, staged=True)
         self.frame_ids.append(p.frame.frame_id)
         gt = common_names(p.frame.meta.get(META_LABELS), self.integration.class_map)
         if gt is not None and self.target.eval_range == "model":
@@ -200,7 +204,7 @@ class TargetOutputs:
         gt_dir = self.out_dir / GROUND_TRUTH_DIR
         gt_dir.mkdir(parents=True, exist_ok=True)
         for frame_id, gt in zip(self.frame_ids, self.gts):
-            write_kitti_file(gt_dir / f"{frame_id}.txt", gt if gt is not None else KittiObjects.empty())
+            write_kitti_file(gt_dir / f"{frame_id}.txt", gt if gt is not None else KittiObjects.empty(), staged=True)
         report = result.to_json()
         if target.bootstrap:
             from cornerpoint3d.metrics.bootstrap import bootstrap_ap, interval_table_json

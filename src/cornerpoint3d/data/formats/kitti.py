@@ -22,7 +22,7 @@ from typing import List, Optional, Union
 import numpy as np
 
 from cornerpoint3d.errors import InputError
-from cornerpoint3d.io_utils import atomic_write_text, read_text_file
+from cornerpoint3d.io_utils import atomic_write_text, read_text_file, write_staged_text
 
 PathLike = Union[str, Path]
 
@@ -176,6 +176,7 @@ def as_written(objs: KittiObjects) -> KittiObjects:
                              require_score=objs.score is not None)
 
 
-def write_kitti_file(path: PathLike, objs: KittiObjects) -> None:
-    """Write ``objs`` atomically in KITTI text layout."""
-    atomic_write_text(path, format_kitti_objects(objs))
+def write_kitti_file(path: PathLike, objs: KittiObjects, staged: bool = False) -> None:
+    """Write ``objs`` in KITTI text layout: atomically, or with ``staged`` in place, for a file of a
+    folder published as a whole (``io_utils.replaced_directory``)."""
+    (write_staged_text if staged else atomic_write_text)(path, format_kitti_objects(objs))
