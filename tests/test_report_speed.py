@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -17,9 +18,10 @@ def test_it_times_a_study_folder_of_another_directory(tmp_path, tiny_config):
     (elsewhere / "runs").mkdir()
     out.rename(elsewhere / "runs" / "study")
     (elsewhere / "spec.yaml").write_text(Path(spec.path).read_text())
-    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "report_speed.py"), "runs/study",
-                           "--spec", "spec.yaml", "--figures", "--jobs", "2"], cwd=elsewhere, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                          text=True, env={"PYTHONPATH": str(ROOT / "src"), "PATH": "/usr/bin:/bin"})
+    command = [sys.executable, str(ROOT / "benchmarks" / "report_speed.py"), "runs/study", "--spec", "spec.yaml",
+               "--figures", "--jobs", "2"]
+    done = subprocess.run(command, cwd=elsewhere, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT / "src")))
     assert done.returncode == 0, done.stderr[-2000:]
     assert "report of 1 tables of spec.yaml: e" in done.stdout
     assert "this checkout:" in done.stdout and "claims {" in done.stdout
