@@ -50,3 +50,21 @@ def test_no_pair_gives_empty_figures():
     s = error_summary(e, m.num_gt)
     assert s["pairs"] == 0 and s["matched_share"] == 0.0 and s["centre_median"] is None
     assert error_summary(e, 0)["matched_share"] is None
+
+
+def test_errors_along_the_line_of_sight_by_hand():
+    """Labels straight ahead (the ray along +z) and on the diagonal; ``w`` is the depth of a car
+    lying across the ray (ry = 0: its length along x), ``l`` of one along it (ry = pi / 2)."""
+    gt = [[obj("Car", 0, 20)], [obj("Car", 0, 20)], [obj("Car", 0, 20)], [obj("Car", 0, 20, ry=np.pi / 2)],
+          [obj("Car", 10, 10)]]
+    det = [[obj("Car", 0, 20.2, w=2.0, score=0.9)],             # too deep, near side on the car
+           [obj("Car", 0, 20.3, score=0.9)],                    # pushed away whole
+           [obj("Car", 0.3, 20, score=0.9)],                    # moved across the ray
+           [obj("Car", 0, 19.8, l=4.4, ry=np.pi / 2, score=0.9)],  # too long, centre short: near side 0.4 closer
+           [obj("Car", 10.1, 10.1, score=0.9)]]
+    m, e = _matched(gt, det)
+    order = np.argsort(m.gt_index)
+    np.testing.assert_allclose(e.sight_centre[order], [0.2, 0.3, 0.0, -0.2, 0.2 / np.sqrt(2)], atol=1e-9)
+    np.testing.assert_allclose(e.near_surface[order], [0.0, 0.3, 0.0, -0.4, 0.2 / np.sqrt(2)], atol=1e-9)
+    s = error_summary(e, m.num_gt)
+    assert s["sight_centre_median"] == round(0.2 / np.sqrt(2), 4) and s["near_surface_median"] == 0.0

@@ -204,7 +204,8 @@ def test_the_report_of_a_study_of_several_seeds(tmp_path, tiny_config):
     head = to_csv(report["tables"][0]).splitlines()[0]
     assert head.endswith("bev_seeds_min,bev_seeds_max,gcs_median,matched_pairs,matched_matched_share,"
                          "matched_centre_median,matched_heading_median_deg,matched_heading_p90_deg,"
-                         "matched_flipped_share,matched_length_mean,matched_width_mean")
+                         "matched_flipped_share,matched_length_mean,matched_width_mean,matched_sight_centre_median,"
+                         "matched_near_surface_median")
 
 
 @pytest.mark.parametrize("jobs", [1, 2])

@@ -105,12 +105,15 @@ _ERROR_COLUMNS = (("matched_share", "share of labels", lambda v: f"{100 * v:.0f}
                   ("heading_p90_deg", "heading error p90 (deg)", "{:.1f}".format),
                   ("flipped_share", "facing backwards", lambda v: f"{100 * v:.1f} %"),
                   ("length_mean", "length error mean (m)", "{:+.3f}".format),
-                  ("width_mean", "width error mean (m)", "{:+.3f}".format))
+                  ("width_mean", "width error mean (m)", "{:+.3f}".format),
+                  ("sight_centre_median", "centre error along sight median (m)", "{:+.3f}".format),
+                  ("near_surface_median", "near-surface error along sight median (m)", "{:+.3f}".format))
 
 
 #: the sentence above each table's error breakdown
 ERRORS_CAPTION = ("Where the boxes differ: the cars each model matches (best BEV IoU > 0.5 with a label) and their "
-                  "errors (heading folded to [0, 90] deg, as BEV IoU sees it)")
+                  "errors (heading folded to [0, 90] deg, as BEV IoU sees it; along the line of sight, + where the "
+                  "detection lies farther)")
 
 
 def error_rows(table: Dict[str, Any]) -> Optional[List[List[str]]]:
