@@ -31,6 +31,9 @@ except ImportError:  # not POSIX: no advisory locks
 
 PathLike = Union[str, "os.PathLike[str]"]
 
+#: the kernel's table of the file locks held now (Linux; :func:`lock_holder`)
+LOCKS_TABLE = Path("/proc/locks")
+
 
 class FolderBusy(InputError):
     """Another process holds the lock of the folder this command would write."""
@@ -48,6 +51,48 @@ def _holder(fd: int) -> Optional[int]:
         return int(text) if text.isdigit() else None
     except OSError:
         return None
+
+
+def lock_holder(folder: PathLike) -> Optional[int]:
+    """The process holding ``folder``'s lock now, ``None`` where none does; never takes the lock.
+
+    On Linux ``/proc/locks`` (:data:`LOCKS_TABLE`) names the holder of the ``flock`` on the lock
+    file's inode (the process that took it: a holder's forked workers share its lock). Elsewhere
+    the PID the lock file names, while a process of that PID lives (a reused PID may pass for it).
+    """
+    path = lock_path(folder)
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    try:
+        table = LOCKS_TABLE.read_text(encoding="ascii", errors="replace")
+    except OSError:
+        table = None
+    if table is not None:
+        device = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}"
+        held = {}  # "<major>:<minor>" -> pid of the flocks on an inode of this number
+        for line in table.splitlines():
+            fields = line.split()  # "1: FLOCK ADVISORY WRITE <pid> <major>:<minor>:<inode> 0 EOF" ("->": a waiter)
+            if len(fields) >= 6 and fields[1] == "FLOCK" and fields[4].isdigit():
+                dev, _, ino = fields[5].rpartition(":")
+                if ino == str(st.st_ino):
+                    held[dev] = int(fields[4])
+        # a stacked file system (overlayfs) may report another device than stat does
+        return held.get(device, next(iter(held.values())) if len(held) == 1 else None)
+    try:
+        text = path.read_text(encoding="ascii", errors="replace").strip()
+    except OSError:
+        return None
+    if not text.isdigit():
+        return None
+    try:
+        os.kill(int(text), 0)
+    except ProcessLookupError:
+        return None
+    except OSError:
+        pass  # it lives, under another user
+    return int(text)
 
 
 def _is_other_rank() -> bool:

@@ -1,4 +1,4 @@
-"""``cornerpoint3d study run|list|report``: carry out an experiment spec and report it.
+"""``cornerpoint3d study run|list|report|status``: carry out an experiment spec and report it.
 
 ::
 
@@ -8,6 +8,7 @@
     cornerpoint3d study generate SPEC [--domain NAME ...] [--split train|val] [--root NAME=PATH]   # its sim domains
     cornerpoint3d study report DIR --out REPORT_DIR [--spec SPEC] [--readme FILE ...] [--partial] [--jobs N]
                                [--root NAME=PATH]
+    cornerpoint3d study status DIR [--spec SPEC] [--json] [--checkpoints DIR | --no-shipped] [--root NAME=PATH]
     cornerpoint3d study manifest SPEC [--study DIR] [--checkpoints DIR] [--root NAME=PATH]   # DIR/MANIFEST.json
     cornerpoint3d study publish SPEC --study DIR --tables PATTERN... [--checkpoints DIR] [--tolerance AP] [--jobs N]
                                 [--finished] [--root NAME=PATH]
@@ -17,6 +18,8 @@ run in DIR or a matching release checkpoint is reused; a killed run resumes with
 command) and tests every run the tables need; with ``--executor slurm`` each training and test
 is a SLURM job instead (``study.slurm``), submitted after the jobs it needs. ``report`` writes
 ``report.md``, ``report.json``, a CSV per table, the G_cs pictures and ``index.html``.
+``status`` says how far a study folder is, while ``study run`` works in it or after
+(``study.status``).
 """
 
 from __future__ import annotations
@@ -85,6 +88,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="also rewrite this study's generated blocks in FILE (repeatable): the full tables between "
                           "its `study report` marker lines, the tables a `study headline` marker line names "
                           "(e.g. --readme docs/results/paper.md --readme README.md)")
+    sta = sub.add_parser("status", help="how far a study folder is: its domains, trainings (the running ones with "
+                                        "their iteration and time left) and tests")
+    sta.add_argument("folder", help="study folder written by `study run`")
+    sta.add_argument("--spec", default=None, help="study YAML (default: the one `study run` used)")
+    sta.add_argument("--json", action="store_true", help="print the status as JSON")
     man = sub.add_parser("manifest", help="write CHECKPOINTS/MANIFEST.json: the release checkpoints a spec's runs match")
     man.add_argument("spec")
     man.add_argument("--study", default=None, help="study folder with the runs' within-domain tests")
@@ -102,11 +110,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     pub.add_argument("--finished", action="store_true",
                      help="publish the runs that are finished and leave those still training for a later call "
                           "(default: every run of the tables must be finished)")
-    for p in (run, lst, gen, rep, man, pub):
+    for p in (run, lst, gen, rep, sta, man, pub):
         p.add_argument("--root", action="append", default=None, metavar="NAME=PATH",
                        help="the folder of the spec's domain NAME instead of the spec's root (repeatable; "
                             "e.g. --root kitti=/data/kitti for a real dataset)")
-    for p in (run, lst, rep, man):
+    for p in (run, lst, rep, sta, man):
         group = p.add_mutually_exclusive_group()
         group.add_argument("--checkpoints", default="checkpoints",
                            help="folder of release checkpoints to reuse when their config matches a run "
@@ -162,15 +170,15 @@ def run(args: argparse.Namespace) -> int:
             return 0
         print(f"study: done -> {args.out} (report: cornerpoint3d study report {args.out} --out REPORT_DIR)")
         return 0
-    from cornerpoint3d.study.render import summary_line, update_readme, write_report
-    from cornerpoint3d.study.runner import STUDY_FILE
+    if args.study_command == "status":
+        from cornerpoint3d.study.status import render_status, study_status
 
-    spec_path = args.spec
-    if spec_path is None:
-        record = Path(args.folder) / STUDY_FILE
-        if not record.is_file():
-            raise InputError(f"not a study folder (no {STUDY_FILE})", args.folder)
-        spec_path = json.loads(record.read_text())["spec"]
+        status = study_status(load_study(_recorded_spec(args), roots), Path(args.folder), shipped)
+        print(json.dumps(status.to_json(), indent=1) if args.json else render_status(status))
+        return 0
+    from cornerpoint3d.study.render import summary_line, update_readme, write_report
+
+    spec_path = _recorded_spec(args)
     for readme in args.readme or []:
         if not Path(readme).is_file():
             raise InputError("no such file", readme)
@@ -183,6 +191,21 @@ def run(args: argparse.Namespace) -> int:
         print(summary_line(report))
     print(f"study report: {args.out}/report.md, {args.out}/index.html")
     return 0
+
+
+def _recorded_spec(args: argparse.Namespace) -> str:
+    """``--spec``, else the spec the study folder's ``study run`` recorded."""
+    from cornerpoint3d.study.runner import STUDY_FILE
+
+    if args.spec is not None:
+        return args.spec
+    record = Path(args.folder) / STUDY_FILE
+    if not record.is_file():
+        raise InputError(f"not a study folder (no {STUDY_FILE})", args.folder)
+    try:
+        return json.loads(record.read_text())["spec"]
+    except (ValueError, KeyError, TypeError):
+        raise InputError(f"{STUDY_FILE} names no spec; give --spec", record) from None
 
 
 #: ``study run``'s flags of ``--executor slurm`` -> the :class:`SlurmFlags` field each sets

@@ -196,13 +196,16 @@ def plan(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints
     shipped_ids = shipped_run_ids(shipped) if shipped is not None and Path(shipped).is_dir() else {}
     planned: Dict[str, PlannedRun] = {}
     by_hash: Dict[str, PlannedRun] = {}
+    sources: Dict[str, Dict[str, Any]] = {}  # a domain's identity, read once for all its runs
     for name in spec.training_order():
         run = spec.runs[name]
         config, overrides = resolved_config(spec, run)
         first = planned[run.first_stage].weights_hash if run.first_stage else None
         if run.first_stage is None and config["model"].get("roi_head") is not None:
             raise InputError(f"runs.{name}: a two-stage config needs first_stage (the run it starts from)", spec.path)
-        weights = _hash(config, source_identity(spec.domains[run.source]), first)
+        if run.source not in sources:
+            sources[run.source] = source_identity(spec.domains[run.source])
+        weights = _hash(config, sources[run.source], first)
         same = by_hash.get(weights)  # another run of the study with the same weights: trained once
         run_id = same.run_id if same is not None else f"{name}-{weights}"
         split = dict(run.test_overrides).get(("eval", "split"), config["eval"]["split"])
