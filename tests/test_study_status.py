@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -69,6 +70,13 @@ def test_each_training_and_test_is_read_in_its_state(tmp_path):
     assert "trainings: 1 of 3 done, 1 running, 1 waiting" in text and "tests: 1 of 3 done, 1 running, 1 waiting" in text
     assert f"running  {ros.run_id} (process {os.getpid()}): iteration 3 of 10 (30 %), 0.50 s/it" in text
     assert "domains: 0 of 2 ready (src, tgt to generate)" in text
+
+
+def test_a_reused_training_counts_as_done(tmp_path):
+    spec_path, spec, out, planned = _study(tmp_path)
+    status = study_status(spec, out, shipped=None)
+    reused = dataclasses.replace(status, trainings=[dataclasses.replace(t, state="reused") for t in status.trainings])
+    assert "trainings: 3 of 3 done (3 reused)\n" in render_status(reused)
 
 
 def test_the_command_reads_the_spec_study_run_recorded(tmp_path, capsys):

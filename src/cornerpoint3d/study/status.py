@@ -182,8 +182,11 @@ def render_status(status: StudyStatus) -> str:
 
 
 def _summary(kind: str, counts: Dict[str, int], total: int) -> str:
-    rest = ", ".join(f"{n} {state}" for state, n in counts.items() if n and state != "done")
-    return f"{kind}: {counts['done']} of {total} done" + (f", {rest}" if rest else "")
+    """``KIND: N of M done`` (a reused training counts as done, and is said so), then the rest by state."""
+    done = counts["done"] + counts.get("reused", 0)
+    reused = f" ({counts['reused']} reused)" if counts.get("reused") else ""
+    rest = ", ".join(f"{n} {state}" for state, n in counts.items() if n and state not in ("done", "reused"))
+    return f"{kind}: {done} of {total} done{reused}" + (f", {rest}" if rest else "")
 
 
 def _progress(t: TrainingState) -> str:
