@@ -29,12 +29,13 @@ def _study(tmp_path: Path):
 
 
 def _stopped_at(folder: Path, iteration: int, total: int, seconds: float) -> None:
-    """A run folder with a checkpoint at ``iteration`` of ``total`` and a log row of ``seconds`` an iteration."""
+    """A run folder with a checkpoint at ``iteration`` of ``total`` and log rows up to one iteration
+    later, the last of ``seconds`` an iteration (then a torn row)."""
     CheckpointDirectory(folder / "checkpoints").save({"model": {}, "config": {}, "iteration": iteration,
                                                       "total_iterations": total}, iteration)
     (folder / "train_log.csv").write_text("iteration,epoch,lr,beta1,grad_norm,seconds_per_iteration,loss/loss\n"
-                                          f"{iteration - 1},0,0.1,0.9,1.0,{seconds * 2},1.0\n"
-                                          f"{iteration},0,0.1,0.9,1.0,{seconds},1.0\n{iteration + 1},0,0.")
+                                          f"{iteration},0,0.1,0.9,1.0,{seconds * 2},1.0\n"
+                                          f"{iteration + 1},0,0.1,0.9,1.0,{seconds},1.0\n{iteration + 2},0,0.")
 
 
 def test_each_training_and_test_is_read_in_its_state(tmp_path):
@@ -62,13 +63,14 @@ def test_each_training_and_test_is_read_in_its_state(tmp_path):
         text = render_status(status)
     running = {t.name: t for t in status.trainings}["ros"]
     assert (running.state, running.holder, running.seconds_per_iteration) == ("running", os.getpid(), 0.5)
-    assert running.minutes_left == round(7 * 0.5 / 60, 1)  # the torn last log row is not read
+    assert running.iteration == 4  # as far as it has logged (the torn last row not read)
+    assert running.minutes_left == round(6 * 0.5 / 60, 1)
     assert status.holder == os.getpid() and status.tests["running"] == [runner.test_folder(out, longer, "tgt").name]
     assert status.counts() == {"trainings": {"done": 1, "reused": 0, "running": 1, "stopped": 0, "waiting": 1},
                                "tests": {"done": 1, "running": 1, "waiting": 1}}
     assert f"`study run` is working in it (process {os.getpid()})" in text
     assert "trainings: 1 of 3 done, 1 running, 1 waiting" in text and "tests: 1 of 3 done, 1 running, 1 waiting" in text
-    assert f"running  {ros.run_id} (process {os.getpid()}): iteration 3 of 10 (30 %), 0.50 s/it" in text
+    assert f"running  {ros.run_id} (process {os.getpid()}): iteration 4 of 10 (40 %), 0.50 s/it" in text
     assert "domains: 0 of 2 ready (src, tgt to generate)" in text
 
 

@@ -22,7 +22,8 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from cornerpoint3d.folder_lock import lock_holder
-from cornerpoint3d.study.runner import MODEL_FILE, needed_runs, needed_splits, plan, simulated, test_folder
+from cornerpoint3d.study.runner import (MODEL_FILE, domain_missing, needed_runs, needed_splits, plan, simulated,
+                                        test_folder)
 from cornerpoint3d.study.spec import StudySpec
 
 #: a training's states, in the order the summary counts them
@@ -79,8 +80,6 @@ class StudyStatus:
 def study_status(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("checkpoints")) -> StudyStatus:
     """The progress of ``spec``'s study folder ``out`` (``shipped``: the release folder ``study
     run`` reuses checkpoints from, ``None`` for none)."""
-    from cornerpoint3d.study.runner import domain_missing
-
     out = Path(out)
     planned = plan(spec, out, shipped)
     trainings: List[TrainingState] = []
@@ -120,13 +119,14 @@ def _training_state(name: str, run_id: str, folder: Path) -> TrainingState:
     if holder is None and latest is None:
         return TrainingState(name, run_id, "waiting")
     saved, total = _saved_iteration(latest)
+    if holder is None:  # it resumes from its last checkpoint: the log rows after it are dropped then
+        return TrainingState(name, run_id, "stopped", None, saved, total)
     logged, per_iteration = _last_logged(folder)
     iteration = max((i for i in (saved, logged) if i is not None), default=None)
     left = None
-    if holder is not None and None not in (iteration, total, per_iteration):
+    if None not in (iteration, total, per_iteration):
         left = round(max(0, total - iteration) * per_iteration / 60.0, 1)
-    return TrainingState(name, run_id, "running" if holder is not None else "stopped", holder, iteration, total,
-                         per_iteration, left)
+    return TrainingState(name, run_id, "running", holder, iteration, total, per_iteration, left)
 
 
 def _saved_iteration(latest: Optional[Path]) -> Tuple[Optional[int], Optional[int]]:
