@@ -74,6 +74,20 @@ def test_each_training_and_test_is_read_in_its_state(tmp_path):
     assert "domains: 0 of 2 ready (src, tgt to generate)" in text
 
 
+def test_a_waiting_training_is_estimated_from_finished_ones_of_its_recipe(tmp_path):
+    spec_path, spec, out, planned = _study(tmp_path)
+    base = planned["base"].folder
+    base.mkdir(parents=True)
+    (base / "model.pt").write_bytes(b"")
+    (base / "train_log.csv").write_text("iteration,epoch,lr,beta1,grad_norm,seconds_per_iteration,loss/loss\n"
+                                        "4,0,0.1,0.9,1.0,450,1.0\n10,0,0.1,0.9,1.0,300,1.0\n")  # 4 x 450 + 6 x 300 s
+    status = study_status(spec, out, shipped=None)
+    left = {t.name: t.minutes_left for t in status.trainings}
+    assert left == {"base": None, "ros": 60.0, "longer": None}  # ros: base's config and source; longer: more iterations
+    assert ("time left: about 1.0 h of training, and 1 training of a config and source that no finished training "
+            "shares (no estimate)") in render_status(status)
+
+
 def test_a_reused_training_counts_as_done(tmp_path):
     spec_path, spec, out, planned = _study(tmp_path)
     status = study_status(spec, out, shipped=None)

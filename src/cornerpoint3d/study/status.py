@@ -16,6 +16,7 @@ holder: ``study run`` resumes it from the last one) or *waiting*. A test is *don
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -40,7 +41,9 @@ class TrainingState:
         holder: the PID writing the folder (running only).
         iteration: the last iteration it logged or saved; total: its iterations (from the
             latest checkpoint: ``None`` before the first).
-        seconds_per_iteration: of its last ``train_log.csv`` row; minutes_left: at that pace.
+        seconds_per_iteration: of its last ``train_log.csv`` row; minutes_left: at that pace,
+            or for a waiting training the time finished trainings of the same config, source
+            and iterations took (their median; ``None``: none has finished).
     """
 
     name: str
@@ -93,6 +96,7 @@ def study_status(spec: StudySpec, out: Path, shipped: Optional[Path] = Path("che
             trainings.append(TrainingState(name, run.run_id, "reused"))
         else:
             trainings.append(_training_state(name, run.run_id, run.folder))
+    trainings = _estimated(spec, planned, trainings)
     tests: Dict[str, List[str]] = {s: [] for s in TEST_STATES}
     seen = set()
     for name, target in spec.evaluations():
@@ -127,6 +131,29 @@ def _training_state(name: str, run_id: str, folder: Path) -> TrainingState:
     if None not in (iteration, total, per_iteration):
         left = round(max(0, total - iteration) * per_iteration / 60.0, 1)
     return TrainingState(name, run_id, "running", holder, iteration, total, per_iteration, left)
+
+
+def _estimated(spec: StudySpec, planned: Dict[str, Any], trainings: List[TrainingState]) -> List[TrainingState]:
+    """``trainings`` with each waiting one's ``minutes_left``: the median training time
+    (``train_log.csv``) of the finished ones of the same config, source and iterations."""
+    from cornerpoint3d.engine.run_log import training_seconds
+
+    def recipe(name: str) -> Tuple[str, str, Optional[int]]:
+        run = spec.runs[name]
+        return run.config, run.source, run.iterations
+
+    took: Dict[Tuple[str, str, Optional[int]], List[float]] = {}
+    for t in trainings:
+        seconds = training_seconds(planned[t.name].folder) if t.state == "done" else None
+        if seconds:
+            took.setdefault(recipe(t.name), []).append(seconds)
+    out = []
+    for t in trainings:
+        times = sorted(took.get(recipe(t.name), []))
+        if t.state == "waiting" and times:
+            t = dataclasses.replace(t, minutes_left=round(times[len(times) // 2] / 60.0, 1))
+        out.append(t)
+    return out
 
 
 def _saved_iteration(latest: Optional[Path]) -> Tuple[Optional[int], Optional[int]]:
@@ -176,9 +203,30 @@ def render_status(status: StudyStatus) -> str:
     for t in status.trainings:
         if t.state in ("running", "stopped"):
             lines.append("  " + _progress(t))
+    left = _time_left(status.trainings)
+    if left:
+        lines.append("  " + left)
     lines.append(_summary("tests", counts["tests"], sum(counts["tests"].values())))
     lines += [f"  running  {name}" for name in status.tests["running"]]
     return "\n".join(lines)
+
+
+def _time_left(trainings: List[TrainingState]) -> str:
+    """The training time left in all: the running ones' at their pace, the waiting ones' as
+    finished ones of their recipe and source took (those without one are counted, not guessed)."""
+    todo = [t for t in trainings if t.state in ("running", "stopped", "waiting")]
+    if not todo:
+        return ""
+    known = [t.minutes_left for t in todo if t.minutes_left is not None]
+    unknown = len(todo) - len(known)
+    text = f"time left: about {sum(known) / 60.0:.1f} h of training"
+    side = sum(t.state == "running" for t in trainings)
+    if side > 1:
+        text += f" ({sum(known) / 60.0 / side:.1f} h with {side} side by side, as now)"
+    if unknown:
+        text += (f", and {unknown} training{'s' if unknown > 1 else ''} of a config and source that no finished "
+                 "training shares (no estimate)")
+    return text
 
 
 def _summary(kind: str, counts: Dict[str, int], total: int) -> str:
