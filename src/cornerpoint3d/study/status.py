@@ -9,16 +9,16 @@ release checkpoint stands for counts as reused, not as waiting.
 A training is *done* (its run folder holds the model), *reused* (a release checkpoint stands
 for it), *running* (a process holds its folder's lock: the PID, the iteration it has logged,
 and at its last logged seconds per iteration the time left), *stopped* (checkpoints but no
-holder: ``study run`` resumes it from the last one) or *waiting*. A test is *done* (its
-``metrics.json``), *running* (its folder's lock is held) or *waiting*.
+holder: ``study run`` resumes it from the last one) or *waiting*; a waiting training is
+expected to take as long as the finished ones of its config, source and iterations took. A
+test is *done* (its ``metrics.json``), *running* (its folder's lock is held) or *waiting*.
 """
 
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
@@ -39,8 +39,9 @@ class TrainingState:
     Attributes:
         state: one of :data:`TRAINING_STATES` (module doc).
         holder: the PID writing the folder (running only).
-        iteration: the last iteration it logged or saved; total: its iterations (from the
-            latest checkpoint: ``None`` before the first).
+        iteration: the last iteration a running training logged, the one a stopped training
+            saved (and resumes from); total: its iterations (from the latest checkpoint:
+            ``None`` before the first).
         seconds_per_iteration: of its last ``train_log.csv`` row; minutes_left: at that pace,
             or for a waiting training the time finished trainings of the same config, source
             and iterations took (their median; ``None``: none has finished).
@@ -151,7 +152,7 @@ def _estimated(spec: StudySpec, planned: Dict[str, Any], trainings: List[Trainin
     for t in trainings:
         times = sorted(took.get(recipe(t.name), []))
         if t.state == "waiting" and times:
-            t = dataclasses.replace(t, minutes_left=round(times[len(times) // 2] / 60.0, 1))
+            t = replace(t, minutes_left=round(times[len(times) // 2] / 60.0, 1))
         out.append(t)
     return out
 
