@@ -592,11 +592,14 @@ def test_the_checkpoint_manifest_describes_the_shipped_files():
 
 
 def _write_step(payload) -> int:
-    """A job for run_jobs: append its name to a file (after a pause when asked); fail on request."""
+    """A job for run_jobs: append its name to a file (first waiting, up to a minute, for the job
+    ``after`` names to have written its own, when given); fail on request."""
     import time as _time
 
-    path, name, pause, fail = payload
-    _time.sleep(pause)
+    path, name, after, fail = payload
+    deadline = _time.monotonic() + 60.0
+    while after and _time.monotonic() < deadline and after not in Path(path).read_text().split():
+        _time.sleep(0.05)
     with open(path, "a") as f:
         f.write(name + "\n")
     print(f"step {name} output")
@@ -610,16 +613,17 @@ def test_parallel_jobs_wait_for_what_they_need_and_skip_after_a_failure(tmp_path
 
     order = tmp_path / "order.txt"
 
-    def job(name, needs=(), pause=0.0, fail=False):
-        return Job(name, _write_step, (str(order), name, pause, fail), tmp_path / "logs" / f"{name}.log", needs)
+    def job(name, needs=(), after=None, fail=False):
+        return Job(name, _write_step, (str(order), name, after, fail), tmp_path / "logs" / f"{name}.log", needs)
 
+    order.write_text("")
     lines = []
-    status = run_jobs([job("a", pause=1.0), job("b"), job("c", needs=("a",)), job("bad", fail=True),
+    status = run_jobs([job("a", after="b"), job("b"), job("c", needs=("a",)), job("bad", fail=True),
                        job("after_bad", needs=("bad",)), job("d", needs=("b", "elsewhere"))], 2, lines.append)
     assert status == {"a": 0, "b": 0, "c": 0, "bad": 1, "after_bad": SKIPPED, "d": 0}
     done = order.read_text().split()
     assert sorted(done) == ["a", "b", "bad", "c", "d"] and done.index("c") > done.index("a")
-    assert done[0] == "b"  # two at a time: b finished while a slept
+    assert done[0] == "b"  # two at a time: b ran while a waited for it (one at a time, a would time out first)
     assert "step c output" in (tmp_path / "logs" / "c.log").read_text()
     assert "told to fail" in (tmp_path / "logs" / "bad.log").read_text()
     assert any("FAILED" in line and "bad" in line for line in lines)

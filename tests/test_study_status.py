@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shlex
 from pathlib import Path
 
 from cornerpoint3d import folder_lock
@@ -124,3 +125,16 @@ def test_a_lock_holder_is_named_without_taking_the_lock(tmp_path, monkeypatch):
     assert lock_holder(folder) == os.getpid()  # this process still lives
     folder_lock.lock_path(folder).write_text("999999999\n")
     assert lock_holder(folder) is None
+
+
+def test_study_run_names_the_status_command_with_its_own_release_flags(tmp_path):
+    from cornerpoint3d.commands.main import build_parser
+
+    out = tmp_path / "my study"
+    assert runner.status_command(out) == f"cornerpoint3d study status '{out}'"
+    assert runner.status_command(out, None) == f"cornerpoint3d study status '{out}' --no-shipped"
+    line = runner.status_command(out, tmp_path / "rel", {"tgt": "/data/kitti"})
+    argv = shlex.split(line)[1:]
+    args = build_parser(argv).parse_args(argv)
+    assert (args.study_command, args.folder, args.checkpoints, args.root) == (
+        "status", str(out), str(tmp_path / "rel"), ["tgt=/data/kitti"])

@@ -318,11 +318,21 @@ def report_command(spec: StudySpec, out: Path, roots: Optional[Mapping[str, str]
     """The ``study report`` command that ends a listed study: it reads ``OUT`` with this spec,
     the same release checkpoints (``shipped``) and ``--root`` options (``roots``), into ``OUT/report``."""
     args = ["cornerpoint3d", "study", "report", str(out), "--out", str(Path(out) / "report"), "--spec", spec.path]
+    return shlex.join(args + release_options(shipped) + root_options(roots))
+
+
+def status_command(out: Path, shipped: Optional[Path] = Path("checkpoints"),
+                   roots: Optional[Mapping[str, str]] = None) -> str:
+    """The ``study status`` command of the study folder ``out`` that plans its runs as a ``study
+    run`` with these release folder and roots does."""
+    return shlex.join(["cornerpoint3d", "study", "status", str(out)] + release_options(shipped) + root_options(roots))
+
+
+def release_options(shipped: Optional[Path]) -> List[str]:
+    """The flags that name the release folder ``shipped`` (``None``: ``--no-shipped``; the default: none)."""
     if shipped is None:
-        args.append("--no-shipped")
-    elif Path(shipped) != Path("checkpoints"):
-        args += ["--checkpoints", str(shipped)]
-    return shlex.join(args + root_options(roots))
+        return ["--no-shipped"]
+    return [] if Path(shipped) == Path("checkpoints") else ["--checkpoints", str(shipped)]
 
 
 def root_options(roots: Optional[Mapping[str, str]]) -> List[str]:
@@ -495,6 +505,8 @@ def _run_study(spec: StudySpec, out: Path, shipped: Optional[Path], train: bool,
                                                       "checkpoint": str(r.checkpoint),
                                                       "shipped": r.shipped is not None} for n, r in planned.items()}})
     to_train, to_test = missing_steps(spec, planned, out, train)
+    if to_train or to_test:
+        log(f"study: {len(to_train)} to train, {len(to_test)} to test (how far: {status_command(out, shipped)})")
     if slurm is not None:  # every step a job of the cluster, each after the jobs it needs
         from cornerpoint3d.study.slurm import submit_study
 
