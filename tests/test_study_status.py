@@ -8,6 +8,8 @@ import os
 import shlex
 from pathlib import Path
 
+import pytest
+
 from cornerpoint3d import folder_lock
 from cornerpoint3d.commands.main import main
 from cornerpoint3d.engine.checkpoint import CheckpointDirectory
@@ -112,6 +114,7 @@ def test_the_command_reads_the_spec_study_run_recorded(tmp_path, capsys):
     assert [t["state"] for t in record["trainings"]] == ["waiting", "stopped", "waiting"]
 
 
+@pytest.mark.skipif(not folder_lock.LOCKS_TABLE.is_file(), reason="no /proc/locks (not Linux)")
 def test_a_lock_holder_is_named_without_taking_the_lock(tmp_path, monkeypatch):
     folder = tmp_path / "run"
     assert lock_holder(folder) is None  # no lock file yet
