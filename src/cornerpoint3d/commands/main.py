@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from typing import List, Optional
 
@@ -28,7 +29,8 @@ COMMANDS = {
     "predict": ("cornerpoint3d.commands.predict", "detect objects in one point cloud of your own"),
     "viz": ("cornerpoint3d.commands.viz", "BEV pictures of points, boxes and heatmaps"),
     "bench": ("cornerpoint3d.commands.bench", "print speed figures of the evaluator, simulator and models"),
-    "study": ("cornerpoint3d.commands.study", "run an experiment spec (train, test) and report the paper's tables"),
+    "study": ("cornerpoint3d.commands.study",
+              "run an experiment spec (train, test), say how far it is and report the paper's tables"),
     "demo": ("cornerpoint3d.commands.demo", "the main job on the embedded default (what `make demo` runs)"),
 }
 
@@ -64,6 +66,28 @@ def main(argv: Optional[List[str]] = None) -> int:
     except KeyboardInterrupt:
         print(f"cornerpoint3d {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        if not _stdout_closed():
+            raise  # another pipe broke (a worker's): a real error
+        return 1  # the reader went away (`| head`): nothing to say, nowhere to say it
+
+
+def _stdout_closed() -> bool:
+    """Whether stdout is a pipe whose reader has gone (``poll`` reports an error on its write
+    end); if so stdout is pointed at ``/dev/null``, so that the interpreter's last flush at exit
+    does not fail again (the recipe of Python's ``signal`` docs)."""
+    import select
+
+    try:
+        fd = sys.stdout.fileno()
+        poller = select.poll()
+        poller.register(fd, select.POLLOUT)
+        broken = any(events & select.POLLERR for _, events in poller.poll(0))
+    except (AttributeError, OSError, ValueError):  # no poll here, or stdout is no file
+        return False
+    if broken:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), fd)
+    return broken
 
 
 if __name__ == "__main__":
